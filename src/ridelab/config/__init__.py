@@ -1,0 +1,31 @@
+"""Frozen, validated parameters; TOML presets; dotted-key overrides."""
+
+from ridelab.config._loader import (
+    PRESETS,
+    apply_overrides,
+    config_from_dict,
+    config_to_dict,
+    load_config,
+    parse_override,
+)
+from ridelab.config._schema import (
+    ActuatorParams,
+    Config,
+    ControllerParams,
+    DesignParams,
+    VehicleParams,
+)
+
+__all__ = [
+    "PRESETS",
+    "ActuatorParams",
+    "Config",
+    "ControllerParams",
+    "DesignParams",
+    "VehicleParams",
+    "apply_overrides",
+    "config_from_dict",
+    "config_to_dict",
+    "load_config",
+    "parse_override",
+]

@@ -1,0 +1,174 @@
+"""Loading configurations from TOML presets or files, and dotted-key overrides."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ridelab.config._schema import (
+    ActuatorParams,
+    Config,
+    ControllerParams,
+    DesignParams,
+    VehicleParams,
+)
+from ridelab.errors import ConfigError
+
+__all__ = [
+    "PRESETS",
+    "apply_overrides",
+    "config_from_dict",
+    "config_to_dict",
+    "load_config",
+    "parse_override",
+]
+
+_SECTION_TYPES: dict[str, type] = {
+    "vehicle": VehicleParams,
+    "actuator": ActuatorParams,
+    "controller": ControllerParams,
+    "design": DesignParams,
+}
+
+PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter")
+"""Names of the presets shipped inside the package (``ridelab/config/presets/NAME.toml``)."""
+
+
+def _known_keys(section: str) -> list[str]:
+    return [f.name for f in dataclasses.fields(_SECTION_TYPES[section])]
+
+
+def config_from_dict(data: Mapping[str, Any], name: str = "custom") -> Config:
+    """Build a validated :class:`Config` from a nested mapping (as read from TOML).
+
+    Missing keys take the dataclass defaults (which are the ``sun2013`` values); unknown
+    sections or keys are errors, so a typo never passes silently.
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"a configuration must be a table of sections, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(_SECTION_TYPES) - {"name"})
+    if unknown:
+        raise ConfigError(
+            f"unknown configuration section {unknown[0]!r}; known: {', '.join(_SECTION_TYPES)}"
+        )
+    parts: dict[str, Any] = {}
+    for section, cls in _SECTION_TYPES.items():
+        table = data.get(section, {})
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"[{section}] must be a table, got {table!r}")
+        known = _known_keys(section)
+        for key in table:
+            if key not in known:
+                raise ConfigError(
+                    f"unknown key {section}.{key}; known keys of [{section}]: {', '.join(known)}"
+                )
+        kwargs = {k: (list(v) if isinstance(v, tuple) else v) for k, v in table.items()}
+        try:
+            parts[section] = cls(**kwargs)
+        except TypeError as exc:  # pragma: no cover - guarded by the key check above
+            raise ConfigError(f"[{section}]: {exc}") from None
+    return Config(**parts, name=str(data.get("name", name)))
+
+
+def config_to_dict(config: Config) -> dict[str, dict[str, Any]]:
+    """The nested plain-data form of a config (lists for tuples, ``"none"`` for None).
+
+    ``config_from_dict(config_to_dict(c)) == c`` for every valid config.
+    """
+    out: dict[str, Any] = {"name": config.name}
+    for section in _SECTION_TYPES:
+        obj = getattr(config, section)
+        table = {}
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            table[f.name] = list(v) if isinstance(v, tuple) else ("none" if v is None else v)
+        out[section] = table
+    return out
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read configuration file {str(path)!r}: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def load_config(
+    name_or_path: str | Path = "sun2013", overrides: Mapping[str, Any] | None = None
+) -> Config:
+    """Load a preset by name, or a TOML file by path, then apply dotted-key overrides.
+
+    Parameters
+    ----------
+    name_or_path
+        A preset name from :data:`PRESETS` or the path of a TOML file with sections
+        ``[vehicle] [actuator] [controller] [design]`` (all SI units).
+    overrides
+        Mapping of dotted keys to values, e.g. ``{"vehicle.M": 1100.0}``. String values are
+        parsed as TOML values, so ``{"vehicle.M": "1100"}`` works as from the CLI.
+
+    Examples
+    --------
+    >>> cfg = load_config("sun2013", overrides={"vehicle.M": 1100.0})
+    >>> cfg.vehicle.M
+    1100.0
+    """
+    key = str(name_or_path)
+    if key in PRESETS:
+        text = resources.files("ridelab.config").joinpath(f"presets/{key}.toml").read_text("utf-8")
+        data, name = tomllib.loads(text), key
+    elif key.endswith(".toml") or Path(key).exists():
+        data, name = _read_toml(Path(key)), Path(key).stem
+    else:
+        raise ConfigError(
+            f"unknown preset {key!r} (and no such file); presets: {', '.join(PRESETS)}"
+        )
+    config = config_from_dict(data, name=data.get("name", name))
+    return apply_overrides(config, overrides or {})
+
+
+def _parse_value(text: str) -> Any:
+    """Parse a CLI value as a TOML value; a bare word that is not TOML stays a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """Split ``"vehicle.M=1100"`` into ``("vehicle.M", 1100)``; values are TOML values."""
+    if "=" not in item:
+        raise ConfigError(f"an override must look like SECTION.KEY=VALUE, got {item!r}")
+    key, _, value = item.partition("=")
+    return key.strip(), _parse_value(value)
+
+
+def apply_overrides(config: Config, overrides: Mapping[str, Any]) -> Config:
+    """Return a new config with dotted-key overrides applied and everything re-validated."""
+    if not overrides:
+        return config
+    data = config_to_dict(config)
+    for dotted, value in overrides.items():
+        section, _, key = str(dotted).partition(".")
+        if section not in _SECTION_TYPES or not key:
+            raise ConfigError(
+                f"unknown override key {dotted!r}; keys look like vehicle.M, "
+                f"sections are {', '.join(_SECTION_TYPES)}"
+            )
+        if key not in _known_keys(section):
+            raise ConfigError(
+                f"unknown key {dotted}; known keys of [{section}]: "
+                f"{', '.join(_known_keys(section))}"
+            )
+        if isinstance(value, str):
+            value = _parse_value(value)
+        data[section][key] = value
+    return config_from_dict(data, name=config.name)

@@ -1,0 +1,221 @@
+"""The parameter layer: frozen dataclasses validated where they are made.
+
+Every numeric field carries its SI unit and its constraint in ``metadata``; validation,
+error messages and the docs are driven from that one table. Derived quantities are
+properties, never stored copies. Vary parameters with :func:`dataclasses.replace` or
+:func:`ridelab.config.apply_overrides`, never by mutation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from ridelab.errors import ConfigError
+
+__all__ = ["ActuatorParams", "Config", "ControllerParams", "DesignParams", "VehicleParams"]
+
+VEHICLE_MODELS = {"full": 4, "half": 2, "quarter": 1}
+"""Vehicle model name -> number of corners (actuators, unsprung masses, road inputs)."""
+
+
+def _num(unit: str, check: str = "positive", *, corners: bool = False, optional: bool = False):
+    """Field metadata: unit, constraint (positive | nonneg | any), per-corner list, may be None."""
+    return {"unit": unit, "check": check, "corners": corners, "optional": optional}
+
+
+def _choice(*options: str):
+    return {"choices": options}
+
+
+def _describe(meta: dict[str, Any]) -> str:
+    return f" ({meta['unit']})" if meta.get("unit") else ""
+
+
+def _coerce_number(section: str, name: str, value: Any, meta: dict[str, Any]) -> float | None:
+    where = f"{section}.{name}"
+    if value is None or (isinstance(value, str) and value.strip().lower() == "none"):
+        if meta["optional"]:
+            return None
+        raise ConfigError(f"{where} must be a number{_describe(meta)}, got none")
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{where} must be a number{_describe(meta)}, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(f"{where} must be finite{_describe(meta)}, got {v}")
+    check = meta["check"]
+    if check == "positive" and v <= 0:
+        raise ConfigError(f"{where} must be > 0{_describe(meta)}, got {value!r}")
+    if check == "nonneg" and v < 0:
+        raise ConfigError(f"{where} must be >= 0{_describe(meta)}, got {value!r}")
+    return v
+
+
+def _validate(obj: Any, section: str, n_corners: int | None = None) -> None:
+    """Coerce and check every field of a frozen dataclass in place (via object.__setattr__)."""
+    for f in fields(obj):
+        meta = dict(f.metadata)
+        value = getattr(obj, f.name)
+        if "choices" in meta:
+            if not isinstance(value, str) or value not in meta["choices"]:
+                opts = ", ".join(meta["choices"])
+                raise ConfigError(f"{section}.{f.name} must be one of {opts}, got {value!r}")
+            continue
+        if meta.get("corners"):
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                value = [value] * (n_corners or 1)
+            if not isinstance(value, list | tuple):
+                raise ConfigError(
+                    f"{section}.{f.name} must be a list of {n_corners} numbers{_describe(meta)} "
+                    f"(order FL FR RL RR), got {value!r}"
+                )
+            if n_corners is not None and len(value) != n_corners:
+                raise ConfigError(
+                    f"{section}.{f.name} must have {n_corners} entries, one per corner, "
+                    f"got {len(value)}: {list(value)!r}"
+                )
+            coerced = tuple(
+                _coerce_number(section, f"{f.name}[{i}]", v, meta) for i, v in enumerate(value)
+            )
+            object.__setattr__(obj, f.name, coerced)
+        else:
+            object.__setattr__(obj, f.name, _coerce_number(section, f.name, value, meta))
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Body, wheels, suspension and geometry. Per-corner lists are in the order FL FR RL RR
+    (full car), front rear (half car) or one corner (quarter car)."""
+
+    model: str = field(default="full", metadata=_choice(*VEHICLE_MODELS))
+    M: float = field(default=1200.0, metadata=_num("kg"))
+    Ix: float = field(default=550.0, metadata=_num("kg m^2"))
+    Iy: float = field(default=1848.0, metadata=_num("kg m^2"))
+    m_u: tuple[float, ...] = field(default=(25.0, 25.0, 45.0, 45.0), metadata=_num("kg", corners=True))
+    k_s: tuple[float, ...] = field(
+        default=(15000.0, 15000.0, 17000.0, 17000.0), metadata=_num("N/m", corners=True)
+    )
+    b_s: tuple[float, ...] = field(default=(1500.0,) * 4, metadata=_num("N s/m", corners=True))
+    k_t: tuple[float, ...] = field(default=(250000.0,) * 4, metadata=_num("N/m", corners=True))
+    a: float = field(default=1.2, metadata=_num("m"))
+    b: float = field(default=1.4, metadata=_num("m"))
+    c: float = field(default=0.7, metadata=_num("m"))
+    d: float = field(default=0.8, metadata=_num("m"))
+    y_max: float = field(default=0.1, metadata=_num("m"))
+    V: float = field(default=20.0, metadata=_num("m/s"))
+
+    def __post_init__(self) -> None:
+        if self.model not in VEHICLE_MODELS:
+            _validate(self, "vehicle")  # raises the choice error
+        _validate(self, "vehicle", VEHICLE_MODELS[self.model])
+
+    @property
+    def n_corners(self) -> int:
+        """Number of corners (actuators, wheels, road inputs)."""
+        return VEHICLE_MODELS[self.model]
+
+    @property
+    def wheelbase_delay(self) -> float:
+        """Time (s) by which the rear wheels follow the front ones: (a + b) / V."""
+        return (self.a + self.b) / self.V
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """Electrohydraulic actuator (paper eqs. 1-2), one per corner, or an ideal force source."""
+
+    kind: str = field(default="electrohydraulic", metadata=_choice("electrohydraulic", "ideal"))
+    A: float = field(default=0.006, metadata=_num("m^2"))
+    Ctp: float = field(default=4e-13, metadata=_num("m^5/(N s)", "nonneg"))
+    Ps: float = field(default=5e6, metadata=_num("Pa"))
+    mu: float = field(default=2.32e8, metadata=_num("N/(m^(5/2) kg^(1/2))"))
+    alpha: float = field(default=2.3e12, metadata=_num("N/m^5"))
+    d_amp: float = field(default=1.0, metadata=_num("N/s", "nonneg"))
+    xv_max: float | None = field(default=None, metadata=_num("m", optional=True))
+    spool_tau: float = field(default=0.0, metadata=_num("s", "nonneg"))
+
+    def __post_init__(self) -> None:
+        _validate(self, "actuator")
+
+    @property
+    def kv(self) -> float:
+        """Valve constant Cd w sqrt(1/rho) = mu / alpha (m^3/(s m sqrt(Pa)))."""
+        return self.mu / self.alpha
+
+    @property
+    def theta1(self) -> float:
+        """True hydraulic parameter theta1 = alpha = 4 beta_e / V_t (N/m^5)."""
+        return self.alpha
+
+    @property
+    def max_force(self) -> float:
+        """Largest static force the cylinder can hold, Ps A (N)."""
+        return self.Ps * self.A
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Force-loop (ARC / backstepping) gains and the adaptation bounds (paper Sec. IV)."""
+
+    r: float = field(default=10.0, metadata=_num("m^-10"))
+    sigma: float = field(default=1.0, metadata=_num("-"))
+    eps1: float = field(default=100.0, metadata=_num("1/s"))
+    h: float = field(default=1000.0, metadata=_num("1/s"))
+    theta_min: float = field(default=0.67e12, metadata=_num("N/m^5"))
+    theta_max: float = field(default=2.68e12, metadata=_num("N/m^5"))
+    theta0: float = field(default=1.675e12, metadata=_num("N/m^5"))
+    adaptation: str = field(default="paper", metadata=_choice("paper", "normalised"))
+    r_norm: float = field(default=50.0, metadata=_num("-"))
+    force_ref: float = field(default=1000.0, metadata=_num("N"))
+
+    def __post_init__(self) -> None:
+        _validate(self, "controller")
+        if self.theta_min >= self.theta_max:
+            raise ConfigError(
+                f"controller.theta_min must be < controller.theta_max, "
+                f"got {self.theta_min} >= {self.theta_max}"
+            )
+        if not self.theta_min <= self.theta0 <= self.theta_max:
+            raise ConfigError(
+                f"controller.theta0 must lie in [theta_min, theta_max] = "
+                f"[{self.theta_min}, {self.theta_max}], got {self.theta0}"
+            )
+
+    @property
+    def adaptation_gain(self) -> float:
+        """The gain r actually used in theta_hat' = Proj(r tau).
+
+        ``paper``: r as given. ``normalised``: r = r_norm theta0^2 / force_ref^2, so that the
+        relative estimate theta_hat/theta0 changes at a rate r_norm (e1/force_ref)(theta0 q/force_ref)
+        (1/s; q the regressor of tau), instead of the ~1e-14 per second the paper's r = 10 gives.
+        """
+        if self.adaptation == "paper":
+            return self.r
+        return self.r_norm * self.theta0**2 / self.force_ref**2
+
+
+@dataclass(frozen=True)
+class DesignParams:
+    """Options of the H-infinity virtual-force synthesis (spec Sec. 2)."""
+
+    force_limit: float | None = field(default=2000.0, metadata=_num("N", optional=True))
+    disturbance: str = field(default="lumped", metadata=_choice("lumped", "road"))
+    control_penalty: float | None = field(default=None, metadata=_num("1/N", optional=True))
+    gamma_relax: float = field(default=0.0, metadata=_num("-", "nonneg"))
+
+    def __post_init__(self) -> None:
+        _validate(self, "design")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole parameter set: vehicle, actuator, controller gains and design options."""
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    actuator: ActuatorParams = field(default_factory=ActuatorParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    design: DesignParams = field(default_factory=DesignParams)
+    name: str = "custom"
+
+    SECTIONS = ("vehicle", "actuator", "controller", "design")

@@ -1,0 +1,207 @@
+"""Linear vehicle models behind one interface: full car (7 DOF), half car (4), quarter car (2).
+
+All three are the same construction (spec Sec. 1) with a different corner-geometry matrix L:
+body coordinates ``[z, theta, phi][:n_body]``, one unsprung mass per corner, spring and damper
+on the suspension deflection ``dy = T q`` with ``T = [L, -I]``, tyre on ``y_i - yo_i``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ridelab.config import Config, VehicleParams
+
+__all__ = ["Vehicle", "build_vehicle"]
+
+_BODY_LABELS = ("z", "theta", "phi")
+_CORNER_NAMES = {4: ("FL", "FR", "RL", "RR"), 2: ("F", "R"), 1: ("C",)}
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """State-space model of a car's body and wheels; matrices are derived, never stored stale.
+
+    State ``x = [q; q_dot]`` with ``q = [body coordinates..., y_1..y_m]`` (m, rad). Inputs:
+    road displacements ``w`` (m, one per corner) and actuator forces ``F`` (N, one per corner,
+    pushing the body up and the wheel down).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> car = build_vehicle(load_config("sun2013"))
+    >>> car.Ap.shape, car.Bp.shape, car.C1.shape
+    ((14, 14), (14, 4), (3, 14))
+    """
+
+    params: VehicleParams
+
+    # -- sizes and labels --------------------------------------------------------------
+    @property
+    def n_corners(self) -> int:
+        """Number of corners m (wheels, actuators, road inputs)."""
+        return self.params.n_corners
+
+    @property
+    def n_body(self) -> int:
+        """Number of body coordinates (3 full, 2 half, 1 quarter)."""
+        return {4: 3, 2: 2, 1: 1}[self.n_corners]
+
+    @property
+    def n_dof(self) -> int:
+        """Degrees of freedom n = n_body + n_corners; the state has 2n entries."""
+        return self.n_body + self.n_corners
+
+    @property
+    def n_states(self) -> int:
+        return 2 * self.n_dof
+
+    @property
+    def body_labels(self) -> tuple[str, ...]:
+        return _BODY_LABELS[: self.n_body]
+
+    @property
+    def corner_names(self) -> tuple[str, ...]:
+        return _CORNER_NAMES[self.n_corners]
+
+    @property
+    def state_labels(self) -> tuple[str, ...]:
+        """Labels of x: ``z, theta, phi, y1..ym, z_dot, ..., ym_dot``."""
+        q = (*self.body_labels, *(f"y{i + 1}" for i in range(self.n_corners)))
+        return (*q, *(f"{s}_dot" for s in q))
+
+    # -- geometry --------------------------------------------------------------------
+    @cached_property
+    def L(self) -> np.ndarray:
+        """Corner geometry (m x n_body): body displacement at corner i is ``L[i] @ q_body``."""
+        p = self.params
+        if self.n_corners == 4:
+            return np.array(
+                [[1.0, p.a, -p.c], [1.0, p.a, p.d], [1.0, -p.b, -p.c], [1.0, -p.b, p.d]]
+            )
+        if self.n_corners == 2:
+            return np.array([[1.0, p.a], [1.0, -p.b]])
+        return np.ones((1, 1))
+
+    @cached_property
+    def corner_x(self) -> np.ndarray:
+        """Longitudinal position of each corner ahead of the CG (m): +a front, -b rear."""
+        if self.n_corners == 1:
+            return np.zeros(1)
+        return self.L[:, 1].copy()
+
+    @cached_property
+    def corner_track(self) -> np.ndarray:
+        """Track index of each corner's wheel: 0 left, 1 right (half/quarter car: 0)."""
+        if self.n_corners == 4:
+            return np.array([0, 1, 0, 1])
+        return np.zeros(self.n_corners, dtype=int)
+
+    @cached_property
+    def corner_delay(self) -> np.ndarray:
+        """Time (s) by which each wheel meets the road after the front axle: (a - x_i) / V."""
+        if self.n_corners == 1:
+            return np.zeros(1)
+        return (self.params.a - self.corner_x) / self.params.V
+
+    @cached_property
+    def T(self) -> np.ndarray:
+        """Suspension deflection map (m x n): ``dy = T q = L q_body - y``."""
+        return np.hstack([self.L, -np.eye(self.n_corners)])
+
+    # -- second-order form E q'' = G1 q + G2 q' + F1 w + F2 F ---------------------------
+    @cached_property
+    def E(self) -> np.ndarray:
+        """Mass matrix diag(M, Iy, Ix, m_1..m_m) (kg, kg m^2)."""
+        p = self.params
+        body = (p.M, p.Iy, p.Ix)[: self.n_body]
+        return np.diag([*body, *p.m_u])
+
+    @cached_property
+    def F1(self) -> np.ndarray:
+        """Road input map (n x m): tyre forces on the wheels, ``[0; Kt]``."""
+        return np.vstack([np.zeros((self.n_body, self.n_corners)), np.diag(self.params.k_t)])
+
+    @cached_property
+    def F2(self) -> np.ndarray:
+        """Actuator force map (n x m) = T^T: up on the body at the corner, down on the wheel."""
+        return self.T.T.copy()
+
+    @cached_property
+    def G1(self) -> np.ndarray:
+        """Stiffness part: ``-F2 K T - [0, F1]`` (N/m)."""
+        K = np.diag(self.params.k_s)
+        tyre = np.hstack([np.zeros((self.n_dof, self.n_body)), self.F1])
+        return -self.F2 @ K @ self.T - tyre
+
+    @cached_property
+    def G2(self) -> np.ndarray:
+        """Damping part: ``-F2 B T`` (N s/m)."""
+        return -self.F2 @ np.diag(self.params.b_s) @ self.T
+
+    # -- first-order state space (paper eq. 3) ------------------------------------------
+    @cached_property
+    def Ap(self) -> np.ndarray:
+        """System matrix (2n x 2n)."""
+        n = self.n_dof
+        Einv = np.diag(1.0 / np.diag(self.E))
+        return np.block([[np.zeros((n, n)), np.eye(n)], [Einv @ self.G1, Einv @ self.G2]])
+
+    @cached_property
+    def Bw(self) -> np.ndarray:
+        """Road input matrix (2n x m), w in m."""
+        Einv = np.diag(1.0 / np.diag(self.E))
+        return np.vstack([np.zeros((self.n_dof, self.n_corners)), Einv @ self.F1])
+
+    @cached_property
+    def Bp(self) -> np.ndarray:
+        """Actuator force input matrix (2n x m), F in N."""
+        Einv = np.diag(1.0 / np.diag(self.E))
+        return np.vstack([np.zeros((self.n_dof, self.n_corners)), Einv @ self.F2])
+
+    @cached_property
+    def C1(self) -> np.ndarray:
+        """Controlled output z1 = body coordinates (n_body x 2n)."""
+        return np.eye(self.n_body, self.n_states)
+
+    @cached_property
+    def C2(self) -> np.ndarray:
+        """Suspension spaces z2 = T q (m x 2n)."""
+        return np.hstack([self.T, np.zeros((self.n_corners, self.n_dof))])
+
+    @cached_property
+    def C2dot(self) -> np.ndarray:
+        """Suspension deflection rates T q_dot (m x 2n); equals C2 Ap since C2 Bp = C2 Bw = 0."""
+        return np.hstack([np.zeros((self.n_corners, self.n_dof)), self.T])
+
+    # -- physical facts -------------------------------------------------------------
+    def static_wheel_loads(self, g: float = 9.81) -> np.ndarray:
+        """Static vertical tyre load of each corner (N), body weight split by geometry.
+
+        The body weight M g is distributed to the corners by statics of the rigid body
+        (front/rear by the lever rule over a, b; left/right by c, d), plus each wheel's own
+        weight. The loads sum to the total weight.
+        """
+        p = self.params
+        if self.n_corners == 1:
+            body = np.array([p.M])
+        elif self.n_corners == 2:
+            body = p.M * np.array([p.b, p.a]) / (p.a + p.b)
+        else:
+            front, rear = p.b / (p.a + p.b), p.a / (p.a + p.b)
+            left, right = p.d / (p.c + p.d), p.c / (p.c + p.d)
+            body = p.M * np.array([front * left, front * right, rear * left, rear * right])
+        return g * (body + np.asarray(p.m_u))
+
+    def modal_frequencies(self) -> np.ndarray:
+        """Damped natural frequencies (Hz) of the passive car, one per mode, ascending."""
+        eig = np.linalg.eigvals(self.Ap)
+        return np.sort(np.abs(eig[eig.imag > 0].imag)) / (2 * np.pi)
+
+
+def build_vehicle(config: Config | VehicleParams) -> Vehicle:
+    """The :class:`Vehicle` of a config (or of its ``vehicle`` section)."""
+    params = config.vehicle if isinstance(config, Config) else config
+    return Vehicle(params)
