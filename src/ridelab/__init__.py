@@ -1,0 +1,63 @@
+"""ridelab: model, design and evaluate active vehicle suspensions.
+
+The first system is Sun, Gao & Yao (2013): a 7-DOF full car with four electrohydraulic
+actuators, an H-infinity state-feedback virtual force from LMIs and an adaptive robust (ARC)
+force loop.
+
+>>> import ridelab
+>>> cfg = ridelab.load_config("sun2013")
+>>> res = ridelab.simulate(cfg, "passive", "bump", t_end=2.0)
+>>> sorted(res.metrics)[:3]
+['actuator', 'peak', 'rms']
+
+Names are imported lazily, so ``import ridelab`` and ``ridelab --help`` stay fast (numba,
+cvxpy and matplotlib load only when first needed).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "ActuatorParams": "ridelab.config",
+    "CONTROLLERS": "ridelab.controllers",
+    "Config": "ridelab.config",
+    "ConfigError": "ridelab.errors",
+    "ControllerParams": "ridelab.config",
+    "Design": "ridelab.synthesis",
+    "DesignError": "ridelab.errors",
+    "DesignParams": "ridelab.config",
+    "ROADS": "ridelab.roads",
+    "RidelabError": "ridelab.errors",
+    "RoadError": "ridelab.errors",
+    "SimResult": "ridelab.simulation",
+    "SimulationError": "ridelab.errors",
+    "StudyError": "ridelab.errors",
+    "VehicleParams": "ridelab.config",
+    "apply_overrides": "ridelab.config",
+    "build_vehicle": "ridelab.vehicles",
+    "design_hinf": "ridelab.synthesis",
+    "load_config": "ridelab.config",
+    "load_or_design": "ridelab.synthesis",
+    "make_controller": "ridelab.controllers",
+    "make_road": "ridelab.roads",
+    "simulate": "ridelab.simulation",
+}
+
+__all__ = sorted([*_EXPORTS, "__version__"])
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ridelab' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -92,7 +92,9 @@ class VehicleParams:
     M: float = field(default=1200.0, metadata=_num("kg"))
     Ix: float = field(default=550.0, metadata=_num("kg m^2"))
     Iy: float = field(default=1848.0, metadata=_num("kg m^2"))
-    m_u: tuple[float, ...] = field(default=(25.0, 25.0, 45.0, 45.0), metadata=_num("kg", corners=True))
+    m_u: tuple[float, ...] = field(
+        default=(25.0, 25.0, 45.0, 45.0), metadata=_num("kg", corners=True)
+    )
     k_s: tuple[float, ...] = field(
         default=(15000.0, 15000.0, 17000.0, 17000.0), metadata=_num("N/m", corners=True)
     )
@@ -187,8 +189,9 @@ class ControllerParams:
         """The gain r actually used in theta_hat' = Proj(r tau).
 
         ``paper``: r as given. ``normalised``: r = r_norm theta0^2 / force_ref^2, so that the
-        relative estimate theta_hat/theta0 changes at a rate r_norm (e1/force_ref)(theta0 q/force_ref)
-        (1/s; q the regressor of tau), instead of the ~1e-14 per second the paper's r = 10 gives.
+        relative estimate theta_hat/theta0 changes at the rate
+        r_norm (e1/force_ref)(theta0 q/force_ref) (1/s; q the regressor of tau), instead of
+        the ~1e-14 per second that the paper's r = 10 gives.
         """
         if self.adaptation == "paper":
             return self.r

@@ -8,7 +8,7 @@ on the suspension deflection ``dy = T q`` with ``T = [L, -I]``, tyre on ``y_i - 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -202,6 +202,15 @@ class Vehicle:
 
 
 def build_vehicle(config: Config | VehicleParams) -> Vehicle:
-    """The :class:`Vehicle` of a config (or of its ``vehicle`` section)."""
+    """The :class:`Vehicle` of a config (or of its ``vehicle`` section).
+
+    Vehicles are immutable, so one instance (with its derived matrices) is shared per
+    distinct parameter set.
+    """
     params = config.vehicle if isinstance(config, Config) else config
+    return _vehicle(params)
+
+
+@lru_cache(maxsize=256)
+def _vehicle(params: VehicleParams) -> Vehicle:
     return Vehicle(params)

@@ -1,0 +1,207 @@
+"""The ``ridelab`` command line: the only module that parses arguments, prints, or decides
+exit codes. Each subcommand is a thin call into the Python API.
+
+Exit codes: 0 success, 2 bad input or a user-caused failure (one line on stderr, no
+traceback), 1 an internal error (a bug: the traceback is shown).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from ridelab import __version__
+from ridelab.errors import RidelabError
+
+__all__ = ["main"]
+
+_CONTROLLER_NAMES = ("passive", "ideal", "backstepping", "arc")
+_ROAD_NAMES = ("bump", "random", "file")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with exit code 2 and a one-line message for every usage error."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+# -- shared option groups ---------------------------------------------------------------
+def _add_config_options(p: argparse.ArgumentParser, *, plant: bool = False) -> None:
+    p.add_argument(
+        "--config", default="sun2013", metavar="PRESET|FILE",
+        help="preset name or TOML file (default: sun2013)",
+    )  # fmt: skip
+    p.add_argument(
+        "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+        help="override a parameter of plant and design model, e.g. vehicle.M=1100 (repeatable)",
+    )  # fmt: skip
+    if plant:
+        p.add_argument(
+            "--plant-set", dest="plant_sets", action="append", default=[], metavar="KEY=VALUE",
+            help="override a parameter of the simulated plant only (robustness studies)",
+        )  # fmt: skip
+    p.add_argument(
+        "--force-limit", metavar="N|none",
+        help="H-infinity actuator-force constraint (N), 'none' for the paper's unbounded LMIs",
+    )  # fmt: skip
+    p.add_argument("--no-cache", action="store_true", help="solve the design even if cached")
+
+
+def _add_road_options(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument("--road", default=default, help=f"{' | '.join(_ROAD_NAMES)} (default {default})")
+    p.add_argument("--road-class", metavar="A..H", help="ISO 8608 class of a random road")
+    p.add_argument(
+        "--road-method", metavar="METHOD",
+        help="random-road generator: white-velocity (paper) | filtered | harmonic",
+    )  # fmt: skip
+    p.add_argument("--road-file", metavar="PATH", help="CSV profile for --road file")
+    p.add_argument("--seed", type=int, default=None, help="seed of a random road")
+
+
+def _number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    return v
+
+
+def _overrides(items: Sequence[str]) -> dict[str, Any]:
+    from ridelab.config import parse_override
+
+    return dict(parse_override(item) for item in items)
+
+
+def _load(args: argparse.Namespace):
+    """(design config, plant config) from --config, --set, --force-limit, --plant-set."""
+    from ridelab.config import apply_overrides, load_config
+
+    sets = _overrides(args.sets)
+    if args.force_limit is not None:
+        sets["design.force_limit"] = args.force_limit
+    config = load_config(args.config, overrides=sets)
+    plant_sets = _overrides(getattr(args, "plant_sets", []))
+    plant = apply_overrides(config, plant_sets) if plant_sets else config
+    return config, plant
+
+
+def _road(args: argparse.Namespace, vehicle, t_end: float, dt: float):
+    from ridelab.roads import road_from_options
+
+    return road_from_options(
+        vehicle, road=args.road, t_end=t_end, dt=dt, road_class=args.road_class,
+        road_method=args.road_method, seed=args.seed, road_file=args.road_file,
+    )  # fmt: skip
+
+
+# -- subcommands ------------------------------------------------------------------------
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from ridelab.reporting import write_run
+    from ridelab.simulation import simulate
+    from ridelab.vehicles import build_vehicle
+
+    config, plant = _load(args)
+    road = _road(args, build_vehicle(plant), args.t_end, args.dt or args.output_dt)
+    result = simulate(
+        config, args.controller, road, t_end=args.t_end, output_dt=args.output_dt, dt=args.dt,
+        method=args.method, plant=plant, use_cache=not args.no_cache,
+    )  # fmt: skip
+    written = write_run(result, args.out) if args.out else []
+    if args.json:
+        print(json.dumps(result.metrics, indent=2))
+    else:
+        m = result.metrics
+        print(
+            f"{args.controller} on {road.name}: {m['sim']['n_steps']} steps in "
+            f"{m['sim']['wall_s'] * 1e3:.1f} ms ({args.method}); peak heave "
+            f"{m['peak']['z'] * 100:.3f} cm, max suspension use {m['suspension']['max_ratio']:.1%}"
+        )
+        for path in written:
+            print(f"wrote {path}")
+    return 0
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from ridelab.synthesis import load_or_design
+
+    config, _ = _load(args)
+    kwargs = {}
+    if args.disturbance:
+        kwargs["disturbance"] = args.disturbance
+    design = load_or_design(config, use_cache=not args.no_cache, **kwargs)
+    if args.json:
+        print(json.dumps(design.to_json_dict(), indent=2))
+    else:
+        print(design.summary())
+    return 0
+
+
+def _cmd_road(args: argparse.Namespace) -> int:
+    from ridelab.roads import write_road
+    from ridelab.vehicles import build_vehicle
+
+    config, _ = _load(args)
+    road = _road(args, build_vehicle(config), args.t_end, args.output_dt)
+    for path in write_road(road, args.out, t_end=args.t_end, dt=args.output_dt):
+        print(f"wrote {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="ridelab",
+        description="Model, design and evaluate active vehicle suspensions "
+        "(Sun, Gao & Yao 2013: full car, electrohydraulic actuators, H-infinity + ARC).",
+    )
+    parser.add_argument("--version", action="version", version=f"ridelab {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("simulate", help="simulate one controller on one road")
+    p.add_argument("--controller", default="passive", choices=_CONTROLLER_NAMES)
+    _add_road_options(p, "bump")
+    p.add_argument("--t-end", type=_number, default=5.0, help="run length (s)")
+    p.add_argument("--output-dt", type=_number, default=1e-3, help="output grid (s)")
+    p.add_argument("--dt", type=_number, default=None, help="integration step (s)")
+    p.add_argument("--method", default="fast", choices=("fast", "scipy"))
+    p.add_argument("--out", metavar="DIR", help="write timeseries.csv and metrics.json here")
+    p.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    _add_config_options(p, plant=True)
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("design", help="solve (or load) the H-infinity virtual-force design")
+    p.add_argument("--disturbance", choices=("lumped", "road"), help="LMI disturbance input")
+    p.add_argument("--json", action="store_true", help="print the design as JSON")
+    _add_config_options(p)
+    p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("road", help="generate a road profile: road.csv and a PSD check")
+    _add_road_options(p, "random")
+    p.add_argument("--t-end", type=_number, default=100.0, help="length (s)")
+    p.add_argument("--output-dt", type=_number, default=1e-3, help="sample time (s)")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    _add_config_options(p)
+    p.set_defaults(func=_cmd_road)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ridelab`` console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except RidelabError as exc:
+        print(f"ridelab: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ridelab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""The ``metrics.json`` contract: RMS and peak body motion, suspension use, actuator use.
+
+Pure functions of a :class:`~ridelab.simulation.SimResult` (duck-typed: this module reads
+its arrays and never imports the simulation layer).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["contract_metrics", "peak", "rms"]
+
+_BODY_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
+
+
+def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Root mean square over ``axis`` (same unit as ``a``)."""
+    a = np.asarray(a, dtype=float)
+    return np.sqrt(np.mean(a * a, axis=axis))
+
+
+def peak(a: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Largest magnitude over ``axis``."""
+    return np.max(np.abs(np.asarray(a, dtype=float)), axis=axis)
+
+
+def contract_metrics(result: Any) -> dict[str, Any]:
+    """The contract keys of ``metrics.json`` (all SI), RMS and peak over the whole output grid.
+
+    Returns ``{"rms": {z, theta, phi, z_acc, theta_acc, phi_acc}, "peak": {same},
+    "suspension": {"peak": [m], "limit", "max_ratio"}, "actuator": {"peak_force": [m],
+    "peak_valve": [m], "flow_saturated"}, "theta_hat": {"initial", "final"},
+    "sim": {"t_end", "dt", "n_steps", "wall_s", "method"}}``.
+    """
+    cols = result.columns
+    body = np.column_stack([cols[k] for k in _BODY_KEYS])
+    body_rms, body_peak = rms(body), peak(body)
+    space = peak(result.deflection)
+    limit = float(result.vehicle.params.y_max)
+    info = result.info
+    return {
+        "rms": {k: float(v) for k, v in zip(_BODY_KEYS, body_rms, strict=True)},
+        "peak": {k: float(v) for k, v in zip(_BODY_KEYS, body_peak, strict=True)},
+        "suspension": {
+            "peak": [float(v) for v in space],
+            "limit": limit,
+            "max_ratio": float(np.max(space) / limit),
+        },
+        "actuator": {
+            "peak_force": [float(v) for v in peak(result.f)],
+            "peak_valve": [float(v) for v in peak(result.u)],
+            "flow_saturated": bool(info.get("flow_saturated", False)),
+        },
+        "theta_hat": {
+            "initial": float(result.theta_hat[0]),
+            "final": float(result.theta_hat[-1]),
+        },
+        "sim": {
+            "t_end": float(result.t[-1]),
+            "dt": float(info.get("dt", np.nan)),
+            "n_steps": int(info.get("n_steps", 0)),
+            "wall_s": float(info.get("wall_s", np.nan)),
+            "method": str(info.get("method", "")),
+        },
+    }

@@ -1,0 +1,227 @@
+"""``simulate``: config + controller + road -> SimResult."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ridelab.actuators import build_actuator
+from ridelab.config import Config, apply_overrides, load_config
+from ridelab.controllers import Controller, make_controller
+from ridelab.errors import SimulationError
+from ridelab.roads import Road, make_road
+from ridelab.simulation._engine import Raw, compile_seconds, run_fast, run_scipy
+from ridelab.simulation._result import SimResult
+from ridelab.vehicles import Vehicle, build_vehicle
+
+__all__ = ["METHODS", "simulate"]
+
+METHODS = ("fast", "scipy")
+
+
+def _as_config(config: Config | str | Path) -> Config:
+    return config if isinstance(config, Config) else load_config(config)
+
+
+def _check_positive(name: str, value: float, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise SimulationError(f"{name} must be a number ({unit}), got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise SimulationError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
+    return v
+
+
+def _grid(t_end: float, output_dt: float, dt: float | None) -> tuple[int, int, float]:
+    """(number of output points, steps per output interval, step length)."""
+    n = t_end / output_dt
+    if abs(n - round(n)) > 1e-9 * max(1.0, n):
+        raise SimulationError(
+            f"t_end ({t_end} s) must be a whole number of output intervals "
+            f"(output_dt = {output_dt} s)"
+        )
+    if dt is None:
+        return round(n) + 1, 1, output_dt
+    sub = output_dt / dt
+    if abs(sub - round(sub)) > 1e-9 * max(1.0, sub) or round(sub) < 1:
+        raise SimulationError(f"output_dt ({output_dt} s) must be a whole multiple of dt ({dt} s)")
+    return round(n) + 1, round(sub), output_dt / round(sub)
+
+
+def simulate(
+    config: Config | str | Path = "sun2013",
+    controller: str | Controller = "passive",
+    road: str | Road = "bump",
+    *,
+    t_end: float = 5.0,
+    output_dt: float = 1e-3,
+    dt: float | None = None,
+    method: str = "fast",
+    plant: Config | Mapping[str, Any] | None = None,
+    design: Any = None,
+    road_options: Mapping[str, Any] | None = None,
+    x0: np.ndarray | None = None,
+    f0: np.ndarray | None = None,
+    use_cache: bool = True,
+    rtol: float = 1e-9,
+) -> SimResult:
+    """Simulate one car with one controller on one road.
+
+    Parameters
+    ----------
+    config
+        The design model (a :class:`Config`, preset name or TOML path): what the controller
+        is designed for and believes about the car.
+    controller
+        ``"passive" | "ideal" | "backstepping" | "arc"`` or a :class:`Controller`.
+    road
+        A road name (``"bump"``, ``"random"``, ...) built with ``road_options``, or a
+        :class:`Road` built for the plant's vehicle.
+    t_end
+        Length of the run (s); a whole number of ``output_dt``.
+    output_dt
+        Output grid spacing (s); the result holds ``t = 0, output_dt, ..., t_end``.
+    dt
+        Integration step (s) of the fast engine, dividing ``output_dt``; default ``output_dt``.
+    method
+        ``"fast"`` (compiled exponential integrator) or ``"scipy"`` (LSODA reference).
+    plant
+        The simulated car if it differs from the design model: a :class:`Config`, or a
+        mapping of dotted overrides applied to ``config`` (e.g. ``{"vehicle.M": 1300}``).
+    design
+        An H-infinity design to use instead of computing / loading one.
+    x0, f0
+        Initial car state (2n,) and actuator forces (m,) (N); zeros by default.
+    use_cache
+        Whether a needed design may come from the on-disk design cache.
+    rtol
+        Relative tolerance of the scipy path.
+
+    Returns
+    -------
+    SimResult
+
+    Examples
+    --------
+    >>> res = simulate("sun2013", "passive", "bump", t_end=2.0)
+    >>> round(res.metrics["peak"]["z"], 4) > 0
+    True
+    """
+    design_cfg = _as_config(config)
+    if plant is None:
+        plant_cfg = design_cfg
+    elif isinstance(plant, Config):
+        plant_cfg = plant
+    else:
+        plant_cfg = apply_overrides(design_cfg, plant)
+    if method not in METHODS:
+        raise SimulationError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    t_end = _check_positive("t_end", t_end, "s")
+    output_dt = _check_positive("output_dt", output_dt, "s")
+    if dt is not None:
+        dt = _check_positive("dt", dt, "s")
+    n_out, sub, h = _grid(t_end, output_dt, dt)
+    car: Vehicle = build_vehicle(plant_cfg)
+    ctrl = (
+        controller
+        if isinstance(controller, Controller)
+        else make_controller(controller, design_cfg, design=design, use_cache=use_cache)
+    )
+    if ctrl.n_corners != car.n_corners:
+        raise SimulationError(
+            f"the controller is for {ctrl.n_corners} corners, the plant has {car.n_corners}"
+        )
+    actuator = build_actuator(plant_cfg)
+    if ctrl.actuation == "valve" and actuator.is_ideal:
+        raise SimulationError(
+            f"controller {ctrl.name!r} drives hydraulic valves; the plant's actuator.kind is "
+            "'ideal'. Use controller 'ideal' for an ideal force actuator."
+        )
+    hyd = actuator if ctrl.actuation == "valve" else None
+    if isinstance(road, str):
+        road_obj = make_road(road, car, t_end=t_end, dt=h, **dict(road_options or {}))
+    else:
+        road_obj = road
+    if road_obj.n_wheels != car.n_corners:
+        raise SimulationError(f"the road has {road_obj.n_wheels} wheels, the car {car.n_corners}")
+    x0 = np.zeros(car.n_states) if x0 is None else np.asarray(x0, dtype=float)
+    f0 = np.zeros(car.n_corners) if f0 is None else np.asarray(f0, dtype=float)
+    if x0.shape != (car.n_states,) or f0.shape != (car.n_corners,):
+        raise SimulationError(
+            f"x0 must have shape ({car.n_states},) and f0 ({car.n_corners},), "
+            f"got {x0.shape} and {f0.shape}"
+        )
+    if method == "fast":
+        compile_seconds()  # compile / load the kernels outside the timed run
+    wall0 = time.perf_counter()
+    if method == "fast":
+        raw = run_fast(car, hyd, ctrl, road_obj, n_out=n_out, sub=sub, h=h, x0=x0, f0=f0)
+    else:
+        t_out = np.linspace(0.0, t_end, n_out)
+        raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=rtol)
+    wall = time.perf_counter() - wall0
+    result = assemble(raw, car, plant_cfg, ctrl, road_obj)
+    if not np.all(np.isfinite(result.x)):
+        raise SimulationError(
+            f"the {ctrl.name} run diverged (non-finite state); the closed loop is unstable "
+            "for this plant"
+        )
+    result.info.update(
+        method=method,
+        dt=h if method == "fast" else output_dt,
+        output_dt=output_dt,
+        wall_s=wall,
+        road=road_obj.describe(),
+        design_config=design_cfg.name,
+    )
+    return result
+
+
+def assemble(raw: Raw, car: Vehicle, plant_cfg: Config, ctrl: Controller, road: Road) -> SimResult:
+    """Turn raw state histories into the contract columns (shared by both paths)."""
+    t, x = raw.t, raw.x
+    w = raw.extra.pop("road_samples", None)
+    if w is None:
+        w = road.displacement(t)
+    m = car.n_corners
+    if ctrl.actuation == "valve":
+        f, th = raw.f, raw.theta_hat
+        if raw.xv is not None:
+            u = raw.xv  # with spool lag the opening is the spool state
+        elif raw.u is not None:
+            u = raw.u
+        else:
+            u = ctrl.command(t, x, f, th[:, None])[0]
+    else:
+        f = ctrl.command(t, x, np.zeros((len(t), m)), np.zeros((len(t), 0)))[0]
+        th = np.zeros(len(t))
+        u = np.zeros((len(t), m))
+    # one product for all accelerations: [x f w] [Ap Bp Bw]^T
+    x_dot = np.hstack([x, f, w]) @ np.hstack([car.Ap, car.Bp, car.Bw]).T
+    info = {
+        "n_steps": raw.n_steps,
+        "n_saturated": raw.n_saturated,
+        "flow_saturated": raw.n_saturated > 0,
+        "controller": ctrl.describe(),
+        **raw.extra,
+    }
+    return SimResult(
+        t=t,
+        x=x,
+        x_dot=x_dot,
+        road=w,
+        f=f,
+        fa=ctrl.virtual_force(x),
+        u=u,
+        theta_hat=th,
+        vehicle=car,
+        config=plant_cfg,
+        controller=ctrl.name,
+        info=info,
+    )

@@ -1,0 +1,239 @@
+"""Compiled stepping kernels of the fast engine (numba, ``cache=True``, allocation-free loops).
+
+The state is ``s = [x; f; x_v]`` (x_v only with spool lag). Over one step of length h::
+
+    s' = L s + Bw_s w(t) + Bn nu(t, s, theta_hat)
+
+``L`` is the closed loop linearised at ``theta_ref`` (exact when the valve law is unsaturated
+and ``theta_hat = theta_ref``), ``w`` the road, ``nu`` the actuator residual (valve
+nonlinearity, saturation, theta_hat drift, disturbance d). The linear part and the road are
+integrated exactly (``Phi = e^{hL}``; the road as a cubic Hermite polynomial through the
+node values and slopes, via phi-functions); ``nu`` by the ETD2RK corrector of Cox & Matthews
+(2002). theta_hat follows Heun's rule with the projection applied at every stage.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ridelab.actuators import disturbance_mean_scalar, valve_command_scalar, valve_flow_scalar
+from ridelab.actuators._hydraulic import G_MIN_REL
+
+# Layout of the scalar parameter vector ``prm`` of the actuator kernels.
+P_THETA1 = 0  # plant theta1 (N/m^5)
+P_A_D, P_KV_D, P_PS_D = 1, 2, 3  # design actuator: A (m^2), kv, Ps (Pa)
+P_XV_MAX = 4  # spool travel limit (m), inf = none
+P_A_P, P_KV_P, P_PS_P = 5, 6, 7  # plant actuator
+P_RHO = 8  # linearised valve gain ratio c_p c_d (no lag) or c_p (lag)
+P_CD = 9  # linearised command gain c_d = 1 / (A_d kv_d sqrt(Ps_d))
+P_TAU = 10  # spool lag (s), 0 = none
+P_DAMP = 11  # disturbance amplitude (N/s)
+P_R = 12  # adaptation gain r
+P_TH_MIN, P_TH_MAX = 13, 14
+P_TH_REF = 15  # theta_hat at which L was formed
+P_CROB = 16  # robust gain c = h / (4 theta_min) of eta_s = -c e1 (0: none)
+P_MATCHED = 17  # 1: design and plant valve identical, no lag, no travel limit
+N_PRM = 18
+
+
+@njit(cache=True)
+def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u):
+    """Actuator residual nu (written in place) and theta_hat rate; returns (rate, saturated).
+
+    ``KT`` is ``[K0; K1; E1]^T`` (nxf x 3m), so the three products are one pass of axpys
+    over contiguous rows. nu[:m] is the force channel, nu[m:2m] the spool channel (spool lag
+    only); the valve command is written to ``u_out`` (if ``want_u``). ``d`` is the
+    disturbance (N/s), passed
+    as its mean over the step: both ETD2 stages see the same value, so it is integrated
+    exactly as a constant and the corrector cancels it. ``acc`` is scratch (3m,).
+    """
+    theta1 = prm[P_THETA1]
+    inv_th, inv_ref = 1.0 / th, 1.0 / prm[P_TH_REF]
+    c_rob = prm[P_CROB]
+    lag = prm[P_TAU] > 0.0
+    matched = prm[P_MATCHED] != 0.0
+    acc[:] = 0.0
+    for j in range(nxf):
+        sj = s[j]
+        for i in range(3 * m):
+            acc[i] += KT[j, i] * sj
+    tau = 0.0
+    saturated = False
+    for i in range(m):
+        a0, a1, e1 = acc[i], acc[m + i], acc[2 * m + i]
+        eta = a0 + a1 * inv_th
+        eta_ref = a0 + a1 * inv_ref
+        tau += e1 * (a1 * inv_th - c_rob * e1)
+        f = s[nxf - m + i]
+        if matched:
+            # design and plant valves agree and travel is unlimited: where the pressure
+            # drop is positive the plant delivers exactly the commanded eta, so the square
+            # roots of eq. (12) and of the valve law cancel and need not be taken.
+            g = prm[P_PS_D] - f / prm[P_A_D] if eta > 0.0 else prm[P_PS_D] + f / prm[P_A_D]
+            if g > G_MIN_REL * prm[P_PS_D]:
+                if want_u:
+                    u_out[i] = eta / (prm[P_A_D] * prm[P_KV_D] * math.sqrt(g))
+                nu[i] = theta1 * (eta - prm[P_RHO] * eta_ref) + d
+                continue
+        u, sat_c = valve_command_scalar(eta, f, prm[P_A_D], prm[P_KV_D], prm[P_PS_D], prm[P_XV_MAX])
+        u_out[i] = u
+        if lag:
+            xv = s[nxf + i]
+            nu[m + i] = (u - prm[P_CD] * eta_ref) / prm[P_TAU]
+            flow, sat_f = valve_flow_scalar(xv, f, prm[P_A_P], prm[P_KV_P], prm[P_PS_P])
+            nu[i] = theta1 * (flow - prm[P_RHO] * xv) + d
+        else:
+            flow, sat_f = valve_flow_scalar(u, f, prm[P_A_P], prm[P_KV_P], prm[P_PS_P])
+            nu[i] = theta1 * (flow - prm[P_RHO] * eta_ref) + d
+        saturated = saturated or sat_c or sat_f
+    rate = prm[P_R] * tau
+    if (th >= prm[P_TH_MAX] and rate > 0.0) or (th <= prm[P_TH_MIN] and rate < 0.0):
+        rate = 0.0
+    return rate, saturated
+
+
+@njit(cache=True)
+def _clip(th, lo, hi):
+    return min(max(th, lo), hi)
+
+
+@njit(cache=True)
+def _matvec_t(AT, v, out):
+    """out = A v for A given transposed (AT = A^T, C order): axpys over contiguous rows,
+    which vectorise without reassociating any sum."""
+    out[:] = 0.0
+    for c in range(AT.shape[0]):
+        vc = v[c]
+        if vc != 0.0:
+            for r in range(AT.shape[1]):
+                out[r] += AT[c, r] * vc
+
+
+@njit(cache=True)
+def _road_step(k, h, W, Wd, GT, s_out):
+    """Add the exact response to the road on step k to s_out (in place).
+
+    ``GT[i, j]`` (m x 4 x ns) holds ``j! phi_{j+1}(hL) h Bw[:, i]``, the exact response to
+    wheel i's input ``r^j`` on ``r in [0, 1]``.
+    """
+    m = W.shape[1]
+    ns = s_out.shape[0]
+    for i in range(m):
+        w0, w1 = W[k, i], W[k + 1, i]
+        # w(t_k + h r) = c0 + c1 r + c2 r^2 + c3 r^3: cubic Hermite through values and
+        # slopes, or linear when no slopes are given (Wd empty).
+        c0 = w0
+        if Wd.shape[0] == 0:
+            c1 = w1 - w0
+            c2 = 0.0
+            c3 = 0.0
+        else:
+            v0, v1 = Wd[k, i], Wd[k + 1, i]
+            c1 = h * v0
+            c2 = 3.0 * (w1 - w0) - h * (2.0 * v0 + v1)
+            c3 = h * (v0 + v1) - 2.0 * (w1 - w0)
+        if c0 == 0.0 and c1 == 0.0 and c2 == 0.0 and c3 == 0.0:
+            continue  # the road is flat here (most of a bump run): nothing to add
+        for r in range(ns):
+            s_out[r] += GT[i, 0, r] * c0 + GT[i, 1, r] * c1 + GT[i, 2, r] * c2 + GT[i, 3, r] * c3
+
+
+@njit(cache=True)
+def run_lti(s0, n_steps, sub, h, PhiT, GT, W, Wd, out):
+    """Linear closed loop (passive, ideal): s_{k+1} = Phi s_k + road term. Stores every
+    ``sub`` steps into ``out`` (row 0 = s0)."""
+    s = s0.copy()
+    nxt = np.empty_like(s)
+    out[0, :] = s
+    for k in range(n_steps):
+        _matvec_t(PhiT, s, nxt)
+        _road_step(k, h, W, Wd, GT, nxt)
+        s[:] = nxt
+        if (k + 1) % sub == 0:
+            out[(k + 1) // sub, :] = s
+    return n_steps
+
+
+@njit(cache=True)
+def run_force_loop(
+    s, th, k_start, n_steps, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
+    m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
+):  # fmt: skip
+    """Valve-controlled closed loop from step ``k_start``; state ``s`` and the one-element
+    ``th`` are advanced in place. Returns the step index reached: ``n_steps`` when done, or
+    earlier when theta_hat drifted more than ``relin_tol`` (relative) from the theta_ref of
+    ``L`` (the caller re-forms the matrices and calls again). Outputs every ``sub`` steps:
+    state, theta_hat and the valve command at that state. ``counters[0]`` counts steps with a
+    saturated valve."""
+    ns = s.shape[0]
+    na = Gn1T.shape[0]
+    nu0 = np.zeros(na)
+    nu1 = np.zeros(na)
+    dnu = np.zeros(na)
+    u = np.zeros(m)
+    acc = np.zeros(3 * m)
+    a = np.empty(ns)
+    corr = np.empty(ns)
+    lo, hi = prm[P_TH_MIN], prm[P_TH_MAX]
+    th_ref = prm[P_TH_REF]
+    theta = th[0]
+    k = k_start
+    while k < n_steps:
+        t = t0 + k * h
+        d = disturbance_mean_scalar(t, t + h, prm[P_DAMP])
+        rate0, sat0 = _residual(d, s, theta, m, nxf, KT, prm, nu0, u, acc, True)
+        if k % sub == 0:
+            out_u[k // sub, :] = u
+        _matvec_t(PhiT, s, a)
+        _matvec_t(Gn1T, nu0, corr)
+        for r in range(ns):
+            a[r] += corr[r]
+        _road_step(k, h, W, Wd, GT, a)
+        th_a = _clip(theta + h * rate0, lo, hi)
+        rate1, sat1 = _residual(d, a, th_a, m, nxf, KT, prm, nu1, u, acc, False)
+        for c in range(na):
+            dnu[c] = nu1[c] - nu0[c]
+        _matvec_t(Gn2T, dnu, corr)
+        for r in range(ns):
+            s[r] = a[r] + corr[r]
+        theta = _clip(theta + 0.5 * h * (rate0 + rate1), lo, hi)
+        if sat0 or sat1:
+            counters[0] += 1
+        k += 1
+        if k % sub == 0:
+            out[k // sub, :] = s
+            out_th[k // sub] = theta
+            if abs(theta - th_ref) > relin_tol * th_ref:
+                break
+    th[0] = theta
+    if k == n_steps:  # the command at the final state
+        _residual(0.0, s, theta, m, nxf, KT, prm, nu0, u, acc, True)
+        out_u[k // sub, :] = u
+    return k
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) every kernel once; returns the seconds it took."""
+    import time
+
+    t0 = time.perf_counter()
+    ns, m = 3, 1
+    PhiT = np.eye(ns)
+    GT = np.zeros((m, 4, ns))
+    W = np.zeros((3, m))
+    out = np.zeros((3, ns))
+    run_lti(np.zeros(ns), 2, 1, 1e-3, PhiT, GT, W, W, out)
+    prm = np.zeros(N_PRM)
+    prm[[P_THETA1, P_A_D, P_KV_D, P_PS_D, P_A_P, P_KV_P, P_PS_P, P_TH_REF]] = 1.0
+    prm[P_XV_MAX] = math.inf
+    prm[P_TH_MIN], prm[P_TH_MAX] = 0.5, 2.0
+    GnT = np.zeros((m, ns))
+    run_force_loop(
+        np.zeros(ns), np.ones(1), 0, 2, 1, 0.0, 1e-3, PhiT, GT, GnT, GnT, W, W,
+        m, ns, np.zeros((ns, 3 * m)), prm, 1e-2, out, np.zeros(3), np.zeros((3, m)),
+        np.zeros(1, dtype=np.int64),
+    )  # fmt: skip
+    return time.perf_counter() - t0

@@ -1,0 +1,152 @@
+"""The one result type of a run, with the CSV column contract."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from ridelab.config import Config
+from ridelab.vehicles import Vehicle
+
+__all__ = ["CSV_COLUMNS", "SimResult"]
+
+CSV_COLUMNS = (
+    "t",
+    "z",
+    "theta",
+    "phi",
+    *(f"y{i}" for i in range(1, 5)),
+    *(f"s{i}" for i in range(1, 5)),
+    "z_dot",
+    "theta_dot",
+    "phi_dot",
+    "z_acc",
+    "theta_acc",
+    "phi_acc",
+    *(f"road{i}" for i in range(1, 5)),
+    *(f"f{i}" for i in range(1, 5)),
+    *(f"fa{i}" for i in range(1, 5)),
+    *(f"u{i}" for i in range(1, 5)),
+    "theta_hat",
+)
+"""Columns of ``timeseries.csv`` (contract). Columns that do not apply to a run are 0."""
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """Time histories of one simulation on the output grid, plus what produced them.
+
+    All arrays share the first axis ``t`` (s, shape ``(N,)``). SI units throughout.
+
+    Attributes
+    ----------
+    t : (N,) times (s).
+    x : (N, 2n) plant state ``[q; q_dot]`` (m, rad, m/s, rad/s), labels ``vehicle.state_labels``.
+    x_dot : (N, 2n) state derivative; its lower half holds the accelerations.
+    road : (N, m) road displacement under each wheel (m).
+    f : (N, m) actuator force (N), 0 for the passive car.
+    fa : (N, m) H-infinity virtual force ``H x`` (N), 0 where no design is used.
+    u : (N, m) valve opening (m), 0 where no valve is commanded.
+    theta_hat : (N,) estimate of theta1 (N/m^5), 0 where nothing is estimated.
+    vehicle : the simulated (plant) vehicle.
+    config : the plant configuration.
+    controller : controller name.
+    info : run facts: method, dt, n_steps, wall_s, compile_s, flow_saturated, n_saturated ...
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_dot: np.ndarray
+    road: np.ndarray
+    f: np.ndarray
+    fa: np.ndarray
+    u: np.ndarray
+    theta_hat: np.ndarray
+    vehicle: Vehicle
+    config: Config
+    controller: str
+    info: dict[str, Any] = field(default_factory=dict)
+
+    # -- views ---------------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        """Generalised coordinates (N, n)."""
+        return self.x[:, : self.vehicle.n_dof]
+
+    @property
+    def q_dot(self) -> np.ndarray:
+        return self.x[:, self.vehicle.n_dof :]
+
+    @property
+    def q_acc(self) -> np.ndarray:
+        return self.x_dot[:, self.vehicle.n_dof :]
+
+    @property
+    def body(self) -> np.ndarray:
+        """Body coordinates ``[z, theta, phi][:n_body]`` (N, n_body)."""
+        return self.x[:, : self.vehicle.n_body]
+
+    @property
+    def body_acc(self) -> np.ndarray:
+        return self.q_acc[:, : self.vehicle.n_body]
+
+    @property
+    def deflection(self) -> np.ndarray:
+        """Suspension spaces ``T q`` (N, m) (m)."""
+        return self.q @ self.vehicle.T.T
+
+    @property
+    def deflection_rate(self) -> np.ndarray:
+        return self.q_dot @ self.vehicle.T.T
+
+    @property
+    def tyre_deflection(self) -> np.ndarray:
+        """``y_i - yo_i`` (N, m) (m); the dynamic tyre load is ``k_t`` times this."""
+        return self.q[:, self.vehicle.n_body :] - self.road
+
+    @property
+    def e1(self) -> np.ndarray:
+        """Force tracking error ``f - fa`` (N, m) (N)."""
+        return self.f - self.fa
+
+    # -- contract outputs -------------------------------------------------------------
+    @cached_property
+    def columns(self) -> dict[str, np.ndarray]:
+        """The CSV columns of the contract, in order; absent ones are zeros."""
+        n = len(self.t)
+        zero = np.zeros(n)
+        car = self.vehicle
+        cols: dict[str, np.ndarray] = {"t": self.t}
+        body = dict(zip(car.body_labels, range(car.n_body), strict=True))
+        for name in ("z", "theta", "phi"):
+            cols[name] = self.x[:, body[name]] if name in body else zero
+        for i in range(4):
+            cols[f"y{i + 1}"] = self.q[:, car.n_body + i] if i < car.n_corners else zero
+        defl = self.deflection
+        for i in range(4):
+            cols[f"s{i + 1}"] = defl[:, i] if i < car.n_corners else zero
+        for suffix, arr in (("_dot", self.q_dot), ("_acc", self.q_acc)):
+            for name in ("z", "theta", "phi"):
+                cols[name + suffix] = arr[:, body[name]] if name in body else zero
+        for prefix, arr in (("road", self.road), ("f", self.f), ("fa", self.fa), ("u", self.u)):
+            for i in range(4):
+                cols[f"{prefix}{i + 1}"] = arr[:, i] if i < car.n_corners else zero
+        cols["theta_hat"] = self.theta_hat
+        assert tuple(cols) == CSV_COLUMNS
+        return cols
+
+    def to_frame(self):
+        """The contract columns as a pandas DataFrame."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns)
+
+    @cached_property
+    def metrics(self) -> dict[str, Any]:
+        """The ``metrics.json`` contract (plus extension keys), computed on first access."""
+        from ridelab.metrics import run_metrics
+
+        return run_metrics(self)
