@@ -15,6 +15,7 @@ from ridelab.config import Config, apply_overrides, load_config
 from ridelab.controllers import Controller, make_controller
 from ridelab.errors import SimulationError
 from ridelab.roads import Road, make_road
+from ridelab.simulation import _kernel as K
 from ridelab.simulation._engine import Raw, compile_seconds, run_fast, run_scipy
 from ridelab.simulation._result import SimResult
 from ridelab.vehicles import Vehicle, build_vehicle
@@ -190,6 +191,7 @@ def assemble(raw: Raw, car: Vehicle, plant_cfg: Config, ctrl: Controller, road: 
     if w is None:
         w = road.displacement(t)
     m = car.n_corners
+    n_dof = car.n_dof
     if ctrl.actuation == "valve":
         f, th = raw.f, raw.theta_hat
         if raw.xv is not None:
@@ -199,11 +201,24 @@ def assemble(raw: Raw, car: Vehicle, plant_cfg: Config, ctrl: Controller, road: 
         else:
             u = ctrl.command(t, x, f, th[:, None])[0]
     else:
-        f = ctrl.command(t, x, np.zeros((len(t), m)), np.zeros((len(t), 0)))[0]
         th = np.zeros(len(t))
         u = np.zeros((len(t), m))
-    # one product for all accelerations: [x f w] [Ap Bp Bw]^T
-    x_dot = np.hstack([x, f, w]) @ np.hstack([car.Ap, car.Bp, car.Bw]).T
+    H = getattr(ctrl, "H", np.zeros((0, car.n_states)))
+    fa = np.zeros((len(t), m))
+    acc = np.empty((len(t), n_dof))
+    zeros = np.zeros((len(t), m))
+    MT = np.ascontiguousarray(np.hstack([car.Ap, car.Bp, car.Bw])[n_dof:].T)
+    f_in = f if ctrl.actuation == "valve" else zeros
+    K.output_products(
+        np.ascontiguousarray(x), np.ascontiguousarray(f_in), np.ascontiguousarray(w), MT,
+        0, np.ascontiguousarray(H), acc, fa,
+    )  # fmt: skip
+    if ctrl.actuation == "force":
+        f = fa.copy()  # the ideal actuator applies the virtual force: add its effect
+        acc += f @ car.Bp[n_dof:].T
+    elif ctrl.actuation == "none":
+        f = zeros
+    x_dot = np.hstack([x[:, n_dof:], acc])
     info = {
         "n_steps": raw.n_steps,
         "n_saturated": raw.n_saturated,
@@ -217,7 +232,7 @@ def assemble(raw: Raw, car: Vehicle, plant_cfg: Config, ctrl: Controller, road: 
         x_dot=x_dot,
         road=w,
         f=f,
-        fa=ctrl.virtual_force(x),
+        fa=fa,
         u=u,
         theta_hat=th,
         vehicle=car,

@@ -39,7 +39,7 @@ P_MATCHED = 17  # 1: design and plant valve identical, no lag, no travel limit
 N_PRM = 18
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u):
     """Actuator residual nu (written in place) and theta_hat rate; returns (rate, saturated).
 
@@ -95,12 +95,12 @@ def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u):
     return rate, saturated
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _clip(th, lo, hi):
     return min(max(th, lo), hi)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _matvec_t(AT, v, out):
     """out = A v for A given transposed (AT = A^T, C order): axpys over contiguous rows,
     which vectorise without reassociating any sum."""
@@ -112,7 +112,7 @@ def _matvec_t(AT, v, out):
                 out[r] += AT[c, r] * vc
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _road_step(k, h, W, Wd, GT, s_out):
     """Add the exact response to the road on step k to s_out (in place).
 
@@ -141,7 +141,7 @@ def _road_step(k, h, W, Wd, GT, s_out):
             s_out[r] += GT[i, 0, r] * c0 + GT[i, 1, r] * c1 + GT[i, 2, r] * c2 + GT[i, 3, r] * c3
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run_lti(s0, n_steps, sub, h, PhiT, GT, W, Wd, out):
     """Linear closed loop (passive, ideal): s_{k+1} = Phi s_k + road term. Stores every
     ``sub`` steps into ``out`` (row 0 = s0)."""
@@ -157,7 +157,7 @@ def run_lti(s0, n_steps, sub, h, PhiT, GT, W, Wd, out):
     return n_steps
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run_force_loop(
     s, th, k_start, n_steps, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
     m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
@@ -215,6 +215,38 @@ def run_force_loop(
     return k
 
 
+@njit(cache=True, nogil=True)
+def output_products(x, f, w, MT, n_skip, H, out_acc, out_fa):
+    """Per output row: ``out_acc = ([x f w] @ MT)`` for the acceleration rows and
+    ``out_fa = x @ H^T``. ``MT`` is ``[Ap Bp Bw]^T`` restricted to the acceleration columns
+    (the velocity rows of x_dot are copies of the state); ``H`` may have zero rows.
+
+    A plain loop instead of BLAS: these products are small and strided, where a threaded
+    BLAS spends more time waking threads than computing.
+    """
+    n, nx = x.shape
+    m = f.shape[1]
+    na = MT.shape[1]
+    nh = H.shape[0]
+    for k in range(n):
+        for j in range(na):
+            out_acc[k, j] = 0.0
+        for c in range(nx):
+            xc = x[k, c]
+            for j in range(na):
+                out_acc[k, j] += MT[c, j] * xc
+        for c in range(m):
+            fc = f[k, c]
+            wc = w[k, c]
+            for j in range(na):
+                out_acc[k, j] += MT[nx + c, j] * fc + MT[nx + m + c, j] * wc
+        for i in range(nh):
+            acc = 0.0
+            for c in range(nx):
+                acc += H[i, c] * x[k, c]
+            out_fa[k, i] = acc
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel once; returns the seconds it took."""
     import time
@@ -236,4 +268,6 @@ def warm_up() -> float:
         m, ns, np.zeros((ns, 3 * m)), prm, 1e-2, out, np.zeros(3), np.zeros((3, m)),
         np.zeros(1, dtype=np.int64),
     )  # fmt: skip
+    x = np.zeros((2, 2))
+    output_products(x, x, x, np.zeros((6, 1)), 1, np.zeros((2, 2)), np.zeros((2, 1)), x)
     return time.perf_counter() - t0

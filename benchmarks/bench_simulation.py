@@ -1,0 +1,119 @@
+"""Benchmark of the simulation engine (issue 5 targets), with the references measured in the
+same run on the same machine.
+
+Run from the repository root::
+
+    python benchmarks/bench_simulation.py            # full set (about a minute)
+    python benchmarks/bench_simulation.py --quick    # fewer repeats
+
+Reports medians after warm-up:
+- a 5 s ARC bump run (full car, 1 kHz output) against the scipy reference path (LSODA,
+  rtol 1e-8, the same model) and the largest deviation between them (fraction of each
+  column's peak); targets: <= 10 ms, >= 200x faster, deviation <= 1e-6;
+- a 10 s random-road ARC run; target <= 20 ms;
+- batch throughput of 10 s random-road ARC runs on all cores (threads over the nogil
+  kernels; each run generates its own seeded road); target >= 200 runs/s on 2 cores;
+- the arithmetic floor: flops per step x steps at the peak rate of one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+import ridelab
+from ridelab.controllers import make_controller
+from ridelab.simulation import CSV_COLUMNS
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _worst(a, b) -> float:
+    out = 0.0
+    for name in CSV_COLUMNS:
+        peak = np.max(np.abs(b.columns[name]))
+        if peak > 0:
+            out = max(out, float(np.max(np.abs(a.columns[name] - b.columns[name])) / peak))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    reps = 10 if args.quick else 50
+    cfg = ridelab.load_config("sun2013")
+    car = ridelab.build_vehicle(cfg)
+    arc = make_controller("arc", cfg)  # design solved or loaded once, outside the timing
+    compile_s = ridelab.simulate(cfg, arc, "bump", t_end=0.01).info["compile_s"]
+
+    fast_bump = _median_time(lambda: ridelab.simulate(cfg, arc, "bump", t_end=5.0), reps)
+    scipy_bump = _median_time(
+        lambda: ridelab.simulate(cfg, arc, "bump", t_end=5.0, method="scipy", rtol=1e-8),
+        2 if args.quick else 5,
+    )
+    dev = _worst(
+        ridelab.simulate(cfg, arc, "bump", t_end=5.0),
+        ridelab.simulate(cfg, arc, "bump", t_end=5.0, method="scipy", rtol=1e-8),
+    )
+    dev_tight = _worst(
+        ridelab.simulate(cfg, arc, "bump", t_end=5.0),
+        ridelab.simulate(cfg, arc, "bump", t_end=5.0, method="scipy", rtol=1e-11),
+    )
+
+    def random_run(seed: int):
+        road = ridelab.make_road("random", car, t_end=10.0, dt=1e-3, seed=seed)
+        return ridelab.simulate(cfg, arc, road, t_end=10.0)
+
+    fast_random = _median_time(lambda: random_run(1), reps)
+
+    workers = os.cpu_count() or 1
+    n_batch = 200 if args.quick else 1000
+    with ThreadPoolExecutor(workers) as pool:
+        list(pool.map(random_run, range(2 * workers)))  # warm-up
+        rates = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            list(pool.map(random_run, range(n_batch)))
+            rates.append(n_batch / (time.perf_counter() - t0))
+    single = 1.0 / fast_random
+
+    # arithmetic floor: multiply-adds per step of the ARC kernel (ns = 18 states, m = 4):
+    # e^{hL} s (ns^2), road term (4 m ns), two residuals (2 nxf 3m), two phi products (2 ns m)
+    ns, m, nxf = 18, 4, 18
+    fma = ns * ns + 4 * m * ns + 2 * nxf * 3 * m + 2 * ns * m
+    peak_fma_per_s = 2.6e9 * 16  # 2.6 GHz, two AVX-512 FMA ports x 8 doubles
+    floor_bump = fma * 5000 / peak_fma_per_s
+
+    print(f"numba first-call compile / cache load: {compile_s:.2f} s (not in the timings)")
+    print(f"{'measurement':48s} {'median':>12s} {'target':>14s}")
+    print(f"{'5 s ARC bump, fast engine':48s} {fast_bump * 1e3:10.2f} ms {'<= 10 ms':>14s}")
+    print(f"{'5 s ARC bump, scipy LSODA rtol 1e-8':48s} {scipy_bump * 1e3:10.1f} ms")
+    print(f"{'  speed-up':48s} {scipy_bump / fast_bump:11.0f}x {'>= 200x':>14s}")
+    print(f"{'  max deviation vs LSODA 1e-8 (of peak)':48s} {dev:12.2e} {'<= 1e-6':>14s}")
+    print(f"{'  max deviation vs LSODA 1e-11 (of peak)':48s} {dev_tight:12.2e}")
+    print(
+        f"{'10 s random-road ARC run (incl. road)':48s} {fast_random * 1e3:10.2f} ms {'<= 20 ms':>14s}"
+    )
+    print(f"{'batch, 10 s random-road ARC, ' + str(workers) + ' threads':48s} "
+          f"{statistics.median(rates):8.0f} runs/s {'>= 200 runs/s':>14s}")  # fmt: skip
+    print(f"{'  single-thread rate':48s} {single:8.0f} runs/s")
+    print(f"{'arithmetic floor of the 5 s bump kernel':48s} {floor_bump * 1e3:10.3f} ms "
+          f"({fma} FMA/step at {peak_fma_per_s / 1e9:.0f} GFMA/s)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,49 @@
+"""The public API surface: explicit sorted __all__, lazy imports, docstring examples."""
+
+from __future__ import annotations
+
+import doctest
+import subprocess
+import sys
+
+import pytest
+
+import ridelab
+
+
+def test_all_is_sorted_and_resolvable():
+    assert ridelab.__all__ == sorted(ridelab.__all__)
+    for name in ridelab.__all__:
+        assert getattr(ridelab, name) is not None, name
+    assert set(dir(ridelab)) == set(ridelab.__all__)
+    with pytest.raises(AttributeError):
+        ridelab.not_a_name  # noqa: B018
+
+
+def test_import_is_light():
+    code = (
+        "import sys, ridelab, ridelab.cli; "
+        "heavy = [m for m in ('numba', 'matplotlib', 'cvxpy', 'dask', 'pandas', 'scipy') "
+        "if m in sys.modules]; print(heavy)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "ridelab",
+        "ridelab.config._loader",
+        "ridelab.vehicles._model",
+        "ridelab.roads._bump",
+        "ridelab.actuators._hydraulic",
+        "ridelab.simulation._api",
+    ],  # fmt: skip
+)
+def test_docstring_examples_run(module):
+    import importlib
+
+    mod = importlib.import_module(module)
+    failures, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+    assert failures == 0

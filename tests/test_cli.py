@@ -1,0 +1,113 @@
+"""The command line: contract files, exit codes, one-line errors, nothing half-written."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ridelab.cli import main
+from ridelab.simulation import CSV_COLUMNS
+
+CONTRACT_KEYS = {"rms", "peak", "suspension", "actuator", "theta_hat", "sim"}
+BODY_KEYS = {"z", "theta", "phi", "z_acc", "theta_acc", "phi_acc"}
+
+
+def test_simulate_passive_bump_writes_contract_files(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", "--controller", "passive", "--road", "bump", "--t-end", "5",
+                 "--out", str(out)]) == 0  # fmt: skip
+    frame = pd.read_csv(out / "timeseries.csv")
+    assert tuple(frame.columns) == CSV_COLUMNS
+    np.testing.assert_allclose(frame["t"], np.linspace(0, 5, 5001), atol=1e-12)
+    assert np.all(frame[["f1", "fa1", "u1", "theta_hat"]].to_numpy() == 0)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert CONTRACT_KEYS <= set(metrics)
+    assert set(metrics["rms"]) == set(metrics["peak"]) == BODY_KEYS
+    assert len(metrics["suspension"]["peak"]) == 4 and metrics["suspension"]["limit"] == 0.1
+    assert metrics["sim"]["method"] == "fast" and metrics["sim"]["n_steps"] == 5000
+    # the CSV holds the same numbers the metrics were computed from
+    assert np.max(np.abs(frame["z"])) == pytest.approx(metrics["peak"]["z"], rel=1e-9)
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_simulate_json_prints_metrics(capsys):
+    assert main(["simulate", "--controller", "arc", "--t-end", "2", "--json",
+                 "--plant-set", "vehicle.M=1300"]) == 0  # fmt: skip
+    metrics = json.loads(capsys.readouterr().out)
+    assert CONTRACT_KEYS <= set(metrics)
+    assert metrics["theta_hat"]["initial"] == pytest.approx(1.675e12)
+
+
+def test_design_json_contract(capsys):
+    assert main(["design", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("status", "certified", "gamma", "closed_loop_hinf", "max_real_eig",
+                "force_limit", "disturbance", "solver", "solve_time_s", "H", "P"):  # fmt: skip
+        assert key in data
+    assert data["certified"] is True and np.array(data["H"]).shape == (4, 14)
+    assert data["closed_loop_hinf"] <= data["gamma"]
+
+
+def _exit_code(argv) -> int:
+    """main()'s return value, or argparse's SystemExit code for usage errors."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["simulate", "--set", "vehicle.mass=3"], "unknown key vehicle.mass"),
+        (["simulate", "--set", "vehicle.M=abc"], "vehicle.M must be a number"),
+        (["simulate", "--set", "vehicle.M=-5"], "vehicle.M must be > 0 (kg), got -5"),
+        (["simulate", "--set", "vehicle.M=nan"], "vehicle.M must be finite"),
+        (["simulate", "--set", "vehicle.k_t=[1, 2, 3]"], "must have 4 entries"),
+        (["simulate", "--plant-set", "vehicle.Iy=inf"], "vehicle.Iy must be finite"),
+        (["simulate", "--config", "sun2031"], "unknown preset 'sun2031'"),
+        (["simulate", "--t-end", "-1"], "t_end must be a finite number > 0"),
+        (["simulate", "--controller", "lqr"], "invalid choice: 'lqr'"),
+        (["simulate", "--road", "cobbles"], "unknown road 'cobbles'"),
+        (["simulate", "--controller", "arc", "--output-dt", "0.01", "--t-end", "1"], "needs dt <="),
+        (["simulate", "--set", "broken"], "SECTION.KEY=VALUE"),
+        (["bogus"], "invalid choice: 'bogus'"),
+    ],
+)
+def test_bad_input_exit_code_2_one_line(argv, fragment, capsys):
+    assert _exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert fragment in err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_unreadable_toml_and_nothing_written(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vehicle\n")
+    out = tmp_path / "never"
+    assert main(["simulate", "--config", str(bad), "--out", str(out)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_out_is_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["simulate", "--t-end", "1", "--out", str(f)]) == 2
+    assert "not a directory" in capsys.readouterr().err
+    assert f.read_text() == "x"
+
+
+def test_console_script_exit_code_and_no_traceback():
+    proc = subprocess.run(
+        [sys.executable, "-m", "ridelab.cli", "simulate", "--set", "vehicle.M=0"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "ridelab: error: vehicle.M must be > 0 (kg), got 0"
