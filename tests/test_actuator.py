@@ -93,7 +93,9 @@ def test_spool_limit_clips_command():
 def test_disturbance_is_paper_square_wave():
     t = np.array([0.0, 0.49, 0.51, 1.2, 1.6, 2.4, 2.6])
     np.testing.assert_array_equal(disturbance(t, 1.0), [1, 1, -1, -1, 1, 1, -1])
-    assert all(disturbance_scalar(ti, 2.0) == di for ti, di in zip(t, disturbance(t, 2.0)))
+    assert all(
+        disturbance_scalar(ti, 2.0) == di for ti, di in zip(t, disturbance(t, 2.0), strict=True)
+    )
     # the step mean is exact across a switch: 0.4 s of +1 then 0.1 s of -1
     assert disturbance_mean_scalar(0.1, 0.6, 1.0) == pytest.approx((0.4 - 0.1) / 0.5)
     assert disturbance_mean_scalar(0.0, 2.0, 1.0) == pytest.approx(0.0, abs=1e-15)

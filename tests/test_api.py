@@ -39,7 +39,7 @@ def test_import_is_light():
         "ridelab.roads._bump",
         "ridelab.actuators._hydraulic",
         "ridelab.simulation._api",
-    ],  # fmt: skip
+    ],
 )
 def test_docstring_examples_run(module):
     import importlib

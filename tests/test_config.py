@@ -124,5 +124,5 @@ def test_partial_file_takes_defaults(tmp_path):
 
 
 def test_parse_override_needs_equals():
-    with pytest.raises(ConfigError, match="SECTION.KEY=VALUE"):
+    with pytest.raises(ConfigError, match=r"SECTION\.KEY=VALUE"):
         parse_override("vehicle.M")

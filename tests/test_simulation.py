@@ -3,6 +3,8 @@ properties (spec Sec. 3; paper eqs. 8-14)."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import scipy.integrate
@@ -41,7 +43,7 @@ def test_passive_bump_against_solve_ivp_of_the_linear_system(sun2013):
     # split at the bump's kinks so LSODA never steps across one
     edges = [0.0, *road.breakpoints, 5.0]
     ref, x = np.empty_like(res.x), np.zeros(14)
-    for ta, tb in zip(edges[:-1], edges[1:], strict=True):
+    for ta, tb in itertools.pairwise(edges):
         sel = np.nonzero((res.t >= ta) & (res.t <= tb))[0]
         t_eval = np.unique(np.r_[res.t[sel], tb])
         sol = scipy.integrate.solve_ivp(
@@ -266,9 +268,9 @@ def test_step_too_large_is_refused_with_the_limit(design):
 
 
 def test_ideal_actuator_plant_needs_ideal_controller(design):
-    with pytest.raises(SimulationError, match="actuator.kind is 'ideal'"):
+    with pytest.raises(SimulationError, match=r"actuator\.kind is 'ideal'"):
         simulate("sun2013", "arc", "bump", t_end=1.0, design=design,
                  plant={"actuator.kind": "ideal"})  # fmt: skip
-    with pytest.raises(ConfigError, match="needs actuator.kind = electrohydraulic"):
+    with pytest.raises(ConfigError, match=r"needs actuator\.kind = electrohydraulic"):
         make_controller("arc", load_config("sun2013", overrides={"actuator.kind": "ideal"}),
                         design=design)  # fmt: skip

@@ -90,7 +90,6 @@ def test_energy_never_increases_without_road(car):
 
 
 def _energy_hessian(car):
-    n = car.n_dof
     K = car.T.T @ np.diag(car.params.k_s) @ car.T
     K[car.n_body :, car.n_body :] += np.diag(car.params.k_t)
     return scipy.linalg.block_diag(K, car.E)
@@ -101,7 +100,8 @@ def test_quarter_car_against_textbook_equations():
     car = build_vehicle(cfg)
     ms, mu = cfg.vehicle.M, cfg.vehicle.m_u[0]
     ks, bs, kt = cfg.vehicle.k_s[0], cfg.vehicle.b_s[0], cfg.vehicle.k_t[0]
-    # ms z'' = -ks (z - y) - bs (z' - y') + f ;  mu y'' = ks (z - y) + bs (z' - y') - kt (y - yo) - f
+    # ms z'' = -ks (z - y) - bs (z' - y') + f
+    # mu y'' = ks (z - y) + bs (z' - y') - kt (y - yo) - f
     A = np.array(
         [
             [0, 0, 1, 0],

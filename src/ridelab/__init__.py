@@ -7,8 +7,8 @@ force loop.
 >>> import ridelab
 >>> cfg = ridelab.load_config("sun2013")
 >>> res = ridelab.simulate(cfg, "passive", "bump", t_end=2.0)
->>> sorted(res.metrics)[:3]
-['actuator', 'peak', 'rms']
+>>> res.metrics["peak"]["z"] > 0
+True
 
 Names are imported lazily, so ``import ridelab`` and ``ridelab --help`` stay fast (numba,
 cvxpy and matplotlib load only when first needed).

@@ -204,7 +204,7 @@ class DesignParams:
 
     force_limit: float | None = field(default=2000.0, metadata=_num("N", optional=True))
     disturbance: str = field(default="lumped", metadata=_choice("lumped", "road"))
-    control_penalty: float | None = field(default=None, metadata=_num("1/N", optional=True))
+    control_penalty: float | None = field(default=None, metadata=_num("m/N", optional=True))
     gamma_relax: float = field(default=0.0, metadata=_num("-", "nonneg"))
 
     def __post_init__(self) -> None:

@@ -1,0 +1,27 @@
+"""H-infinity virtual-force synthesis by LMIs (spec Sec. 2, paper Lemma 1), certified.
+
+:func:`design_hinf` solves the linearised LMIs (5)-(6) with the actuator-force constraint that
+makes them well posed, in scaled coordinates, and checks the result by methods that do not use
+the LMI (:mod:`ridelab.synthesis._certify`). :func:`load_or_design` does the same through a disk
+cache (:class:`DesignCache`). cvxpy and scipy are imported only when a design is solved.
+"""
+
+from ridelab.synthesis._api import design_hinf, load_or_design
+from ridelab.synthesis._cache import DesignCache, default_cache_dir
+from ridelab.synthesis._certify import frequency_sweep_peak, hinf_norm
+from ridelab.synthesis._design import JSON_CONTRACT_KEYS, Design
+from ridelab.synthesis._request import FROM_CONFIG
+from ridelab.synthesis._scaling import Scaling
+
+__all__ = [
+    "FROM_CONFIG",
+    "JSON_CONTRACT_KEYS",
+    "Design",
+    "DesignCache",
+    "Scaling",
+    "default_cache_dir",
+    "design_hinf",
+    "frequency_sweep_peak",
+    "hinf_norm",
+    "load_or_design",
+]

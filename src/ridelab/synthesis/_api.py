@@ -1,0 +1,225 @@
+"""The entry points: :func:`design_hinf` (solve and certify) and :func:`load_or_design` (cached)."""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+
+from ridelab.config import Config
+from ridelab.errors import DesignError
+from ridelab.synthesis._cache import DesignCache
+from ridelab.synthesis._certify import certify
+from ridelab.synthesis._design import Design
+from ridelab.synthesis._lmi import LMI_MARGIN, solve_lmi
+from ridelab.synthesis._request import FROM_CONFIG, DesignRequest, FromConfig, make_request
+from ridelab.synthesis._scaling import make_scaling
+
+__all__ = ["design_hinf", "load_or_design"]
+
+
+def design_hinf(
+    config: Config,
+    *,
+    force_limit: float | FromConfig | None = FROM_CONFIG,
+    disturbance: str | FromConfig = FROM_CONFIG,
+    sigma: float | FromConfig = FROM_CONFIG,
+    y_max: float | FromConfig | None = FROM_CONFIG,
+    control_penalty: float | FromConfig | None = FROM_CONFIG,
+    gamma_relax: float | FromConfig = FROM_CONFIG,
+    solver: str = "CLARABEL",
+    scaling: str = "auto",
+    allow_uncertified: bool = False,
+) -> Design:
+    """Solve the H-infinity virtual-force LMIs of spec Sec. 2 and certify the result.
+
+    Arguments left at :data:`FROM_CONFIG` come from ``config``; an explicit ``None`` switches a
+    constraint off.
+
+    Parameters
+    ----------
+    config : Config
+        Only ``vehicle`` (through its model matrices), ``controller.sigma`` and ``design`` are
+        used.
+    force_limit : float or None
+        Actuator-force limit per actuator (N); default ``config.design.force_limit``. ``None``
+        solves the paper's unbounded problem, which is never certified without a control
+        penalty.
+    disturbance : {"lumped", "road"}
+        ``lumped``: identity input, the paper's choice; ``road``: input matrix Bw (per metre of
+        road). Default ``config.design.disturbance``.
+    sigma : float
+        Disturbance-energy level of the constraint LMIs (-); default ``config.controller.sigma``.
+    y_max : float or None
+        Suspension-space limit of the constraints (6) (m); default ``config.vehicle.y_max``;
+        ``None`` switches (6) off.
+    control_penalty : float or None
+        rho in the performance output z = [C1 x; rho F] (1/N); default
+        ``config.design.control_penalty``.
+    gamma_relax : float
+        delta >= 0: after min gamma, re-solve at gamma = (1 + delta) gamma_min minimising the
+        guaranteed peak force; 0 = off. Default ``config.design.gamma_relax``.
+    solver : str
+        ``"CLARABEL"`` (interior point, via cvxpy).
+    scaling : {"auto", "model", "balance", "none"}
+        Coordinates of the solve (:mod:`ridelab.synthesis._scaling`); the result is SI anyway.
+    allow_uncertified : bool
+        Return a design that failed certification (``certified=False``) instead of raising.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    ConfigError
+        Invalid argument (negative sigma, zero y_max, unknown disturbance, ...).
+    DesignError
+        Infeasible problem (naming the constraint set), a model no gain can stabilise, a
+        solver failure, or a design that is not certified (unless ``allow_uncertified``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> d = design_hinf(load_config("sun2013-quarter"))
+    >>> d.certified, d.H.shape, d.closed_loop_hinf <= d.gamma
+    (True, (1, 4), True)
+    """
+    request = make_request(
+        config,
+        force_limit=force_limit,
+        disturbance=disturbance,
+        sigma=sigma,
+        y_max=y_max,
+        control_penalty=control_penalty,
+        gamma_relax=gamma_relax,
+        solver=solver,
+        scaling=scaling,
+    )
+    return _enforce(_solve_and_certify(request), allow_uncertified)
+
+
+def load_or_design(
+    config: Config,
+    *,
+    use_cache: bool = True,
+    cache_dir: str | os.PathLike[str] | None = None,
+    force_limit: float | FromConfig | None = FROM_CONFIG,
+    disturbance: str | FromConfig = FROM_CONFIG,
+    sigma: float | FromConfig = FROM_CONFIG,
+    y_max: float | FromConfig | None = FROM_CONFIG,
+    control_penalty: float | FromConfig | None = FROM_CONFIG,
+    gamma_relax: float | FromConfig = FROM_CONFIG,
+    solver: str = "CLARABEL",
+    scaling: str = "auto",
+    allow_uncertified: bool = False,
+) -> Design:
+    """:func:`design_hinf` through the disk cache.
+
+    The design arguments are those of :func:`design_hinf` (named explicitly, so a misspelt
+    one is an error rather than silently ignored).
+
+    Parameters
+    ----------
+    use_cache : bool
+        False forces a solve (``--no-cache``); the result is still written to the cache.
+    cache_dir : path-like, optional
+        Cache directory; default ``$RIDELAB_CACHE_DIR`` or ``~/.cache/ridelab/designs``.
+
+    Returns
+    -------
+    Design
+        With ``from_cache=True`` when it was loaded rather than solved. A cached entry keeps
+        its certificate and original ``solve_time_s``; uncertified entries are subject to
+        ``allow_uncertified`` exactly like fresh ones.
+    """
+    request = make_request(
+        config,
+        force_limit=force_limit,
+        disturbance=disturbance,
+        sigma=sigma,
+        y_max=y_max,
+        control_penalty=control_penalty,
+        gamma_relax=gamma_relax,
+        solver=solver,
+        scaling=scaling,
+    )
+    cache = DesignCache(cache_dir)
+    if use_cache:
+        cached = cache.load(request.key, request.Ap, request.Bp)
+        if cached is not None:
+            return _enforce(cached, allow_uncertified)
+    design = _solve_and_certify(request)
+    try:
+        cache.save(design)
+    except OSError as exc:
+        # The design itself is fine; not being able to cache it must not fail the run.
+        warnings.warn(
+            f"could not write the design cache in {cache.directory}: {exc}; set "
+            "RIDELAB_CACHE_DIR to a writable directory",
+            UserWarning,
+            stacklevel=2,
+        )
+    return _enforce(design, allow_uncertified)
+
+
+def _solve_and_certify(request: DesignRequest) -> Design:
+    scaling = make_scaling(request)
+    sol = solve_lmi(request, scaling)
+    t0 = time.perf_counter()
+    cert = certify(
+        request,
+        scaling,
+        X=sol.X,
+        Y=sol.Y,
+        H=sol.H,
+        P=sol.P,
+        X_scaled=sol.X_scaled,
+        gamma=sol.gamma,
+        status=sol.status,
+    )
+    certify_time = time.perf_counter() - t0
+    return Design(
+        H=sol.H,
+        P=sol.P,
+        X=sol.X,
+        gamma=sol.gamma,
+        gamma_min=sol.gamma_min,
+        closed_loop_hinf=cert.closed_loop_hinf,
+        hinf_method=cert.hinf_method,
+        hinf_peak_frequency=cert.hinf_peak_frequency,
+        max_real_eig=cert.max_real_eig,
+        status=sol.status,
+        certified=cert.certified,
+        failures=cert.failures,
+        solver=request.solver,
+        solve_time_s=sol.solve_time_s,
+        certify_time_s=certify_time,
+        force_limit=request.force_limit,
+        disturbance=request.disturbance,
+        sigma=request.sigma,
+        y_max=request.y_max,
+        control_penalty=request.control_penalty,
+        gamma_relax=request.gamma_relax,
+        scaling=scaling,
+        lmi_margin=LMI_MARGIN,
+        lmi_residuals=cert.lmi_residuals,
+        space_margins=cert.space_margins,
+        force_margins=cert.force_margins,
+        cond_X=cert.cond_X,
+        cond_X_scaled=cert.cond_X_scaled,
+        gain_norm=cert.gain_norm,
+        key=request.key,
+        model=request.model,
+        state_labels=request.state_labels,
+    )
+
+
+def _enforce(design: Design, allow_uncertified: bool) -> Design:
+    if design.certified or allow_uncertified:
+        return design
+    reasons = "; ".join(design.failures)
+    raise DesignError(
+        f"the design is not certified: {reasons}. Pass allow_uncertified=True to get it "
+        "anyway, flagged certified=False"
+    )
