@@ -21,6 +21,7 @@ from scipy.signal import csd, welch
 
 from ridelab.config import load_config
 from ridelab.errors import ConfigError, RoadError
+from ridelab.reporting import write_road
 from ridelab.roads import (
     ISO8608_BAND,
     ISO8608_CLASSES,
@@ -41,7 +42,6 @@ from ridelab.roads import (
     make_road,
     profile_psd,
     road_from_options,
-    write_road,
 )
 from ridelab.roads._iso8608 import log_band_average
 from ridelab.vehicles import build_vehicle

@@ -141,7 +141,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 
 def _cmd_road(args: argparse.Namespace) -> int:
-    from ridelab.roads import write_road
+    from ridelab.reporting import write_road
     from ridelab.vehicles import build_vehicle
 
     config, _ = _load(args)
