@@ -151,6 +151,47 @@ def _cmd_road(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress_bar(desc: str):
+    """A tqdm bar on stderr driven by ``callback(done, total, label)``; (callback, close)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, desc=desc, unit="run", file=sys.stderr, leave=True, dynamic_ncols=True)
+
+    def callback(done: int, total: int, label: str = "") -> None:
+        if bar.total != total:
+            bar.total = total
+        bar.n = done
+        if label:
+            bar.set_postfix_str(label, refresh=False)
+        bar.refresh()
+
+    return callback, bar.close
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import time
+
+    from ridelab.experiments import Scenario, reproduce_sun2013
+    from ridelab.reporting.sun2013_report import write_reproduction
+
+    t0 = time.perf_counter()
+    config, _ = _load(args)
+    scenario = (
+        Scenario(t_bump=2.0, t_random=2.0, seeds=(1, 2), masses=(1100.0, 1300.0), n_theta=3)
+        if args.quick
+        else Scenario()
+    )
+    callback, close = _progress_bar("reproduce")
+    try:
+        rep = reproduce_sun2013(config, scenario, progress=callback, use_cache=not args.no_cache)
+    finally:
+        close()
+    written = write_reproduction(rep, args.out)
+    print(f"wrote {len(written)} files to {args.out} in {time.perf_counter() - t0:.1f} s")
+    print(f"report: {args.out}/report.md (and report.html)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="ridelab",
@@ -172,6 +213,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     _add_config_options(p, plant=True)
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "reproduce", help="run the paper's experiments: Figs. 3-5, Table I, extensions, report"
+    )
+    p.add_argument("--out", metavar="DIR", default="results", help="output folder (results)")
+    p.add_argument("--quick", action="store_true", help="a shortened scenario (seconds)")
+    _add_config_options(p)
+    p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("design", help="solve (or load) the H-infinity virtual-force design")
     p.add_argument("--disturbance", choices=("lumped", "road"), help="LMI disturbance input")

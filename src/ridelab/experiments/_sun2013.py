@@ -1,0 +1,236 @@
+"""The experiments of Sun, Gao & Yao (2013), Sec. IV, and the extensions a reader asks for
+next. This module only runs simulations and tabulates numbers; figures and the report are
+in :mod:`ridelab.reporting`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ridelab.config import Config, apply_overrides
+from ridelab.controllers import make_controller
+from ridelab.errors import SimulationError
+from ridelab.roads import make_road
+from ridelab.simulation import SimResult, simulate
+from ridelab.vehicles import build_vehicle
+
+__all__ = ["SYSTEMS", "Reproduction", "Scenario", "reproduce_sun2013", "theta1_overrides"]
+
+SYSTEMS = ("passive", "backstepping", "arc")
+"""The three systems the paper compares (Figs. 3-4, Table I)."""
+
+TABLE_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What to run. The defaults are the full reproduction; tests use a shortened one.
+
+    Attributes
+    ----------
+    t_bump : length of the bump runs (s); the paper's figures show 0-5 s.
+    t_random : length of the random-road runs for Table I (s).
+    seeds : road seeds; Table I uses the first, the robustness table all of them.
+    masses : plant body masses of the Fig. 5 study (kg); the design stays at the config's M.
+    theta1 : true theta1 values of the mismatch study (N/m^5); default 9 points spanning
+        [theta_min, theta_max] of the config.
+    road_method : generator of the random road (the paper's: white-velocity).
+    """
+
+    t_bump: float = 5.0
+    t_random: float = 10.0
+    seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
+    masses: tuple[float, ...] = (1100.0, 1200.0, 1300.0)
+    theta1: tuple[float, ...] | None = None
+    road_method: str = "white-velocity"
+    n_theta: int = 9
+
+
+@dataclass
+class Reproduction:
+    """Everything ``reproduce`` computed: runs by name, tables (pandas), design facts."""
+
+    config: Config
+    scenario: Scenario
+    design: Any
+    bump: dict[str, SimResult]
+    mass: dict[float, SimResult]
+    adaptation: dict[str, SimResult]
+    random: dict[str, SimResult]
+    table1: Any
+    table1_seeds: Any
+    mismatch: Any
+    comfort: Any = None
+    timings: dict[str, float] = field(default_factory=dict)
+    n_runs: int = 0
+
+
+def theta1_overrides(config: Config, theta1: float) -> dict[str, float]:
+    """Plant overrides for a true theta1 = 4 beta_e / V_t at a fixed valve.
+
+    The valve constant kv = mu / alpha does not depend on the bulk modulus, so mu scales
+    with alpha (spec Sec. 1).
+    """
+    kv = config.actuator.kv
+    return {"actuator.alpha": float(theta1), "actuator.mu": float(theta1) * kv}
+
+
+def _improvement(value: float, passive: float) -> float:
+    """Per cent reduction relative to passive (positive = better than passive)."""
+    return 100.0 * (1.0 - value / passive) if passive else float("nan")
+
+
+def _table1(runs: dict[str, SimResult]):
+    import pandas as pd
+
+    rows = []
+    passive = runs["passive"].metrics["rms"]
+    for name in SYSTEMS:
+        rms = runs[name].metrics["rms"]
+        row = {"system": name}
+        for key in TABLE_KEYS:
+            row[f"rms_{key}"] = rms[key]
+            if name != "passive":
+                row[f"improvement_{key}_pct"] = _improvement(rms[key], passive[key])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def reproduce_sun2013(
+    config: Config,
+    scenario: Scenario = Scenario(),
+    *,
+    progress: Callable[[int, int, str], None] | None = None,
+    use_cache: bool = True,
+) -> Reproduction:
+    """Run every experiment of the reproduction.
+
+    Parameters
+    ----------
+    config
+        The design model and nominal plant (normally the ``sun2013`` preset).
+    scenario
+        Lengths, seeds and study grids.
+    progress
+        Called as ``progress(done, total, label)`` after each run (the CLI draws a bar).
+    use_cache
+        Whether the H-infinity design may come from the disk cache.
+    """
+    import pandas as pd
+
+    from ridelab.synthesis import load_or_design
+
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    design = load_or_design(config, use_cache=use_cache)
+    timings["design_s"] = time.perf_counter() - t0
+    car = build_vehicle(config)
+    ctrl = {name: make_controller(name, config, design=design) for name in SYSTEMS}
+    lo, hi = config.controller.theta_min, config.controller.theta_max
+    thetas = scenario.theta1 or tuple(np.linspace(lo, hi, scenario.n_theta))
+    normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
+    total = (
+        len(SYSTEMS)  # Fig. 3-4
+        + len(scenario.masses)  # Fig. 5
+        + 1  # normalised adaptation
+        + len(SYSTEMS) * len(scenario.seeds)  # Table I over seeds
+        + 2 * len(thetas)  # mismatch study
+    )
+    done = 0
+
+    def tick(label: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total, label)
+
+    t1 = time.perf_counter()
+    bump = {}
+    for name in SYSTEMS:
+        bump[name] = simulate(config, ctrl[name], "bump", t_end=scenario.t_bump)
+        tick(f"bump: {name}")
+    mass = {}
+    for M in scenario.masses:
+        mass[M] = simulate(
+            config, ctrl["arc"], "bump", t_end=scenario.t_bump, plant={"vehicle.M": M}
+        )
+        tick(f"mass study: M = {M:g} kg")
+    adaptation = {
+        "paper": bump["arc"],
+        "normalised": simulate(
+            normalised, make_controller("arc", normalised, design=design), "bump",
+            t_end=scenario.t_bump,
+        ),
+    }  # fmt: skip
+    tick("normalised adaptation")
+
+    roads = {
+        seed: make_road(
+            "random", car, t_end=scenario.t_random, dt=1e-3, seed=seed,
+            method=scenario.road_method,
+        )
+        for seed in scenario.seeds
+    }  # fmt: skip
+    per_seed = []
+    random: dict[str, SimResult] = {}
+    for seed, road in roads.items():
+        runs = {}
+        for name in SYSTEMS:
+            runs[name] = simulate(config, ctrl[name], road, t_end=scenario.t_random)
+            tick(f"random road seed {seed}: {name}")
+        if not random:
+            random = runs
+        table = _table1(runs)
+        table.insert(0, "seed", seed)
+        per_seed.append(table)
+    seeds_table = pd.concat(per_seed, ignore_index=True)
+
+    rows = []
+    bump_road, rand_road = "bump", roads[scenario.seeds[0]]
+    for theta in thetas:
+        plant = apply_overrides(config, theta1_overrides(config, theta))
+        for name in ("backstepping", "arc"):
+            try:
+                b = simulate(config, ctrl[name], bump_road, t_end=scenario.t_bump, plant=plant)
+                r = simulate(config, ctrl[name], rand_road, t_end=scenario.t_random, plant=plant)
+                rows.append(
+                    {
+                        "theta1": theta,
+                        "system": name,
+                        "bump_peak_z": b.metrics["peak"]["z"],
+                        "bump_rms_e1": float(np.sqrt(np.mean(b.e1**2))),
+                        "random_rms_z_acc": r.metrics["rms"]["z_acc"],
+                        "random_rms_e1": float(np.sqrt(np.mean(r.e1**2))),
+                        "status": "ok",
+                    }
+                )
+            except SimulationError as exc:  # e.g. unstable for this mismatch: say so
+                rows.append({"theta1": theta, "system": name, "status": f"failed: {exc}"})
+            tick(f"theta1 = {theta:.3g}: {name}")
+    timings["runs_s"] = time.perf_counter() - t1
+    return Reproduction(
+        config=config,
+        scenario=scenario,
+        design=design,
+        bump=bump,
+        mass=mass,
+        adaptation=adaptation,
+        random=random,
+        table1=_table1(random),
+        table1_seeds=seeds_table,
+        mismatch=pd.DataFrame(rows),
+        timings=timings,
+        n_runs=done,
+    )
+
+
+def seed_summary(table1_seeds, keys: Sequence[str] = TABLE_KEYS):
+    """Mean and standard deviation over seeds of each RMS value, per system."""
+    cols = [f"rms_{k}" for k in keys]
+    grouped = table1_seeds.groupby("system", sort=False)[cols]
+    return grouped.mean(), grouped.std(ddof=1)

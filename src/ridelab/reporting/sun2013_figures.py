@@ -1,0 +1,227 @@
+"""Figures of the Sun et al. (2013) reproduction: Figs. 3-5 and the extensions.
+
+Each function draws one figure from a :class:`~ridelab.experiments.Reproduction`, saves it
+as PNG and PDF, and returns the paths. matplotlib (Agg) is imported inside the functions.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ridelab._files import atomic_write
+
+__all__ = ["FIGURES", "draw_all"]
+
+STYLE = {
+    "passive": {"color": "0.35", "linestyle": ":", "label": "passive"},
+    "backstepping": {"color": "tab:blue", "linestyle": "-.", "label": "backstepping-H∞"},
+    "arc": {"color": "tab:red", "linestyle": "-", "label": "ARC-H∞"},
+}
+"""Line styles of the paper (dotted, dash-dot, solid) with one colour per system throughout."""
+
+_BODY = (("z", "heave z (m)"), ("theta", "pitch θ (rad)"), ("phi", "roll φ (rad)"))
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update(
+        {"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.2}
+    )
+    return plt
+
+
+def _save(fig, out: Path, stem: str) -> list[Path]:
+    paths = []
+    for ext in ("png", "pdf"):
+        path = out / f"{stem}.{ext}"
+        atomic_write(
+            path, lambda p, ext=ext: fig.savefig(p, format=ext, dpi=150, bbox_inches="tight")
+        )
+        paths.append(path)
+    return paths
+
+
+def fig3_body_motion(rep: Any, out: Path) -> list[Path]:
+    """Fig. 3: heave, pitch and roll on the bump for the three systems."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(6.5, 6.5), sharex=True)
+    for ax, (key, label) in zip(axes, _BODY, strict=True):
+        for name, res in rep.bump.items():
+            ax.plot(res.t, res.columns[key], **STYLE[name])
+        ax.set_ylabel(label)
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].legend(loc="upper right", ncols=3)
+    axes[0].set_title("Body motion on the bump (paper Fig. 3)")
+    paths = _save(fig, out, "fig3_body_motion")
+    plt.close(fig)
+    return paths
+
+
+def fig4_suspension(rep: Any, out: Path) -> list[Path]:
+    """Fig. 4: the four suspension spaces with the +-y_max limits."""
+    plt = _pyplot()
+    y_max = rep.config.vehicle.y_max
+    fig, axes = plt.subplots(2, 2, figsize=(7.5, 5.5), sharex=True, sharey=True)
+    corners = rep.bump["passive"].vehicle.corner_names
+    for i, ax in enumerate(axes.flat[: len(corners)]):
+        for name, res in rep.bump.items():
+            ax.plot(res.t, res.deflection[:, i], **STYLE[name])
+        for sign in (1, -1):
+            ax.axhline(sign * y_max, color="k", linestyle="--", linewidth=0.8)
+        ax.set_title(f"suspension space {i + 1} ({corners[i]})")
+        ax.set_ylabel("Δy (m)")
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    axes.flat[0].legend(loc="lower right", fontsize=7)
+    fig.suptitle(f"Suspension spaces on the bump against ±y_max = {y_max:g} m (paper Fig. 4)")
+    paths = _save(fig, out, "fig4_suspension")
+    plt.close(fig)
+    return paths
+
+
+def fig5_mass(rep: Any, out: Path) -> list[Path]:
+    """Fig. 5: ARC with plant body masses around the design value."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(6.5, 6.5), sharex=True)
+    styles = ("-", "--", ":")
+    for ax, (key, label) in zip(axes, _BODY, strict=True):
+        for (M, res), ls in zip(rep.mass.items(), styles * 3, strict=False):
+            ax.plot(res.t, res.columns[key], linestyle=ls, label=f"M = {M:g} kg")
+        ax.set_ylabel(label)
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].legend(loc="upper right", ncols=3)
+    axes[0].set_title(
+        f"ARC-H∞ designed for M = {rep.config.vehicle.M:g} kg on other plants (paper Fig. 5)"
+    )
+    paths = _save(fig, out, "fig5_mass")
+    plt.close(fig)
+    return paths
+
+
+def ext_theta_hat(rep: Any, out: Path) -> list[Path]:
+    """theta_hat with the paper's gain and with normalised adaptation."""
+    plt = _pyplot()
+    c = rep.config.controller
+    fig, ax = plt.subplots(figsize=(6.5, 3.2))
+    runs = (
+        (f"paper r = {c.r:g}", rep.adaptation["paper"], "-"),
+        (f"normalised (r_norm = {c.r_norm:g})", rep.adaptation["normalised"], "--"),
+    )
+    for label, res, ls in runs:
+        ax.plot(res.t, res.theta_hat, linestyle=ls, color="tab:red", label=label)
+    ax.axhline(rep.config.actuator.alpha, color="k", linewidth=0.8, label="true θ1")
+    for bound in (c.theta_min, c.theta_max):
+        ax.axhline(bound, color="0.5", linestyle=":", linewidth=0.8)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("θ̂1 (N/m⁵)")
+    ax.set_title("Adaptation of θ1 on the bump (bounds dotted)")
+    ax.legend(loc="center right", fontsize=7)
+    paths = _save(fig, out, "ext_theta_hat")
+    plt.close(fig)
+    return paths
+
+
+def ext_tracking_error(rep: Any, out: Path) -> list[Path]:
+    """Force tracking error e1 = f - Fa of the two force loops on the bump."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(6.5, 4.5), sharex=True)
+    for ax, name in zip(axes, ("backstepping", "arc"), strict=True):
+        res = rep.bump[name]
+        for i in range(res.vehicle.n_corners):
+            ax.plot(res.t, res.e1[:, i], label=f"e1,{i + 1}")
+        ax.set_ylabel("e1 (N)")
+        ax.set_title(STYLE[name]["label"])
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].legend(ncols=4, fontsize=7)
+    paths = _save(fig, out, "ext_tracking_error")
+    plt.close(fig)
+    return paths
+
+
+def ext_actuator(rep: Any, out: Path) -> list[Path]:
+    """ARC actuator forces and valve openings against their physical limits."""
+    plt = _pyplot()
+    res = rep.bump["arc"]
+    act = rep.config.actuator
+    fig, axes = plt.subplots(2, 1, figsize=(6.5, 5.0), sharex=True)
+    for i in range(res.vehicle.n_corners):
+        axes[0].plot(res.t, res.f[:, i], label=f"f{i + 1}")
+        axes[1].plot(res.t, res.u[:, i], label=f"u{i + 1}")
+    fl = rep.config.design.force_limit
+    if fl is not None:
+        for s in (1, -1):
+            axes[0].axhline(s * fl, color="k", linestyle="--", linewidth=0.8)
+    axes[0].set_title(
+        f"ARC forces (design force bound ±{fl:g} N dashed; cylinder limit Ps·A = "
+        f"{act.Ps * act.A:.3g} N)"
+        if fl is not None
+        else "ARC forces"
+    )
+    if act.xv_max is not None:
+        for s in (1, -1):
+            axes[1].axhline(s * act.xv_max, color="k", linestyle="--", linewidth=0.8)
+    limit_note = " (travel limit dashed)" if act.xv_max else " (no travel limit in the paper)"
+    axes[1].set_title("valve openings" + limit_note)
+    axes[0].set_ylabel("force f (N)")
+    axes[1].set_ylabel("spool opening u (m)")
+    axes[1].set_xlabel("time t (s)")
+    axes[0].legend(ncols=4, fontsize=7)
+    paths = _save(fig, out, "ext_actuator")
+    plt.close(fig)
+    return paths
+
+
+def ext_mismatch(rep: Any, out: Path) -> list[Path]:
+    """ARC against backstepping across the true theta1 (the controllers keep theta0)."""
+    plt = _pyplot()
+    df = rep.mismatch[rep.mismatch["status"] == "ok"]
+    panels = (
+        ("bump_peak_z", "bump: peak heave (m)"),
+        ("random_rms_z_acc", "random road: RMS heave acc. (m/s²)"),
+        ("random_rms_e1", "random road: RMS force error e1 (N)"),
+    )
+    fig, axes = plt.subplots(1, 3, figsize=(10.0, 3.4), layout="constrained")
+    for name in ("backstepping", "arc"):
+        d = df[df["system"] == name]
+        for ax, (col, _) in zip(axes, panels, strict=True):
+            ax.plot(d["theta1"] / 1e12, d[col], marker="o", markersize=3, **STYLE[name])
+    for ax, (_, label) in zip(axes, panels, strict=True):
+        ax.axvline(rep.config.controller.theta0 / 1e12, color="k", linewidth=0.8, linestyle="--")
+        ax.set_xlabel("true θ1 (10¹² N/m⁵)")
+        ax.set_ylabel(label)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("θ1 mismatch: ARC against backstepping (dashed: the controllers' θ0)")
+    paths = _save(fig, out, "ext_theta1_mismatch")
+    plt.close(fig)
+    return paths
+
+
+FIGURES = {
+    "fig3_body_motion": (fig3_body_motion, "Fig. 3 — heave, pitch and roll on the bump."),
+    "fig4_suspension": (fig4_suspension, "Fig. 4 — suspension spaces against ±y_max."),
+    "fig5_mass": (fig5_mass, "Fig. 5 — ARC-H∞ on plants with other body masses."),
+    "ext_theta_hat": (ext_theta_hat, "θ̂1 with the paper's gain and normalised adaptation."),
+    "ext_tracking_error": (ext_tracking_error, "Force tracking error e1 of both force loops."),
+    "ext_actuator": (ext_actuator, "ARC actuator forces and valve openings against limits."),
+    "ext_theta1_mismatch": (ext_mismatch, "ARC against backstepping across the true θ1."),
+}
+"""name -> (drawing function, caption)."""
+
+
+def draw_all(rep: Any, out: Path) -> dict[str, list[Path]]:
+    """Draw every figure into ``out``; returns name -> [png, pdf]."""
+    return {name: fn(rep, out) for name, (fn, _) in FIGURES.items()}
+
+
+def pixel_variance(png: Path) -> float:
+    """Variance of a PNG's pixel values (0 for a blank image); used to check figures."""
+    import matplotlib.image
+
+    return float(np.var(matplotlib.image.imread(png)))

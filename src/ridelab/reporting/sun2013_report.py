@@ -1,0 +1,301 @@
+"""The reproduction report: tables (CSV + Markdown), figures, ``report.md`` and a
+self-contained ``report.html`` (figures embedded), written atomically into one folder.
+
+The report is built once as a list of blocks and rendered twice, so the Markdown and the
+HTML always say the same thing.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import platform
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ridelab import __version__
+from ridelab._files import atomic_write_text, prepare_out_dir
+from ridelab.config import config_to_dict
+from ridelab.experiments import DECISIONS, seed_summary
+from ridelab.reporting.sun2013_figures import FIGURES, draw_all
+
+__all__ = ["OUTPUT_FILES", "write_reproduction"]
+
+OUTPUT_FILES = (
+    "report.md",
+    "report.html",
+    "table1.csv",
+    "table1.md",
+    "table1_seeds.csv",
+    "theta1_mismatch.csv",
+    *(f"{name}.{ext}" for name in FIGURES for ext in ("png", "pdf")),
+)
+"""Every file ``write_reproduction`` writes (plus optional comfort / frequency outputs)."""
+
+_LABELS = {
+    "z": "heave z (m)",
+    "theta": "pitch θ (rad)",
+    "phi": "roll φ (rad)",
+    "z_acc": "heave acc. (m/s²)",
+    "theta_acc": "pitch acc. (rad/s²)",
+    "phi_acc": "roll acc. (rad/s²)",
+}
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _fmt(v: Any, digits: int = 4) -> str:
+    if isinstance(v, float | np.floating):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def table1_rows(table) -> tuple[list[str], list[list[str]]]:
+    """Table I as header + rows: RMS per system and, for the active ones, % vs passive."""
+    header = ["RMS", *table["system"].tolist()]
+    rows = []
+    for key, label in _LABELS.items():
+        row = [label]
+        for _, r in table.iterrows():
+            cell = _fmt(r[f"rms_{key}"])
+            imp = r.get(f"improvement_{key}_pct")
+            if imp is not None and np.isfinite(imp):
+                cell += f" ({imp:+.1f} %)"
+            row.append(cell)
+        rows.append(row)
+    return header, rows
+
+
+def _seed_rows(rep) -> tuple[list[str], list[list[str]]]:
+    mean, std = seed_summary(rep.table1_seeds)
+    header = ["RMS (mean ± std over seeds)", *mean.index.tolist()]
+    rows = []
+    for key, label in _LABELS.items():
+        col = f"rms_{key}"
+        rows.append(
+            [label, *(f"{mean.loc[s, col]:.4g} ± {std.loc[s, col]:.2g}" for s in mean.index)]
+        )
+    ranking = []
+    for key in _LABELS:
+        col = f"rms_{key}"
+        per_seed = rep.table1_seeds.pivot(index="seed", columns="system", values=col)
+        best = per_seed.idxmin(axis=1)
+        ranking.append(
+            [_LABELS[key], ", ".join(f"{s}: {int((best == s).sum())}" for s in mean.index)]
+        )
+    return header, [*rows, ["**best in how many seeds**", ""], *ranking]
+
+
+def _decision_effects(rep) -> dict[str, str]:
+    """What each decision changes, measured on this run where it can be."""
+    from ridelab.roads import PAPER_G0, classify_G0
+
+    d, c = rep.design, rep.config
+    th_p, th_n = rep.adaptation["paper"].theta_hat, rep.adaptation["normalised"].theta_hat
+    ok = rep.mismatch[rep.mismatch["status"] == "ok"]
+    summary = []
+    criteria = (
+        ("bump_peak_z", "peak heave on the bump"),
+        ("random_rms_z_acc", "RMS heave acceleration on the random road"),
+        ("random_rms_e1", "RMS force-tracking error on the random road"),
+    )
+    for col, what in criteria:
+        best = ok.loc[ok.groupby("theta1")[col].idxmin(), "system"]
+        counts = best.value_counts()
+        summary.append(
+            f"{what}: lower for "
+            + ", ".join(f"{s} at {n} of {len(best)}" for s, n in counts.items())
+            + " θ1 values"
+        )
+    return {
+        "force_limit": f"this design: γ = {d.gamma:.4g}, |H|max = {d.h_max:.3g}, certified = "
+        f"{d.certified}; without the constraint the LMIs return no usable gain.",
+        "theta0": f"θ0 = {c.controller.theta0:.4g} against the plant's θ1 = "
+        f"{c.actuator.alpha:.4g}: backstepping runs with a "
+        f"{abs(1 - c.controller.theta0 / c.actuator.alpha):.0%} model error by design (see the "
+        "θ1-mismatch study).",
+        "backstepping": "the comparison isolates what adaptation and the robust term add.",
+        "road_class": f"G0 = {PAPER_G0:g} m³ is ISO 8608 class {classify_G0(PAPER_G0)}.",
+        "adaptation": f"over the bump run θ̂1 changed by {abs(th_p[-1] - th_p[0]) / th_p[0]:.1e} "
+        f"(relative) with the paper's r, and by {abs(th_n[-1] - th_n[0]) / th_n[0]:.1%} with "
+        f"normalised adaptation (towards θ1 = {c.actuator.alpha:.3g}).",
+        "sqrt": "with g instead of √g the valve law would not be dimensionally consistent.",
+        "saturation": "flow_saturated in every run: "
+        + ", ".join(f"{k}: {v.metrics['actuator']['flow_saturated']}" for k, v in rep.bump.items()),
+        "disturbance": f"design.disturbance = {c.design.disturbance!r} here.",
+        "white_noise": f"Table I uses the {rep.scenario.road_method} road, "
+        f"{rep.scenario.t_random:g} s, seeds {list(rep.scenario.seeds)}.",
+        "_mismatch": "Across the true θ1 (the controllers keep θ0): " + "; ".join(summary),
+    }
+
+
+def _blocks(rep, figures: dict[str, list[Path]], extras: list[tuple]) -> list[tuple]:
+    d, c, sc = rep.design, rep.config, rep.scenario
+    effects = _decision_effects(rep)
+    b: list[tuple] = [("h1", "Reproduction of Sun, Gao & Yao (2013)")]
+    b.append((
+        "p",
+        "W. Sun, H. Gao, B. Yao, *Adaptive robust vibration control of full-car active "
+        "suspensions with electrohydraulic actuators*, IEEE TCST 21(6):2417-2422, 2013. "
+        "The paper's figures and Table I numbers are not in our copy of it, so every number "
+        "here is computed by ridelab; none is quoted from the paper.",
+    ))  # fmt: skip
+    b.append(("h2", "What was run"))
+    b.append((
+        "p",
+        f"ridelab {__version__} on Python {platform.python_version()}, preset "
+        f"`{c.name}`. {rep.n_runs} simulations with the compiled engine (1 ms step and "
+        f"output): the bump (paper eq. 18; 4 cm left, 3 cm right, rear delayed by (a+b)/V) "
+        f"for {sc.t_bump:g} s; the random road ({sc.road_method}, G0 = 256e-6 m³, V = "
+        f"{c.vehicle.V:g} m/s) for {sc.t_random:g} s with seeds {list(sc.seeds)}; ARC on "
+        f"plants with M = {', '.join(f'{m:g}' for m in sc.masses)} kg; backstepping and ARC "
+        f"on plants with {len(rep.mismatch) // 2} values of the true θ1. Design "
+        f"{rep.timings.get('design_s', 0):.2f} s, runs {rep.timings.get('runs_s', 0):.2f} s.",
+    ))  # fmt: skip
+    b.append(("h2", "H∞ design"))
+    b.append((
+        "table",
+        ["quantity", "value"],
+        [
+            ["status / certified", f"{d.status} / {d.certified}"],
+            ["γ (LMI bound)", _fmt(d.gamma)],
+            [f"closed-loop H∞ norm ϖ → z1 ({d.hinf_method})", _fmt(d.closed_loop_hinf)],
+            ["γ / norm (conservatism)", _fmt(d.gamma / d.closed_loop_hinf, 3)],
+            ["max |H| (SI)", _fmt(d.h_max, 3)],
+            ["cond(X)", _fmt(d.cond_X, 3)],
+            ["max Re eig(Ap + Bp H) (1/s)", _fmt(d.max_real_eig)],
+            ["force limit (N) / disturbance", f"{d.force_limit} / {d.disturbance}"],
+            ["solver, solve time", f"{d.solver}, {d.solve_time_s:.3f} s"],
+        ],
+    ))  # fmt: skip
+    b.append(("h2", "Table I — RMS on the random road"))
+    b.append(
+        ("p", f"Seed {sc.seeds[0]}; in brackets the change against passive (positive = better).")
+    )
+    b.append(("table", *table1_rows(rep.table1)))
+    b.append(("h3", "Table I over seeds"))
+    b.append(("p", "Is the ranking robust to the road realisation? Mean ± standard deviation over "
+              f"{len(sc.seeds)} seeds, and how often each system was best."))  # fmt: skip
+    b.append(("table", *_seed_rows(rep)))
+    for block in extras:
+        b.append(block)
+    b.append(("h2", "Figures"))
+    for name, (_, caption) in FIGURES.items():
+        b.append(("img", figures[name][0], caption))
+    b.append(("h3", "θ1 mismatch"))
+    b.append(("p", effects["_mismatch"] + "."))
+    cols = ["theta1", "system", "bump_peak_z", "random_rms_z_acc", "random_rms_e1", "status"]
+    mm = rep.mismatch.reindex(columns=cols)
+    b.append(("table", cols, [[_fmt(v) for v in row] for row in mm.itertuples(index=False)]))
+    b.append(("h2", "Where this differs from the paper"))
+    rows = [[dec.title, dec.paper, dec.ridelab, f"`{dec.parameter}`", effects[dec.key]]
+            for dec in DECISIONS]  # fmt: skip
+    b.append(
+        ("table", ["decision", "the paper", "ridelab", "parameter", "what it changes here"], rows)
+    )
+    b.append(("h2", "Every parameter"))
+    params = []
+    for section, table in config_to_dict(c).items():
+        if section == "name":
+            continue
+        params += [[f"{section}.{k}", _fmt(v, 6) if not isinstance(v, list) else str(v)]
+                   for k, v in table.items()]  # fmt: skip
+    b.append(("table", ["key", "value (SI)"], params))
+    return b
+
+
+def _render_md(blocks: list[tuple], out: Path) -> str:
+    parts = []
+    for blk in blocks:
+        kind = blk[0]
+        if kind in ("h1", "h2", "h3"):
+            parts.append("#" * int(kind[1]) + " " + blk[1])
+        elif kind == "p":
+            parts.append(blk[1])
+        elif kind == "table":
+            parts.append(_md_table(blk[1], blk[2]))
+        elif kind == "img":
+            parts.append(f"![{blk[2]}]({Path(blk[1]).relative_to(out)})\n\n*{blk[2]}*")
+    return "\n\n".join(parts) + "\n"
+
+
+def _inline_md(text: str) -> str:
+    """The two Markdown inlines the report uses (*em*, `code`) as HTML, text escaped."""
+    import re
+
+    t = html.escape(text)
+    t = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", t)
+    t = re.sub(r"\*(.+?)\*", r"<em>\1</em>", t)
+    return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+
+
+def _render_html(blocks: list[tuple]) -> str:
+    body = []
+    for blk in blocks:
+        kind = blk[0]
+        if kind in ("h1", "h2", "h3"):
+            body.append(f"<{kind}>{html.escape(blk[1])}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{_inline_md(blk[1])}</p>")
+        elif kind == "table":
+            head = "".join(f"<th>{_inline_md(h)}</th>" for h in blk[1])
+            rows = "".join(
+                "<tr>" + "".join(f"<td>{_inline_md(str(c))}</td>" for c in r) + "</tr>"
+                for r in blk[2]
+            )
+            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
+        elif kind == "img":
+            data = base64.b64encode(Path(blk[1]).read_bytes()).decode("ascii")
+            body.append(
+                f'<figure><img alt="{html.escape(blk[2])}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{html.escape(blk[2])}</figcaption></figure>"
+            )
+    style = (
+        "body{font-family:sans-serif;max-width:60rem;margin:2rem auto;line-height:1.4}"
+        "table{border-collapse:collapse;margin:1rem 0;font-size:0.85rem}"
+        "td,th{border:1px solid #ccc;padding:0.25rem 0.5rem;vertical-align:top}"
+        "img{max-width:100%}figure{margin:1.5rem 0}figcaption{font-style:italic}"
+    )
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        f"<title>ridelab reproduction</title><style>{style}</style></head><body>"
+        + "\n".join(body)
+        + "</body></html>\n"
+    )
+
+
+def write_reproduction(
+    rep: Any, out_dir: str | Path, *, extras: list[tuple] | None = None
+) -> list[Path]:
+    """Write tables, figures, ``report.md`` and ``report.html`` of a reproduction.
+
+    Parameters
+    ----------
+    rep : Reproduction
+    out_dir : output folder (created).
+    extras : further report blocks (e.g. a comfort table), inserted after Table I.
+
+    Returns
+    -------
+    The paths written.
+    """
+    out = prepare_out_dir(out_dir)
+    written = []
+    table_text = _md_table(*table1_rows(rep.table1))
+    for name, df in (("table1", rep.table1), ("table1_seeds", rep.table1_seeds),
+                     ("theta1_mismatch", rep.mismatch)):  # fmt: skip
+        written.append(atomic_write_text(out / f"{name}.csv", df.to_csv(index=False)))
+    written.append(atomic_write_text(out / "table1.md", table_text + "\n"))
+    figures = draw_all(rep, out)
+    for paths in figures.values():
+        written += paths
+    blocks = _blocks(rep, figures, extras or [])
+    written.append(atomic_write_text(out / "report.md", _render_md(blocks, out)))
+    written.append(atomic_write_text(out / "report.html", _render_html(blocks)))
+    return written

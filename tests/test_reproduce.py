@@ -1,0 +1,109 @@
+"""`ridelab reproduce` on a shortened scenario: every file, non-empty figures, and the
+paper's qualitative claims checked as numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ridelab.cli import main
+from ridelab.config import load_config
+from ridelab.experiments import DECISIONS, SYSTEMS, Scenario, reproduce_sun2013
+from ridelab.reporting.sun2013_figures import FIGURES, pixel_variance
+from ridelab.reporting.sun2013_report import OUTPUT_FILES
+
+SHORT = Scenario(t_bump=3.0, t_random=2.0, seeds=(1, 2), masses=(1100.0, 1300.0), n_theta=3)
+
+
+@pytest.fixture(scope="module")
+def rep():
+    return reproduce_sun2013(load_config("sun2013"), SHORT)
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    assert main(["reproduce", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+def test_every_file_is_written(written):
+    for name in OUTPUT_FILES:
+        path = written / name
+        assert path.is_file() and path.stat().st_size > 0, name
+    assert not list(written.glob(".*.tmp"))  # no temporary files left behind
+
+
+def test_figures_are_not_empty(written):
+    for name in FIGURES:
+        # a blank canvas has variance 0; axes, text and curves give ~1e-2
+        assert pixel_variance(written / f"{name}.png") > 1e-3, name
+        assert (written / f"{name}.pdf").read_bytes().startswith(b"%PDF")
+
+
+def test_report_lists_every_decision_and_embeds_figures(written):
+    md = (written / "report.md").read_text()
+    html = (written / "report.html").read_text()
+    for d in DECISIONS:
+        assert d.title in md and d.title in html, d.title
+    assert "Where this differs from the paper" in md
+    assert html.count("data:image/png;base64,") == len(FIGURES)  # readable offline
+    for name in FIGURES:
+        assert f"({name}.png)" in md
+
+
+def test_active_systems_reduce_bump_peaks(rep):
+    passive = rep.bump["passive"].metrics["peak"]
+    for name in ("backstepping", "arc"):
+        peak = rep.bump[name].metrics["peak"]
+        for key in ("z", "theta", "phi"):
+            assert peak[key] < passive[key], (name, key)
+
+
+def test_suspension_spaces_within_limit(rep):
+    for name, res in rep.bump.items():
+        assert res.metrics["suspension"]["max_ratio"] < 1.0, name
+
+
+def test_mass_study_bounded_and_settles(rep):
+    for M, res in rep.mass.items():
+        assert res.config.vehicle.M == M
+        assert res.metrics["peak"]["z"] < 2 * rep.bump["passive"].metrics["peak"]["z"]
+        # back at rest at the end of the run: the bump's energy has been dissipated
+        assert np.max(np.abs(res.x[-1])) < 1e-3 * np.max(np.abs(res.x))
+
+
+def test_table1_finite_and_reproducible(rep):
+    table = rep.table1
+    assert list(table["system"]) == list(SYSTEMS)
+    values = table.filter(like="rms_").to_numpy()
+    assert np.all(np.isfinite(values)) and np.all(values > 0)
+    again = reproduce_sun2013(load_config("sun2013"), SHORT).table1
+    pd.testing.assert_frame_equal(table, again)  # same seed -> the same numbers, exactly
+    assert set(rep.table1_seeds["seed"]) == set(SHORT.seeds)
+
+
+def test_adaptation_extension_shows_the_finding(rep):
+    paper, norm = rep.adaptation["paper"].theta_hat, rep.adaptation["normalised"].theta_hat
+    assert abs(paper[-1] - paper[0]) < 1e-9 * paper[0]
+    assert abs(norm[-1] - norm[0]) > 1e-2 * norm[0]
+
+
+def test_mismatch_study_covers_the_bounds(rep):
+    c = rep.config.controller
+    ok = rep.mismatch[rep.mismatch["status"] == "ok"]
+    assert ok["theta1"].min() == pytest.approx(c.theta_min)
+    assert ok["theta1"].max() == pytest.approx(c.theta_max)
+    assert set(ok["system"]) == {"backstepping", "arc"}
+    assert np.all(np.isfinite(ok["random_rms_e1"]))
+
+
+def test_theta1_overrides_keep_the_valve_constant():
+    from ridelab.config import apply_overrides
+    from ridelab.experiments import theta1_overrides
+
+    cfg = load_config("sun2013")
+    plant = apply_overrides(cfg, theta1_overrides(cfg, 1.0e12))
+    assert plant.actuator.alpha == 1.0e12
+    assert plant.actuator.kv == pytest.approx(cfg.actuator.kv, rel=1e-15)
