@@ -7,9 +7,16 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_json", "atomic_write_text", "prepare_out_dir"]
+__all__ = [
+    "atomic_write",
+    "atomic_write_json",
+    "atomic_write_stream",
+    "atomic_write_text",
+    "file_mode",
+    "prepare_out_dir",
+]
 
 
 def prepare_out_dir(out: str | Path) -> Path:
@@ -28,6 +35,19 @@ def prepare_out_dir(out: str | Path) -> Path:
     return path
 
 
+def file_mode() -> int:
+    """Permissions a newly created file would get under the process umask (``mkstemp``
+    creates 0600 files, which a shared output or cache folder should not end up with)."""
+    mask = os.umask(0o022)  # the umask can only be read by setting it: set it straight back
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _commit(tmp: Path, path: Path) -> None:
+    os.chmod(tmp, file_mode())
+    os.replace(tmp, path)
+
+
 def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place.
 
@@ -40,7 +60,25 @@ def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
     tmp_path = Path(tmp)
     try:
         write(tmp_path)
-        os.replace(tmp_path, path)
+        _commit(tmp_path, path)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_stream(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path:
+    """Like :func:`atomic_write` with ``write(handle)`` on an open binary file, fsynced
+    before the rename (for caches that must survive a crash)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp_path = Path(tmp)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        _commit(tmp_path, path)
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ridelab._files import file_mode
 from ridelab.errors import RoadError
 from ridelab.roads import Road
 from ridelab.roads._sampled import MAX_SAMPLES
@@ -25,13 +26,6 @@ __all__ = ["write_road"]
 ROAD_CSV = "road.csv"
 ROAD_PSD_PNG = "road_psd.png"
 _MIN_SAMPLES = 16  # the PSD needs a few segments' worth of samples
-
-
-def _umask() -> int:
-    """The process umask (os only offers it by setting it; set it straight back)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 def _front_columns(n_wheels: int) -> list[int]:
@@ -134,7 +128,7 @@ def write_road(road: Road, out_dir: str | Path, *, t_end: float, dt: float) -> l
             G0=getattr(road, "G0", None),
             title=f"{road.name} road: displacement PSD",
         )
-        mode = 0o666 & ~_umask()  # mkstemp makes 0600 files; give the usual permissions
+        mode = file_mode()  # mkstemp makes 0600 files; give the usual permissions
         for tmp_path, target in zip(temps, targets, strict=True):
             os.chmod(tmp_path, mode)
             os.replace(tmp_path, target)

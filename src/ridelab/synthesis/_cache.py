@@ -9,17 +9,14 @@ design is then solved again and the entry overwritten).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import os
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 
+from ridelab._files import atomic_write_stream
 from ridelab.synthesis._design import Design
 from ridelab.synthesis._request import FORMAT_VERSION
 
@@ -112,9 +109,9 @@ class DesignCache:
         self._directory.mkdir(parents=True, exist_ok=True)
         arrays, meta = design._storage()
         record = {"format_version": FORMAT_VERSION, "key": design.key, "design": meta}
-        _atomic_write(npz_path, lambda fh: np.savez(fh, **arrays))
+        atomic_write_stream(npz_path, lambda fh: np.savez(fh, **arrays))
         text = json.dumps(record, indent=1, sort_keys=True)
-        _atomic_write(json_path, lambda fh: fh.write(text.encode("utf-8")))
+        atomic_write_stream(json_path, lambda fh: fh.write(text.encode("utf-8")))
 
     def clear(self) -> int:
         """Remove every entry; returns how many files were removed."""
@@ -141,20 +138,3 @@ def _recheck(design: Design, key: str, Ap: np.ndarray, Bp: np.ndarray) -> None:
         raise _Corrupt(f"max Re eig {max_re:.6g} != stored {design.max_real_eig:.6g}")
     if design.certified and not max_re < 0:
         raise _Corrupt("stored as certified but the closed loop is not Hurwitz")
-
-
-def _atomic_write(path: Path, write: Callable[[IO[bytes]], object]) -> None:
-    """Write via a temporary file in the same directory, then rename over ``path``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp creates 0600 files; a cache directory may be shared (RIDELAB_CACHE_DIR).
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
