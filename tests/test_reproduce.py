@@ -107,3 +107,11 @@ def test_theta1_overrides_keep_the_valve_constant():
     plant = apply_overrides(cfg, theta1_overrides(cfg, 1.0e12))
     assert plant.actuator.alpha == 1.0e12
     assert plant.actuator.kv == pytest.approx(cfg.actuator.kv, rel=1e-15)
+
+
+def test_decisions_page_lists_every_decision():
+    from pathlib import Path
+
+    page = (Path(__file__).parent.parent / "docs" / "decisions.md").read_text()
+    for d in DECISIONS:
+        assert f"| {d.title} |" in page, d.title

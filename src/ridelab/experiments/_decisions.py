@@ -84,6 +84,29 @@ DECISIONS = (
         "design.disturbance",
     ),
     Decision(
+        "d_rounding",
+        "Rounding in the disturbance d = (−1)^round(t)",
+        "the rounding of halves is not specified.",
+        "halves round up, so d switches sign at t = 0.5, 1.5, ...; the engine integrates "
+        "each step's exact mean of d.",
+        "actuator.d_amp",
+    ),
+    Decision(
+        "valve_constant",
+        "Valve constant under a bulk-modulus change",
+        "gives μ = α kv and α, not kv itself.",
+        "kv = μ/α is a property of the valve: the θ1-mismatch study scales μ with α so "
+        "that kv stays fixed.",
+        "actuator.mu, actuator.alpha",
+    ),
+    Decision(
+        "spool",
+        "Spool dynamics and travel",
+        "the valve dynamics are neglected and the spool travel is unlimited.",
+        "the same by default; a first-order spool lag and a travel limit are options.",
+        "actuator.spool_tau, actuator.xv_max",
+    ),
+    Decision(
         "white_noise",
         "Random-road model",
         "integrated white noise: its displacement has unbounded low-frequency content.",

@@ -129,6 +129,12 @@ def _decision_effects(rep) -> dict[str, str]:
         "saturation": "flow_saturated in every run: "
         + ", ".join(f"{k}: {v.metrics['actuator']['flow_saturated']}" for k, v in rep.bump.items()),
         "disturbance": f"design.disturbance = {c.design.disturbance!r} here.",
+        "d_rounding": f"d_amp = {c.actuator.d_amp:g} N/s: a disturbance of at most "
+        f"{c.actuator.d_amp:g} N per second of force error, negligible next to the forces.",
+        "valve_constant": f"kv = {c.actuator.kv:.5g} in every plant of the study.",
+        "spool": f"spool_tau = {c.actuator.spool_tau:g} s, xv_max = {c.actuator.xv_max} here; "
+        "peak ARC opening "
+        f"{max(rep.bump['arc'].metrics['actuator']['peak_valve']) * 1e3:.3g} mm on the bump.",
         "white_noise": f"Table I uses the {rep.scenario.road_method} road, "
         f"{rep.scenario.t_random:g} s, seeds {list(rep.scenario.seeds)}.",
         "_mismatch": "Across the true θ1 (the controllers keep θ0): " + "; ".join(summary),
