@@ -17,6 +17,7 @@ from ridelab.errors import SimulationError
 from ridelab.roads import Road, make_road
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._engine import Raw, compile_seconds, run_fast, run_scipy
+from ridelab.simulation._linear import closed_loop
 from ridelab.simulation._result import SimResult
 from ridelab.vehicles import Vehicle, build_vehicle
 
@@ -167,7 +168,7 @@ def simulate(
         t_out = np.linspace(0.0, t_end, n_out)
         raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=rtol)
     wall = time.perf_counter() - wall0
-    result = assemble(raw, car, plant_cfg, ctrl, road_obj)
+    result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj)
     if not np.all(np.isfinite(result.x)):
         raise SimulationError(
             f"the {ctrl.name} run diverged (non-finite state); the closed loop is unstable "
@@ -184,7 +185,9 @@ def simulate(
     return result
 
 
-def assemble(raw: Raw, car: Vehicle, plant_cfg: Config, ctrl: Controller, road: Road) -> SimResult:
+def assemble(
+    raw: Raw, car: Vehicle, actuator, plant_cfg: Config, ctrl: Controller, road: Road
+) -> SimResult:
     """Turn raw state histories into the contract columns (shared by both paths)."""
     t, x = raw.t, raw.x
     w = raw.extra.pop("road_samples", None)
@@ -203,21 +206,23 @@ def assemble(raw: Raw, car: Vehicle, plant_cfg: Config, ctrl: Controller, road: 
     else:
         th = np.zeros(len(t))
         u = np.zeros((len(t), m))
-    H = getattr(ctrl, "H", np.zeros((0, car.n_states)))
+    # accelerations are the closed loop's acceleration rows, for every controller
+    # (passive: Ap; ideal: Ap + Bp H; valve loops: [Ap Bp] on [x; f])
+    theta_ref = float(ctrl.init_state()[0]) if ctrl.actuation == "valve" else 0.0
+    loop = closed_loop(car, actuator, ctrl, theta_ref)  # its x rows do not depend on theta
+    n_read = loop.n_x + loop.n_f
+    rows = slice(n_dof, loop.n_x)
+    H = np.ascontiguousarray(getattr(ctrl, "H", np.zeros((0, car.n_states))))
     fa = np.zeros((len(t), m))
     acc = np.empty((len(t), n_dof))
-    zeros = np.zeros((len(t), m))
-    MT = np.ascontiguousarray(np.hstack([car.Ap, car.Bp, car.Bw])[n_dof:].T)
-    f_in = f if ctrl.actuation == "valve" else zeros
     K.output_products(
-        np.ascontiguousarray(x), np.ascontiguousarray(f_in), np.ascontiguousarray(w), MT,
-        0, np.ascontiguousarray(H), acc, fa,
+        raw.S, n_read, np.ascontiguousarray(w), np.ascontiguousarray(loop.L[rows, :n_read].T),
+        np.ascontiguousarray(loop.Bw[rows].T), H, acc, fa,
     )  # fmt: skip
     if ctrl.actuation == "force":
-        f = fa.copy()  # the ideal actuator applies the virtual force: add its effect
-        acc += f @ car.Bp[n_dof:].T
+        f = fa  # the ideal actuator applies the virtual force
     elif ctrl.actuation == "none":
-        f = zeros
+        f = np.zeros((len(t), m))
     x_dot = np.hstack([x[:, n_dof:], acc])
     info = {
         "n_steps": raw.n_steps,

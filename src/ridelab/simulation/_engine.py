@@ -37,6 +37,7 @@ class Raw:
     at the output times under ``road_samples`` when the path has them)."""
 
     t: np.ndarray
+    S: np.ndarray  # (N, ns) C-contiguous state [x; f; x_v] the views below are taken from
     x: np.ndarray
     f: np.ndarray | None
     xv: np.ndarray | None
@@ -122,7 +123,7 @@ def run_fast(
     facts = {"compile_s": compile_s, "road_samples": W[::sub]}
     if not valve:
         K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
-        return Raw(t_out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts)
+        return Raw(t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts)
     law = controller.law_matrices()
     KT = np.ascontiguousarray(np.vstack([law.K0, law.K1, law.E1]).T)
     out_th = np.empty(n_out)
@@ -147,8 +148,9 @@ def run_fast(
     xv = out[:, nx + m :] if loop.n_v else None
     facts["n_relinearised"] = n_relin
     return Raw(
-        t_out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps, int(counters[0]), facts
-    )
+        t_out, out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps,
+        int(counters[0]), facts,
+    )  # fmt: skip
 
 
 def run_scipy(
@@ -233,6 +235,7 @@ def run_scipy(
     th = controller.theta_hat(ys[:, n_x + n_f + n_v :]) if valve else None
     return Raw(
         t_out,
+        np.ascontiguousarray(ys[:, : n_x + n_f + n_v]),
         ys[:, :n_x],
         ys[:, n_x : n_x + n_f] if valve else None,
         ys[:, n_x + n_f : n_x + n_f + n_v] if lag else None,

@@ -216,34 +216,35 @@ def run_force_loop(
 
 
 @njit(cache=True, nogil=True)
-def output_products(x, f, w, MT, n_skip, H, out_acc, out_fa):
-    """Per output row: ``out_acc = ([x f w] @ MT)`` for the acceleration rows and
-    ``out_fa = x @ H^T``. ``MT`` is ``[Ap Bp Bw]^T`` restricted to the acceleration columns
-    (the velocity rows of x_dot are copies of the state); ``H`` may have zero rows.
+def output_products(S, n_read, W, LT, BwT, H, out_acc, out_fa):
+    """Per output row k: accelerations ``out_acc[k] = L_acc S[k, :n_read] + Bw_acc W[k]``
+    (``LT``, ``BwT``: the acceleration rows of the closed loop, transposed) and the virtual
+    force ``out_fa[k] = H x_k`` (``H`` may have zero rows).
 
     A plain loop instead of BLAS: these products are small and strided, where a threaded
     BLAS spends more time waking threads than computing.
     """
-    n, nx = x.shape
-    m = f.shape[1]
-    na = MT.shape[1]
-    nh = H.shape[0]
+    n = S.shape[0]
+    na = LT.shape[1]
+    m = W.shape[1]
+    nh, nx = H.shape
     for k in range(n):
         for j in range(na):
             out_acc[k, j] = 0.0
-        for c in range(nx):
-            xc = x[k, c]
-            for j in range(na):
-                out_acc[k, j] += MT[c, j] * xc
+        for c in range(n_read):
+            sc = S[k, c]
+            if sc != 0.0:
+                for j in range(na):
+                    out_acc[k, j] += LT[c, j] * sc
         for c in range(m):
-            fc = f[k, c]
-            wc = w[k, c]
-            for j in range(na):
-                out_acc[k, j] += MT[nx + c, j] * fc + MT[nx + m + c, j] * wc
+            wc = W[k, c]
+            if wc != 0.0:
+                for j in range(na):
+                    out_acc[k, j] += BwT[c, j] * wc
         for i in range(nh):
             acc = 0.0
             for c in range(nx):
-                acc += H[i, c] * x[k, c]
+                acc += H[i, c] * S[k, c]
             out_fa[k, i] = acc
 
 
@@ -269,5 +270,6 @@ def warm_up() -> float:
         np.zeros(1, dtype=np.int64),
     )  # fmt: skip
     x = np.zeros((2, 2))
-    output_products(x, x, x, np.zeros((6, 1)), 1, np.zeros((2, 2)), np.zeros((2, 1)), x)
+    x = np.zeros((2, 2))
+    output_products(x, 2, x, np.zeros((2, 1)), np.zeros((2, 1)), x, np.zeros((2, 1)), x)
     return time.perf_counter() - t0
