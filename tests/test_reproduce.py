@@ -48,9 +48,11 @@ def test_report_lists_every_decision_and_embeds_figures(written):
     for d in DECISIONS:
         assert d.title in md and d.title in html, d.title
     assert "Where this differs from the paper" in md
-    assert html.count("data:image/png;base64,") == len(FIGURES)  # readable offline
-    for name in FIGURES:
+    # every figure plus the frequency-response plot, embedded: readable offline
+    assert html.count("data:image/png;base64,") == len(FIGURES) + 1
+    for name in [*FIGURES, "frequency_response"]:
         assert f"({name}.png)" in md
+    assert "ISO 2631-1" in md and "lift-off" in md
 
 
 def test_active_systems_reduce_bump_peaks(rep):

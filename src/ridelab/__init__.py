@@ -40,10 +40,13 @@ _EXPORTS = {
     "apply_overrides": "ridelab.config",
     "build_vehicle": "ridelab.vehicles",
     "design_hinf": "ridelab.synthesis",
+    "frequency_response": "ridelab.analysis",
+    "improvement_table": "ridelab.metrics",
     "load_config": "ridelab.config",
     "load_or_design": "ridelab.synthesis",
     "make_controller": "ridelab.controllers",
     "make_road": "ridelab.roads",
+    "run_metrics": "ridelab.metrics",
     "simulate": "ridelab.simulation",
 }
 

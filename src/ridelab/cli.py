@@ -192,6 +192,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_freq(args: argparse.Namespace) -> int:
+    from ridelab.reporting.frequency_plot import write_frequency_report
+
+    config, _ = _load(args)
+    for path in write_frequency_report(config, args.out, controllers=tuple(args.controllers)):
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="ridelab",
@@ -227,6 +236,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the design as JSON")
     _add_config_options(p)
     p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("freq", help="frequency responses (transmissibility), Bode plot + CSV")
+    p.add_argument(
+        "--controllers", nargs="+", default=["passive", "ideal", "arc"], choices=_CONTROLLER_NAMES,
+        metavar="NAME", help="controllers to compare (default: passive ideal arc)",
+    )  # fmt: skip
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    _add_config_options(p)
+    p.set_defaults(func=_cmd_freq)
 
     p = sub.add_parser("road", help="generate a road profile: road.csv and a PSD check")
     _add_road_options(p, "random")

@@ -17,13 +17,16 @@ _BODY_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
 
 def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
     """Root mean square over ``axis`` (same unit as ``a``)."""
-    a = np.asarray(a, dtype=float)
-    return np.sqrt(np.mean(a * a, axis=axis))
+    # reduce along the last, contiguous axis: numpy reduces narrow (N, 4) arrays along
+    # axis 0 about ten times slower than their (4, N) transposed copies
+    a = np.ascontiguousarray(np.moveaxis(np.asarray(a, dtype=float), axis, -1))
+    return np.sqrt(np.einsum("...i,...i->...", a, a) / a.shape[-1])
 
 
 def peak(a: np.ndarray, axis: int = 0) -> np.ndarray:
     """Largest magnitude over ``axis``."""
-    return np.max(np.abs(np.asarray(a, dtype=float)), axis=axis)
+    a = np.ascontiguousarray(np.moveaxis(np.asarray(a, dtype=float), axis, -1))
+    return np.max(np.abs(a), axis=-1)
 
 
 def contract_metrics(result: Any) -> dict[str, Any]:

@@ -30,6 +30,9 @@ OUTPUT_FILES = (
     "table1.md",
     "table1_seeds.csv",
     "theta1_mismatch.csv",
+    "comfort.csv",
+    "frequency_response.png",
+    "frequency_response.csv",
     *(f"{name}.{ext}" for name in FIGURES for ext in ("png", "pdf")),
 )
 """Every file ``write_reproduction`` writes (plus optional comfort / frequency outputs)."""
@@ -90,6 +93,62 @@ def _seed_rows(rep) -> tuple[list[str], list[list[str]]]:
             [_LABELS[key], ", ".join(f"{s}: {int((best == s).sum())}" for s in mean.index)]
         )
     return header, [*rows, ["**best in how many seeds**", ""], *ranking]
+
+
+def _comfort_blocks(rep, out: Path) -> tuple[list[tuple], Any]:
+    """Comfort (ISO 2631-1), road holding and effort on the Table I runs, the frequency
+    responses, and the findings they support, computed here rather than asserted."""
+    from ridelab.analysis import frequency_response
+    from ridelab.metrics import improvement_table
+    from ridelab.reporting.frequency_plot import write_frequency_report
+
+    table = improvement_table(rep.random)
+    header = ["metric", *table.columns]
+    rows = [
+        [name, *(_fmt(v) for v in row)]
+        for name, row in zip(table.index, table.to_numpy(), strict=True)
+    ]
+    freq_paths = write_frequency_report(rep.config, out, controllers=("passive", "ideal", "arc"))
+    band = np.geomspace(2.0, 8.0, 25)
+    resp = {
+        name: frequency_response(rep.config, name, freqs=np.r_[0.05, band], design=rep.design)
+        for name in ("passive", "ideal")
+    }
+    low = {name: float(r.magnitude("deflection1", "heave")[0]) for name, r in resp.items()}
+    gain_2_8 = float(
+        np.mean(resp["ideal"].magnitude("heave_acc", "heave")[1:])
+        / np.mean(resp["passive"].magnitude("heave_acc", "heave")[1:])
+    )
+    pct = table["arc vs passive (%)"]
+    susp = {k: v.metrics["suspension"]["max_ratio"] for k, v in rep.random.items()}
+    lift = {k: v.metrics["road_holding"]["lift_off_any"] for k, v in rep.random.items()}
+    findings = (
+        "What these numbers say. (1) The H∞ gain feeds back absolute body position, so the "
+        "active car does not follow slow changes of the road: a slow lift of all four wheels "
+        f"(0.05 Hz) leaves a suspension deflection of {low['ideal']:.2f} m per m of lift with "
+        f"the ideal H∞ force against {low['passive']:.3f} m/m passive. On the paper's "
+        "white-velocity road, whose elevation wanders without bound, the active cars' "
+        "suspension use therefore grows with run length (peak / y_max here: "
+        + ", ".join(f"{k} {v:.0%}" for k, v in susp.items())
+        + "). (2) Between 2 and 8 Hz the ideal H∞ loop transmits "
+        f"{gain_2_8:.2f} times the passive car's heave acceleration per unit road heave (mean "
+        "over the band, see the frequency plot); on the Table I road ARC changes the ISO "
+        f"2631-1 weighted vertical a_w at the CG by {pct['comfort.seats.cg.a_w']:+.1f} % and "
+        f"roll a_w by {pct['comfort.rotation.roll.a_w']:+.1f} % (positive = better). "
+        "(3) Wheel lift-off (dynamic tyre load above the static load) occurs on "
+        "this road: " + ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in lift.items()) + "."
+    )
+    blocks = [
+        ("h3", "Comfort, road holding and effort on the Table I runs"),
+        ("p", "ISO 2631-1 frequency-weighted RMS a_w and VDV (Wk vertical at the CG and above "
+              "each corner; We for pitch and roll), dynamic tyre load against the static wheel "
+              "load, and actuator energy. Improvement columns: positive = smaller = better."),
+        ("table", header, rows),
+        ("p", findings),
+        ("img", freq_paths[0], "Road-to-body transmissibility: passive, ideal H∞ and the "
+                               "linearised ARC loop; shaded 4-8 Hz."),
+    ]  # fmt: skip
+    return blocks, table
 
 
 def _decision_effects(rep) -> dict[str, str]:
@@ -301,7 +360,10 @@ def write_reproduction(
     figures = draw_all(rep, out)
     for paths in figures.values():
         written += paths
-    blocks = _blocks(rep, figures, extras or [])
+    comfort_blocks, comfort = _comfort_blocks(rep, out)
+    written.append(atomic_write_text(out / "comfort.csv", comfort.to_csv()))
+    written += [out / "frequency_response.png", out / "frequency_response.csv"]
+    blocks = _blocks(rep, figures, comfort_blocks + (extras or []))
     written.append(atomic_write_text(out / "report.md", _render_md(blocks, out)))
     written.append(atomic_write_text(out / "report.html", _render_html(blocks)))
     return written

@@ -1,0 +1,26 @@
+"""Frequency-domain analysis: transmissibilities of the linear(ised) closed loop and
+stationary random-road responses."""
+
+from ridelab.analysis._frequency import (
+    DEFAULT_FREQS,
+    FrequencyResponse,
+    LinearLoop,
+    RoadPattern,
+    frequency_response,
+    linear_loop,
+    road_patterns,
+    wheel_response,
+)
+from ridelab.analysis._random_road import random_road_rms
+
+__all__ = [
+    "DEFAULT_FREQS",
+    "FrequencyResponse",
+    "LinearLoop",
+    "RoadPattern",
+    "frequency_response",
+    "linear_loop",
+    "random_road_rms",
+    "road_patterns",
+    "wheel_response",
+]

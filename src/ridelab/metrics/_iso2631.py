@@ -1,0 +1,387 @@
+"""ISO 2631-1 whole-body vibration: Wk and We frequency weightings, a_w, VDV, MTVV, crest
+factor and the comfort-reaction scale of Annex C.
+
+Weighting filters (ISO 2631-1:1997 Annex A; parameters as repeated in ISO 8041)
+--------------------------------------------------------------------------------
+Each weighting is a cascade of second-order analogue sections in ``s`` (rad/s):
+
+* band limiting, high-pass ``s² / (s² + √2 ω1 s + ω1²)`` and low-pass
+  ``ω2² / (s² + √2 ω2 s + ω2²)`` (Butterworth);
+* acceleration-velocity transition ``(ω4²/ω3)(s + ω3) / (s² + (ω4/Q4) s + ω4²)``
+  (acceleration-proportional below f4, velocity-proportional above);
+* upward step ``(s² + (ω5/Q5) s + ω5²) / (s² + (ω6/Q6) s + ω6²)`` (the standard writes it
+  as ``(1 + s/(Q5 ω5) + s²/ω5²)/(1 + s/(Q6 ω6) + s²/ω6²) · (ω5/ω6)²``, the same function).
+
+=========  ====  ====  ====  ====  ====  ====  ====  ====  ====
+weighting   f1    f2    f3    f4    Q4    f5    Q5    f6    Q6
+=========  ====  ====  ====  ====  ====  ====  ====  ====  ====
+Wk          0.4   100  12.5  12.5  0.63  2.37  0.91  3.35  0.91
+We          0.4   100   1.0   1.0  0.63   –     –     –     –
+=========  ====  ====  ====  ====  ====  ====  ====  ====  ====
+
+Wk weights vertical (z) acceleration at the seat (m/s² → m/s²); We weights rotational
+acceleration (rad/s² → rad/s²).
+
+Digital realisation
+-------------------
+Each section is mapped by the bilinear transform **prewarped at its own characteristic
+frequency** (f1 for the high-pass, f2 for the low-pass, f4 for the a-v transition, √(f5 f6)
+for the step; capped at fs/4 for coarse grids): ``s = ω_p / tan(ω_p / (2 fs)) · (z-1)/(z+1)``.
+Each section's response is then exact at DC, at its corner and (high-pass) at high
+frequency, and the warping of the cascade's shape is second order in ``f/fs``. At fs = 1 kHz
+the realised Wk and We differ from the analogue ones by at most 0.13 dB from 0.1 Hz to
+80 Hz (plain bilinear: 0.30 dB at 80 Hz; matched-z: 0.29–0.59 dB), eight times inside the
+±1 dB (+12 %/−11 %) that ISO 8041 allows a weighting realisation. The remaining error is
+the zeros the bilinear map places at Nyquist for the strictly proper sections, which no
+per-section prewarp removes; it shrinks as ``(f/fs)²``. (The ±1 dB is ISO 8041's limit for
+a weighting's realisation inside its frequency range, as the implementer knows it; the
+standard itself was not at hand.) :func:`weighting_error_db`
+reports it for any rate, and the comfort metrics record it.
+
+Evaluation quantities (ISO 2631-1 clauses 6.1, 6.3)
+---------------------------------------------------
+``a_w = (1/T ∫ a_w(t)² dt)^½`` (RMS), crest factor ``max|a_w(t)| / a_w``,
+``VDV = (∫ a_w(t)⁴ dt)^¼`` (m/s^1.75), MTVV the largest 1 s running RMS. The basic RMS
+method is adequate when the crest factor is ≤ 9, MTVV/a_w ≤ 1.5 and VDV/(a_w T^¼) ≤ 1.75.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+__all__ = [
+    "COMFORT_REACTIONS",
+    "SEAT_ROTATION_FACTORS",
+    "WEIGHTINGS",
+    "Weighting",
+    "a_w",
+    "comfort_reaction",
+    "crest_factor",
+    "mtvv",
+    "vdv",
+    "vibration_summary",
+    "weight",
+    "weighting_error_db",
+    "weighting_response",
+    "weighting_sections",
+    "weighting_sos",
+    "weighting_valid_to_hz",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Weighting:
+    """Parameters of one ISO 2631-1 frequency weighting (Annex A, Table A.2); Hz.
+
+    ``f5``/``f6`` None: no upward step. ``f3`` None: no a-v zero (a pure second-order
+    low-pass at ``f4``).
+    """
+
+    name: str
+    f1: float
+    f2: float
+    f3: float | None
+    f4: float
+    Q4: float
+    f5: float | None = None
+    Q5: float | None = None
+    f6: float | None = None
+    Q6: float | None = None
+    description: str = ""
+
+
+WEIGHTINGS: dict[str, Weighting] = {
+    "Wk": Weighting("Wk", 0.4, 100.0, 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91,
+                    "vertical (z) acceleration, seat surface"),
+    "We": Weighting("We", 0.4, 100.0, 1.0, 1.0, 0.63, None, None, None, None,
+                    "rotational acceleration (roll, pitch, yaw), seat surface"),
+}  # fmt: skip
+"""The weightings ridelab implements, by name."""
+
+SEAT_ROTATION_FACTORS = {"roll": 0.63, "pitch": 0.40}
+"""Multiplying factors k (m/rad) of the rotational axes at the seat surface for comfort
+(ISO 2631-1 clause 8.2.2: rx 0.63, ry 0.40), used in the point vibration total value
+``a_v = (a_wz² + (k_rx a_wrx)² + (k_ry a_wry)²)^½``. Quoted from the standard's text as
+remembered by the implementer; no copy of ISO 2631-1 was at hand to check them."""
+
+COMFORT_REACTIONS: tuple[tuple[float, float, str], ...] = (
+    (0.0, 0.315, "not uncomfortable"),
+    (0.315, 0.63, "a little uncomfortable"),
+    (0.5, 1.0, "fairly uncomfortable"),
+    (0.8, 1.6, "uncomfortable"),
+    (1.25, 2.5, "very uncomfortable"),
+    (2.0, math.inf, "extremely uncomfortable"),
+)
+"""ISO 2631-1 Annex C.2.3: approximate reactions to overall vibration total values (m/s²)
+in public transport. The ranges overlap on purpose (the standard's own table). As for
+:data:`SEAT_ROTATION_FACTORS`, transcribed without a copy of the standard at hand."""
+
+
+def _get(name: str) -> Weighting:
+    try:
+        return WEIGHTINGS[name]
+    except KeyError:
+        from ridelab.errors import RidelabError
+
+        raise RidelabError(
+            f"unknown ISO 2631-1 weighting {name!r}; known: {', '.join(WEIGHTINGS)}"
+        ) from None
+
+
+def weighting_sections(name: str) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Analogue second-order sections of weighting ``name``.
+
+    Returns
+    -------
+    list of (b, a, f_c)
+        Numerator and denominator coefficients in descending powers of ``s`` (rad/s), each
+        of length 3, and the section's characteristic frequency ``f_c`` (Hz) used to prewarp
+        its digital realisation.
+    """
+    w = _get(name)
+    w1, w2, w4 = _TWO_PI * w.f1, _TWO_PI * w.f2, _TWO_PI * w.f4
+    secs = [
+        (np.array([1.0, 0.0, 0.0]), np.array([1.0, math.sqrt(2.0) * w1, w1 * w1]), w.f1),
+        (np.array([0.0, 0.0, w2 * w2]), np.array([1.0, math.sqrt(2.0) * w2, w2 * w2]), w.f2),
+    ]
+    if w.f3 is None:
+        num = np.array([0.0, 0.0, w4 * w4])
+    else:
+        w3 = _TWO_PI * w.f3
+        num = np.array([0.0, w4 * w4 / w3, w4 * w4])
+    secs.append((num, np.array([1.0, w4 / w.Q4, w4 * w4]), w.f4))
+    if w.f5 is not None:
+        assert w.f6 is not None and w.Q5 is not None and w.Q6 is not None
+        w5, w6 = _TWO_PI * w.f5, _TWO_PI * w.f6
+        secs.append(
+            (
+                np.array([1.0, w5 / w.Q5, w5 * w5]),
+                np.array([1.0, w6 / w.Q6, w6 * w6]),
+                math.sqrt(w.f5 * w.f6),
+            )
+        )
+    return secs
+
+
+def weighting_response(name: str, freqs: np.ndarray) -> np.ndarray:
+    """Complex response of the analogue weighting ``name`` at ``freqs`` (Hz), same shape."""
+    s = 1j * _TWO_PI * np.asarray(freqs, dtype=float)
+    h = np.ones_like(s)
+    for b, a, _ in weighting_sections(name):
+        h = h * (np.polyval(b, s) / np.polyval(a, s))
+    return h
+
+
+def _fs_key(fs: float) -> float:
+    fs = float(fs)
+    if not (math.isfinite(fs) and fs > 0):
+        from ridelab.errors import RidelabError
+
+        raise RidelabError(f"sample rate fs must be a finite number > 0 Hz, got {fs!r}")
+    # Runs with output_dt = 1e-3 give fs = 1000.0000000001 from t[1] - t[0]; one design each.
+    return float(f"{fs:.9g}")
+
+
+@lru_cache(maxsize=64)
+def _sos(name: str, fs: float) -> np.ndarray:
+    from scipy.signal import bilinear
+
+    rows = []
+    for b, a, fc in weighting_sections(name):
+        fp = min(fc, 0.25 * fs)
+        wp = _TWO_PI * fp
+        k = wp / math.tan(wp / (2.0 * fs))  # s = k (z - 1)/(z + 1), exact at fp
+        bz, az = bilinear(b, a, fs=k / 2.0)
+        bz = np.concatenate([np.zeros(3 - len(bz)), bz])
+        rows.append(np.concatenate([bz / az[0], az / az[0]]))
+    sos = np.array(rows)
+    sos.setflags(write=False)  # shared by every caller through the cache
+    return sos
+
+
+def weighting_sos(name: str, fs: float) -> np.ndarray:
+    """Digital weighting ``name`` at sample rate ``fs`` (Hz) as second-order sections.
+
+    See the module docstring for the method. The design is cached per (name, fs); each
+    call returns a fresh copy (scipy's ``sosfilt`` needs a writable array).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n_sections, 6)``, rows ``[b0, b1, b2, 1, a1, a2]`` as
+        :func:`scipy.signal.sosfilt` takes them.
+    """
+    return _sos(name, _fs_key(fs)).copy()
+
+
+@lru_cache(maxsize=64)
+def _error_curve(name: str, fs: float, f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    from scipy.signal import sosfreqz
+
+    f = np.geomspace(f_lo, f_hi, 400)
+    _, hd = sosfreqz(_sos(name, fs), worN=f, fs=fs)
+    err = np.abs(20.0 * np.log10(np.abs(hd) / np.abs(weighting_response(name, f))))
+    return f, err
+
+
+def _error_db(name: str, fs: float, f_lo: float, f_hi: float) -> float:
+    return float(np.max(_error_curve(name, fs, f_lo, f_hi)[1]))
+
+
+def weighting_error_db(name: str, fs: float, f_max: float = 80.0, f_min: float = 0.1) -> float:
+    """Largest magnitude error (dB) of the digital weighting against the analogue one.
+
+    Over ``f_min .. min(f_max, 0.45 fs)`` Hz (above 0.45 fs the digital filter cannot follow
+    the analogue one at all). 0.13 dB for Wk and We at 1 kHz up to 80 Hz.
+    """
+    fs = _fs_key(fs)
+    return _error_db(name, fs, float(f_min), float(min(f_max, 0.45 * fs)))
+
+
+def weighting_valid_to_hz(name: str, fs: float, tol_db: float = 1.0, f_max: float = 80.0) -> float:
+    """Highest frequency (Hz, at most ``f_max``) up to which the digital weighting stays
+    within ``tol_db`` of the analogue one (default the ±1 dB of ISO 8041).
+
+    80 Hz at fs >= 500 Hz for Wk and We; on coarser grids, where the 100 Hz band limit lies
+    beyond Nyquist, less (38 Hz for Wk at fs = 200 Hz).
+    """
+    fs = _fs_key(fs)
+    f, err = _error_curve(name, fs, 0.1, float(min(f_max, 0.45 * fs)))
+    bad = np.flatnonzero(err > tol_db)
+    return float(f[-1] if bad.size == 0 else (f[bad[0] - 1] if bad[0] > 0 else 0.0))
+
+
+def weight(a: np.ndarray, fs: float, name: str = "Wk", axis: int = 0) -> np.ndarray:
+    """Frequency-weighted signal: ``a`` filtered by weighting ``name`` along ``axis``.
+
+    Parameters
+    ----------
+    a
+        Acceleration samples (m/s² for Wk, rad/s² for We), uniform at ``fs``; any shape.
+    fs
+        Sample rate (Hz).
+    name
+        ``"Wk"`` or ``"We"``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Same shape and unit as ``a``; the filter starts at rest (zero initial state), which
+        is consistent with a run that starts at rest.
+    """
+    from scipy.signal import sosfilt
+
+    return sosfilt(weighting_sos(name, fs), np.asarray(a, dtype=float), axis=axis)
+
+
+def _duration(n: int, fs: float) -> float:
+    return max(n - 1, 1) / fs
+
+
+def a_w(aw: np.ndarray, axis: int = 0) -> np.ndarray:
+    """RMS of a weighted signal over ``axis`` (same unit): ``(1/T ∫ a_w² dt)^½``.
+
+    The mean of the samples' squares (rectangle rule), which for a uniformly sampled record
+    is the definition's discrete form.
+    """
+    aw = np.asarray(aw, dtype=float)
+    return np.sqrt(np.mean(aw * aw, axis=axis))
+
+
+def vdv(aw: np.ndarray, fs: float, axis: int = 0) -> np.ndarray:
+    """Vibration dose value ``(∫ a_w⁴ dt)^¼`` (m/s^1.75 for m/s² input) over ``axis``.
+
+    The integral is the rectangle rule ``Σ a_k⁴ / fs``, consistent with :func:`a_w`.
+
+    Examples
+    --------
+    A sinusoid of amplitude A over a whole number of half periods T has
+    ``VDV = A (3T/8)^¼``:
+
+    >>> t = np.arange(0, 10.0, 1e-3)
+    >>> round(float(vdv(2.0 * np.sin(2 * np.pi * 5 * t), 1000.0)), 4)
+    2.7832
+    """
+    aw = np.asarray(aw, dtype=float)
+    a2 = aw * aw
+    return np.sum(a2 * a2, axis=axis) ** 0.25 / fs**0.25
+
+
+def crest_factor(aw: np.ndarray, axis: int = 0) -> np.ndarray:
+    """``max|a_w(t)| / a_w`` (dimensionless); 0 for an all-zero signal."""
+    aw = np.asarray(aw, dtype=float)
+    rms = a_w(aw, axis=axis)
+    pk = np.max(np.abs(aw), axis=axis)
+    return np.divide(pk, rms, out=np.zeros_like(rms), where=rms > 0)
+
+
+def mtvv(aw: np.ndarray, fs: float, tau: float = 1.0, axis: int = 0) -> np.ndarray:
+    """Maximum transient vibration value: the largest running RMS over windows of ``tau`` s.
+
+    Linear (rectangular-window) integration, ISO 2631-1 eq. (3); records shorter than
+    ``tau`` give their overall RMS.
+    """
+    aw = np.moveaxis(np.asarray(aw, dtype=float), axis, 0)
+    n = aw.shape[0]
+    k = max(1, min(n, round(tau * fs)))
+    c = np.concatenate([np.zeros((1, *aw.shape[1:])), np.cumsum(aw * aw, axis=0)])
+    window = (c[k:] - c[:-k]) / k
+    return np.sqrt(np.maximum(np.max(window, axis=0), 0.0))
+
+
+def comfort_reaction(value: float) -> str:
+    """The ISO 2631-1 Annex C.2.3 reaction(s) for an overall vibration value (m/s²).
+
+    Where the standard's ranges overlap both labels are given, joined by " / ".
+
+    >>> comfort_reaction(0.2), comfort_reaction(0.55)
+    ('not uncomfortable', 'a little uncomfortable / fairly uncomfortable')
+    """
+    v = float(value)
+    if not math.isfinite(v) or v < 0:
+        from ridelab.errors import RidelabError
+
+        raise RidelabError(f"a vibration value must be a finite number >= 0 m/s^2, got {value!r}")
+    # Ranges are [lo, hi): a value on a boundary belongs to the range it opens.
+    labels = [name for lo, hi, name in COMFORT_REACTIONS if lo <= v < hi]
+    return " / ".join(labels)
+
+
+def vibration_summary(aw: np.ndarray, fs: float) -> dict[str, float]:
+    """a_w, VDV, MTVV, crest factor and the basic-method checks of one weighted signal.
+
+    Parameters
+    ----------
+    aw
+        Weighted acceleration (N,), uniform at ``fs`` (Hz).
+
+    Returns
+    -------
+    dict
+        ``a_w`` (RMS), ``vdv``, ``mtvv``, ``crest_factor``, ``mtvv_ratio`` (MTVV/a_w),
+        ``vdv_ratio`` (VDV/(a_w T^¼)) and ``basic_method_ok`` (crest ≤ 9, MTVV ratio ≤ 1.5,
+        VDV ratio ≤ 1.75: the RMS alone describes the signal, ISO 2631-1 clause 6.3.3).
+    """
+    aw = np.asarray(aw, dtype=float)
+    rms = float(a_w(aw))
+    v = float(vdv(aw, fs))
+    m = float(mtvv(aw, fs))
+    cf = float(crest_factor(aw))
+    T = _duration(aw.shape[0], fs)
+    mtvv_ratio = m / rms if rms > 0 else 0.0
+    vdv_ratio = v / (rms * T**0.25) if rms > 0 else 0.0
+    return {
+        "a_w": rms,
+        "vdv": v,
+        "mtvv": m,
+        "crest_factor": cf,
+        "mtvv_ratio": mtvv_ratio,
+        "vdv_ratio": vdv_ratio,
+        "basic_method_ok": bool(cf <= 9.0 and mtvv_ratio <= 1.5 and vdv_ratio <= 1.75),
+    }

@@ -1,0 +1,74 @@
+"""Road holding of one run: dynamic tyre load against the static wheel load.
+
+The model's coordinates are measured from static equilibrium, so the tyre's *dynamic* force
+is ``k_t (y_i − yo_i)`` (the extension of tyre i times its stiffness). ridelab reports the
+dynamic tyre **load** with the sign a vehicle engineer reads it, ``ΔF_i = k_t,i (yo_i − y_i)``
+(N, positive when the tyre is pressed harder); its magnitude is ``|k_t (y − yo)|``. The
+total vertical load is ``W_i + ΔF_i`` with ``W_i`` the static wheel load
+(:meth:`~ridelab.vehicles.Vehicle.static_wheel_loads`). The wheel lifts off when the
+unloading exceeds the static load, ``ΔF_i < −W_i``; the linear model keeps the tyre
+bilateral (it pulls the wheel down), so a lift-off flag means the model's results are no
+longer physical beyond that instant.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["G_STANDARD", "dynamic_tyre_load", "road_holding_metrics"]
+
+G_STANDARD = 9.80665
+"""Standard gravity (m/s²) for the static wheel loads."""
+
+
+def dynamic_tyre_load(result: Any) -> np.ndarray:
+    """``ΔF = k_t (yo − y)`` (N), shape ``(N, m)``: positive = more load than static."""
+    k_t = np.asarray(result.vehicle.params.k_t, dtype=float)
+    return -np.asarray(result.tyre_deflection) * k_t
+
+
+def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
+    """Tyre-load metrics of one run (the ``"road_holding"`` key of ``metrics.json``).
+
+    Parameters
+    ----------
+    result
+        A :class:`~ridelab.simulation.SimResult` (duck-typed: ``t``, ``tyre_deflection``,
+        ``vehicle``).
+    g
+        Gravity (m/s²) for the static loads.
+
+    Returns
+    -------
+    dict
+        Per wheel (lists in corner order): ``static_load`` W (N), ``dynamic_rms`` and
+        ``dynamic_peak`` of ``ΔF`` (N), ``rms_ratio`` = RMS/W and ``peak_ratio`` = peak/W
+        (dimensionless), ``min_load`` = min(W + ΔF) (N), ``lift_off`` (bool: W + ΔF < 0 at
+        some sample) and ``lift_off_time`` (s spent with W + ΔF < 0); over all wheels
+        ``max_rms_ratio``, ``max_peak_ratio`` and ``lift_off_any``.
+    """
+    W = np.asarray(result.vehicle.static_wheel_loads(g), dtype=float)
+    # (m, N) contiguous: numpy reduces a narrow (N, m) array along axis 0 ~10x slower.
+    dF = np.ascontiguousarray(dynamic_tyre_load(result).T)
+    t = np.asarray(result.t, dtype=float)
+    dt = float(t[-1] - t[0]) / max(t.size - 1, 1)
+    rms = np.sqrt(np.mean(dF * dF, axis=1))
+    pk = np.max(np.abs(dF), axis=1)
+    total = W[:, None] + dF
+    lifted = total < 0.0
+    return {
+        "g": float(g),
+        "static_load": W.tolist(),
+        "dynamic_rms": rms.tolist(),
+        "dynamic_peak": pk.tolist(),
+        "rms_ratio": (rms / W).tolist(),
+        "peak_ratio": (pk / W).tolist(),
+        "min_load": np.min(total, axis=1).tolist(),
+        "lift_off": [bool(v) for v in np.any(lifted, axis=1)],
+        "lift_off_time": (np.count_nonzero(lifted, axis=1) * dt).tolist(),
+        "max_rms_ratio": float(np.max(rms / W)),
+        "max_peak_ratio": float(np.max(pk / W)),
+        "lift_off_any": bool(np.any(lifted)),
+    }
