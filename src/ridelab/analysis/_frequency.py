@@ -177,36 +177,12 @@ def linear_loop(
     use_cache
         Whether the design may come from the on-disk cache.
     """
-    from ridelab.actuators import build_actuator
-    from ridelab.config import Config, apply_overrides
-    from ridelab.controllers import Controller, make_controller
     from ridelab.simulation._linear import closed_loop
-    from ridelab.vehicles import build_vehicle
+    from ridelab.simulation._setup import setup_loop
 
-    design_cfg = _as_config(config)
-    if plant is None:
-        plant_cfg = design_cfg
-    elif isinstance(plant, Config):
-        plant_cfg = plant
-    else:
-        plant_cfg = apply_overrides(design_cfg, plant)
-    ctrl = (
-        controller
-        if isinstance(controller, Controller)
-        else make_controller(controller, design_cfg, design=design, use_cache=use_cache)
-    )
-    car = build_vehicle(plant_cfg)
-    if ctrl.n_corners != car.n_corners:
-        raise RidelabError(
-            f"the controller is for {ctrl.n_corners} corners, the plant has {car.n_corners}"
-        )
-    actuator = build_actuator(plant_cfg)
+    parts = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
+    ctrl, car, actuator = parts.controller, parts.vehicle, parts.hydraulics
     if ctrl.actuation == "valve":
-        if actuator.is_ideal:
-            raise RidelabError(
-                f"controller {ctrl.name!r} drives hydraulic valves; the plant's actuator.kind "
-                "is 'ideal'. Use controller 'ideal' for an ideal force actuator."
-            )
         th = float(ctrl.gains.theta0 if theta_hat is None else theta_hat)
         if not (np.isfinite(th) and th > 0):
             raise RidelabError(f"theta_hat must be a finite value > 0 N/m^5, got {theta_hat!r}")

@@ -10,24 +10,20 @@ from typing import Any
 
 import numpy as np
 
-from ridelab.actuators import build_actuator
-from ridelab.config import Config, apply_overrides, load_config
-from ridelab.controllers import Controller, make_controller
+from ridelab.config import Config
+from ridelab.controllers import Controller
 from ridelab.errors import SimulationError
 from ridelab.roads import Road, make_road
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._engine import Raw, compile_seconds, run_fast, run_scipy
 from ridelab.simulation._linear import closed_loop
 from ridelab.simulation._result import SimResult
-from ridelab.vehicles import Vehicle, build_vehicle
+from ridelab.simulation._setup import setup_loop
+from ridelab.vehicles import Vehicle
 
 __all__ = ["METHODS", "simulate"]
 
 METHODS = ("fast", "scipy")
-
-
-def _as_config(config: Config | str | Path) -> Config:
-    return config if isinstance(config, Config) else load_config(config)
 
 
 def _check_positive(name: str, value: float, unit: str) -> float:
@@ -115,13 +111,9 @@ def simulate(
     >>> round(res.metrics["peak"]["z"], 4) > 0
     True
     """
-    design_cfg = _as_config(config)
-    if plant is None:
-        plant_cfg = design_cfg
-    elif isinstance(plant, Config):
-        plant_cfg = plant
-    else:
-        plant_cfg = apply_overrides(design_cfg, plant)
+    parts = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
+    design_cfg, plant_cfg = parts.design_config, parts.plant_config
+    car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
     if method not in METHODS:
         raise SimulationError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
     t_end = _check_positive("t_end", t_end, "s")
@@ -129,23 +121,6 @@ def simulate(
     if dt is not None:
         dt = _check_positive("dt", dt, "s")
     n_out, sub, h = _grid(t_end, output_dt, dt)
-    car: Vehicle = build_vehicle(plant_cfg)
-    ctrl = (
-        controller
-        if isinstance(controller, Controller)
-        else make_controller(controller, design_cfg, design=design, use_cache=use_cache)
-    )
-    if ctrl.n_corners != car.n_corners:
-        raise SimulationError(
-            f"the controller is for {ctrl.n_corners} corners, the plant has {car.n_corners}"
-        )
-    actuator = build_actuator(plant_cfg)
-    if ctrl.actuation == "valve" and actuator.is_ideal:
-        raise SimulationError(
-            f"controller {ctrl.name!r} drives hydraulic valves; the plant's actuator.kind is "
-            "'ideal'. Use controller 'ideal' for an ideal force actuator."
-        )
-    hyd = actuator if ctrl.actuation == "valve" else None
     if isinstance(road, str):
         road_obj = make_road(road, car, t_end=t_end, dt=h, **dict(road_options or {}))
     else:

@@ -1,0 +1,78 @@
+"""Resolving what a closed loop is made of: design model, plant, controller, actuator.
+
+Shared by :func:`~ridelab.simulation.simulate` and the frequency analysis, so both accept
+the same arguments and refuse the same mismatches with the same messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ridelab.actuators import ElectroHydraulic, build_actuator
+from ridelab.config import Config, apply_overrides, load_config
+from ridelab.controllers import Controller, make_controller
+from ridelab.errors import SimulationError
+from ridelab.vehicles import Vehicle, build_vehicle
+
+__all__ = ["LoopSetup", "setup_loop"]
+
+
+@dataclass(frozen=True, eq=False)
+class LoopSetup:
+    """The parts of one closed loop.
+
+    Attributes
+    ----------
+    design_config : what the controller is designed for and believes.
+    plant_config : the simulated car and actuator.
+    controller : built on the design model.
+    vehicle : the plant's vehicle.
+    hydraulics : the plant's electrohydraulic actuator when the controller drives valves,
+        else None (passive and ideal loops have no actuator dynamics).
+    """
+
+    design_config: Config
+    plant_config: Config
+    controller: Controller
+    vehicle: Vehicle
+    hydraulics: ElectroHydraulic | None
+
+
+def setup_loop(
+    config: Config | str | Path,
+    controller: str | Controller,
+    *,
+    plant: Config | Mapping[str, Any] | None = None,
+    design: Any = None,
+    use_cache: bool = True,
+) -> LoopSetup:
+    """Resolve ``config`` (design model) and ``plant`` (a Config, or dotted overrides of the
+    design model, or None for the same car), build the controller and check they fit."""
+    design_cfg = config if isinstance(config, Config) else load_config(config)
+    if plant is None:
+        plant_cfg = design_cfg
+    elif isinstance(plant, Config):
+        plant_cfg = plant
+    else:
+        plant_cfg = apply_overrides(design_cfg, plant)
+    ctrl = (
+        controller
+        if isinstance(controller, Controller)
+        else make_controller(controller, design_cfg, design=design, use_cache=use_cache)
+    )
+    car = build_vehicle(plant_cfg)
+    if ctrl.n_corners != car.n_corners:
+        raise SimulationError(
+            f"the controller is for {ctrl.n_corners} corners, the plant has {car.n_corners}"
+        )
+    actuator = build_actuator(plant_cfg)
+    if ctrl.actuation == "valve" and actuator.is_ideal:
+        raise SimulationError(
+            f"controller {ctrl.name!r} drives hydraulic valves; the plant's actuator.kind is "
+            "'ideal'. Use controller 'ideal' for an ideal force actuator."
+        )
+    hyd = actuator if ctrl.actuation == "valve" else None
+    return LoopSetup(design_cfg, plant_cfg, ctrl, car, hyd)
