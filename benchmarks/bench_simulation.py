@@ -11,8 +11,10 @@ Reports medians after warm-up:
   rtol 1e-8, the same model) and the largest deviation between them (fraction of each
   column's peak); targets: <= 10 ms, >= 200x faster, deviation <= 1e-6;
 - a 10 s random-road ARC run; target <= 20 ms;
-- batch throughput of 10 s random-road ARC runs on all cores (threads over the nogil
-  kernels; each run generates its own seeded road); target >= 200 runs/s on 2 cores;
+- batch throughput of 10 s random-road ARC runs on all cores (joblib/loky worker
+  processes, chunks of runs; each run generates its own seeded road and returns its
+  metrics or, in the "simulation only" line, just one number); target >= 200 runs/s on
+  2 cores;
 - the arithmetic floor: flops per step x steps at the peak rate of one core.
 """
 
@@ -22,7 +24,6 @@ import argparse
 import os
 import statistics
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -50,13 +51,31 @@ def _worst(a, b) -> float:
     return out
 
 
+_WORKER: dict = {}
+
+
+def _random_run(seed: int, with_metrics: bool):
+    """One 10 s ARC run on the paper's random road with its own seed."""
+    if not _WORKER:  # per process: the config, car and controller (design from the cache)
+        cfg = ridelab.load_config("sun2013")
+        _WORKER.update(cfg=cfg, car=ridelab.build_vehicle(cfg), arc=make_controller("arc", cfg))
+    w = _WORKER
+    road = ridelab.make_road("random", w["car"], t_end=10.0, dt=1e-3, seed=seed)
+    res = ridelab.simulate(w["cfg"], w["arc"], road, t_end=10.0)
+    return res.metrics if with_metrics else float(res.x[-1, 0])
+
+
+def _chunk(seeds, with_metrics: bool) -> list:
+    return [_random_run(s, with_metrics) for s in seeds]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     reps = 10 if args.quick else 50
     cfg = ridelab.load_config("sun2013")
-    car = ridelab.build_vehicle(cfg)
+    ridelab.build_vehicle(cfg)
     arc = make_controller("arc", cfg)  # design solved or loaded once, outside the timing
     compile_s = ridelab.simulate(cfg, arc, "bump", t_end=0.01).info["compile_s"]
 
@@ -74,21 +93,23 @@ def main() -> None:
         ridelab.simulate(cfg, arc, "bump", t_end=5.0, method="scipy", rtol=1e-11),
     )
 
-    def random_run(seed: int):
-        road = ridelab.make_road("random", car, t_end=10.0, dt=1e-3, seed=seed)
-        return ridelab.simulate(cfg, arc, road, t_end=10.0)
+    fast_random = _median_time(lambda: _random_run(1, False), reps)
 
-    fast_random = _median_time(lambda: random_run(1), reps)
+    from joblib import Parallel, delayed
 
     workers = os.cpu_count() or 1
     n_batch = 200 if args.quick else 1000
-    with ThreadPoolExecutor(workers) as pool:
-        list(pool.map(random_run, range(2 * workers)))  # warm-up
-        rates = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            list(pool.map(random_run, range(n_batch)))
-            rates.append(n_batch / (time.perf_counter() - t0))
+    rates = {}
+    with Parallel(n_jobs=workers, backend="loky") as parallel:
+        parallel(delayed(_chunk)(range(k, k + 2), False) for k in range(0, 2 * workers, 2))
+        for with_metrics in (False, True):
+            runs = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                chunks = [range(k, min(k + 50, n_batch)) for k in range(0, n_batch, 50)]
+                parallel(delayed(_chunk)(c, with_metrics) for c in chunks)
+                runs.append(n_batch / (time.perf_counter() - t0))
+            rates[with_metrics] = statistics.median(runs)
     single = 1.0 / fast_random
 
     # arithmetic floor: multiply-adds per step of the ARC kernel (ns = 18 states, m = 4):
@@ -108,9 +129,10 @@ def main() -> None:
     print(
         f"{'10 s random-road ARC run (incl. road)':48s} {fast_random * 1e3:10.2f} ms {'<= 20 ms':>14s}"
     )
-    print(f"{'batch, 10 s random-road ARC, ' + str(workers) + ' threads':48s} "
-          f"{statistics.median(rates):8.0f} runs/s {'>= 200 runs/s':>14s}")  # fmt: skip
-    print(f"{'  single-thread rate':48s} {single:8.0f} runs/s")
+    label = f"batch, 10 s random-road ARC, {workers} processes"
+    print(f"{label + ', simulation only':48s} {rates[False]:8.0f} runs/s {'>= 200 runs/s':>14s}")
+    print(f"{'  the same with metrics.json of every run':48s} {rates[True]:8.0f} runs/s")
+    print(f"{'  single run in this process (incl. road)':48s} {single:8.0f} runs/s")
     print(f"{'arithmetic floor of the 5 s bump kernel':48s} {floor_bump * 1e3:10.3f} ms "
           f"({fma} FMA/step at {peak_fma_per_s / 1e9:.0f} GFMA/s)")  # fmt: skip
 

@@ -191,8 +191,8 @@ def assemble(
     fa = np.zeros((len(t), m))
     acc = np.empty((len(t), n_dof))
     K.output_products(
-        raw.S, n_read, np.ascontiguousarray(w), np.ascontiguousarray(loop.L[rows, :n_read].T),
-        np.ascontiguousarray(loop.Bw[rows].T), H, acc, fa,
+        raw.S, n_read, np.ascontiguousarray(w), np.ascontiguousarray(loop.L[rows, :n_read]),
+        np.ascontiguousarray(loop.Bw[rows]), H, acc, fa,
     )  # fmt: skip
     if ctrl.actuation == "force":
         f = fa  # the ideal actuator applies the virtual force

@@ -215,32 +215,29 @@ def run_force_loop(
     return k
 
 
-@njit(cache=True, nogil=True)
-def output_products(S, n_read, W, LT, BwT, H, out_acc, out_fa):
-    """Per output row k: accelerations ``out_acc[k] = L_acc S[k, :n_read] + Bw_acc W[k]``
-    (``LT``, ``BwT``: the acceleration rows of the closed loop, transposed) and the virtual
-    force ``out_fa[k] = H x_k`` (``H`` may have zero rows).
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def output_products(S, n_read, W, LA, BwA, H, out_acc, out_fa):
+    """Per output row k: accelerations ``out_acc[k] = LA S[k, :n_read] + BwA W[k]``
+    (``LA``, ``BwA``: the acceleration rows of the closed loop) and the virtual force
+    ``out_fa[k] = H x_k`` (``H`` may have zero rows).
 
-    A plain loop instead of BLAS: these products are small and strided, where a threaded
-    BLAS spends more time waking threads than computing.
+    Row-wise dot products with reassociation allowed (these are outputs, not state: summing
+    in another order changes them by rounding only) so they vectorise; a plain loop instead
+    of BLAS because these products are small and strided, where a threaded BLAS spends more
+    time waking threads than computing.
     """
     n = S.shape[0]
-    na = LT.shape[1]
+    na = LA.shape[0]
     m = W.shape[1]
     nh, nx = H.shape
     for k in range(n):
         for j in range(na):
-            out_acc[k, j] = 0.0
-        for c in range(n_read):
-            sc = S[k, c]
-            if sc != 0.0:
-                for j in range(na):
-                    out_acc[k, j] += LT[c, j] * sc
-        for c in range(m):
-            wc = W[k, c]
-            if wc != 0.0:
-                for j in range(na):
-                    out_acc[k, j] += BwT[c, j] * wc
+            acc = 0.0
+            for c in range(n_read):
+                acc += LA[j, c] * S[k, c]
+            for c in range(m):
+                acc += BwA[j, c] * W[k, c]
+            out_acc[k, j] = acc
         for i in range(nh):
             acc = 0.0
             for c in range(nx):
@@ -271,5 +268,5 @@ def warm_up() -> float:
     )  # fmt: skip
     x = np.zeros((2, 2))
     x = np.zeros((2, 2))
-    output_products(x, 2, x, np.zeros((2, 1)), np.zeros((2, 1)), x, np.zeros((2, 1)), x)
+    output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, np.zeros((2, 1)), x)
     return time.perf_counter() - t0
