@@ -126,9 +126,8 @@ def main() -> None:
     print(f"{'  speed-up':48s} {scipy_bump / fast_bump:11.0f}x {'>= 200x':>14s}")
     print(f"{'  max deviation vs LSODA 1e-8 (of peak)':48s} {dev:12.2e} {'<= 1e-6':>14s}")
     print(f"{'  max deviation vs LSODA 1e-11 (of peak)':48s} {dev_tight:12.2e}")
-    print(
-        f"{'10 s random-road ARC run (incl. road)':48s} {fast_random * 1e3:10.2f} ms {'<= 20 ms':>14s}"
-    )
+    row = "10 s random-road ARC run (incl. road)"
+    print(f"{row:48s} {fast_random * 1e3:10.2f} ms {'<= 20 ms':>14s}")
     label = f"batch, 10 s random-road ARC, {workers} processes"
     print(f"{label + ', simulation only':48s} {rates[False]:8.0f} runs/s {'>= 200 runs/s':>14s}")
     print(f"{'  the same with metrics.json of every run':48s} {rates[True]:8.0f} runs/s")
