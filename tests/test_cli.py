@@ -111,3 +111,29 @@ def test_console_script_exit_code_and_no_traceback():
     )  # fmt: skip
     assert proc.returncode == 2
     assert proc.stderr.strip() == "ridelab: error: vehicle.M must be > 0 (kg), got 0"
+
+
+def test_freq_writes_plot_and_csv(tmp_path, capsys):
+    out = tmp_path / "freq"
+    assert main(["freq", "--out", str(out), "--controllers", "passive", "ideal"]) == 0
+    assert (out / "frequency_response.png").stat().st_size > 0
+    frame = pd.read_csv(out / "frequency_response.csv")
+    assert len(frame) > 0 and np.all(np.isfinite(frame.select_dtypes("number").to_numpy()))
+
+
+def test_sweep_bad_study_file_is_one_line_exit_2(tmp_path, capsys):
+    bad = tmp_path / "study.toml"
+    bad.write_text('controllers = ["arc"]\n[grid]\n"vehicle.mass" = [1.0]\n')
+    out = tmp_path / "never"
+    assert _exit_code(["sweep", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "vehicle.mass" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_reproduce_bad_override_exit_2(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["reproduce", "--quick", "--out", str(out), "--set", "vehicle.M=-1"]) == 2
+    assert "vehicle.M must be > 0" in capsys.readouterr().err
+    assert not out.exists()

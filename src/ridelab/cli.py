@@ -192,6 +192,30 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import time
+
+    from ridelab.studies import load_study, sweep
+
+    t0 = time.perf_counter()
+    study = load_study(args.study)  # validated up front: a bad file fails before any run
+    callback, close = _progress_bar(f"sweep {study.name}")
+    try:
+        table = sweep(
+            study, out=args.out, workers=args.workers, scheduler=args.scheduler,
+            address=args.address, resume=args.resume,
+            progress=lambda done, total: callback(done, total),
+        )  # fmt: skip
+    finally:
+        close()
+    failed = int((table["status"] != "ok").sum()) if "status" in table else 0
+    print(
+        f"{len(table)} runs ({failed} failed) in {time.perf_counter() - t0:.1f} s; "
+        f"results in {args.out}/results.parquet, results.csv and summary.md"
+    )
+    return 0
+
+
 def _cmd_freq(args: argparse.Namespace) -> int:
     from ridelab.reporting.frequency_plot import write_frequency_report
 
@@ -236,6 +260,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the design as JSON")
     _add_config_options(p)
     p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("sweep", help="run a study: parameter sweep or Monte Carlo (TOML file)")
+    p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/)")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument("--scheduler", choices=("embedded", "dask"), default="embedded")
+    p.add_argument("--address", metavar="tcp://HOST:PORT", help="a running Dask scheduler")
+    p.add_argument("--resume", action="store_true", help="skip runs already in DIR")
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("freq", help="frequency responses (transmissibility), Bode plot + CSV")
     p.add_argument(
