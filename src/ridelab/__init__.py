@@ -48,6 +48,9 @@ _EXPORTS = {
     "make_road": "ridelab.roads",
     "run_metrics": "ridelab.metrics",
     "simulate": "ridelab.simulation",
+    "Study": "ridelab.studies",
+    "load_study": "ridelab.studies",
+    "sweep": "ridelab.reporting.study_summary",
 }
 
 __all__ = sorted([*_EXPORTS, "__version__"])

@@ -195,7 +195,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
-    from ridelab.studies import load_study, sweep
+    from ridelab.reporting.study_summary import sweep
+    from ridelab.studies import load_study
 
     t0 = time.perf_counter()
     study = load_study(args.study)  # validated up front: a bad file fails before any run

@@ -1,0 +1,168 @@
+"""What runs in a worker process: one chunk of runs in, one table row per run out.
+
+This module is the unit both schedulers ship (by import path), so embedded and Dask
+execution run the same code on the same inputs and give the same numbers. It never raises
+for a run: a failing run becomes a row with ``status = "failed"`` and the reason.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ridelab.studies._spec import Run, Study
+from ridelab.studies._table import flatten_metrics, non_finite
+
+__all__ = [
+    "ChunkTask",
+    "DesignFailure",
+    "ShippedDesign",
+    "failed_row",
+    "run_chunk",
+    "run_packed",
+    "simulate_run",
+]
+
+FINITE_GROUPS = ("rms", "peak", "suspension")
+"""Metric groups defined for every controller: a NaN or infinity there fails the run (other
+metrics may legitimately be undefined, e.g. a ratio for the passive car, and stay NaN)."""
+
+
+@dataclass(frozen=True)
+class ShippedDesign:
+    """The part of a :class:`ridelab.synthesis.Design` a controller needs: ``H`` (m, 2n) and
+    ``P`` (2n, 2n), plus the design's ``key``. Small, so it travels with every chunk."""
+
+    key: str
+    H: np.ndarray
+    P: np.ndarray
+
+
+@dataclass(frozen=True)
+class DesignFailure:
+    """The design of these runs could not be made (infeasible, uncertified ...): why."""
+
+    message: str
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """One unit of work: runs of one study and the designs they use (keyed by
+    :attr:`RunInputs.design_key`)."""
+
+    study: Study
+    runs: tuple[Run, ...]
+    designs: dict[tuple[tuple[str, Any], ...], ShippedDesign | DesignFailure]
+
+
+def base_row(study: Study, run: Run) -> dict[str, Any]:
+    """The identifying columns of a run's row (metrics and status are added to it)."""
+    row: dict[str, Any] = {
+        "run_id": run.run_id,
+        "sample": run.sample,
+        "controller": run.controller,
+        "road": run.road,
+    }
+    row.update(run.values)
+    row["seed"] = study.inputs(run).seed
+    return row
+
+
+def failed_row(study: Study, run: Run, reason: str) -> dict[str, Any]:
+    return {**base_row(study, run), "status": "failed", "error": reason}
+
+
+def _inject_faults(study: Study, run: Run) -> None:
+    faults = study.faults
+    if faults is None:
+        return
+    if run.run_id in faults.crash_once:
+        marker = Path(faults.marker_dir or ".") / f"crashed-{run.run_id}"
+        if not marker.exists():
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            with open(marker, "w") as fh:
+                fh.write(str(os.getpid()))
+                fh.flush()
+                os.fsync(fh.fileno())
+            os._exit(70)  # a worker process dying without cleanup, like a segfault
+    if run.run_id in faults.fail:
+        raise RuntimeError(f"injected failure of run {run.run_id} (test hook _faults.fail)")
+
+
+def simulate_run(
+    study: Study,
+    run: Run,
+    designs: dict,
+    *,
+    cache: dict | None = None,
+    t_end: float | None = None,
+):
+    """Simulate one run (a :class:`ridelab.simulation.SimResult`); raises on failure.
+
+    ``cache`` (a dict kept across the runs of a chunk) holds design models and controllers,
+    which only depend on the design-model overrides.
+    """
+    from ridelab.config import apply_overrides
+    from ridelab.controllers import CONTROLLERS, Passive, make_controller
+    from ridelab.errors import DesignError
+    from ridelab.simulation import simulate
+
+    cache = {} if cache is None else cache
+    inputs = study.inputs(run)
+    dkey = tuple(sorted(inputs.design_overrides.items()))
+    if ("cfg", dkey) not in cache:
+        cache[("cfg", dkey)] = apply_overrides(study.config, inputs.design_overrides)
+    design_cfg = cache[("cfg", dkey)]
+    ckey = ("ctrl", run.controller, dkey)
+    if ckey not in cache:
+        design = None
+        if CONTROLLERS[run.controller] is not Passive:
+            design = designs[inputs.design_key]
+            if isinstance(design, DesignFailure):
+                raise DesignError(design.message)
+        cache[ckey] = make_controller(run.controller, design_cfg, design=design)
+    return simulate(
+        design_cfg,
+        cache[ckey],
+        inputs.road.name,
+        t_end=study.t_end if t_end is None else t_end,
+        output_dt=study.output_dt,
+        dt=study.dt,
+        plant=inputs.plant_overrides or None,
+        road_options=inputs.road_options,
+    )
+
+
+def _one(study: Study, run: Run, designs: dict, cache: dict) -> dict[str, Any]:
+    row = base_row(study, run)
+    try:
+        _inject_faults(study, run)
+        result = simulate_run(study, run, designs, cache=cache)
+        flat = flatten_metrics(result.metrics)
+    except Exception as exc:  # every failure of a run is data, never the end of the study
+        return {**row, "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+    bad = non_finite(flat, FINITE_GROUPS)
+    row["status"] = "failed" if bad else "ok"
+    row["error"] = f"non-finite metric(s): {', '.join(bad)}" if bad else None
+    row.update((k, v) for k, v in flat.items() if study.keep_metric(k))
+    return row
+
+
+def run_chunk(task: ChunkTask) -> list[dict[str, Any]]:
+    """Rows of every run of ``task``, in the task's order."""
+    cache: dict = {}
+    return [_one(task.study, run, task.designs, cache) for run in task.runs]
+
+
+def run_packed(payload: bytes) -> list[dict[str, Any]]:
+    """:func:`run_chunk` on a pickled :class:`ChunkTask`.
+
+    Both schedulers ship this bytes payload rather than the objects, so that neither
+    inspects or rebuilds the study on the way (Dask traverses dataclass arguments).
+    """
+    return run_chunk(pickle.loads(payload))
