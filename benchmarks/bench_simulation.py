@@ -11,10 +11,10 @@ Reports medians after warm-up:
   rtol 1e-8, the same model) and the largest deviation between them (fraction of each
   column's peak); targets: <= 10 ms, >= 200x faster, deviation <= 1e-6;
 - a 10 s random-road ARC run; target <= 20 ms;
-- batch throughput of 10 s random-road ARC runs on all cores (joblib/loky worker
-  processes, chunks of runs; each run generates its own seeded road and returns its
-  metrics or, in the "simulation only" line, just one number); target >= 200 runs/s on
-  2 cores;
+- batch throughput of 10 s random-road ARC runs on all cores (loky worker processes with
+  the studies' worker environment, chunks of 50 runs; each run generates its own seeded
+  road and returns its metrics or, in the "simulation only" line, just one number);
+  target >= 200 runs/s on 2 cores;
 - the arithmetic floor: flops per step x steps at the peak rate of one core.
 """
 
@@ -95,21 +95,23 @@ def main() -> None:
 
     fast_random = _median_time(lambda: _random_run(1, False), reps)
 
-    from joblib import Parallel, delayed
+    from joblib.externals.loky import get_reusable_executor
+
+    from ridelab.studies._backends import WORKER_ENV  # one BLAS thread, glibc keeps memory
 
     workers = os.cpu_count() or 1
     n_batch = 200 if args.quick else 1000
     rates = {}
-    with Parallel(n_jobs=workers, backend="loky") as parallel:
-        parallel(delayed(_chunk)(range(k, k + 2), False) for k in range(0, 2 * workers, 2))
-        for with_metrics in (False, True):
-            runs = []
-            for _ in range(3):
-                t0 = time.perf_counter()
-                chunks = [range(k, min(k + 50, n_batch)) for k in range(0, n_batch, 50)]
-                parallel(delayed(_chunk)(c, with_metrics) for c in chunks)
-                runs.append(n_batch / (time.perf_counter() - t0))
-            rates[with_metrics] = statistics.median(runs)
+    pool = get_reusable_executor(max_workers=workers, env=WORKER_ENV)
+    list(pool.map(_chunk, [range(k, k + 2) for k in range(0, 2 * workers, 2)], [False] * workers))
+    for with_metrics in (False, True):
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            chunks = [range(k, min(k + 50, n_batch)) for k in range(0, n_batch, 50)]
+            list(pool.map(_chunk, chunks, [with_metrics] * len(chunks)))
+            runs.append(n_batch / (time.perf_counter() - t0))
+        rates[with_metrics] = statistics.median(runs)
     single = 1.0 / fast_random
 
     # arithmetic floor: multiply-adds per step of the ARC kernel (ns = 18 states, m = 4):

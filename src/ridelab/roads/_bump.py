@@ -81,10 +81,11 @@ class BumpRoad(Road):
     def _evaluate(self, t: np.ndarray, derivative: bool) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         out = np.zeros((t.size, self.n_wheels))
+        # only the samples inside each wheel's window are evaluated (a bump run is mostly
+        # flat road); t is usually sorted, else fall back to a mask
+        ordered = t.size > 1 and bool(np.all(t[1:] >= t[:-1]))
         for i, (onset, height) in enumerate(zip(self.onsets, self.heights, strict=True)):
-            # only the samples inside this wheel's window are evaluated (a bump run is
-            # mostly flat road); t is usually sorted, else fall back to a mask
-            if t.size > 1 and np.all(t[1:] >= t[:-1]):
+            if ordered:
                 lo = np.searchsorted(t, onset, side="left")
                 hi = np.searchsorted(t, onset + self.width, side="right")
                 idx = slice(lo, hi)

@@ -189,16 +189,15 @@ def assemble(
     rows = slice(n_dof, loop.n_x)
     H = np.ascontiguousarray(getattr(ctrl, "H", np.zeros((0, car.n_states))))
     fa = np.zeros((len(t), m))
-    acc = np.empty((len(t), n_dof))
+    x_dot = np.empty((len(t), car.n_states))
     K.output_products(
         raw.S, n_read, np.ascontiguousarray(w), np.ascontiguousarray(loop.L[rows, :n_read]),
-        np.ascontiguousarray(loop.Bw[rows]), H, acc, fa,
+        np.ascontiguousarray(loop.Bw[rows]), H, x_dot, fa,
     )  # fmt: skip
     if ctrl.actuation == "force":
         f = fa  # the ideal actuator applies the virtual force
     elif ctrl.actuation == "none":
         f = np.zeros((len(t), m))
-    x_dot = np.hstack([x[:, n_dof:], acc])
     info = {
         "n_steps": raw.n_steps,
         "n_saturated": raw.n_saturated,

@@ -216,10 +216,11 @@ def run_force_loop(
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-def output_products(S, n_read, W, LA, BwA, H, out_acc, out_fa):
-    """Per output row k: accelerations ``out_acc[k] = LA S[k, :n_read] + BwA W[k]``
-    (``LA``, ``BwA``: the acceleration rows of the closed loop) and the virtual force
-    ``out_fa[k] = H x_k`` (``H`` may have zero rows).
+def output_products(S, n_read, W, LA, BwA, H, out_xdot, out_fa):
+    """Per output row k: the state derivative ``out_xdot[k] = [q_dot; LA S[k, :n_read] +
+    BwA W[k]]`` (``LA``, ``BwA``: the acceleration rows of the closed loop; the upper half
+    copies the velocities) and the virtual force ``out_fa[k] = H x_k`` (``H`` may have zero
+    rows).
 
     Row-wise dot products with reassociation allowed (these are outputs, not state: summing
     in another order changes them by rounding only) so they vectorise; a plain loop instead
@@ -232,12 +233,13 @@ def output_products(S, n_read, W, LA, BwA, H, out_acc, out_fa):
     nh, nx = H.shape
     for k in range(n):
         for j in range(na):
+            out_xdot[k, j] = S[k, na + j]
             acc = 0.0
             for c in range(n_read):
                 acc += LA[j, c] * S[k, c]
             for c in range(m):
                 acc += BwA[j, c] * W[k, c]
-            out_acc[k, j] = acc
+            out_xdot[k, na + j] = acc
         for i in range(nh):
             acc = 0.0
             for c in range(nx):
@@ -268,5 +270,5 @@ def warm_up() -> float:
     )  # fmt: skip
     x = np.zeros((2, 2))
     x = np.zeros((2, 2))
-    output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, np.zeros((2, 1)), x)
+    output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, x, x)
     return time.perf_counter() - t0
