@@ -102,8 +102,7 @@ def test_mismatch_study_covers_the_bounds(rep):
 
 
 def test_theta1_overrides_keep_the_valve_constant():
-    from ridelab.config import apply_overrides
-    from ridelab.experiments import theta1_overrides
+    from ridelab.config import apply_overrides, theta1_overrides
 
     cfg = load_config("sun2013")
     plant = apply_overrides(cfg, theta1_overrides(cfg, 1.0e12))

@@ -7,6 +7,7 @@ from ridelab.config._loader import (
     config_to_dict,
     load_config,
     parse_override,
+    theta1_overrides,
 )
 from ridelab.config._schema import (
     ActuatorParams,
@@ -28,4 +29,5 @@ __all__ = [
     "config_to_dict",
     "load_config",
     "parse_override",
+    "theta1_overrides",
 ]

@@ -25,6 +25,7 @@ __all__ = [
     "config_to_dict",
     "load_config",
     "parse_override",
+    "theta1_overrides",
 ]
 
 _SECTION_TYPES: dict[str, type] = {
@@ -149,6 +150,17 @@ def parse_override(item: str) -> tuple[str, Any]:
         raise ConfigError(f"an override must look like SECTION.KEY=VALUE, got {item!r}")
     key, _, value = item.partition("=")
     return key.strip(), _parse_value(value)
+
+
+def theta1_overrides(config: Config, theta1: float) -> dict[str, float]:
+    """Dotted overrides that set the true theta1 = 4 beta_e / V_t (N/m^5) at a fixed valve.
+
+    The valve constant kv = mu / alpha does not depend on the bulk modulus, so mu scales with
+    alpha: ``{"actuator.alpha": theta1, "actuator.mu": theta1 * kv}`` with ``config``'s kv
+    (exact, or within one rounding of mu, 1e-16 relative).
+    """
+    theta1 = float(theta1)
+    return {"actuator.alpha": theta1, "actuator.mu": theta1 * config.actuator.kv}
 
 
 def apply_overrides(config: Config, overrides: Mapping[str, Any]) -> Config:

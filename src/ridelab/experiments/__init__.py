@@ -7,7 +7,6 @@ from ridelab.experiments._sun2013 import (
     Scenario,
     reproduce_sun2013,
     seed_summary,
-    theta1_overrides,
 )
 
 __all__ = [
@@ -18,5 +17,4 @@ __all__ = [
     "Scenario",
     "reproduce_sun2013",
     "seed_summary",
-    "theta1_overrides",
 ]

@@ -12,14 +12,14 @@ from typing import Any
 
 import numpy as np
 
-from ridelab.config import Config, apply_overrides
+from ridelab.config import Config, apply_overrides, theta1_overrides
 from ridelab.controllers import make_controller
 from ridelab.errors import SimulationError
 from ridelab.roads import make_road
 from ridelab.simulation import SimResult, simulate
 from ridelab.vehicles import build_vehicle
 
-__all__ = ["SYSTEMS", "Reproduction", "Scenario", "reproduce_sun2013", "theta1_overrides"]
+__all__ = ["SYSTEMS", "Reproduction", "Scenario", "reproduce_sun2013", "seed_summary"]
 
 SYSTEMS = ("passive", "backstepping", "arc")
 """The three systems the paper compares (Figs. 3-4, Table I)."""
@@ -68,16 +68,6 @@ class Reproduction:
     comfort: Any = None
     timings: dict[str, float] = field(default_factory=dict)
     n_runs: int = 0
-
-
-def theta1_overrides(config: Config, theta1: float) -> dict[str, float]:
-    """Plant overrides for a true theta1 = 4 beta_e / V_t at a fixed valve.
-
-    The valve constant kv = mu / alpha does not depend on the bulk modulus, so mu scales
-    with alpha (spec Sec. 1).
-    """
-    kv = config.actuator.kv
-    return {"actuator.alpha": float(theta1), "actuator.mu": float(theta1) * kv}
 
 
 def _improvement(value: float, passive: float) -> float:

@@ -66,7 +66,14 @@ from typing import Any
 
 import numpy as np
 
-from ridelab.config import Config, apply_overrides, config_from_dict, config_to_dict, load_config
+from ridelab.config import (
+    Config,
+    apply_overrides,
+    config_from_dict,
+    config_to_dict,
+    load_config,
+    theta1_overrides,
+)
 from ridelab.config._loader import PRESETS
 from ridelab.errors import RidelabError, StudyError
 
@@ -160,18 +167,6 @@ def _config_field(key: str):
 
 def _known_config_keys(section: str) -> list[str]:
     return [f.name for f in dataclasses.fields(type(getattr(Config(), section)))]
-
-
-def mu_for_theta1(theta1: float, kv: float) -> float:
-    """``actuator.mu`` (N/(m^(5/2) kg^(1/2))) that keeps valve constant ``kv`` at
-    ``actuator.alpha = theta1`` (N/m^5): ``theta1 * kv``.
-
-    The plant's ``kv = mu / alpha`` then equals ``kv`` exactly for most values and within one
-    rounding (1e-16 relative) for the rest (no neighbouring float of ``mu`` does better); in
-    those the engine takes its general valve path instead of the matched one, which agrees
-    to rounding.
-    """
-    return theta1 * kv
 
 
 # -- distributions ------------------------------------------------------------------------
@@ -478,10 +473,7 @@ class Study:
                     options[opt] = value
                 continue
             if key == "theta1":
-                expanded = {
-                    "actuator.alpha": float(value),
-                    "actuator.mu": mu_for_theta1(float(value), self.config.actuator.kv),
-                }
+                expanded = theta1_overrides(self.config, value)
             else:
                 expanded = {key: value}
             (plant if key in self.plant_only else design).update(expanded)
@@ -711,11 +703,7 @@ def _check_values(study: Study, where: str, key: str, values: Sequence[Any]) -> 
     for v in values:
         if key.startswith("road."):
             continue  # checked when the roads are built (_check_roads)
-        overrides = (
-            {"actuator.alpha": float(v), "actuator.mu": mu_for_theta1(v, study.config.actuator.kv)}
-            if key == "theta1"
-            else {key: v}
-        )
+        overrides = theta1_overrides(study.config, v) if key == "theta1" else {key: v}
         if key == "theta1" and not (_is_number(v) and v > 0):
             raise StudyError(f"{where}: theta1 must be a number > 0 (N/m^5), got {v!r}")
         try:
