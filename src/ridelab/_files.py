@@ -16,7 +16,24 @@ __all__ = [
     "atomic_write_text",
     "file_mode",
     "prepare_out_dir",
+    "read_toml",
 ]
+
+
+def read_toml(path: str | Path, what: str, error: type[Exception]) -> dict[str, Any]:
+    """Parse a TOML file; an unreadable or invalid one raises ``error`` with a one-line
+    message naming ``what`` it was meant to be (e.g. "configuration file")."""
+    import tomllib
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise error(f"cannot read {what} {str(path)!r}: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
 
 
 def prepare_out_dir(out: str | Path) -> Path:

@@ -7,6 +7,7 @@ from ridelab.config._loader import (
     config_to_dict,
     load_config,
     parse_override,
+    parse_value,
     theta1_overrides,
 )
 from ridelab.config._schema import (
@@ -29,5 +30,6 @@ __all__ = [
     "config_to_dict",
     "load_config",
     "parse_override",
+    "parse_value",
     "theta1_overrides",
 ]

@@ -9,6 +9,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from ridelab._files import read_toml
 from ridelab.config._schema import (
     ActuatorParams,
     Config,
@@ -25,6 +26,7 @@ __all__ = [
     "config_to_dict",
     "load_config",
     "parse_override",
+    "parse_value",
     "theta1_overrides",
 ]
 
@@ -91,17 +93,6 @@ def config_to_dict(config: Config) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read configuration file {str(path)!r}: {exc.strerror}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {exc}") from None
-
-
 def load_config(
     name_or_path: str | Path = "sun2013", overrides: Mapping[str, Any] | None = None
 ) -> Config:
@@ -127,7 +118,7 @@ def load_config(
         text = resources.files("ridelab.config").joinpath(f"presets/{key}.toml").read_text("utf-8")
         data, name = tomllib.loads(text), key
     elif key.endswith(".toml") or Path(key).exists():
-        data, name = _read_toml(Path(key)), Path(key).stem
+        data, name = read_toml(key, "configuration file", ConfigError), Path(key).stem
     else:
         raise ConfigError(
             f"unknown preset {key!r} (and no such file); presets: {', '.join(PRESETS)}"
@@ -136,8 +127,9 @@ def load_config(
     return apply_overrides(config, overrides or {})
 
 
-def _parse_value(text: str) -> Any:
-    """Parse a CLI value as a TOML value; a bare word that is not TOML stays a string."""
+def parse_value(text: str) -> Any:
+    """Parse a command-line value as a TOML value (``"20"`` is 20, ``"[1, 2]"`` a list); a
+    bare word that is not TOML (``"filtered"``) stays a string."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -149,7 +141,7 @@ def parse_override(item: str) -> tuple[str, Any]:
     if "=" not in item:
         raise ConfigError(f"an override must look like SECTION.KEY=VALUE, got {item!r}")
     key, _, value = item.partition("=")
-    return key.strip(), _parse_value(value)
+    return key.strip(), parse_value(value)
 
 
 def theta1_overrides(config: Config, theta1: float) -> dict[str, float]:
@@ -181,6 +173,6 @@ def apply_overrides(config: Config, overrides: Mapping[str, Any]) -> Config:
                 f"{', '.join(_known_keys(section))}"
             )
         if isinstance(value, str):
-            value = _parse_value(value)
+            value = parse_value(value)
         data[section][key] = value
     return config_from_dict(data, name=config.name)

@@ -56,7 +56,6 @@ import itertools
 import json
 import math
 import re
-import tomllib
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -66,12 +65,14 @@ from typing import Any
 
 import numpy as np
 
+from ridelab._files import read_toml
 from ridelab.config import (
     Config,
     apply_overrides,
     config_from_dict,
     config_to_dict,
     load_config,
+    parse_value,
     theta1_overrides,
 )
 from ridelab.config._loader import PRESETS
@@ -557,14 +558,7 @@ def dumps_toml(doc: Mapping[str, Any]) -> str:
 
 # -- loading and validation ---------------------------------------------------------------
 def _read_study_file(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise StudyError(f"cannot read study file {str(path)!r}: {exc.strerror}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"study file {str(path)!r} is not valid TOML: {exc}") from None
+    return read_toml(path, "study file", StudyError)
 
 
 def _apply_study_overrides(doc: dict[str, Any], overrides: Mapping[str, Any]) -> None:
@@ -575,10 +569,7 @@ def _apply_study_overrides(doc: dict[str, Any], overrides: Mapping[str, Any]) ->
     stay strings where they are not TOML (``"filtered"``)."""
     for dotted, value in overrides.items():
         if isinstance(value, str):  # as from a command line: a TOML value, else a string
-            try:
-                value = tomllib.loads(f"v = {value}")["v"]
-            except tomllib.TOMLDecodeError:
-                value = value.strip()
+            value = parse_value(value)
         parts = str(dotted).split(".")
         node = doc
         i = 0
