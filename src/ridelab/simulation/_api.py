@@ -143,31 +143,36 @@ def simulate(
         t_out = np.linspace(0.0, t_end, n_out)
         raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=rtol)
     wall = time.perf_counter() - wall0
-    result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj)
+    facts = {
+        "method": method,
+        "dt": h if method == "fast" else output_dt,
+        "output_dt": output_dt,
+        "wall_s": wall,
+        "road": road_obj.describe(),
+        "design_config": design_cfg.name,
+    }
+    result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj, facts)
     if not np.all(np.isfinite(result.x)):
         raise SimulationError(
             f"the {ctrl.name} run diverged (non-finite state); the closed loop is unstable "
             "for this plant"
         )
-    result.info.update(
-        method=method,
-        dt=h if method == "fast" else output_dt,
-        output_dt=output_dt,
-        wall_s=wall,
-        road=road_obj.describe(),
-        design_config=design_cfg.name,
-    )
     return result
 
 
 def assemble(
-    raw: Raw, car: Vehicle, actuator, plant_cfg: Config, ctrl: Controller, road: Road
+    raw: Raw,
+    car: Vehicle,
+    actuator,
+    plant_cfg: Config,
+    ctrl: Controller,
+    road: Road,
+    facts: dict | None = None,
 ) -> SimResult:
-    """Turn raw state histories into the contract columns (shared by both paths)."""
+    """Turn raw state histories into the contract columns (shared by both paths); ``facts``
+    (method, steps, wall time ...) go into ``SimResult.info``."""
     t, x = raw.t, raw.x
-    w = raw.extra.pop("road_samples", None)
-    if w is None:
-        w = road.displacement(t)
+    w = raw.road if raw.road is not None else road.displacement(t)
     m = car.n_corners
     n_dof = car.n_dof
     if ctrl.actuation == "valve":
@@ -204,6 +209,7 @@ def assemble(
         "flow_saturated": raw.n_saturated > 0,
         "controller": ctrl.describe(),
         **raw.extra,
+        **(facts or {}),
     }
     return SimResult(
         t=t,

@@ -33,8 +33,8 @@ class Raw:
     """State histories on the output grid: ``x`` (N, 2n), ``f`` (N, m) hydraulic forces
     (None without hydraulics), ``xv`` (N, m) spool positions (None without lag),
     ``theta_hat`` (N,) and valve commands ``u`` (N, m) (None without a force loop, or u None
-    when the path leaves it to :func:`assemble`), plus run facts (``extra``; the road samples
-    at the output times under ``road_samples`` when the path has them)."""
+    when the path leaves it to :func:`assemble`), the road at the output times (``road``,
+    None when the path did not sample it there), plus run facts (``extra``)."""
 
     t: np.ndarray
     S: np.ndarray  # (N, ns) C-contiguous state [x; f; x_v] the views below are taken from
@@ -46,6 +46,7 @@ class Raw:
     n_steps: int
     n_saturated: int
     extra: dict
+    road: np.ndarray | None = None
 
 
 def compile_seconds() -> float:
@@ -120,10 +121,12 @@ def run_fast(
     disc = discretise(loop, h)
     s0 = np.concatenate([x0, f0 if loop.n_f else [], np.zeros(loop.n_v)])
     out = np.empty((n_out, loop.n_states))
-    facts = {"compile_s": compile_s, "road_samples": W[::sub]}
+    facts = {"compile_s": compile_s}
     if not valve:
         K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
-        return Raw(t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts)
+        return Raw(
+            t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts, W[::sub]
+        )
     law = controller.law_matrices()
     KT = np.ascontiguousarray(np.vstack([law.K0, law.K1, law.E1]).T)
     out_th = np.empty(n_out)
@@ -149,7 +152,7 @@ def run_fast(
     facts["n_relinearised"] = n_relin
     return Raw(
         t_out, out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps,
-        int(counters[0]), facts,
+        int(counters[0]), facts, W[::sub],
     )  # fmt: skip
 
 
