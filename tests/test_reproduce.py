@@ -116,3 +116,18 @@ def test_decisions_page_lists_every_decision():
     page = (Path(__file__).parent.parent / "docs" / "decisions.md").read_text()
     for d in DECISIONS:
         assert f"| {d.title} |" in page, d.title
+
+
+@pytest.mark.parametrize("preset", ["sun2013-half", "sun2013-quarter"])
+def test_reproduce_runs_for_smaller_cars(preset, tmp_path):
+    from ridelab.reporting.sun2013_report import write_reproduction
+
+    short = Scenario(t_bump=2.0, t_random=1.0, seeds=(1,), masses=(250.0,), n_theta=2)
+    rep = reproduce_sun2013(load_config(preset), short)
+    write_reproduction(rep, tmp_path)
+    for name in OUTPUT_FILES:
+        assert (tmp_path / name).is_file(), name
+    n = rep.bump["passive"].vehicle.n_body
+    # one panel per body coordinate the car has: a figure with empty axes would be wrong
+    assert len(rep.bump["passive"].body[0]) == n
+    assert pixel_variance(tmp_path / "fig3_body_motion.png") > 1e-3

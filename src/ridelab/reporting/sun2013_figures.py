@@ -48,11 +48,23 @@ def _save(fig, out: Path, stem: str) -> list[Path]:
     return paths
 
 
+def _body_panels(rep: Any) -> tuple[tuple[str, str], ...]:
+    """The body coordinates the car has (heave; + pitch for a half car; + roll)."""
+    labels = rep.bump["passive"].vehicle.body_labels
+    return tuple(p for p in _BODY if p[0] in labels)
+
+
+def _rows(plt, n: int):
+    fig, axes = plt.subplots(n, 1, figsize=(6.5, 0.6 + 2.0 * n), sharex=True, squeeze=False)
+    return fig, axes[:, 0]
+
+
 def fig3_body_motion(rep: Any, out: Path) -> list[Path]:
     """Fig. 3: heave, pitch and roll on the bump for the three systems."""
     plt = _pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(6.5, 6.5), sharex=True)
-    for ax, (key, label) in zip(axes, _BODY, strict=True):
+    panels = _body_panels(rep)
+    fig, axes = _rows(plt, len(panels))
+    for ax, (key, label) in zip(axes, panels, strict=True):
         for name, res in rep.bump.items():
             ax.plot(res.t, res.columns[key], **STYLE[name])
         ax.set_ylabel(label)
@@ -68,14 +80,19 @@ def fig4_suspension(rep: Any, out: Path) -> list[Path]:
     """Fig. 4: the four suspension spaces with the +-y_max limits."""
     plt = _pyplot()
     y_max = rep.config.vehicle.y_max
-    fig, axes = plt.subplots(2, 2, figsize=(7.5, 5.5), sharex=True, sharey=True)
     corners = rep.bump["passive"].vehicle.corner_names
-    for i, ax in enumerate(axes.flat[: len(corners)]):
+    nrows, ncols = (2, 2) if len(corners) == 4 else (1, len(corners))
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(3.75 * ncols, 0.7 + 2.5 * nrows), sharex=True, sharey=True,
+        squeeze=False, layout="constrained",
+    )  # fmt: skip
+    for i, ax in enumerate(axes.flat):
         for name, res in rep.bump.items():
             ax.plot(res.t, res.deflection[:, i], **STYLE[name])
         for sign in (1, -1):
             ax.axhline(sign * y_max, color="k", linestyle="--", linewidth=0.8)
         ax.set_title(f"suspension space {i + 1} ({corners[i]})")
+    for ax in axes[:, 0]:
         ax.set_ylabel("Δy (m)")
     for ax in axes[-1]:
         ax.set_xlabel("time t (s)")
@@ -89,9 +106,10 @@ def fig4_suspension(rep: Any, out: Path) -> list[Path]:
 def fig5_mass(rep: Any, out: Path) -> list[Path]:
     """Fig. 5: ARC with plant body masses around the design value."""
     plt = _pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(6.5, 6.5), sharex=True)
+    panels = _body_panels(rep)
+    fig, axes = _rows(plt, len(panels))
     styles = ("-", "--", ":")
-    for ax, (key, label) in zip(axes, _BODY, strict=True):
+    for ax, (key, label) in zip(axes, panels, strict=True):
         for (M, res), ls in zip(rep.mass.items(), styles * 3, strict=False):
             ax.plot(res.t, res.columns[key], linestyle=ls, label=f"M = {M:g} kg")
         ax.set_ylabel(label)
