@@ -127,7 +127,9 @@ def test_reproduce_runs_for_smaller_cars(preset, tmp_path):
     write_reproduction(rep, tmp_path)
     for name in OUTPUT_FILES:
         assert (tmp_path / name).is_file(), name
-    n = rep.bump["passive"].vehicle.n_body
-    # one panel per body coordinate the car has: a figure with empty axes would be wrong
-    assert len(rep.bump["passive"].body[0]) == n
+    from ridelab.reporting.sun2013_figures import _body_panels
+
+    # one panel per body coordinate the car has (a quarter car: heave only)
+    panels = [key for key, _ in _body_panels(rep)]
+    assert panels == list(rep.bump["passive"].vehicle.body_labels)
     assert pixel_variance(tmp_path / "fig3_body_motion.png") > 1e-3
