@@ -54,7 +54,7 @@ def design_hinf(
         Suspension-space limit of the constraints (6) (m); default ``config.vehicle.y_max``;
         ``None`` switches (6) off.
     control_penalty : float or None
-        rho in the performance output z = [C1 x; rho F] (1/N); default
+        rho in the performance output z = [C1 x; rho F] (m/N); default
         ``config.design.control_penalty``.
     gamma_relax : float
         delta >= 0: after min gamma, re-solve at gamma = (1 + delta) gamma_min minimising the

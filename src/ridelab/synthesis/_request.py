@@ -158,7 +158,7 @@ class DesignRequest:
 
     @cached_property
     def Dz(self) -> np.ndarray:
-        """Force part of z = Cz x + Dz F: zeros (p x m), or [0; rho I] with a penalty (1/N)."""
+        """Force part of z = Cz x + Dz F: zeros (p x m), or [0; rho I] with a penalty (m/N)."""
         p = self.C1.shape[0]
         if self.control_penalty is None:
             return np.zeros((p, self.n_inputs))
