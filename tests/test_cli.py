@@ -113,6 +113,19 @@ def test_console_script_exit_code_and_no_traceback():
     assert proc.stderr.strip() == "ridelab: error: vehicle.M must be > 0 (kg), got 0"
 
 
+def test_design_paper_problem_refused_then_flagged(capsys):
+    # the paper's unbounded LMIs: refused by default, one line, exit 2 ...
+    assert main(["design", "--force-limit", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "not certified" in err and "--allow-uncertified" in err
+    assert len(err.strip().splitlines()) == 1
+    # ... and returned flagged when asked for, never as a silent success
+    assert main(["design", "--force-limit", "none", "--allow-uncertified", "--json"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["certified"] is False
+    assert "NOT certified" in out.err
+
+
 def test_freq_writes_plot_and_csv(tmp_path, capsys):
     out = tmp_path / "freq"
     assert main(["freq", "--out", str(out), "--controllers", "passive", "ideal"]) == 0

@@ -132,7 +132,11 @@ def _cmd_design(args: argparse.Namespace) -> int:
     kwargs = {}
     if args.disturbance:
         kwargs["disturbance"] = args.disturbance
-    design = load_or_design(config, use_cache=not args.no_cache, **kwargs)
+    design = load_or_design(
+        config, use_cache=not args.no_cache, allow_uncertified=args.allow_uncertified, **kwargs
+    )
+    if not design.certified:
+        print("ridelab: warning: this design is NOT certified (see 'failures')", file=sys.stderr)
     if args.json:
         print(json.dumps(design.to_json_dict(), indent=2))
     else:
@@ -259,6 +263,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("design", help="solve (or load) the H-infinity virtual-force design")
     p.add_argument("--disturbance", choices=("lumped", "road"), help="LMI disturbance input")
     p.add_argument("--json", action="store_true", help="print the design as JSON")
+    p.add_argument(
+        "--allow-uncertified", action="store_true",
+        help="return a design that fails certification (flagged certified: false) instead of "
+        "refusing it",
+    )  # fmt: skip
     _add_config_options(p)
     p.set_defaults(func=_cmd_design)
 

@@ -220,6 +220,6 @@ def _enforce(design: Design, allow_uncertified: bool) -> Design:
         return design
     reasons = "; ".join(design.failures)
     raise DesignError(
-        f"the design is not certified: {reasons}. Pass allow_uncertified=True to get it "
-        "anyway, flagged certified=False"
+        f"the design is not certified: {reasons}. Pass allow_uncertified=True (on the command "
+        "line: --allow-uncertified) to get it anyway, flagged certified=False"
     )
