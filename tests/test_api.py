@@ -30,6 +30,17 @@ def test_import_is_light():
     assert out.stdout.strip() == "[]"
 
 
+def test_readme_python_example_runs(capsys):
+    from pathlib import Path
+
+    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    blocks = readme.split("```python\n")[1:]
+    assert blocks, "the README has a Python example"
+    for block in blocks:
+        exec(compile(block.split("```")[0], "README.md", "exec"), {})
+    assert "CERTIFIED" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     "module",
     [
