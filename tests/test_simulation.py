@@ -274,3 +274,36 @@ def test_ideal_actuator_plant_needs_ideal_controller(design):
     with pytest.raises(ConfigError, match=r"needs actuator\.kind = electrohydraulic"):
         make_controller("arc", load_config("sun2013", overrides={"actuator.kind": "ideal"}),
                         design=design)  # fmt: skip
+
+
+def test_mismatched_valve_substeps_and_agrees_with_scipy(design):
+    # plant supply pressure 20 % below the design's: the valve inversion no longer cancels,
+    # so the engine takes 10 steps per output by default (INEXACT_VALVE_SUBSTEPS)
+    plant = {"actuator.Ps": 4e6}
+    fast = simulate("sun2013", "arc", "bump", t_end=5.0, design=design, plant=plant)
+    assert fast.info["dt"] == pytest.approx(1e-4)
+    ref = simulate("sun2013", "arc", "bump", t_end=5.0, design=design, plant=plant,
+                   method="scipy", rtol=1e-10)  # fmt: skip
+    err, col = _worst_column_error(fast, ref)
+    # second order in the step: 1.5e-3 at 1 ms, 1.3e-5 at 0.1 ms (measured); 1e-4 bound
+    assert err < 1e-4, f"column {col} off by {err:.2e}"
+    matched = simulate("sun2013", "arc", "bump", t_end=1.0, design=design)
+    assert matched.info["dt"] == pytest.approx(1e-3)  # exact cancellation: no substeps
+
+
+def test_unstable_plant_is_reported_not_returned(design):
+    # 20 % more supply pressure than designed for: ARC over-cancels, the linearised loop has
+    # an eigenvalue of about +121 1/s and the (unbounded) force model runs away
+    with pytest.raises(
+        SimulationError, match=r"diverged: actuator force reached .*unstable for this plant"
+    ):
+        simulate("sun2013", "arc", "bump", t_end=5.0, design=design, plant={"actuator.Ps": 6e6})
+
+
+def test_scipy_path_stops_on_divergence_or_budget(design, monkeypatch):
+    import ridelab.simulation._engine as engine
+
+    monkeypatch.setattr(engine, "SCIPY_EVALUATIONS_PER_S", 100)  # budget floor: 1e5 evals
+    with pytest.raises(SimulationError, match=r"diverged|gave up"):
+        simulate("sun2013", "arc", "bump", t_end=1.5, design=design,
+                 plant={"actuator.Ps": 6e6}, method="scipy")  # fmt: skip

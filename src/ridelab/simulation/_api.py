@@ -15,8 +15,15 @@ from ridelab.controllers import Controller
 from ridelab.errors import SimulationError
 from ridelab.roads import Road, make_road
 from ridelab.simulation import _kernel as K
-from ridelab.simulation._engine import Raw, compile_seconds, run_fast, run_scipy
-from ridelab.simulation._linear import closed_loop
+from ridelab.simulation._engine import (
+    DIVERGENCE_FACTOR,
+    Raw,
+    compile_seconds,
+    divergence_message,
+    run_fast,
+    run_scipy,
+)
+from ridelab.simulation._linear import closed_loop, valve_law_cancels
 from ridelab.simulation._result import SimResult
 from ridelab.simulation._setup import setup_loop
 from ridelab.vehicles import Vehicle
@@ -36,7 +43,17 @@ def _check_positive(name: str, value: float, unit: str) -> float:
     return v
 
 
-def _grid(t_end: float, output_dt: float, dt: float | None) -> tuple[int, int, float]:
+INEXACT_VALVE_SUBSTEPS = 10
+"""Default steps per output interval of the fast engine where the valve law does not cancel
+(:func:`~ridelab.simulation._linear.valve_law_cancels` is False): the load dependence of the
+valve's square roots is then integrated explicitly, with an error second order in the step
+(measured on a plant with Ps 20 % below the design's: 1.5e-3 of peak at 1 ms, 1.3e-5 at
+0.1 ms)."""
+
+
+def _grid(
+    t_end: float, output_dt: float, dt: float | None, default_sub: int = 1
+) -> tuple[int, int, float]:
     """(number of output points, steps per output interval, step length)."""
     n = t_end / output_dt
     if abs(n - round(n)) > 1e-9 * max(1.0, n):
@@ -45,7 +62,7 @@ def _grid(t_end: float, output_dt: float, dt: float | None) -> tuple[int, int, f
             f"(output_dt = {output_dt} s)"
         )
     if dt is None:
-        return round(n) + 1, 1, output_dt
+        return round(n) + 1, default_sub, output_dt / default_sub
     sub = output_dt / dt
     if abs(sub - round(sub)) > 1e-9 * max(1.0, sub) or round(sub) < 1:
         raise SimulationError(f"output_dt ({output_dt} s) must be a whole multiple of dt ({dt} s)")
@@ -86,7 +103,10 @@ def simulate(
     output_dt
         Output grid spacing (s); the result holds ``t = 0, output_dt, ..., t_end``.
     dt
-        Integration step (s) of the fast engine, dividing ``output_dt``; default ``output_dt``.
+        Integration step (s) of the fast engine, dividing ``output_dt``; default
+        ``output_dt``, or ``output_dt / 10`` where the controller's valve model does not match
+        the plant's (other A, kv or Ps; spool lag; a travel limit), because the valve
+        nonlinearity is then integrated explicitly (see ``INEXACT_VALVE_SUBSTEPS``).
     method
         ``"fast"`` (compiled exponential integrator) or ``"scipy"`` (LSODA reference).
     plant
@@ -120,7 +140,8 @@ def simulate(
     output_dt = _check_positive("output_dt", output_dt, "s")
     if dt is not None:
         dt = _check_positive("dt", dt, "s")
-    n_out, sub, h = _grid(t_end, output_dt, dt)
+    exact = valve_law_cancels(hyd, ctrl)
+    n_out, sub, h = _grid(t_end, output_dt, dt, 1 if exact else INEXACT_VALVE_SUBSTEPS)
     if isinstance(road, str):
         road_obj = make_road(road, car, t_end=t_end, dt=h, **dict(road_options or {}))
     else:
@@ -157,6 +178,10 @@ def simulate(
             f"the {ctrl.name} run diverged (non-finite state); the closed loop is unstable "
             "for this plant"
         )
+    if hyd is not None:
+        peak = float(np.max(np.abs(result.f)))
+        if peak > DIVERGENCE_FACTOR * hyd.params.Ps * hyd.params.A:
+            raise SimulationError(divergence_message(ctrl, car, hyd, peak))
     return result
 
 

@@ -20,6 +20,35 @@ from ridelab.vehicles import Vehicle
 
 __all__ = ["Raw", "run_fast", "run_scipy", "stability_limit"]
 
+DIVERGENCE_FACTOR = 100.0
+"""A run whose actuator force exceeds this many times the cylinder's limit Ps A has diverged:
+the model (paper eq. 1) bounds nothing once the valve saturates, so an unstable closed loop
+grows without limit instead of stopping at a physical pressure."""
+
+
+def divergence_message(controller: Controller, plant: Vehicle, actuator, peak: float) -> str:
+    """Why a run stopped: the force reached, the bound, and the linearised loop's stability."""
+    limit = actuator.params.Ps * actuator.params.A
+    loop = closed_loop(plant, actuator, controller, float(controller.init_state()[0]))
+    growth = float(np.max(np.linalg.eigvals(loop.L).real))
+    return (
+        f"the {controller.name} run diverged: actuator force reached {peak:.3g} N, more than "
+        f"{DIVERGENCE_FACTOR:g} x the cylinder limit Ps A = {limit:.3g} N; the closed loop "
+        f"linearised at theta0 has max Re eig {growth:+.3g} 1/s"
+        + (" (unstable for this plant)" if growth > 0 else "")
+    )
+
+
+SCIPY_EVALUATIONS_PER_S = 20_000
+"""Right-hand-side evaluations per simulated second (at least 100 000) after which the scipy
+path gives up: a 5 s bump run needs 3 000-16 000 at rtol 1e-10; an unstable or chattering
+loop needs millions."""
+
+
+class _Budget(Exception):
+    """Raised inside the scipy right-hand side when its evaluation budget is used up."""
+
+
 RELIN_TOL = 1e-2
 """Relative drift of theta_hat from the linearisation point after which the fast engine
 re-forms its matrices. The drift term is integrated explicitly (ETD2); at 1 % its stiffness
@@ -184,9 +213,13 @@ def run_scipy(
     c0 = controller.init_state()
     Ap, Bp, Bw, C2dot = plant.Ap, plant.Bp, plant.Bw, plant.C2dot
     d_amp = actuator.params.d_amp if valve else 0.0
-    counts = {"saturated": 0}
+    counts = {"saturated": 0, "evaluations": 0}
+    budget = max(100_000, int(SCIPY_EVALUATIONS_PER_S * float(t_out[-1])))
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        counts["evaluations"] += 1
+        if counts["evaluations"] > budget:
+            raise _Budget
         x = y[:n_x]
         f = y[n_x : n_x + n_f] if valve else np.zeros(m)
         cs = y[n_x + n_f + n_v :]
@@ -208,6 +241,14 @@ def run_scipy(
         f_dot = actuator.force_rate(f, opening, C2dot @ x, d)
         return np.concatenate([x_dot, f_dot, xv_dot, cs_dot])
 
+    f_bound = DIVERGENCE_FACTOR * actuator.params.Ps * actuator.params.A if valve else np.inf
+
+    def diverged(t: float, y: np.ndarray) -> float:
+        """Zero when a force leaves the divergence bound: stops LSODA before it grinds."""
+        return f_bound - np.max(np.abs(y[n_x : n_x + n_f])) if valve else 1.0
+
+    diverged.terminal = True
+
     y0 = np.concatenate([x0, f0[:n_f], np.zeros(n_v), c0])
     scale = np.concatenate(
         [
@@ -228,9 +269,20 @@ def run_scipy(
     for ta, tb in itertools.pairwise(edges):
         sel = (t_out >= ta) & (t_out <= tb)
         t_eval = np.unique(np.concatenate([t_out[sel], [tb]]))
-        sol = solve_ivp(
-            rhs, (ta, tb), y, method="LSODA", t_eval=t_eval, rtol=rtol, atol=rtol * scale
-        )
+        try:
+            sol = solve_ivp(
+                rhs, (ta, tb), y, method="LSODA", t_eval=t_eval, rtol=rtol, atol=rtol * scale,
+                events=diverged,
+            )  # fmt: skip
+        except _Budget:
+            raise SimulationError(
+                f"the scipy reference gave up at t = {ta:g}..{tb:g} s after "
+                f"{budget} right-hand-side evaluations: the closed loop is "
+                "unstable or chatters (valve saturation) here; method='fast' reports why"
+            ) from None
+        if sol.status == 1:  # the divergence event fired
+            peak = float(np.max(np.abs(sol.y_events[0][-1][n_x : n_x + n_f])))
+            raise SimulationError(divergence_message(controller, plant, actuator, peak))
         if not sol.success:
             raise SimulationError(f"scipy reference failed on [{ta}, {tb}] s: {sol.message}")
         ys[sel] = sol.y.T[np.searchsorted(t_eval, t_out[sel])]

@@ -44,6 +44,24 @@ class ClosedLoop:
         return self.n_x + self.n_f + self.n_v
 
 
+def valve_law_cancels(actuator: ElectroHydraulic | None, controller: Controller) -> bool:
+    """Whether the controller's inversion of the valve law (eq. 12) is exact on the plant:
+    the same valve (A, kv, Ps) in design and plant, no spool lag, no travel limit. Then the
+    delivered flow equals the command at every load (unsaturated) and the fast engine's
+    residual is only the theta_hat drift and d; otherwise the load dependence of the square
+    roots is in the residual too."""
+    if controller.actuation != "valve" or actuator is None:
+        return True
+    pd_, pp = controller.actuator.params, actuator.params
+    # to 1e-12: kv = mu / alpha of a plant built with theta1_overrides differs from the
+    # design's by one rounding for some theta1, which is the same valve
+    same = all(
+        math.isclose(d, p, rel_tol=1e-12)
+        for d, p in ((pd_.A, pp.A), (controller.actuator.kv, actuator.kv), (pd_.Ps, pp.Ps))
+    )
+    return same and pp.spool_tau == 0.0 and actuator.xv_limit == math.inf
+
+
 def closed_loop(
     plant: Vehicle, actuator: ElectroHydraulic | None, controller: Controller, theta_ref: float
 ) -> ClosedLoop:
@@ -104,8 +122,7 @@ def closed_loop(
     prm[K.P_TH_MIN], prm[K.P_TH_MAX] = controller.gains.theta_min, controller.gains.theta_max
     prm[K.P_TH_REF] = theta_ref
     prm[K.P_CROB] = controller.robust_gain
-    same_valve = (pd_.A, controller.actuator.kv, pd_.Ps) == (pp.A, actuator.kv, pp.Ps)
-    prm[K.P_MATCHED] = float(same_valve and not lag and actuator.xv_limit == math.inf)
+    prm[K.P_MATCHED] = float(valve_law_cancels(actuator, controller))
     return ClosedLoop(L, Bw_s, Bn, n_x, m, n_v, prm, float(theta_ref))
 
 
