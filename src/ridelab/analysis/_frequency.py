@@ -181,9 +181,21 @@ def linear_loop(
     from ridelab.simulation._setup import setup_loop
 
     parts = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
+    from ridelab.controllers import controller_kind, fast_refusal
+    from ridelab.simulation._engine import sampled_law_of
+
     ctrl, car, actuator = parts.controller, parts.vehicle, parts.hydraulics
-    if ctrl.actuation == "valve":
-        th = float(ctrl.gains.theta0 if theta_hat is None else theta_hat)
+    why = fast_refusal(ctrl)
+    if why is not None:
+        raise RidelabError(f"no linear closed loop to analyse: {why}")
+    if sampled_law_of(ctrl) is not None:
+        raise RidelabError(
+            f"controller {ctrl.name!r} is sampled (zero-order hold): its loop is not a "
+            "continuous linear system; simulate it instead"
+        )
+    if controller_kind(ctrl) == "force_loop":
+        th0 = ctrl.force_loop().gains.theta0
+        th = float(th0 if theta_hat is None else theta_hat)
         if not (np.isfinite(th) and th > 0):
             raise RidelabError(f"theta_hat must be a finite value > 0 N/m^5, got {theta_hat!r}")
         loop = closed_loop(car, actuator, ctrl, th)
@@ -223,13 +235,10 @@ def linear_loop(
         d = np.zeros(m)
         d[i] = k_t[i]
         add(f"tyre_load{i + 1}", "N/m", c, d)
+    assert loop.F is not None
+    Fs, Fw, _ = loop.F  # the force applied to the car: F = Fs s + Fw w
     for i in range(m):
-        c = np.zeros(ns)
-        if ctrl.actuation == "valve":
-            c[loop.n_x + i] = 1.0
-        elif ctrl.actuation == "force":
-            c[: loop.n_x] = ctrl.H[i]
-        add(f"force{i + 1}", "N/m", c)
+        add(f"force{i + 1}", "N/m", Fs[i].copy(), Fw[i].copy())
     return LinearLoop(
         L=L,
         Bw=Bw,

@@ -1,17 +1,43 @@
-"""Controllers: passive, ideal, backstepping, ARC — one interface, explicit state."""
+"""Controllers: one contract the engine dispatches on, the paper's laws and baselines.
 
-from ridelab.controllers._base import Controller
-from ridelab.controllers._laws import ARC, Backstepping, ForceLoop, Ideal, LawMatrices, Passive
-from ridelab.controllers._registry import CONTROLLERS, make_controller
+Kinds (see :mod:`ridelab.controllers._base`): :class:`LinearController` (continuous linear
+output feedback on named sensors), :class:`SampledController` (a discrete law under
+zero-order hold), :class:`ForceLoop` (ARC / backstepping tracking a virtual force from
+either), and bare ``command`` laws (scipy path only).
+"""
+
+from ridelab.controllers._base import CAPABILITIES, Controller, controller_kind, fast_refusal
+from ridelab.controllers._laws import ARC, Backstepping, ForceLoop, LawMatrices
+from ridelab.controllers._linear_law import Ideal, LinearController, Passive
+from ridelab.controllers._registry import (
+    CONTROLLERS,
+    ENTRY_POINT_GROUP,
+    ControllerEntry,
+    available_controllers,
+    make_controller,
+    needs_design,
+    register_controller,
+)
+from ridelab.controllers._sampled import SampledController
 
 __all__ = [
     "ARC",
+    "CAPABILITIES",
     "CONTROLLERS",
+    "ENTRY_POINT_GROUP",
     "Backstepping",
     "Controller",
+    "ControllerEntry",
     "ForceLoop",
     "Ideal",
     "LawMatrices",
+    "LinearController",
     "Passive",
+    "SampledController",
+    "available_controllers",
+    "controller_kind",
+    "fast_refusal",
     "make_controller",
+    "needs_design",
+    "register_controller",
 ]

@@ -1,69 +1,156 @@
-"""The controller interface: explicit state in, command and state rate out, no hidden mutation."""
+"""The controller contract: what a controller offers, and how the engine tells.
+
+A controller is an immutable object with a name, an ``actuation`` and ``n_corners``. What
+the engine can do with it depends on the *capabilities* it offers, never on its class:
+
+``linear_law()``
+    a continuous linear (dynamic or static) output feedback on named sensors
+    (:class:`~ridelab.controllers.LinearController`): integrated exactly with the car;
+``step(t, y, state)`` with ``rate`` and ``sensors``
+    a sampled law under zero-order hold (:class:`~ridelab.controllers.SampledController`);
+``force_loop()``
+    a hydraulic force loop (ARC, backstepping) that tracks the force of a *virtual*
+    controller of one of the two kinds above (:class:`~ridelab.controllers.ForceLoop`);
+``command(t, x, f, state)``
+    a continuous full-information law in plain numpy. The compiled engine cannot run an
+    arbitrary Python function inside its exact step, so such a controller runs on
+    ``method="scipy"`` only; ``method="fast"`` refuses it and says what is missing.
+
+A subclass that overrides a method a capability compiles (``command`` of an ``Ideal``, say)
+without overriding the capability itself would run a different law on the fast path than
+its own; :func:`fast_refusal` catches that too.
+"""
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["Controller"]
+from ridelab.errors import SimulationError
+
+__all__ = ["CAPABILITIES", "Controller", "controller_kind", "fast_refusal"]
+
+ACTUATIONS = ("none", "force", "valve")
+
+CAPABILITIES = ("force_loop", "linear_law", "step")
+"""Methods the engine dispatches on (see the module docstring)."""
 
 
 class Controller(ABC):
-    """A suspension controller for one car.
-
-    A controller is immutable. Its only state is the array returned by :meth:`init_state`
-    and evolved by the rate that :meth:`command` returns, so runs are reproducible and safe
-    to parallelise. All array arguments may carry leading batch axes (e.g. a whole time
-    history of shape ``(N, 2n)``), which is how results are post-processed.
+    """Base of every suspension controller (see the module docstring for the contract).
 
     Attributes
     ----------
-    name : registry name.
-    actuation : ``"none"`` (no actuator force), ``"force"`` (the command is a force applied
-        by an ideal actuator, N) or ``"valve"`` (the command is a spool opening, m, for the
-        electrohydraulic actuator).
+    name : registry or display name.
+    actuation : ``"none"`` (no actuator), ``"force"`` (the output is a force, N, applied by an
+        ideal actuator or tracked by a force loop) or ``"valve"`` (the output is a spool
+        opening, m, of the electrohydraulic actuator).
+    law_methods : names of the methods whose behaviour the class's fast capability compiles;
+        overriding one of them below the capability makes the fast path refuse the object.
     """
 
-    name: ClassVar[str]
-    actuation: ClassVar[str]
-
-    def init_state(self) -> np.ndarray:
-        """Initial controller state (shape ``(k,)``; ``k = 0`` for static controllers)."""
-        return np.zeros(0)
-
-    @abstractmethod
-    def command(
-        self, t: float, x: np.ndarray, f: np.ndarray, state: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Command and controller-state rate.
-
-        Parameters
-        ----------
-        t : time (s).
-        x : (..., 2n) measured car state.
-        f : (..., m) measured actuator forces (N).
-        state : (..., k) controller state.
-
-        Returns
-        -------
-        command : (..., m) valve openings (m) or forces (N), see :attr:`actuation`.
-        state_rate : (..., k) time derivative of ``state``.
-        """
-
-    def virtual_force(self, x: np.ndarray) -> np.ndarray:
-        """The H-infinity virtual force ``Fa = H x`` (N), zeros if the controller has none."""
-        return np.zeros((*np.shape(x)[:-1], self.n_corners))
-
-    def theta_hat(self, state: np.ndarray) -> np.ndarray:
-        """The theta1 estimate carried in ``state`` (N/m^5), 0 if none."""
-        return np.zeros(np.shape(state)[:-1])
+    name: str
+    actuation: ClassVar[str] = "force"
+    law_methods: ClassVar[tuple[str, ...]] = ()
 
     @property
     @abstractmethod
     def n_corners(self) -> int:
         """Number of actuators m."""
 
-    def describe(self) -> dict:
-        return {"name": self.name, "actuation": self.actuation}
+    def init_state(self) -> np.ndarray:
+        """Initial state of a continuous controller (shape ``(k,)``; ``k = 0`` if static)."""
+        return np.zeros(0)
+
+    def command(
+        self, t: float, x: np.ndarray, f: np.ndarray, state: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous full-information law: ``(command (m,), state rate (k,))``.
+
+        ``x`` is the car state (2n,), ``f`` the actuator forces (m,) (zeros without
+        hydraulics), ``state`` the controller state. Used by ``method="scipy"``; the fast
+        engine needs one of :data:`CAPABILITIES`.
+        """
+        raise SimulationError(
+            f"controller {self.name!r} defines no law: implement command(t, x, f, state), "
+            "or derive from LinearController or SampledController"
+        )
+
+    def virtual_force(self, x: np.ndarray) -> np.ndarray:
+        """The H-infinity virtual force ``Fa = H x`` (N) where the law has one, else zeros."""
+        return np.zeros((*np.shape(x)[:-1], self.n_corners))
+
+    def theta_hat(self, state: np.ndarray) -> np.ndarray:
+        """The theta1 estimate carried in ``state`` (N/m^5), 0 if none."""
+        return np.zeros(np.shape(state)[:-1])
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "actuation": self.actuation, "kind": controller_kind(self)}
+
+
+def _owner(cls: type, attr: str) -> type | None:
+    for klass in cls.__mro__:
+        if attr in vars(klass):
+            return klass
+    return None
+
+
+def controller_kind(ctrl: Any) -> str:
+    """``"force_loop" | "linear" | "sampled" | "continuous"``: the capability the engine uses
+    (the first offered, in that order); ``"continuous"`` means only ``command``."""
+    if callable(getattr(ctrl, "force_loop", None)):
+        return "force_loop"
+    if callable(getattr(ctrl, "linear_law", None)):
+        return "linear"
+    if callable(getattr(ctrl, "step", None)) and hasattr(ctrl, "rate"):
+        return "sampled"
+    return "continuous"
+
+
+def _capability_name(kind: str) -> str:
+    return {"force_loop": "force_loop", "linear": "linear_law", "sampled": "step"}[kind]
+
+
+def fast_refusal(ctrl: Any) -> str | None:
+    """Why the compiled engine cannot run ``ctrl`` as it defines itself, or None if it can.
+
+    The fast path runs a capability; it refuses an object with none, and an object whose
+    class overrides a method of ``law_methods`` below the class that defined the
+    capability (it would silently run the inherited law instead of the overriding one).
+    """
+    kind = controller_kind(ctrl)
+    cls = type(ctrl)
+    if kind == "continuous":
+        return (
+            f"controller {getattr(ctrl, 'name', cls.__name__)!r} ({cls.__name__}) offers none "
+            "of linear_law() (a LinearController), step() with rate and sensors (a "
+            "SampledController) or force_loop(): the fast engine cannot run a bare "
+            "command(); use method='scipy' or express the law as one of those"
+        )
+    cap = _capability_name(kind)
+    if kind == "sampled":
+        # a Python step() is called as it is; only a compiled_step() stands in for step()
+        if getattr(cls, "compiled_step", None) is None:
+            return None
+        cap = "compiled_step"
+    cap_owner = _owner(cls, cap)
+    if cap_owner is None:  # an attribute set on the instance: nothing to compare
+        return None
+    for method in getattr(ctrl, "law_methods", ()):
+        owner = _owner(cls, method)
+        if owner is not None and owner is not cap_owner and issubclass(owner, cap_owner):
+            return (
+                f"{cls.__name__} overrides {method}() but inherits {cap}() from "
+                f"{cap_owner.__name__}: the fast engine runs {cap}(), which would not be "
+                f"your law. Override {cap}() to match, write the law as a SampledController "
+                "(any nonlinear law), or use method='scipy'"
+            )
+    if kind == "force_loop":
+        virtual = ctrl.force_loop().virtual
+        if virtual is not None:
+            why = fast_refusal(virtual)
+            if why is not None:
+                return f"the virtual force of {getattr(ctrl, 'name', cls.__name__)!r}: {why}"
+    return None

@@ -1,4 +1,9 @@
-"""The four controllers of the paper's comparison: passive, ideal, backstepping, ARC."""
+"""The force loops of the paper: ARC and backstepping, tracking any virtual controller.
+
+The paper's virtual force is the H-infinity state feedback ``Fa = H x`` (the static case,
+kept bit for bit); any :class:`LinearController` or :class:`SampledController` may stand in
+for it (``ForceLoop(..., virtual=ctrl)``).
+"""
 
 from __future__ import annotations
 
@@ -10,60 +15,41 @@ import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
 from ridelab.config import ControllerParams
-from ridelab.controllers._base import Controller
+from ridelab.controllers._base import Controller, controller_kind
+from ridelab.controllers._linear_law import Ideal, LinearController
+from ridelab.errors import ConfigError
+from ridelab.sensors import SensorSet
 from ridelab.vehicles import Vehicle
 
-__all__ = ["ARC", "Backstepping", "ForceLoop", "Ideal", "LawMatrices", "Passive"]
-
-
-@dataclass(frozen=True, eq=False)
-class Passive(Controller):
-    """No actuator force: the passive car (springs and dampers only)."""
-
-    vehicle: Vehicle
-    name: ClassVar[str] = "passive"
-    actuation: ClassVar[str] = "none"
-
-    @property
-    def n_corners(self) -> int:
-        return self.vehicle.n_corners
-
-    def command(self, t, x, f, state):
-        return np.zeros((*np.shape(x)[:-1], self.n_corners)), np.zeros(np.shape(state))
-
-
-@dataclass(frozen=True, eq=False)
-class Ideal(Controller):
-    """The H-infinity virtual force ``Fa = H x`` applied by an ideal force actuator."""
-
-    vehicle: Vehicle
-    H: np.ndarray
-    name: ClassVar[str] = "ideal"
-    actuation: ClassVar[str] = "force"
-
-    @property
-    def n_corners(self) -> int:
-        return self.vehicle.n_corners
-
-    def virtual_force(self, x):
-        return np.asarray(x) @ self.H.T
-
-    def command(self, t, x, f, state):
-        return self.virtual_force(x), np.zeros(np.shape(state))
+__all__ = ["ARC", "Backstepping", "ForceLoop", "LawMatrices"]
 
 
 @dataclass(frozen=True)
 class LawMatrices:
     """The force-loop law in matrix form on ``s = [x; f]`` (what the compiled engine runs).
 
-    ``eta = K0 s + (K1 s) / theta_hat``; the regressor term ``phi = -Ctp f - A^2 T q' + eta
-    = (K1 s) / theta_hat + Ks s``; the tracking error ``e1 = E1 s``; ``tau = e1 . phi``.
+    ``s = [x; f; xc]`` (xc: the state of a dynamic linear virtual controller). With the
+    exogenous inputs ``e = [w; Fa_held]`` of a general virtual force (road feedthrough of its
+    sensors; the held force of a sampled one): ``eta = K0 s + K0e e + (K1 s + K1e e) /
+    theta_hat``; the regressor term ``phi = -Ctp f - A^2 T q' + eta = (K1 s + K1e e) /
+    theta_hat + Ks s + Kse e``; the tracking error ``e1 = E1 s + E1e e``; ``tau = e1 . phi``.
+    The ``*e`` blocks have 0 columns for the paper's ``Fa = H x``.
     """
 
     K0: np.ndarray
     K1: np.ndarray
     Ks: np.ndarray
     E1: np.ndarray
+    K0e: np.ndarray | None = None
+    K1e: np.ndarray | None = None
+    Kse: np.ndarray | None = None
+    E1e: np.ndarray | None = None
+    n_road: int = 0
+    n_held: int = 0
+
+    @property
+    def n_e(self) -> int:
+        return self.n_road + self.n_held
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,8 +59,8 @@ class ForceLoop(Controller):
     Implements spec Sec. 3, eqs. (8)-(12), on the *design* model (vehicle, actuator and
     gains the controller believes in; the simulated plant may differ)::
 
-        e1    = f - H x
-        eta_a = Ctp f + A^2 T q' + (H (Ap x + Bp f) - 2 Bp' P x - eps1 e1) / theta_hat
+        e1    = f - Fa                                        (Fa = H x in the paper)
+        eta_a = Ctp f + A^2 T q' + (Fa' - 2 Bp' P x - eps1 e1) / theta_hat
         eta_s = -h e1 / (4 theta_min)                        (robust part, ARC only)
         tau   = e1 . (-Ctp f - A^2 T q' + eta)
         theta_hat' = Proj(r tau)                              (ARC only)
@@ -82,20 +68,76 @@ class ForceLoop(Controller):
 
     ``T q'`` is ``C2 (Ap x + Bp f)`` exactly (C2 Bp = 0), so no derivative is estimated; the
     road term ``H Bw w`` of ``Fa'`` is unknown to the controller and left to robustness.
+
+    The virtual force ``Fa`` is the output of ``virtual``: a :class:`LinearController`
+    (``Fa = C xc + D y``) or a :class:`SampledController` (held between samples). Its rate
+    ``Fa'`` is the controller's own: ``C (A xc + B y) + D y'`` with the sensors' model
+    derivative ``y' = Cx (Ap x + Bp f)`` on the design car (the rates of f and of the road
+    are unknown to the controller, as ``H Bw w`` is in the paper), and 0 between the samples
+    of a sampled one. The cross term ``2 Bp' P x`` belongs to an H-infinity design with
+    Lyapunov matrix ``P``; with ``P = None`` it is left out.
     """
 
     vehicle: Vehicle
     actuator: ElectroHydraulic
     gains: ControllerParams
-    H: np.ndarray
-    P: np.ndarray
+    virtual: Controller
+    P: np.ndarray | None = None
     robust: ClassVar[bool] = True
     adaptive: ClassVar[bool] = True
     actuation: ClassVar[str] = "valve"
+    law_methods: ClassVar[tuple[str, ...]] = (
+        "command", "eta", "eta_from", "theta_rate", "virtual_force", "law_matrices",
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        kind = controller_kind(self.virtual)
+        if kind not in ("linear", "sampled") or self.virtual.actuation != "force":
+            raise ConfigError(
+                f"the virtual force of a force loop must be a force controller with "
+                f"linear_law() or step(); {getattr(self.virtual, 'name', self.virtual)!r} "
+                f"is {kind!r} with actuation {self.virtual.actuation!r}"
+            )
+        if self.virtual.n_corners != self.vehicle.n_corners:
+            raise ConfigError(
+                f"the virtual controller has {self.virtual.n_corners} outputs, the car "
+                f"{self.vehicle.n_corners} actuators"
+            )
+        if self.P is not None and np.shape(self.P) != (self.vehicle.n_states,) * 2:
+            raise ConfigError(f"P must be {self.vehicle.n_states} x {self.vehicle.n_states}")
+
+    @classmethod
+    def from_design(
+        cls, vehicle: Vehicle, actuator: ElectroHydraulic, gains: ControllerParams,
+        H: np.ndarray, P: np.ndarray,
+    ) -> ForceLoop:  # fmt: skip
+        """The paper's loop: virtual force ``H x`` with the cross term of Lyapunov matrix P."""
+        return cls(vehicle, actuator, gains, Ideal(vehicle, np.asarray(H, dtype=float)),
+                   np.asarray(P, dtype=float))  # fmt: skip
+
+    @property
+    def name(self) -> str:  # type: ignore[override]
+        base = type(self).loop_name
+        v = self.virtual
+        return base if self.H is not None else f"{base}[{v.name}]"
+
+    loop_name: ClassVar[str] = "forceloop"
 
     @property
     def n_corners(self) -> int:
         return self.vehicle.n_corners
+
+    @property
+    def H(self) -> np.ndarray | None:
+        """The gain of a static full-state virtual force ``Fa = H x`` (the paper's), else None."""
+        v = self.virtual
+        if isinstance(v, LinearController) and v.sensors == ("x",) and v.n_states == 0:
+            return v.D
+        return None
+
+    def force_loop(self) -> ForceLoop:
+        """The capability: this loop (its ``virtual`` controller, gains and actuator)."""
+        return self
 
     @property
     def adaptation_gain(self) -> float:
@@ -108,26 +150,49 @@ class ForceLoop(Controller):
         return self.gains.h / (4.0 * self.gains.theta_min) if self.robust else 0.0
 
     def init_state(self) -> np.ndarray:
-        return np.array([self.gains.theta0])
+        """``[theta_hat, xc]``: the estimate, then a dynamic linear virtual law's state."""
+        v = self.virtual
+        n_c = v.n_states if isinstance(v, LinearController) else 0
+        return np.concatenate([[self.gains.theta0], np.zeros(n_c)])
 
     def theta_hat(self, state):
         return np.asarray(state)[..., 0]
 
     def virtual_force(self, x):
+        if self.H is None:
+            return super().virtual_force(x)
         return np.asarray(x) @ self.H.T
 
     def eta(self, x, f, theta_hat) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Commanded valve term ``eta`` (m^5/s), tracking error ``e1`` (N), regressor ``phi``."""
+        """Commanded valve term ``eta`` (m^5/s), tracking error ``e1`` (N), regressor ``phi``
+        for the paper's ``Fa = H x`` (``Fa' = H (Ap x + Bp f)``)."""
+        car = self.vehicle
+        x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
+        x_dot_model = x @ car.Ap.T + f @ car.Bp.T
+        return self.eta_from(x, f, theta_hat, x @ self.H.T, x_dot_model @ self.H.T)
+
+    def eta_from(self, x, f, theta_hat, Fa, Fa_dot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eqs. (8), (10)-(11) for a virtual force ``Fa`` (N) and its model rate ``Fa_dot``."""
         car, p = self.vehicle, self.actuator.params
         x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
         th = np.asarray(theta_hat, dtype=float)[..., None]
-        e1 = f - x @ self.H.T
-        x_dot_model = x @ car.Ap.T + f @ car.Bp.T
-        K2 = 2.0 * car.Bp.T @ self.P
-        phi = (x_dot_model @ self.H.T - x @ K2.T - self.gains.eps1 * e1) / th
+        e1 = f - Fa
+        cross = 0.0 if self.P is None else x @ (2.0 * car.Bp.T @ self.P).T
+        phi = (Fa_dot - cross - self.gains.eps1 * e1) / th
         phi = phi - self.robust_gain * e1
         eta = p.Ctp * f + p.A**2 * (x @ car.C2dot.T) + phi
         return eta, e1, phi
+
+    def virtual_rate(self, x, f, y, xc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Fa, Fa', xc')`` of a linear virtual law for measured sensors ``y``."""
+        v = self.virtual
+        assert isinstance(v, LinearController)
+        car = self.vehicle
+        Fa = v.output(y, xc)
+        xc_dot = v.state_rate(y, xc)
+        s_design = v.sensor_set(car)
+        y_dot = (np.asarray(x) @ car.Ap.T + np.asarray(f) @ car.Bp.T) @ s_design.Cx.T
+        return Fa, xc_dot @ v.C.T + y_dot @ v.D.T, xc_dot
 
     def theta_rate(self, theta_hat, e1, phi) -> np.ndarray:
         """Projected adaptation law (9): keeps theta_hat in [theta_min, theta_max]."""
@@ -140,31 +205,81 @@ class ForceLoop(Controller):
         return np.where(blocked, 0.0, raw)
 
     def command(self, t, x, f, state):
+        """The paper's law for ``Fa = H x`` (continuous, full state)."""
+        if self.H is None:
+            return super().command(t, x, f, state)
         th = self.theta_hat(state)
         eta, e1, phi = self.eta(x, f, th)
         u, _ = self.actuator.valve_command(eta, f)
         return u, self.theta_rate(th, e1, phi)[..., None]
 
-    def law_matrices(self) -> LawMatrices:
-        """The law as matrices on ``s = [x; f]`` (see :class:`LawMatrices`)."""
-        return self._law
+    def law_matrices(self, sensors: SensorSet | None = None) -> LawMatrices:
+        """The law as matrices on ``s = [x; f; xc]`` (see :class:`LawMatrices`).
+
+        ``sensors`` are the virtual controller's sensors measured on the *plant* (default:
+        on the design car); the paper's ``Fa = H x`` needs none.
+        """
+        if self.H is not None:
+            return self._law
+        return self._general_law(sensors)
 
     @cached_property
     def _law(self) -> LawMatrices:
         car, p, g = self.vehicle, self.actuator.params, self.gains
         m = car.n_corners
         I = np.eye(m)
+        H = self.H
+        assert H is not None and self.P is not None
         K2 = 2.0 * car.Bp.T @ self.P
         c = self.robust_gain
-        K1 = np.hstack([self.H @ car.Ap - K2 + g.eps1 * self.H, self.H @ car.Bp - g.eps1 * I])
-        Ks = np.hstack([c * self.H, -c * I])
+        K1 = np.hstack([H @ car.Ap - K2 + g.eps1 * H, H @ car.Bp - g.eps1 * I])
+        Ks = np.hstack([c * H, -c * I])
         K0 = np.hstack([p.A**2 * car.C2dot, p.Ctp * I]) + Ks
-        E1 = np.hstack([-self.H, I])
+        E1 = np.hstack([-H, I])
         return LawMatrices(K0=K0, K1=K1, Ks=Ks, E1=E1)
+
+    def _general_law(self, plant_sensors: SensorSet | None) -> LawMatrices:
+        car, p, g = self.vehicle, self.actuator.params, self.gains
+        m, nx = car.n_corners, car.n_states
+        I = np.eye(m)
+        v = self.virtual
+        c = self.robust_gain
+        K2 = np.zeros((m, nx)) if self.P is None else 2.0 * car.Bp.T @ self.P
+        if isinstance(v, LinearController):
+            sp = plant_sensors if plant_sensors is not None else v.sensor_set(car)
+            sd = v.sensor_set(car)
+            k = v.n_states
+            # Fa = [D Cx, D DF, C] s + D Dw w ; Fa' = C (A xc + B y) + D Cx_d (Ap x + Bp f)
+            Fa = np.hstack([v.D @ sp.Cx, v.D @ sp.DF, v.C])
+            Fa_w = v.D @ sp.Dw
+            CB = v.C @ v.B
+            Fa_dot = np.hstack([CB @ sp.Cx + v.D @ sd.Cx @ car.Ap,
+                                CB @ sp.DF + v.D @ sd.Cx @ car.Bp, v.C @ v.A])  # fmt: skip
+            Fa_dot_w = CB @ sp.Dw
+            E1 = np.hstack([np.zeros((m, nx)), I, np.zeros((m, k))]) - Fa
+            K1 = Fa_dot - np.hstack([K2, np.zeros((m, m + k))]) - g.eps1 * E1
+            Ks = -c * E1
+            K0 = np.hstack([p.A**2 * car.C2dot, p.Ctp * I, np.zeros((m, k))]) + Ks
+            n_road = m if sp.uses_road else 0
+            E1e = -Fa_w[:, :n_road]
+            K1e = Fa_dot_w[:, :n_road] - g.eps1 * E1e
+            Kse = -c * E1e
+            return LawMatrices(K0, K1, Ks, E1, K0e=Kse.copy(), K1e=K1e, Kse=Kse, E1e=E1e,
+                               n_road=n_road)  # fmt: skip
+        # sampled: Fa held (input e = Fa_held), Fa' = 0 between samples
+        E1 = np.hstack([np.zeros((m, nx)), I])
+        K1 = -np.hstack([K2, np.zeros((m, m))]) - g.eps1 * E1
+        Ks = -c * E1
+        K0 = np.hstack([p.A**2 * car.C2dot, p.Ctp * I]) + Ks
+        E1e = -I
+        K1e = g.eps1 * I
+        Kse = c * I
+        return LawMatrices(K0, K1, Ks, E1, K0e=Kse.copy(), K1e=K1e, Kse=Kse, E1e=E1e, n_held=m)
 
     def describe(self) -> dict[str, Any]:
         return {
             **super().describe(),
+            "virtual": self.virtual.describe(),
             "robust": self.robust,
             "adaptive": self.adaptive,
             "adaptation": self.gains.adaptation if self.adaptive else "frozen",
@@ -179,7 +294,7 @@ class Backstepping(ForceLoop):
     with exact-model backstepping in step 2 — ``eta = eta_a`` with theta_hat frozen at
     ``controller.theta0``, no adaptation and no robust term."""
 
-    name: ClassVar[str] = "backstepping"
+    loop_name: ClassVar[str] = "backstepping"
     robust: ClassVar[bool] = False
     adaptive: ClassVar[bool] = False
 
@@ -188,4 +303,4 @@ class Backstepping(ForceLoop):
 class ARC(ForceLoop):
     """Adaptive robust control (paper eqs. 8-12) with projection adaptation of theta1."""
 
-    name: ClassVar[str] = "arc"
+    loop_name: ClassVar[str] = "arc"

@@ -1,7 +1,17 @@
-"""Controllers by name: the one place that maps a name to a controller and its design."""
+"""Controllers by name: built-ins, baselines and plugins, each a factory on a design model.
+
+A name resolves, in order, to a registered built-in or baseline, a plugin from the
+``ridelab.controllers`` entry-point group, or a ``"module:factory"`` string. Every factory
+has the signature ``factory(config, *, design=None, use_cache=True) -> Controller``; plugin
+factories may take just ``(config)``.
+"""
 
 from __future__ import annotations
 
+import importlib
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -9,47 +19,37 @@ import numpy as np
 from ridelab.actuators import build_actuator
 from ridelab.config import Config
 from ridelab.controllers._base import Controller
-from ridelab.controllers._laws import ARC, Backstepping, Ideal, Passive
+from ridelab.controllers._laws import ARC, Backstepping
+from ridelab.controllers._linear_law import Ideal, Passive
 from ridelab.errors import ConfigError
 from ridelab.vehicles import build_vehicle
 
-__all__ = ["CONTROLLERS", "make_controller"]
+__all__ = [
+    "CONTROLLERS",
+    "ENTRY_POINT_GROUP",
+    "ControllerEntry",
+    "available_controllers",
+    "make_controller",
+    "needs_design",
+    "register_controller",
+]
 
-CONTROLLERS: dict[str, type[Controller]] = {
-    "passive": Passive,
-    "ideal": Ideal,
-    "backstepping": Backstepping,
-    "arc": ARC,
-}
-"""Registered controller classes by name."""
+ENTRY_POINT_GROUP = "ridelab.controllers"
+"""Entry-point group through which other packages provide controllers (name = factory)."""
 
 
-def make_controller(
-    name: str, config: Config, *, design: Any = None, use_cache: bool = True
-) -> Controller:
-    """Build controller ``name`` on the *design* model ``config``.
+@dataclass(frozen=True)
+class ControllerEntry:
+    """A registered controller: its factory, whether it needs the H-infinity design, and a
+    one-line description."""
 
-    Parameters
-    ----------
-    name
-        A key of :data:`CONTROLLERS`.
-    config
-        What the controller believes about the car (design model); the simulated plant may
-        differ (``simulate(..., plant=...)``).
-    design
-        An H-infinity design with ``H`` (m x 2n) and ``P`` (2n x 2n); if None and the
-        controller needs one, it is computed (or loaded from the design cache).
-    use_cache
-        Whether a design computed here may come from / go to the on-disk cache.
-    """
-    if name not in CONTROLLERS:
-        raise ConfigError(
-            f"unknown controller {name!r}; known controllers: {', '.join(CONTROLLERS)}"
-        )
+    factory: Callable[..., Controller]
+    needs_design: bool
+    description: str
+
+
+def _design_gain(config: Config, design: Any, use_cache: bool):
     vehicle = build_vehicle(config)
-    cls = CONTROLLERS[name]
-    if cls is Passive:
-        return Passive(vehicle)
     if design is None:
         from ridelab.synthesis import load_or_design
 
@@ -60,12 +60,147 @@ def make_controller(
             f"design gain H has shape {H.shape}, the vehicle needs "
             f"{(vehicle.n_corners, vehicle.n_states)}"
         )
-    if cls is Ideal:
-        return Ideal(vehicle, H)
-    actuator = build_actuator(config)
-    if actuator.is_ideal:
+    return vehicle, H, np.asarray(design.P, dtype=float)
+
+
+def _passive(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
+    return Passive(build_vehicle(config))
+
+
+def _ideal(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
+    vehicle, H, _ = _design_gain(config, design, use_cache)
+    return Ideal(vehicle, H)
+
+
+def _force_loop(cls):
+    def factory(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
+        actuator = build_actuator(config)
+        if actuator.is_ideal:
+            raise ConfigError(
+                f"controller {cls.loop_name!r} commands hydraulic valves; it needs "
+                f"actuator.kind = electrohydraulic, got {config.actuator.kind!r}"
+            )
+        vehicle, H, P = _design_gain(config, design, use_cache)
+        return cls.from_design(vehicle, actuator, config.controller, H, P)
+
+    return factory
+
+
+CONTROLLERS: dict[str, ControllerEntry] = {
+    "passive": ControllerEntry(_passive, False, "no actuator force (springs and dampers)"),
+    "ideal": ControllerEntry(_ideal, True, "H-infinity state feedback H x, ideal actuator"),
+    "backstepping": ControllerEntry(
+        _force_loop(Backstepping), True, "H x tracked by exact-model backstepping (valves)"
+    ),
+    "arc": ControllerEntry(_force_loop(ARC), True, "H x tracked by adaptive robust control"),
+}
+"""Registered controllers by name (built-ins and baselines)."""
+
+
+def register_controller(
+    name: str, factory: Callable[..., Controller], *, needs_design: bool = False,
+    description: str = "",
+) -> None:  # fmt: skip
+    """Register ``factory`` under ``name`` (an existing name is an error)."""
+    if name in CONTROLLERS:
+        raise ConfigError(f"a controller named {name!r} is already registered")
+    CONTROLLERS[name] = ControllerEntry(factory, needs_design, description)
+
+
+def _entry_points() -> dict[str, Any]:
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def available_controllers() -> dict[str, str]:
+    """Every name usable as a controller (registered, then plugins) -> description."""
+    out = {name: e.description for name, e in CONTROLLERS.items()}
+    for name, ep in _entry_points().items():
+        out.setdefault(name, f"plugin {ep.value}")
+    return out
+
+
+def _load_target(spec: str) -> Callable[..., Any]:
+    module_name, _, attr = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
         raise ConfigError(
-            f"controller {name!r} commands hydraulic valves; it needs "
-            f"actuator.kind = electrohydraulic, got {config.actuator.kind!r}"
+            f"controller {spec!r}: cannot import module {module_name!r} ({exc})"
+        ) from None
+    target: Any = module
+    for part in attr.split("."):
+        if not hasattr(target, part):
+            raise ConfigError(f"controller {spec!r}: module {module_name!r} has no {attr!r}")
+        target = getattr(target, part)
+    if not callable(target):
+        raise ConfigError(f"controller {spec!r}: {attr!r} is not callable")
+    return target
+
+
+def _resolve(name: str) -> ControllerEntry:
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"a controller name must be a non-empty string, got {name!r}")
+    if name in CONTROLLERS:
+        return CONTROLLERS[name]
+    eps = _entry_points()
+    if name in eps:
+        try:
+            factory = eps[name].load()
+        except Exception as exc:  # a broken plugin is the user's error, said in one line
+            raise ConfigError(f"controller plugin {name!r} failed to load: {exc}") from None
+        return ControllerEntry(factory, bool(getattr(factory, "needs_design", False)), "plugin")
+    if ":" in name:
+        factory = _load_target(name)
+        return ControllerEntry(factory, bool(getattr(factory, "needs_design", False)), "plugin")
+    known = ", ".join(available_controllers())
+    raise ConfigError(
+        f"unknown controller {name!r}; known controllers: {known} (or a plugin as 'module:factory')"
+    )
+
+
+def needs_design(name: str) -> bool:
+    """Whether controller ``name`` needs the H-infinity design (so studies solve it first)."""
+    return _resolve(name).needs_design
+
+
+def _call(factory: Callable[..., Any], config: Config, design: Any, use_cache: bool) -> Any:
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        params = {}  # type: ignore[assignment]
+    kwargs: dict[str, Any] = {}
+    if "design" in params:
+        kwargs["design"] = design
+    if "use_cache" in params:
+        kwargs["use_cache"] = use_cache
+    return factory(config, **kwargs)
+
+
+def make_controller(
+    name: str, config: Config, *, design: Any = None, use_cache: bool = True
+) -> Controller:
+    """Build controller ``name`` on the *design* model ``config``.
+
+    Parameters
+    ----------
+    name
+        A key of :data:`CONTROLLERS`, a plugin of the ``ridelab.controllers`` entry-point
+        group, or ``"module:factory"``.
+    config
+        What the controller believes about the car (design model); the simulated plant may
+        differ (``simulate(..., plant=...)``).
+    design
+        An H-infinity design with ``H`` (m x 2n) and ``P`` (2n x 2n); if None and the
+        controller needs one, it is computed (or loaded from the design cache).
+    use_cache
+        Whether a design computed here may come from / go to the on-disk cache.
+    """
+    entry = _resolve(name)
+    ctrl = _call(entry.factory, config, design, use_cache)
+    if not isinstance(ctrl, Controller):
+        raise ConfigError(
+            f"controller factory {name!r} returned {type(ctrl).__name__}, not a Controller"
         )
-    return cls(vehicle, actuator, config.controller, H, np.asarray(design.P, dtype=float))
+    return ctrl

@@ -22,8 +22,9 @@ from ridelab.simulation._engine import (
     divergence_message,
     run_fast,
     run_scipy,
+    sampled_law_of,
 )
-from ridelab.simulation._linear import closed_loop, valve_law_cancels
+from ridelab.simulation._linear import valve_law_cancels
 from ridelab.simulation._result import SimResult
 from ridelab.simulation._setup import setup_loop
 from ridelab.vehicles import Vehicle
@@ -49,6 +50,33 @@ INEXACT_VALVE_SUBSTEPS = 10
 valve's square roots is then integrated explicitly, with an error second order in the step
 (measured on a plant with Ps 20 % below the design's: 1.5e-3 of peak at 1 ms, 1.3e-5 at
 0.1 ms)."""
+
+
+def _event_grid(output_dt: float, events: list[float], dt: float | None) -> float | None:
+    """The step length for a sampled law: the largest step (at most ``dt`` or
+    ``output_dt``) that divides the output interval, the sample period and the delay."""
+    from fractions import Fraction
+
+    vals = [Fraction(v).limit_denominator(10**9) for v in (output_dt, *events) if v > 0]
+    g = vals[0]
+    for v in vals[1:]:
+        g = Fraction(math.gcd(g.numerator * v.denominator, v.numerator * g.denominator),
+                     g.denominator * v.denominator)  # fmt: skip
+    for v, raw in zip(vals, (output_dt, *[e for e in events if e > 0]), strict=True):
+        if abs(float(v) - raw) > 1e-12 * raw:
+            raise SimulationError(
+                f"the sample period and delay must be commensurate with output_dt: {raw!r} s "
+                "is not a ratio of whole numbers"
+            )
+    h_max = output_dt if dt is None else dt
+    g_f = float(g)
+    h = g_f / math.ceil(g_f / h_max * (1 - 1e-12))
+    if h < 1e-7:
+        raise SimulationError(
+            f"output_dt ({output_dt} s), the sample period and the delay ({events}) share no "
+            f"step >= 1e-7 s; choose commensurate values"
+        )
+    return h
 
 
 def _grid(
@@ -85,6 +113,7 @@ def simulate(
     f0: np.ndarray | None = None,
     use_cache: bool = True,
     rtol: float = 1e-9,
+    seed: int | None = None,
 ) -> SimResult:
     """Simulate one car with one controller on one road.
 
@@ -94,7 +123,10 @@ def simulate(
         The design model (a :class:`Config`, preset name or TOML path): what the controller
         is designed for and believes about the car.
     controller
-        ``"passive" | "ideal" | "backstepping" | "arc"`` or a :class:`Controller`.
+        A registered name (``"passive"``, ``"ideal"``, ``"arc"``, ``"lqr"``, ...; see
+        :func:`ridelab.controllers.available_controllers`), a plugin ``"module:factory"``, or
+        a :class:`Controller`: a :class:`LinearController`, a :class:`SampledController`, a
+        :class:`ForceLoop` tracking either, or any object with ``command`` (scipy only).
     road
         A road name (``"bump"``, ``"random"``, ...) built with ``road_options``, or a
         :class:`Road` built for the plant's vehicle.
@@ -120,6 +152,9 @@ def simulate(
         Whether a needed design may come from the on-disk design cache.
     rtol
         Relative tolerance of the scipy path.
+    seed
+        Seed of a sampled law's random streams (its ``reset(rng)`` and the sensor noise); the
+        same seed gives the same run on both paths.
 
     Returns
     -------
@@ -141,7 +176,14 @@ def simulate(
     if dt is not None:
         dt = _check_positive("dt", dt, "s")
     exact = valve_law_cancels(hyd, ctrl)
-    n_out, sub, h = _grid(t_end, output_dt, dt, 1 if exact else INEXACT_VALVE_SUBSTEPS)
+    sampled = sampled_law_of(ctrl)
+    if sampled is not None:
+        h_s = _event_grid(output_dt, [sampled.period, sampled.delay], dt)
+        if not exact:
+            h_s = h_s / math.ceil(h_s / (output_dt / INEXACT_VALVE_SUBSTEPS) * (1 - 1e-12))
+        n_out, sub, h = _grid(t_end, output_dt, h_s)
+    else:
+        n_out, sub, h = _grid(t_end, output_dt, dt, 1 if exact else INEXACT_VALVE_SUBSTEPS)
     if isinstance(road, str):
         road_obj = make_road(road, car, t_end=t_end, dt=h, **dict(road_options or {}))
     else:
@@ -159,10 +201,10 @@ def simulate(
         compile_seconds()  # compile / load the kernels outside the timed run
     wall0 = time.perf_counter()
     if method == "fast":
-        raw = run_fast(car, hyd, ctrl, road_obj, n_out=n_out, sub=sub, h=h, x0=x0, f0=f0)
+        raw = run_fast(car, hyd, ctrl, road_obj, n_out=n_out, sub=sub, h=h, x0=x0, f0=f0, seed=seed)
     else:
         t_out = np.linspace(0.0, t_end, n_out)
-        raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=rtol)
+        raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=rtol, seed=seed)
     wall = time.perf_counter() - wall0
     facts = {
         "method": method,
@@ -171,6 +213,7 @@ def simulate(
         "wall_s": wall,
         "road": road_obj.describe(),
         "design_config": design_cfg.name,
+        "seed": seed,
     }
     result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj, facts)
     if not np.all(np.isfinite(result.x)):
@@ -195,39 +238,40 @@ def assemble(
     facts: dict | None = None,
 ) -> SimResult:
     """Turn raw state histories into the contract columns (shared by both paths); ``facts``
-    (method, steps, wall time ...) go into ``SimResult.info``."""
+    (method, steps, wall time ...) go into ``SimResult.info``.
+
+    Forces come from what the path applied (``raw.F``), and the accelerations follow from
+    them: ``q'' = [Ap Bp] [x; F] + Bw w`` (rows of the plant), for every controller."""
     t, x = raw.t, raw.x
     w = raw.road if raw.road is not None else road.displacement(t)
     m = car.n_corners
-    n_dof = car.n_dof
-    if ctrl.actuation == "valve":
+    n_dof, n_x = car.n_dof, car.n_states
+    N = len(t)
+    valve = ctrl.actuation == "valve"
+    if valve:
         f, th = raw.f, raw.theta_hat
-        if raw.xv is not None:
-            u = raw.xv  # with spool lag the opening is the spool state
-        elif raw.u is not None:
-            u = raw.u
-        else:
-            u = ctrl.command(t, x, f, th[:, None])[0]
+        u = raw.xv if raw.xv is not None else raw.u  # with spool lag the opening is the state
     else:
-        th = np.zeros(len(t))
-        u = np.zeros((len(t), m))
-    # accelerations are the closed loop's acceleration rows, for every controller
-    # (passive: Ap; ideal: Ap + Bp H; valve loops: [Ap Bp] on [x; f])
-    theta_ref = float(ctrl.init_state()[0]) if ctrl.actuation == "valve" else 0.0
-    loop = closed_loop(car, actuator, ctrl, theta_ref)  # its x rows do not depend on theta
-    n_read = loop.n_x + loop.n_f
-    rows = slice(n_dof, loop.n_x)
-    H = np.ascontiguousarray(getattr(ctrl, "H", np.zeros((0, car.n_states))))
-    fa = np.zeros((len(t), m))
-    x_dot = np.empty((len(t), car.n_states))
+        th = np.zeros(N)
+        u = np.zeros((N, m))
+        f = raw.F if raw.F is not None else np.zeros((N, m))
+    rows = slice(n_dof, n_x)
+    LA = np.ascontiguousarray(np.hstack([car.Ap[rows], car.Bp[rows]]))
+    # for the force loops [x; f] are the first columns of the state array already
+    XF = raw.S if valve else np.ascontiguousarray(np.hstack([x, f]))
+    H_static = None
+    if raw.Fa is None:  # the paper's Fa = H x, computed with the state
+        H_static = ctrl.force_loop().H if hasattr(ctrl, "force_loop") else None
+    H = np.ascontiguousarray(H_static if H_static is not None else np.zeros((0, n_x)))
+    fa = np.zeros((N, m))
+    x_dot = np.empty((N, n_x))
+    n_read = n_x if ctrl.actuation == "none" else n_x + m
     K.output_products(
-        raw.S, n_read, np.ascontiguousarray(w), np.ascontiguousarray(loop.L[rows, :n_read]),
-        np.ascontiguousarray(loop.Bw[rows]), H, x_dot, fa,
+        XF, n_read, np.ascontiguousarray(w), LA, np.ascontiguousarray(car.Bw[rows]), H,
+        x_dot, fa,
     )  # fmt: skip
-    if ctrl.actuation == "force":
-        f = fa  # the ideal actuator applies the virtual force
-    elif ctrl.actuation == "none":
-        f = np.zeros((len(t), m))
+    if raw.Fa is not None and ctrl.actuation != "none":
+        fa = raw.Fa
     info = {
         "n_steps": raw.n_steps,
         "n_saturated": raw.n_saturated,

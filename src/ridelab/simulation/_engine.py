@@ -11,9 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic, disturbance
-from ridelab.controllers import Controller
+from ridelab.controllers import Controller, controller_kind, fast_refusal
 from ridelab.errors import SimulationError
 from ridelab.roads import Road
+from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._linear import closed_loop, discretise
 from ridelab.vehicles import Vehicle
@@ -63,7 +64,9 @@ class Raw:
     (None without hydraulics), ``xv`` (N, m) spool positions (None without lag),
     ``theta_hat`` (N,) and valve commands ``u`` (N, m) (None without a force loop, or u None
     when the path leaves it to :func:`assemble`), the road at the output times (``road``,
-    None when the path did not sample it there), plus run facts (``extra``)."""
+    None when the path did not sample it there), plus run facts (``extra``). ``F`` is the
+    force each path actually applied to the car and ``Fa`` the virtual force it tracked (or
+    the law's own force), each computed by that path from its own law."""
 
     t: np.ndarray
     S: np.ndarray  # (N, ns) C-contiguous state [x; f; x_v] the views below are taken from
@@ -76,6 +79,8 @@ class Raw:
     n_saturated: int
     extra: dict
     road: np.ndarray | None = None
+    F: np.ndarray | None = None  # (N, m) force applied to the car (N)
+    Fa: np.ndarray | None = None  # (N, m) virtual force (N), None: the paper's H x
 
 
 def compile_seconds() -> float:
@@ -106,9 +111,10 @@ def stability_limit(plant: Vehicle, actuator, controller: Controller) -> float:
     ``2 / max |lambda(L)|``. Without hydraulics (passive, ideal) the step is limited only by
     how finely the output is wanted, so the limit is infinite.
     """
-    if controller.actuation != "valve":
+    if controller_kind(controller) != "force_loop":
         return np.inf
-    return _loop_limit(closed_loop(plant, actuator, controller, controller.gains.theta0).L)
+    loop = controller.force_loop()
+    return _loop_limit(closed_loop(plant, actuator, controller, loop.gains.theta0).L)
 
 
 def _road_nodes(road: Road, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -116,6 +122,63 @@ def _road_nodes(road: Road, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     v = road.velocity(t)
     Wd = np.zeros((0, W.shape[1])) if v is None else np.ascontiguousarray(v, dtype=float)
     return W, Wd
+
+
+def _apply_maps(maps, S: np.ndarray, W: np.ndarray, held: np.ndarray | None) -> np.ndarray:
+    """``Ms S + Mw W + Mh held`` row by row (an output map of :class:`ClosedLoop`)."""
+    Ms, Mw, Mh = maps
+    out = S @ Ms.T
+    if np.any(Mw):
+        out += W @ Mw.T
+    if held is not None and Mh.shape[1]:
+        out += held @ Mh.T
+    return out
+
+
+def sampled_law_of(controller: Controller):
+    """The sampled law of a controller (itself, or a force loop's virtual law), or None."""
+    kind = controller_kind(controller)
+    if kind == "sampled":
+        return controller
+    if kind == "force_loop":
+        v = controller.force_loop().virtual
+        if controller_kind(v) == "sampled":
+            return v
+    return None
+
+
+def _rngs(seed) -> tuple[np.random.Generator, np.random.Generator]:
+    """(controller stream, sensor-noise stream) of a run, both from ``seed``."""
+    children = np.random.SeedSequence(seed).spawn(2)
+    return np.random.default_rng(children[0]), np.random.default_rng(children[1])
+
+
+class _PyStep:
+    """Adapts ``step(t, y, state) -> (u, state)`` to the in-place form of the driver."""
+
+    def __init__(self, ctrl, state) -> None:
+        self.ctrl, self.state = ctrl, state
+
+    def __call__(self, t, y, _st, u) -> None:
+        new_u, self.state = self.ctrl.step(t, y.copy(), self.state)
+        new_u = np.asarray(new_u, dtype=float)
+        if new_u.shape != u.shape or not np.all(np.isfinite(new_u)):
+            raise SimulationError(
+                f"{self.ctrl.name}.step returned {new_u!r} at t = {t:g} s; it must return a "
+                f"finite force array of shape {u.shape} (N)"
+            )
+        u[:] = new_u
+
+
+def sample_noise(law, sensors, n_samples: int, rng: np.random.Generator):
+    """(std, bias, standard-normal draws (n_samples, p)) of a sampled law's sensors."""
+    std, bias, _ = law.noise.resolve(sensors.names)
+    draws = (
+        rng.standard_normal((n_samples, sensors.size))
+        if np.any(std > 0)
+        else np.zeros((n_samples, sensors.size))
+    )
+    return std, bias, draws
 
 
 def run_fast(
@@ -129,17 +192,22 @@ def run_fast(
     h: float,
     x0: np.ndarray,
     f0: np.ndarray,
+    seed: int | None = None,
 ) -> Raw:
     """Integrate with the compiled exponential integrator: ``n_out - 1`` output intervals of
     ``sub`` steps of length ``h`` (s). Raises :class:`SimulationError` if ``h`` exceeds
-    :func:`stability_limit`."""
+    :func:`stability_limit`, or if the controller offers nothing the engine can run as
+    defined (:func:`ridelab.controllers.fast_refusal`)."""
+    why = fast_refusal(controller)
+    if why is not None:
+        raise SimulationError(why)
     compile_s = compile_seconds()
     n_steps = (n_out - 1) * sub
     t_nodes = np.arange(n_steps + 1) * h
     W, Wd = _road_nodes(road, t_nodes)
     t_out = t_nodes[::sub]
-    valve = controller.actuation == "valve"
-    theta = float(controller.init_state()[0]) if valve else 0.0
+    valve = controller_kind(controller) == "force_loop"
+    theta = float(controller.force_loop().gains.theta0) if valve else 0.0
     loop = closed_loop(plant, actuator, controller, theta)
     if valve and h > (limit := _loop_limit(loop.L)):
         raise SimulationError(
@@ -148,16 +216,27 @@ def run_fast(
             "or output_dt"
         )
     disc = discretise(loop, h)
-    s0 = np.concatenate([x0, f0 if loop.n_f else [], np.zeros(loop.n_v)])
+    s0 = np.concatenate([x0, f0 if loop.n_f else [], np.zeros(loop.n_c + loop.n_l + loop.n_v)])
+    law = sampled_law_of(controller)
+    if law is not None and loop.n_l:
+        # lagged sensors start settled on their initial signal
+        assert loop.Y is not None
+        sens = sensor_set(plant, law.sensors)
+        F0 = f0 if valve else np.zeros(plant.n_corners)
+        y0 = sens.measure(x0, F0, W[0])
+        _, _, tau = law.noise.resolve(sens.names)
+        s0[loop.n_read : loop.n_read + loop.n_l] = y0[tau > 0]
     out = np.empty((n_out, loop.n_states))
-    facts = {"compile_s": compile_s}
+    facts: dict = {"compile_s": compile_s}
+    if law is not None:
+        return _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out,
+                            n_steps, sub, h, seed, facts, actuator)  # fmt: skip
     if not valve:
         K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
-        return Raw(
-            t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts, W[::sub]
-        )
-    law = controller.law_matrices()
-    KT = np.ascontiguousarray(np.vstack([law.K0, law.K1, law.E1]).T)
+        Wo = W[::sub]
+        F = _apply_maps(loop.F, out, Wo, None)
+        return Raw(t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts,
+                   Wo, F=F, Fa=F)  # fmt: skip
     out_th = np.empty(n_out)
     out_u = np.empty((n_out, loop.n_f))
     out[0], out_th[0] = s0, theta
@@ -165,10 +244,13 @@ def run_fast(
     counters = np.zeros(1, dtype=np.int64)
     k, n_relin = 0, 0
     while True:
+        law_m = loop.law
+        assert law_m is not None
+        KT, KET = _law_arrays(law_m)
         k = K.run_force_loop(
             s, th, k, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T, disc.Gn2T, W, Wd,
-            loop.n_f, loop.n_x + loop.n_f, KT, loop.prm, RELIN_TOL, out, out_th, out_u,
-            counters,
+            loop.n_f, loop.n_read, KT, loop.prm, RELIN_TOL, out, out_th, out_u,
+            counters, loop.n_x, loop.v_off, KET, law_m.n_road, disc.GhT, np.zeros(0), n_steps,
         )  # fmt: skip
         if k >= n_steps:
             break
@@ -177,12 +259,164 @@ def run_fast(
         disc = discretise(loop, h)
         n_relin += 1
     nx, m = loop.n_x, loop.n_f
-    xv = out[:, nx + m :] if loop.n_v else None
+    xv = out[:, loop.v_off :] if loop.n_v else None
     facts["n_relinearised"] = n_relin
+    Wo = W[::sub]
+    Fa = None if controller.force_loop().H is not None else _apply_maps(loop.Fa, out, Wo, None)
     return Raw(
         t_out, out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps,
-        int(counters[0]), facts, W[::sub],
+        int(counters[0]), facts, Wo, F=out[:, nx : nx + m], Fa=Fa,
     )  # fmt: skip
+
+
+def _law_arrays(law) -> tuple[np.ndarray, np.ndarray]:
+    """``KT = [K0; K1; E1]^T`` and ``KET`` (the exogenous inputs' rows) as the kernel reads."""
+    KT = np.ascontiguousarray(np.vstack([law.K0, law.K1, law.E1]).T)
+    m3 = KT.shape[1]
+    if law.n_e:
+        KET = np.ascontiguousarray(np.vstack([law.K0e, law.K1e, law.E1e]).T)
+    else:
+        KET = np.zeros((0, m3))
+    return KT, KET
+
+
+def _event_steps(what: str, value: float, h: float) -> int:
+    n = value / h
+    if abs(n - round(n)) > 1e-9 * max(1.0, n):
+        raise SimulationError(
+            f"the {what} ({value:g} s) must be a whole number of steps of {h:g} s"
+        )
+    return round(n)
+
+
+def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_steps, sub, h,
+                 seed, facts, actuator) -> Raw:  # fmt: skip
+    """A sampled law (alone, or as the virtual force of a force loop) on the fast engine."""
+    valve = loop.kind == "force_loop"
+    sens = sensor_set(plant, law.sensors)
+    sps = _event_steps("sample period", law.period, h)
+    d_steps = _event_steps("computation delay", law.delay, h)
+    n_samples = n_steps // sps + 1
+    ctrl_rng, noise_rng = _rngs(seed)
+    std, bias, noise = sample_noise(law, sens, n_samples, noise_rng)
+    state0 = law.reset(ctrl_rng)
+    compiled = type(law).compiled_step
+    if compiled is not None:
+        st = np.array(state0, dtype=float, copy=True).reshape(-1)
+        step_fn, driver = compiled, K.drive_sampled
+    else:
+        st = np.zeros(0)
+        step_fn, driver = _PyStep(law, state0), K.drive_sampled_py
+    m = plant.n_corners
+    n_out = len(t_out)
+    out = np.empty((n_out, loop.n_states))
+    out[0] = s0
+    out_h = np.zeros((n_out, m))
+    out_th = np.full(n_out, theta)
+    out_u = np.zeros((n_out, m))
+    s, th = s0.copy(), np.array([theta])
+    hv, pending = np.zeros(m), np.zeros(m)
+    y, ucmd = np.zeros(sens.size), np.zeros(m)
+    ist = np.array([0, 0, -1, 0], dtype=np.int64)
+    counters = np.zeros(1, dtype=np.int64)
+    Ys, Yw, Yh = loop.Y
+    YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
+    n_relin = 0
+    m3 = 3 * m
+    while True:
+        if valve:
+            KT, KET = _law_arrays(loop.law)
+            n_road = loop.law.n_road
+            prm = loop.prm
+        else:
+            KT, KET, n_road, prm = np.zeros((0, m3)), np.zeros((0, m3)), 0, np.zeros(K.N_PRM)
+        k = driver(
+            step_fn, st, ist, s, th, n_steps, sub, sps, d_steps, 0.0, h, disc.PhiT, disc.GT,
+            disc.GhT, disc.Gn1T, disc.Gn2T, W, Wd, YsT, YwT, YhT, bias, std, noise, hv,
+            pending, y, ucmd, out, out_h, valve, m, loop.n_read, KT, prm, RELIN_TOL, out_th,
+            out_u, counters, loop.n_x, loop.v_off, KET, n_road,
+        )  # fmt: skip
+        if k >= n_steps:
+            break
+        loop = closed_loop(plant, actuator, controller, float(th[0]))
+        disc = discretise(loop, h)
+        n_relin += 1
+    facts.update(n_samples=int(ist[3]), compiled_step=compiled is not None)
+    Wo = W[::sub]
+    nx = loop.n_x
+    if valve:
+        facts["n_relinearised"] = n_relin
+        xv = out[:, loop.v_off :] if loop.n_v else None
+        f = out[:, nx : nx + m]
+        return Raw(t_out, out, out[:, :nx], f, xv, out_th, out_u, n_steps, int(counters[0]),
+                   facts, Wo, F=f, Fa=out_h.copy())  # fmt: skip
+    return Raw(t_out, out, out[:, :nx], None, None, None, None, n_steps, 0, facts, Wo,
+               F=out_h.copy(), Fa=out_h.copy())  # fmt: skip
+
+
+def _scipy_law(controller: Controller, plant: Vehicle):
+    """The readable numpy law the scipy path integrates: a function
+    ``law(t, x, f, cs, w, hv) -> (command (m,), cs_dot, Fa (m,))`` where ``command`` is the
+    force applied (ideal actuation) or the valve opening (force loops), ``cs`` the continuous
+    controller state and ``hv`` the held output of a sampled law."""
+    kind = controller_kind(controller)
+    m = plant.n_corners
+    if kind == "sampled":
+
+        def sampled(t, x, f, cs, w, hv):
+            return hv, cs[:0], hv
+
+        return sampled
+    if kind == "force_loop" and fast_refusal(controller) is None:
+        fl = controller.force_loop()
+        vkind = controller_kind(fl.virtual)
+        if fl.H is not None:
+            pass  # the paper's law: command() below, as it always was
+        elif vkind == "linear":
+            sens = sensor_set(plant, fl.virtual.sensors)
+
+            def tracking_linear(t, x, f, cs, w, hv):
+                ys = sens.measure(x, f, w)
+                Fa, Fa_dot, xc_dot = fl.virtual_rate(x, f, ys, cs[1:])
+                th = cs[0]
+                eta, e1, phi = fl.eta_from(x, f, th, Fa, Fa_dot)
+                u, _ = fl.actuator.valve_command(eta, f)
+                return u, np.concatenate([[fl.theta_rate(th, e1, phi)], xc_dot]), Fa
+
+            return tracking_linear
+        else:
+
+            def tracking_sampled(t, x, f, cs, w, hv):
+                th = cs[0]
+                eta, e1, phi = fl.eta_from(x, f, th, hv, np.zeros(m))
+                u, _ = fl.actuator.valve_command(eta, f)
+                return u, np.array([fl.theta_rate(th, e1, phi)]), hv
+
+            return tracking_sampled
+    if kind == "linear" and fast_refusal(controller) is None:
+        lin = controller.linear_law()
+        sens = lin.sensor_set(plant)
+        algebraic = sens.uses_force and controller.actuation == "force"
+
+        def linear(t, x, f, cs, w, hv):
+            if controller.actuation == "none":
+                return np.zeros(m), cs[:0], np.zeros(m)
+            y_no_force = x @ sens.Cx.T + w @ sens.Dw.T
+            if algebraic:  # u = C xc + D (y0 + DF u): solve the loop through the sensors
+                M = np.eye(m) - lin.D @ sens.DF
+                u = np.linalg.solve(M, lin.output(y_no_force, cs))
+            else:
+                u = lin.output(y_no_force, cs)
+            y = y_no_force + u @ sens.DF.T
+            return u, lin.state_rate(y, cs), u
+
+        return linear
+
+    def continuous(t, x, f, cs, w, hv):
+        cmd, cs_dot = controller.command(t, x, f, cs)
+        return cmd, cs_dot, controller.virtual_force(x) if controller.actuation == "valve" else cmd
+
+    return continuous
 
 
 def run_scipy(
@@ -195,13 +429,16 @@ def run_scipy(
     x0: np.ndarray,
     f0: np.ndarray,
     rtol: float = 1e-9,
+    seed: int | None = None,
 ) -> Raw:
     """Reference path: ``scipy.integrate.solve_ivp`` (LSODA) on the readable numpy model.
 
     The right-hand side uses the controllers' and actuator's numpy methods (not the compiled
-    kernels), so agreement with the fast path checks both the integrator and the compiled
-    laws. Integration restarts at every road breakpoint and disturbance switch so that no
-    step straddles a kink.
+    kernels or the closed-loop matrices), so agreement with the fast path checks both the
+    integrator and the compiled laws. Integration restarts at every road breakpoint,
+    disturbance switch and, for sampled laws, every sample and actuation instant, so that no
+    step straddles a kink. A controller whose class overrides the law its fast capability
+    compiles runs its own ``command`` here (the fast path refuses it).
     """
     from scipy.integrate import solve_ivp
 
@@ -210,11 +447,26 @@ def run_scipy(
     lag = valve and actuator.params.spool_tau > 0.0
     n_f = m if valve else 0
     n_v = m if lag else 0
-    c0 = controller.init_state()
+    law = _scipy_law(controller, plant)
+    sampled = sampled_law_of(controller)
+    if controller_kind(controller) == "sampled" and fast_refusal(controller) is None:
+        sampled = controller
+    c0 = np.zeros(0) if controller_kind(controller) == "sampled" else controller.init_state()
+    # a sampled law's sensors, lag and noise
+    if sampled is not None:
+        sens = sensor_set(plant, sampled.sensors)
+        std, bias, tau = sampled.noise.resolve(sens.names)
+        lagged = np.nonzero(tau > 0)[0]
+    else:
+        sens, lagged = None, np.zeros(0, dtype=int)
+    n_l = len(lagged)
     Ap, Bp, Bw, C2dot = plant.Ap, plant.Bp, plant.Bw, plant.C2dot
     d_amp = actuator.params.d_amp if valve else 0.0
     counts = {"saturated": 0, "evaluations": 0}
     budget = max(100_000, int(SCIPY_EVALUATIONS_PER_S * float(t_out[-1])))
+    held = {"hv": np.zeros(m)}
+    o_l = n_x + n_f + n_v  # lag states, then the controller's continuous state
+    o_c = o_l + n_l
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         counts["evaluations"] += 1
@@ -222,24 +474,29 @@ def run_scipy(
             raise _Budget
         x = y[:n_x]
         f = y[n_x : n_x + n_f] if valve else np.zeros(m)
-        cs = y[n_x + n_f + n_v :]
-        cmd, cs_dot = controller.command(t, x, f, cs)
+        cs = y[o_c:]
+        w = road(t)
+        cmd, cs_dot, _ = law(t, x, f, cs, w, held["hv"])
         force = f if valve else cmd
-        x_dot = Ap @ x + Bp @ force + Bw @ road(t)
-        if not valve:
-            return np.concatenate([x_dot, cs_dot])
-        d = disturbance(t, d_amp)
-        if lag:
-            xv = y[n_x + n_f : n_x + n_f + n_v]
-            xv_dot = (cmd - xv) / actuator.params.spool_tau
-            opening = xv
-        else:
-            xv_dot = np.zeros(0)
-            opening = cmd
-        if np.any(actuator.flow(opening, f)[1]):
-            counts["saturated"] += 1
-        f_dot = actuator.force_rate(f, opening, C2dot @ x, d)
-        return np.concatenate([x_dot, f_dot, xv_dot, cs_dot])
+        x_dot = Ap @ x + Bp @ force + Bw @ w
+        parts = [x_dot]
+        if valve:
+            d = disturbance(t, d_amp)
+            if lag:
+                xv = y[n_x + n_f : n_x + n_f + n_v]
+                xv_dot = (cmd - xv) / actuator.params.spool_tau
+                opening = xv
+            else:
+                xv_dot = np.zeros(0)
+                opening = cmd
+            if np.any(actuator.flow(opening, f)[1]):
+                counts["saturated"] += 1
+            parts += [actuator.force_rate(f, opening, C2dot @ x, d), xv_dot]
+        if n_l:
+            y_true = sens.measure(x, force, w)
+            parts.append((y_true[lagged] - y[o_l:o_c]) / tau[lagged])
+        parts.append(cs_dot)
+        return np.concatenate(parts)
 
     f_bound = DIVERGENCE_FACTOR * actuator.params.Ps * actuator.params.A if valve else np.inf
 
@@ -249,13 +506,17 @@ def run_scipy(
 
     diverged.terminal = True
 
-    y0 = np.concatenate([x0, f0[:n_f], np.zeros(n_v), c0])
+    y0 = np.concatenate([x0, f0[:n_f], np.zeros(n_v), np.zeros(n_l), c0])
+    if n_l:
+        F0 = f0 if valve else np.zeros(m)
+        y0[o_l:o_c] = sens.measure(x0, F0, road(0.0))[lagged]
     scale = np.concatenate(
         [
             np.full(plant.n_dof, 1e-2),
             np.full(plant.n_dof, 1e-1),
             np.full(n_f, 1e2),
             np.full(n_v, 1e-5),
+            np.full(n_l, 1e-2),
             np.abs(c0) + 1.0,
         ]
     )
@@ -263,11 +524,44 @@ def run_scipy(
     cuts = {0.0, t_end, *(b for b in road.breakpoints if 0.0 < b < t_end)}
     if valve and d_amp > 0:
         cuts |= {k + 0.5 for k in range(int(t_end + 1)) if k + 0.5 < t_end}
+    samples: dict[float, int] = {}
+    applies: set[float] = set()
+    if sampled is not None:
+        T, delay = sampled.period, sampled.delay
+        n_samp = int(np.floor(t_end / T * (1 + 1e-12))) + 1
+        ctrl_rng, noise_rng = _rngs(seed)
+        std, bias, noise = sample_noise(sampled, sens, n_samp, noise_rng)
+        c_state = sampled.reset(ctrl_rng)
+        for n in range(n_samp):
+            tn = round(n * T, 12)
+            if tn < t_end:
+                samples[tn] = n
+                if delay > 0 and tn + delay < t_end:
+                    applies.add(round(tn + delay, 12))
+        cuts |= set(samples) | applies
     edges = sorted(cuts)
     ys = np.empty((len(t_out), len(y0)))
+    hv_out = np.zeros((len(t_out), m))
     y, n_fev = y0, 0
+    pending = None
     for ta, tb in itertools.pairwise(edges):
-        sel = (t_out >= ta) & (t_out <= tb)
+        if round(ta, 12) in applies and pending is not None:
+            held["hv"], pending = pending, None
+        if sampled is not None and round(ta, 12) in samples:
+            n = samples[round(ta, 12)]
+            x = y[:n_x]
+            F = y[n_x : n_x + m] if valve else held["hv"]
+            meas = sens.measure(x, F, road(ta))
+            if n_l:
+                meas[lagged] = y[o_l:o_c]
+            meas = meas + bias + std * noise[n]
+            u_new, c_state = sampled.step(ta, meas, c_state)
+            u_new = np.asarray(u_new, dtype=float)
+            if sampled.delay > 0:
+                pending = u_new
+            else:
+                held["hv"] = u_new
+        sel = (t_out >= ta) & ((t_out < tb) | (tb == t_end))
         t_eval = np.unique(np.concatenate([t_out[sel], [tb]]))
         try:
             sol = solve_ivp(
@@ -286,17 +580,42 @@ def run_scipy(
         if not sol.success:
             raise SimulationError(f"scipy reference failed on [{ta}, {tb}] s: {sol.message}")
         ys[sel] = sol.y.T[np.searchsorted(t_eval, t_out[sel])]
+        hv_out[sel] = held["hv"]
         y, n_fev = sol.y[:, -1], n_fev + sol.nfev
-    th = controller.theta_hat(ys[:, n_x + n_f + n_v :]) if valve else None
+    # what the law applied at the output instants, from the readable law itself
+    x_o = ys[:, :n_x]
+    f_o = ys[:, n_x : n_x + n_f] if valve else np.zeros((len(t_out), m))
+    w_o = road.displacement(t_out)
+    cmds, Fas = [], []
+    for j in range(len(t_out)):
+        cmd, _, fa = law(t_out[j], x_o[j], f_o[j], ys[j, o_c:], w_o[j], hv_out[j])
+        cmds.append(cmd)
+        Fas.append(fa)
+    cmd_o, Fa_o = np.array(cmds).reshape(-1, m), np.array(Fas).reshape(-1, m)
+    if valve:
+        F_o = f_o
+    elif controller.actuation == "none":
+        F_o = np.zeros((len(t_out), m))
+    else:
+        F_o = cmd_o
+    th = controller.theta_hat(ys[:, o_c:]) if valve else None
+    states = np.ascontiguousarray(ys[:, :o_l])
+    extra = {"rtol": rtol, "n_fev": n_fev}
+    if sampled is not None:
+        extra["n_samples"] = len(samples)
+    static_h = valve and fast_refusal(controller) is None and controller.force_loop().H is not None
     return Raw(
         t_out,
-        np.ascontiguousarray(ys[:, : n_x + n_f + n_v]),
+        states,
         ys[:, :n_x],
-        ys[:, n_x : n_x + n_f] if valve else None,
+        f_o if valve else None,
         ys[:, n_x + n_f : n_x + n_f + n_v] if lag else None,
         th,
-        None,
+        cmd_o if valve else None,
         n_fev,
         counts["saturated"],
-        {"rtol": rtol, "n_fev": n_fev},
+        extra,
+        w_o,
+        F=F_o,
+        Fa=None if static_h or (valve and controller_kind(controller) == "continuous") else Fa_o,
     )

@@ -40,11 +40,14 @@ N_PRM = 18
 
 
 @njit(cache=True, nogil=True)
-def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u):
+def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u, f_off, v_off, KET, ev):
     """Actuator residual nu (written in place) and theta_hat rate; returns (rate, saturated).
 
     ``KT`` is ``[K0; K1; E1]^T`` (nxf x 3m), so the three products are one pass of axpys
-    over contiguous rows. nu[:m] is the force channel, nu[m:2m] the spool channel (spool lag
+    over contiguous rows (``nxf`` rows: x, f and a linear virtual law's state). ``KET``
+    (n_e x 3m) maps the exogenous law inputs ``ev`` (road under the wheels, held virtual
+    force; n_e = 0 for the paper's law). ``f_off``/``v_off``: offsets of the forces and the
+    spool states in ``s``. nu[:m] is the force channel, nu[m:2m] the spool channel (spool lag
     only); the valve command is written to ``u_out`` (if ``want_u``). ``d`` is the
     disturbance (N/s), passed
     as its mean over the step: both ETD2 stages see the same value, so it is integrated
@@ -60,6 +63,10 @@ def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u):
         sj = s[j]
         for i in range(3 * m):
             acc[i] += KT[j, i] * sj
+    for j in range(KET.shape[0]):
+        ej = ev[j]
+        for i in range(3 * m):
+            acc[i] += KET[j, i] * ej
     tau = 0.0
     saturated = False
     for i in range(m):
@@ -67,7 +74,7 @@ def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u):
         eta = a0 + a1 * inv_th
         eta_ref = a0 + a1 * inv_ref
         tau += e1 * (a1 * inv_th - c_rob * e1)
-        f = s[nxf - m + i]
+        f = s[f_off + i]
         if matched:
             # design and plant valves agree and travel is unlimited: where the pressure
             # drop is positive the plant delivers exactly the commanded eta, so the square
@@ -81,7 +88,7 @@ def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u):
         u, sat_c = valve_command_scalar(eta, f, prm[P_A_D], prm[P_KV_D], prm[P_PS_D], prm[P_XV_MAX])
         u_out[i] = u
         if lag:
-            xv = s[nxf + i]
+            xv = s[v_off + i]
             nu[m + i] = (u - prm[P_CD] * eta_ref) / prm[P_TAU]
             flow, sat_f = valve_flow_scalar(xv, f, prm[P_A_P], prm[P_KV_P], prm[P_PS_P])
             nu[i] = theta1 * (flow - prm[P_RHO] * xv) + d
@@ -158,18 +165,136 @@ def run_lti(s0, n_steps, sub, h, PhiT, GT, W, Wd, out):
 
 
 @njit(cache=True, nogil=True)
+def run_lti_held(s, k_start, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out):
+    """Linear closed loop with a held input ``hv`` (exact response ``GhT``, n_h x ns) from
+    step ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps."""
+    ns = s.shape[0]
+    nxt = np.empty(ns)
+    gh = np.zeros(ns)
+    _matvec_t(GhT, hv, gh)
+    for k in range(k_start, k_stop):
+        _matvec_t(PhiT, s, nxt)
+        _road_step(k, h, W, Wd, GT, nxt)
+        for r in range(ns):
+            s[r] = nxt[r] + gh[r]
+        if (k + 1) % sub == 0:
+            out[(k + 1) // sub, :] = s
+    return k_stop
+
+
+@njit(cache=True, nogil=True)
+def measure(s, w, hv, YsT, YwT, YhT, bias, std, noise, y):
+    """Sampled sensors ``y = Ys s + Yw w + Yh hv + bias + std * noise`` (maps transposed)."""
+    for i in range(y.shape[0]):
+        y[i] = bias[i] + std[i] * noise[i]
+    for c in range(YsT.shape[0]):
+        sc = s[c]
+        if sc != 0.0:
+            for i in range(y.shape[0]):
+                y[i] += YsT[c, i] * sc
+    for c in range(YwT.shape[0]):
+        for i in range(y.shape[0]):
+            y[i] += YwT[c, i] * w[c]
+    for c in range(YhT.shape[0]):
+        for i in range(y.shape[0]):
+            y[i] += YhT[c, i] * hv[c]
+
+
+def drive_sampled(
+    step_fn, st, ist, s, th, n_steps, sub, sps, d_steps, t0, h, PhiT, GT, GhT, Gn1T, Gn2T,
+    W, Wd, YsT, YwT, YhT, bias, std, noise, hv, pending, y, ucmd, out, out_h, valve,
+    m, nxf, KT, prm, relin_tol, out_th, out_u, counters, f_off, v_off, KET, n_road,
+):  # fmt: skip
+    """Sampled law under zero-order hold, from step ``ist[0]`` to ``n_steps``.
+
+    Every ``sps`` steps the sensors are measured and ``step_fn(t, y, st, ucmd)`` writes a
+    new command, which becomes the held input ``hv`` ``d_steps`` steps later (``pending``
+    holds it meanwhile). Between events the plant is advanced by :func:`run_lti_held` or,
+    for a force loop tracking the held force, :func:`run_force_loop`. ``ist`` = [k, next
+    sample step, step at which ``pending`` applies (-1: none), sample count] makes the run
+    resumable when the force loop returns early to be re-linearised; returns the step
+    reached. The same source runs compiled (``step_fn`` a numba function) or as plain
+    Python (``drive_sampled_py``: ``step_fn`` any Python callable).
+    """
+    k, next_sample, next_apply, n = ist[0], ist[1], ist[2], ist[3]
+    while k < n_steps:
+        if k == next_apply:
+            for i in range(hv.shape[0]):
+                hv[i] = pending[i]
+            next_apply = -1
+        if k == next_sample:
+            measure(s, W[k], hv, YsT, YwT, YhT, bias, std, noise[n], y)
+            step_fn(t0 + k * h, y, st, ucmd)
+            n += 1
+            if d_steps == 0:
+                for i in range(hv.shape[0]):
+                    hv[i] = ucmd[i]
+            else:
+                for i in range(hv.shape[0]):
+                    pending[i] = ucmd[i]
+                next_apply = k + d_steps
+            next_sample += sps
+        if k % sub == 0:
+            for i in range(hv.shape[0]):
+                out_h[k // sub, i] = hv[i]
+        k_stop = min(next_sample, n_steps)
+        if next_apply >= 0:
+            k_stop = min(k_stop, next_apply)
+        if valve:
+            k_new = run_force_loop(
+                s, th, k, k_stop, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
+                m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
+                f_off, v_off, KET, n_road, GhT, hv, n_steps,
+            )  # fmt: skip
+        else:
+            k_new = run_lti_held(s, k, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out)
+        # outputs strictly inside (k, k_new] were written by the advance; record the held
+        # input for those output rows too
+        for kk in range(k + 1, k_new):
+            if kk % sub == 0:
+                for i in range(hv.shape[0]):
+                    out_h[kk // sub, i] = hv[i]
+        k = k_new
+        if k < k_stop:  # the force loop asks to be re-linearised
+            break
+    if k == n_steps:
+        for i in range(hv.shape[0]):
+            out_h[k // sub, i] = hv[i]
+    ist[0], ist[1], ist[2], ist[3] = k, next_sample, next_apply, n
+    return k
+
+
+drive_sampled_py = drive_sampled
+drive_sampled = njit(nogil=True)(drive_sampled)
+
+
+@njit(cache=True, nogil=True)
 def run_force_loop(
     s, th, k_start, n_steps, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
     m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
+    f_off, v_off, KET, n_road, GhT, hv, k_final,
 ):  # fmt: skip
     """Valve-controlled closed loop from step ``k_start``; state ``s`` and the one-element
     ``th`` are advanced in place. Returns the step index reached: ``n_steps`` when done, or
     earlier when theta_hat drifted more than ``relin_tol`` (relative) from the theta_ref of
     ``L`` (the caller re-forms the matrices and calls again). Outputs every ``sub`` steps:
     state, theta_hat and the valve command at that state. ``counters[0]`` counts steps with a
-    saturated valve."""
+    saturated valve.
+
+    General virtual forces: ``KET`` with ``n_road`` road rows then the rows of the held input
+    ``hv`` (the force of a sampled virtual law), whose exact response is ``GhT`` (n_h x ns).
+    The run stops at ``n_steps`` (a sample instant, say); ``k_final`` is the last step of the
+    whole run, where the command at the final state is stored."""
     ns = s.shape[0]
     na = Gn1T.shape[0]
+    ne = KET.shape[0]
+    nh = GhT.shape[0]
+    ev = np.zeros(ne)
+    gh = np.zeros(ns)
+    for c in range(ne - n_road):
+        ev[n_road + c] = hv[c]
+    if nh > 0:
+        _matvec_t(GhT, hv, gh)
     nu0 = np.zeros(na)
     nu1 = np.zeros(na)
     dnu = np.zeros(na)
@@ -184,7 +309,11 @@ def run_force_loop(
     while k < n_steps:
         t = t0 + k * h
         d = disturbance_mean_scalar(t, t + h, prm[P_DAMP])
-        rate0, sat0 = _residual(d, s, theta, m, nxf, KT, prm, nu0, u, acc, True)
+        for c in range(n_road):
+            ev[c] = W[k, c]
+        rate0, sat0 = _residual(
+            d, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev
+        )
         if k % sub == 0:
             out_u[k // sub, :] = u
         _matvec_t(PhiT, s, a)
@@ -192,8 +321,15 @@ def run_force_loop(
         for r in range(ns):
             a[r] += corr[r]
         _road_step(k, h, W, Wd, GT, a)
+        if nh > 0:
+            for r in range(ns):
+                a[r] += gh[r]
         th_a = _clip(theta + h * rate0, lo, hi)
-        rate1, sat1 = _residual(d, a, th_a, m, nxf, KT, prm, nu1, u, acc, False)
+        for c in range(n_road):
+            ev[c] = W[k + 1, c]
+        rate1, sat1 = _residual(
+            d, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev
+        )
         for c in range(na):
             dnu[c] = nu1[c] - nu0[c]
         _matvec_t(Gn2T, dnu, corr)
@@ -209,8 +345,10 @@ def run_force_loop(
             if abs(theta - th_ref) > relin_tol * th_ref:
                 break
     th[0] = theta
-    if k == n_steps:  # the command at the final state
-        _residual(0.0, s, theta, m, nxf, KT, prm, nu0, u, acc, True)
+    if k == k_final:  # the command at the final state
+        for c in range(n_road):
+            ev[c] = W[k, c]
+        _residual(0.0, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev)
         out_u[k // sub, :] = u
     return k
 
@@ -266,9 +404,9 @@ def warm_up() -> float:
     run_force_loop(
         np.zeros(ns), np.ones(1), 0, 2, 1, 0.0, 1e-3, PhiT, GT, GnT, GnT, W, W,
         m, ns, np.zeros((ns, 3 * m)), prm, 1e-2, out, np.zeros(3), np.zeros((3, m)),
-        np.zeros(1, dtype=np.int64),
+        np.zeros(1, dtype=np.int64), ns - m, ns, np.zeros((0, 3 * m)), 0, np.zeros((0, ns)),
+        np.zeros(0), 2,
     )  # fmt: skip
-    x = np.zeros((2, 2))
     x = np.zeros((2, 2))
     output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, x, x)
     return time.perf_counter() - t0

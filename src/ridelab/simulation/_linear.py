@@ -10,7 +10,16 @@ import numpy as np
 import scipy.linalg
 
 from ridelab.actuators import ElectroHydraulic
-from ridelab.controllers import Controller, ForceLoop, Ideal
+from ridelab.controllers import (
+    Controller,
+    ForceLoop,
+    LawMatrices,
+    LinearController,
+    controller_kind,
+    fast_refusal,
+)
+from ridelab.errors import SimulationError
+from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation import _kernel as K
 from ridelab.vehicles import Vehicle
 
@@ -19,15 +28,27 @@ __all__ = ["ClosedLoop", "closed_loop", "discretise"]
 
 @dataclass(frozen=True, eq=False)
 class ClosedLoop:
-    """Linear closed loop on ``s = [x; f; x_v]`` and the data the kernels need.
+    """Linear closed loop on ``s = [x; f; xc; l; x_v]`` and the data the kernels need.
+
+    Blocks: car state x (2n), hydraulic forces f (m, force loops only), the state xc of a
+    continuous linear law (its own, or a force loop's virtual one), sensor lag states l (a
+    sampled law's lagged sensors), spool positions x_v (spool lag only). The inputs are the
+    road ``w`` (m) and, for sampled laws, the held input ``hv`` (their force, or the held
+    virtual force of a force loop).
 
     Attributes
     ----------
     L : (ns, ns) closed-loop matrix at ``theta_ref``.
     Bw : (ns, m) road input matrix.
     Bn : (ns, na) residual input matrix (na = 0 without hydraulics).
-    n_x, n_f, n_v : sizes of the car state, force and spool blocks.
+    Bh : (ns, n_h) held-input matrix (n_h = 0 without a sampled law).
+    n_x, n_f, n_c, n_l, n_v : block sizes.
     prm : scalar parameters of the actuator kernel (see ``_kernel.P_*``), or None.
+    law : the force loop's law matrices on ``[x; f; xc]`` (None without hydraulics).
+    F : (Fs, Fw, Fh) the force applied to the car ``F = Fs s + Fw w + Fh hv`` (N).
+    Fa : (As, Aw, Ah) the virtual force a force loop tracks, or the law's own force.
+    Y : (Ys, Yw, Yh) a sampled law's sensors before noise and bias (lagged ones read l).
+    kind : controller kind (see :func:`ridelab.controllers.controller_kind`).
     """
 
     L: np.ndarray
@@ -38,10 +59,31 @@ class ClosedLoop:
     n_v: int
     prm: np.ndarray | None
     theta_ref: float
+    n_c: int = 0
+    n_l: int = 0
+    Bh: np.ndarray | None = None
+    law: LawMatrices | None = None
+    F: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    Fa: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    Y: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    kind: str = "linear"
 
     @property
     def n_states(self) -> int:
-        return self.n_x + self.n_f + self.n_v
+        return self.n_x + self.n_f + self.n_c + self.n_l + self.n_v
+
+    @property
+    def n_read(self) -> int:
+        """Rows ``[x; f; xc]`` that the force-loop law reads."""
+        return self.n_x + self.n_f + self.n_c
+
+    @property
+    def v_off(self) -> int:
+        return self.n_x + self.n_f + self.n_c + self.n_l
+
+    @property
+    def n_h(self) -> int:
+        return 0 if self.Bh is None else self.Bh.shape[1]
 
 
 def valve_law_cancels(actuator: ElectroHydraulic | None, controller: Controller) -> bool:
@@ -62,68 +104,225 @@ def valve_law_cancels(actuator: ElectroHydraulic | None, controller: Controller)
     return same and pp.spool_tau == 0.0 and actuator.xv_limit == math.inf
 
 
+def _lag_layout(ctrl, sensors: SensorSet):
+    """(std, bias, tau, lagged indices) of a sampled law's sensor model."""
+    std, bias, tau = ctrl.noise.resolve(sensors.names)
+    return std, bias, tau, np.nonzero(tau > 0)[0]
+
+
+def _solve_algebraic(D: np.ndarray, DF: np.ndarray, name: str) -> np.ndarray:
+    """``(I - D DF)^-1``: the loop through sensors that read the applied force."""
+    M = np.eye(D.shape[0]) - D @ DF
+    if np.linalg.cond(M) > 1e12:
+        raise SimulationError(
+            f"controller {name!r}: the loop through its force-dependent sensors "
+            "(accelerations, f*) is singular (I - D DF is not invertible)"
+        )
+    return np.linalg.inv(M)
+
+
 def closed_loop(
     plant: Vehicle, actuator: ElectroHydraulic | None, controller: Controller, theta_ref: float
 ) -> ClosedLoop:
     """Assemble the linear closed loop of ``controller`` on the plant (``plant``, ``actuator``).
 
-    For the valve-controlled loops the valve law is linearised at zero load pressure:
-    command ``u = c_d eta`` with ``c_d = 1 / (A_d kv_d sqrt(Ps_d))`` (design actuator) and flow
-    ``eta = c_p u`` with ``c_p = A_p kv_p sqrt(Ps_p)`` (plant actuator). Where design and
-    plant actuator agree and the valve is unsaturated, the true flow equals the command and
-    the residual is exactly the theta_hat-drift term plus the disturbance d.
+    Dispatches on what the controller offers (:func:`ridelab.controllers.controller_kind`):
+    a linear law is closed with the car exactly; a sampled law contributes a held input; a
+    force loop adds the hydraulics, its virtual law's state and the valve law linearised at
+    zero load pressure: command ``u = c_d eta`` with ``c_d = 1 / (A_d kv_d sqrt(Ps_d))``
+    (design actuator) and flow ``eta = c_p u`` with ``c_p = A_p kv_p sqrt(Ps_p)`` (plant
+    actuator). Where design and plant actuator agree and the valve is unsaturated, the true
+    flow equals the command and the residual is exactly the theta_hat-drift term plus d.
     """
+    kind = controller_kind(controller)
     n_x, m = plant.n_states, plant.n_corners
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
-    if controller.actuation == "none":
-        return ClosedLoop(Ap.copy(), Bw.copy(), np.zeros((n_x, 0)), n_x, 0, 0, None, 0.0)
-    if controller.actuation == "force":
-        assert isinstance(controller, Ideal)
-        L = Ap + Bp @ controller.H
-        return ClosedLoop(L, Bw.copy(), np.zeros((n_x, 0)), n_x, 0, 0, None, 0.0)
-    assert isinstance(controller, ForceLoop) and actuator is not None
-    law = controller.law_matrices()
-    pd_, pp = controller.actuator.params, actuator.params
-    c_d = 1.0 / (pd_.A * controller.actuator.kv * math.sqrt(pd_.Ps))
+    if kind == "force_loop":
+        assert actuator is not None
+        return _force_loop(plant, actuator, controller.force_loop(), theta_ref)
+    if controller.actuation == "valve":
+        raise SimulationError(
+            f"controller {controller.name!r} drives valves but offers no force_loop(): the "
+            "engine has no model of its law"
+        )
+    if kind == "linear":
+        law = controller.linear_law()
+        sens = law.sensor_set(plant)
+        k = law.n_states
+        if sens.uses_force and controller.actuation == "force":
+            Minv = _solve_algebraic(law.D, sens.DF, controller.name)
+            Ku_x, Ku_c, Ku_w = (Minv @ law.D @ sens.Cx, Minv @ law.C, Minv @ law.D @ sens.Dw)
+        else:
+            Ku_x, Ku_c, Ku_w = law.D @ sens.Cx, law.C, law.D @ sens.Dw
+        if controller.actuation == "none":
+            L, Bw_s = Ap.copy(), Bw.copy()
+            Fs, Fw = np.zeros((m, n_x)), np.zeros((m, m))
+        else:
+            ns = n_x + k
+            L = np.zeros((ns, ns))
+            L[:n_x, :n_x] = Ap + Bp @ Ku_x
+            Bw_s = np.zeros((ns, m))
+            Bw_s[:n_x] = Bw + Bp @ Ku_w if sens.uses_road else Bw
+            Fs, Fw = np.hstack([Ku_x, Ku_c]), Ku_w
+            if k:
+                # y = Cx x + DF F + Dw w with F = Fs s + Fw w
+                Ys = np.hstack([sens.Cx, np.zeros((sens.size, k))]) + sens.DF @ Fs
+                Yw = sens.Dw + sens.DF @ Fw
+                L[:n_x, n_x:] = Bp @ Ku_c
+                L[n_x:, :] = law.B @ Ys
+                L[n_x:, n_x:] += law.A
+                Bw_s[n_x:] = law.B @ Yw
+        empty = np.zeros((m, 0))
+        F = (Fs, Fw, empty)
+        return ClosedLoop(L, Bw_s, np.zeros((L.shape[0], 0)), n_x, 0, 0, None, 0.0, n_c=k,
+                          F=F, Fa=F, kind="linear")  # fmt: skip
+    if kind == "sampled":
+        sens = sensor_set(plant, controller.sensors)
+        _, _, tau, lagged = _lag_layout(controller, sens)
+        n_l = len(lagged)
+        ns = n_x + n_l
+        L = np.zeros((ns, ns))
+        L[:n_x, :n_x] = Ap
+        Bw_s = np.zeros((ns, m))
+        Bw_s[:n_x] = Bw
+        Bh = np.zeros((ns, m))
+        Bh[:n_x] = Bp
+        # lag states: tau l' = y - l with y = Cx x + DF hv + Dw w (hv is the applied force)
+        for r, j in enumerate(lagged):
+            L[n_x + r, :n_x] = sens.Cx[j] / tau[j]
+            L[n_x + r, n_x + r] = -1.0 / tau[j]
+            Bw_s[n_x + r] = sens.Dw[j] / tau[j]
+            Bh[n_x + r] = sens.DF[j] / tau[j]
+        Ys, Yw, Yh = _sampled_readout(sens, lagged, n_x, ns, sens.DF)
+        F = (np.zeros((m, ns)), np.zeros((m, m)), np.eye(m))
+        return ClosedLoop(L, Bw_s, np.zeros((ns, 0)), n_x, 0, 0, None, 0.0, n_l=n_l, Bh=Bh,
+                          F=F, Fa=F, Y=(Ys, Yw, Yh), kind="sampled")  # fmt: skip
+    raise SimulationError(fast_refusal(controller) or "no fast capability")
+
+
+def _sampled_readout(sens: SensorSet, lagged: np.ndarray, l_off: int, ns: int, DFh: np.ndarray):
+    """(Ys, Yw, Yh): what a sampled law reads before noise: the lag state where lagged,
+    else the signal itself (``DFh`` maps the held input to the applied-force channel)."""
+    p = sens.size
+    Ys = np.zeros((p, ns))
+    Ys[:, : sens.Cx.shape[1]] = sens.Cx
+    Yw = sens.Dw.copy()
+    Yh = DFh.copy()
+    for r, j in enumerate(lagged):
+        Ys[j] = 0.0
+        Ys[j, l_off + r] = 1.0
+        Yw[j] = 0.0
+        Yh[j] = 0.0
+    return Ys, Yw, Yh
+
+
+def _force_loop(
+    plant: Vehicle, actuator: ElectroHydraulic, loop: ForceLoop, theta_ref: float
+) -> ClosedLoop:
+    n_x, m = plant.n_states, plant.n_corners
+    Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
+    virtual = loop.virtual
+    vkind = controller_kind(virtual)
+    sens = sensor_set(plant, virtual.sensors) if loop.H is None else None
+    law = loop.law_matrices(sens)
+    n_c = virtual.n_states if vkind == "linear" and loop.H is None else 0
+    lagged = np.zeros(0, dtype=int)
+    tau = np.zeros(0)
+    if vkind == "sampled":
+        assert sens is not None
+        _, _, tau, lagged = _lag_layout(virtual, sens)
+    n_l = len(lagged)
+    pd_, pp = loop.actuator.params, actuator.params
+    c_d = 1.0 / (pd_.A * loop.actuator.kv * math.sqrt(pd_.Ps))
     c_p = pp.A * actuator.kv * math.sqrt(pp.Ps)
     theta1 = pp.alpha
     lag = pp.spool_tau > 0.0
     n_v = m if lag else 0
-    ns = n_x + m + n_v
-    K_ref = law.K0 + law.K1 / theta_ref  # eta_ref = K_ref [x; f]
+    n_read = n_x + m + n_c
+    ns = n_read + n_l + n_v
+    K_ref = law.K0 + law.K1 / theta_ref  # eta_ref = K_ref [x; f; xc] + K_ref_e e
+    n_e = law.n_e
+    K_ref_e = (law.K0e + law.K1e / theta_ref) if n_e else np.zeros((m, 0))
     L = np.zeros((ns, ns))
     L[:n_x, :n_x] = Ap
     L[:n_x, n_x : n_x + m] = Bp
     f_rows = slice(n_x, n_x + m)
     L[f_rows, :n_x] = -theta1 * pp.A**2 * plant.C2dot
     L[f_rows, f_rows] = -theta1 * pp.Ctp * np.eye(m)
+    Bw_s = np.zeros((ns, m))
+    Bw_s[:n_x] = Bw
+    n_h = law.n_held
+    Bh = np.zeros((ns, n_h)) if n_h else None
+    Ke_w = K_ref_e[:, : law.n_road]
+    Ke_h = K_ref_e[:, law.n_road :]
     if lag:
-        v_rows = slice(n_x + m, ns)
+        v_rows = slice(n_read + n_l, ns)
         L[f_rows, v_rows] = theta1 * c_p * np.eye(m)
-        L[v_rows, : n_x + m] = c_d * K_ref / pp.spool_tau
+        L[v_rows, :n_read] = c_d * K_ref / pp.spool_tau
         L[v_rows, v_rows] = -np.eye(m) / pp.spool_tau
+        if law.n_road:
+            Bw_s[v_rows] = c_d * Ke_w / pp.spool_tau
+        if Bh is not None:
+            Bh[v_rows] = c_d * Ke_h / pp.spool_tau
         rho = c_p
     else:
         rho = c_p * c_d
-        L[f_rows, : n_x + m] += theta1 * rho * K_ref
+        L[f_rows, :n_read] += theta1 * rho * K_ref
+        if law.n_road:
+            Bw_s[f_rows] += theta1 * rho * Ke_w
+        if Bh is not None:
+            Bh[f_rows] = theta1 * rho * Ke_h
+    Fs = np.zeros((m, ns))
+    Fs[:, n_x : n_x + m] = np.eye(m)
+    F = (Fs, np.zeros((m, m)), np.zeros((m, n_h)))
+    Y = None
+    if loop.H is not None:
+        As = np.zeros((m, ns))
+        As[:, :n_x] = loop.H
+        Fa = (As, np.zeros((m, m)), np.zeros((m, 0)))
+    elif vkind == "linear":
+        assert isinstance(virtual, LinearController) and sens is not None
+        ys = np.zeros((sens.size, ns))
+        ys[:, :n_x] = sens.Cx
+        ys[:, n_x : n_x + m] = sens.DF
+        L[n_x + m : n_read, :] = virtual.B @ ys
+        L[n_x + m : n_read, n_x + m : n_read] += virtual.A
+        Bw_s[n_x + m : n_read] = virtual.B @ sens.Dw
+        As = virtual.D @ ys
+        As[:, n_x + m : n_read] += virtual.C
+        Fa = (As, virtual.D @ sens.Dw, np.zeros((m, 0)))
+    else:
+        assert sens is not None
+        l_off = n_read
+        for r, j in enumerate(lagged):
+            L[l_off + r, :n_x] = sens.Cx[j] / tau[j]
+            L[l_off + r, n_x : n_x + m] += sens.DF[j] / tau[j]
+            L[l_off + r, l_off + r] = -1.0 / tau[j]
+            Bw_s[l_off + r] = sens.Dw[j] / tau[j]
+        Ys, Yw, Yh = _sampled_readout(sens, lagged, l_off, ns, np.zeros((sens.size, m)))
+        Ys[:, n_x : n_x + m] = np.where(np.isin(np.arange(sens.size), lagged)[:, None], 0.0,
+                                        sens.DF)  # fmt: skip
+        Y = (Ys, Yw, Yh)
+        Fa = (np.zeros((m, ns)), np.zeros((m, m)), np.eye(m))
     Bn = np.zeros((ns, m + n_v))
-    Bn[n_x:, :] = np.eye(m + n_v)
-    Bw_s = np.zeros((ns, m))
-    Bw_s[:n_x] = Bw
+    Bn[n_x : n_x + m, :m] = np.eye(m)
+    if n_v:
+        Bn[n_read + n_l :, m:] = np.eye(n_v)
     prm = np.zeros(K.N_PRM)
     prm[K.P_THETA1] = theta1
-    prm[K.P_A_D], prm[K.P_KV_D], prm[K.P_PS_D] = pd_.A, controller.actuator.kv, pd_.Ps
+    prm[K.P_A_D], prm[K.P_KV_D], prm[K.P_PS_D] = pd_.A, loop.actuator.kv, pd_.Ps
     prm[K.P_XV_MAX] = actuator.xv_limit
     prm[K.P_A_P], prm[K.P_KV_P], prm[K.P_PS_P] = pp.A, actuator.kv, pp.Ps
     prm[K.P_RHO], prm[K.P_CD] = rho, c_d
     prm[K.P_TAU] = pp.spool_tau
     prm[K.P_DAMP] = pp.d_amp
-    prm[K.P_R] = controller.adaptation_gain
-    prm[K.P_TH_MIN], prm[K.P_TH_MAX] = controller.gains.theta_min, controller.gains.theta_max
+    prm[K.P_R] = loop.adaptation_gain
+    prm[K.P_TH_MIN], prm[K.P_TH_MAX] = loop.gains.theta_min, loop.gains.theta_max
     prm[K.P_TH_REF] = theta_ref
-    prm[K.P_CROB] = controller.robust_gain
-    prm[K.P_MATCHED] = float(valve_law_cancels(actuator, controller))
-    return ClosedLoop(L, Bw_s, Bn, n_x, m, n_v, prm, float(theta_ref))
+    prm[K.P_CROB] = loop.robust_gain
+    prm[K.P_MATCHED] = float(valve_law_cancels(actuator, loop))
+    return ClosedLoop(L, Bw_s, Bn, n_x, m, n_v, prm, float(theta_ref), n_c=n_c, n_l=n_l,
+                      Bh=Bh, law=law, F=F, Fa=Fa, Y=Y, kind="force_loop")  # fmt: skip
 
 
 def phi_blocks(A: np.ndarray, B: np.ndarray, order: int) -> list[np.ndarray]:
@@ -149,12 +348,14 @@ def phi_blocks(A: np.ndarray, B: np.ndarray, order: int) -> list[np.ndarray]:
 class Discrete:
     """Per-step matrices of the exponential integrator for step length h, stored transposed
     (C order) as the kernels read them: ``PhiT = e^{hL}^T``; ``GT[i, j] = j! phi_{j+1}(hL) h
-    Bw[:, i]``; ``Gn1T = (phi_1(hL) h Bn)^T``, ``Gn2T = (phi_2(hL) h Bn)^T``."""
+    Bw[:, i]``; ``Gn1T = (phi_1(hL) h Bn)^T``, ``Gn2T = (phi_2(hL) h Bn)^T``; ``GhT =
+    (phi_1(hL) h Bh)^T`` (the exact response to an input held over the step)."""
 
     PhiT: np.ndarray
     GT: np.ndarray
     Gn1T: np.ndarray
     Gn2T: np.ndarray
+    GhT: np.ndarray
 
     @property
     def Phi(self) -> np.ndarray:
@@ -168,8 +369,10 @@ _DISCRETE_CACHE_SIZE = 64
 def discretise(loop: ClosedLoop, h: float) -> Discrete:
     """Exact discretisation of ``loop`` for step ``h`` (s), memoised on the matrices' bytes
     (repeated runs of one closed loop - benchmarks, sweeps - skip the matrix exponentials)."""
+    Bh = loop.Bh if loop.Bh is not None else np.zeros((loop.n_states, 0))
     key = b"".join([np.float64(h).tobytes(), loop.L.tobytes(), loop.Bw.tobytes(), loop.Bn.tobytes(),
-                    np.int64(loop.Bn.shape[1]).tobytes()])  # fmt: skip
+                    np.int64(loop.Bn.shape[1]).tobytes(), Bh.tobytes(),
+                    np.int64(Bh.shape[1]).tobytes()])  # fmt: skip
     hit = _DISCRETE_CACHE.get(key)
     if hit is not None:
         return hit
@@ -182,11 +385,13 @@ def discretise(loop: ClosedLoop, h: float) -> Discrete:
         Gn1, Gn2 = nb[1], nb[2]
     else:
         Gn1 = Gn2 = np.zeros((loop.n_states, 0))
+    Gh = phi_blocks(A, h * Bh, 1)[1] if Bh.shape[1] else np.zeros((loop.n_states, 0))
     disc = Discrete(
         PhiT=np.ascontiguousarray(blocks[0].T),
         GT=np.ascontiguousarray(G.transpose(2, 0, 1)),
         Gn1T=np.ascontiguousarray(Gn1.T),
         Gn2T=np.ascontiguousarray(Gn2.T),
+        GhT=np.ascontiguousarray(Gh.T),
     )
     if len(_DISCRETE_CACHE) >= _DISCRETE_CACHE_SIZE:
         _DISCRETE_CACHE.pop(next(iter(_DISCRETE_CACHE)))

@@ -54,9 +54,9 @@ class _Chunk:
 
 
 def _needs_design(controller: str) -> bool:
-    from ridelab.controllers import CONTROLLERS, Passive
+    from ridelab.controllers import needs_design
 
-    return CONTROLLERS[controller] is not Passive
+    return needs_design(controller)
 
 
 def prepare_designs(

@@ -787,15 +787,14 @@ def load_study(
     except RidelabError as exc:
         raise StudyError(f"overrides: {exc}") from None
 
-    from ridelab.controllers import CONTROLLERS
+    from ridelab.controllers import needs_design
 
     controllers = _string_list("controllers", doc.get("controllers", ["arc"]), allow_empty=False)
     for i, c in enumerate(controllers):
-        if c not in CONTROLLERS:
-            raise StudyError(
-                f"controllers[{i}]: unknown controller {c!r}; known controllers: "
-                f"{', '.join(CONTROLLERS)}"
-            )
+        try:
+            needs_design(c)  # resolves built-ins, baselines and plugins; says what is known
+        except RidelabError as exc:
+            raise StudyError(f"controllers[{i}]: {exc}") from None
     if len(set(controllers)) != len(controllers):
         raise StudyError(f"controllers must not repeat a name, got {list(controllers)}")
 

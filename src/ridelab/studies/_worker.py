@@ -108,7 +108,7 @@ def simulate_run(
     which only depend on the design-model overrides.
     """
     from ridelab.config import apply_overrides
-    from ridelab.controllers import CONTROLLERS, Passive, make_controller
+    from ridelab.controllers import make_controller, needs_design
     from ridelab.errors import DesignError
     from ridelab.simulation import simulate
 
@@ -121,7 +121,7 @@ def simulate_run(
     ckey = ("ctrl", run.controller, dkey)
     if ckey not in cache:
         design = None
-        if CONTROLLERS[run.controller] is not Passive:
+        if needs_design(run.controller):
             design = designs[inputs.design_key]
             if isinstance(design, DesignFailure):
                 raise DesignError(design.message)
