@@ -72,7 +72,10 @@ def _exit_code(argv) -> int:
         (["simulate", "--plant-set", "vehicle.Iy=inf"], "vehicle.Iy must be finite"),
         (["simulate", "--config", "sun2031"], "unknown preset 'sun2031'"),
         (["simulate", "--t-end", "-1"], "t_end must be a finite number > 0"),
-        (["simulate", "--controller", "lqr"], "invalid choice: 'lqr'"),
+        (
+            ["simulate", "--controller", "nosuch"],
+            "unknown controller 'nosuch'; known controllers: passive",
+        ),
         (["simulate", "--road", "cobbles"], "unknown road 'cobbles'"),
         (["simulate", "--controller", "arc", "--output-dt", "0.01", "--t-end", "1"], "needs dt <="),
         (["simulate", "--set", "broken"], "SECTION.KEY=VALUE"),

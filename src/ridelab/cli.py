@@ -18,7 +18,6 @@ from ridelab.errors import RidelabError
 
 __all__ = ["main"]
 
-_CONTROLLER_NAMES = ("passive", "ideal", "backstepping", "arc")
 _ROAD_NAMES = ("bump", "random", "file")
 
 
@@ -59,7 +58,12 @@ def _add_road_options(p: argparse.ArgumentParser, default: str) -> None:
         help="random-road generator: white-velocity (paper) | filtered | harmonic",
     )  # fmt: skip
     p.add_argument("--road-file", metavar="PATH", help="CSV profile for --road file")
-    p.add_argument("--seed", type=int, default=None, help="seed of a random road")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of a random road (and of a sampled controller's noise in simulate)",
+    )
 
 
 def _number(text: str) -> float:
@@ -108,7 +112,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     road = _road(args, build_vehicle(plant), args.t_end, args.dt or args.output_dt)
     result = simulate(
         config, args.controller, road, t_end=args.t_end, output_dt=args.output_dt, dt=args.dt,
-        method=args.method, plant=plant, use_cache=not args.no_cache,
+        method=args.method, plant=plant, use_cache=not args.no_cache, seed=args.seed,
     )  # fmt: skip
     written = write_run(result, args.out) if args.out else []
     if args.json:
@@ -122,6 +126,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         )
         for path in written:
             print(f"wrote {path}")
+    return 0
+
+
+def _cmd_controllers(args: argparse.Namespace) -> int:
+    from ridelab.controllers import available_controllers
+
+    known = available_controllers()
+    if args.json:
+        print(json.dumps(known, indent=2))
+        return 0
+    width = max(map(len, known))
+    for name, description in known.items():
+        print(f"{name:<{width}}  {description}")
     return 0
 
 
@@ -241,7 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     p = sub.add_parser("simulate", help="simulate one controller on one road")
-    p.add_argument("--controller", default="passive", choices=_CONTROLLER_NAMES)
+    p.add_argument(
+        "--controller", default="passive", metavar="NAME",
+        help="a registered controller (ridelab controllers lists them) or a plugin as "
+        "module:factory (default passive)",
+    )  # fmt: skip
     _add_road_options(p, "bump")
     p.add_argument("--t-end", type=_number, default=5.0, help="run length (s)")
     p.add_argument("--output-dt", type=_number, default=1e-3, help="output grid (s)")
@@ -251,6 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     _add_config_options(p, plant=True)
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("controllers", help="list the controllers usable by name (and plugins)")
+    p.add_argument("--json", action="store_true", help="print name -> description as JSON")
+    p.set_defaults(func=_cmd_controllers)
 
     p = sub.add_parser(
         "reproduce", help="run the paper's experiments: Figs. 3-5, Table I, extensions, report"
@@ -282,8 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("freq", help="frequency responses (transmissibility), Bode plot + CSV")
     p.add_argument(
-        "--controllers", nargs="+", default=["passive", "ideal", "arc"], choices=_CONTROLLER_NAMES,
-        metavar="NAME", help="controllers to compare (default: passive ideal arc)",
+        "--controllers", nargs="+", default=["passive", "ideal", "arc"], metavar="NAME",
+        help="controllers to compare (default: passive ideal arc)",
     )  # fmt: skip
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
     _add_config_options(p)

@@ -154,7 +154,18 @@ def sensor_set(car: Vehicle, names: tuple[str, ...] | list[str] | str) -> Sensor
     """
     if isinstance(names, str):
         names = (names,)
-    names = tuple(names)
+    try:
+        return _sensor_set(car, tuple(names))
+    except TypeError:  # an unhashable entry: let the checks below say what is wrong
+        return _build_sensor_set(car, tuple(names))
+
+
+@lru_cache(maxsize=256)
+def _sensor_set(car: Vehicle, names: tuple) -> SensorSet:
+    return _build_sensor_set(car, names)
+
+
+def _build_sensor_set(car: Vehicle, names: tuple) -> SensorSet:
     cat = _catalogue_cached(car)
     expanded = _expand(car, names)
     for name in expanded:
@@ -163,7 +174,7 @@ def sensor_set(car: Vehicle, names: tuple[str, ...] | list[str] | str) -> Sensor
             raise ConfigError(f"unknown sensor {name!r} for this car; known sensors: {known}")
     rows = [cat[nm] for nm in expanded]
     m, ns = car.n_corners, car.n_states
-    return SensorSet(
+    out = SensorSet(
         names=tuple(expanded),
         Cx=np.array([r[0] for r in rows]).reshape(len(rows), ns),
         DF=np.array([r[1] for r in rows]).reshape(len(rows), m),
@@ -171,3 +182,6 @@ def sensor_set(car: Vehicle, names: tuple[str, ...] | list[str] | str) -> Sensor
         units=tuple(r[3] for r in rows),
         privileged=tuple(r[4] for r in rows),
     )
+    for arr in (out.Cx, out.DF, out.Dw):
+        arr.setflags(write=False)  # shared between callers through the cache
+    return out

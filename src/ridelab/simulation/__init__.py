@@ -1,7 +1,16 @@
 """Simulation: compiled exponential-integrator kernels, the scipy reference path, SimResult."""
 
 from ridelab.simulation._api import METHODS, simulate
+from ridelab.simulation._check import ControllerCheck, check_controller
 from ridelab.simulation._engine import stability_limit
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
 
-__all__ = ["CSV_COLUMNS", "METHODS", "SimResult", "simulate", "stability_limit"]
+__all__ = [
+    "CSV_COLUMNS",
+    "METHODS",
+    "ControllerCheck",
+    "SimResult",
+    "check_controller",
+    "simulate",
+    "stability_limit",
+]

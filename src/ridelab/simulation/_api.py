@@ -256,20 +256,26 @@ def assemble(
         u = np.zeros((N, m))
         f = raw.F if raw.F is not None else np.zeros((N, m))
     rows = slice(n_dof, n_x)
-    LA = np.ascontiguousarray(np.hstack([car.Ap[rows], car.Bp[rows]]))
-    # for the force loops [x; f] are the first columns of the state array already
-    XF = raw.S if valve else np.ascontiguousarray(np.hstack([x, f]))
     H_static = None
     if raw.Fa is None:  # the paper's Fa = H x, computed with the state
         H_static = ctrl.force_loop().H if hasattr(ctrl, "force_loop") else None
     H = np.ascontiguousarray(H_static if H_static is not None else np.zeros((0, n_x)))
     fa = np.zeros((N, m))
     x_dot = np.empty((N, n_x))
-    n_read = n_x if ctrl.actuation == "none" else n_x + m
-    K.output_products(
-        XF, n_read, np.ascontiguousarray(w), LA, np.ascontiguousarray(car.Bw[rows]), H,
-        x_dot, fa,
-    )  # fmt: skip
+    Wc = np.ascontiguousarray(w)
+    if ctrl.actuation == "force":
+        K.output_products_applied(
+            raw.S, np.ascontiguousarray(f), Wc, np.ascontiguousarray(car.Ap[rows]),
+            np.ascontiguousarray(car.Bp[rows]), np.ascontiguousarray(car.Bw[rows]), x_dot,
+        )  # fmt: skip
+    else:
+        # force loops: [x; f] are the first columns of the state; passive: x alone
+        n_read = n_x + m if valve else n_x
+        LA = np.hstack([car.Ap[rows], car.Bp[rows]])[:, :n_read]
+        K.output_products(
+            raw.S, n_read, Wc, np.ascontiguousarray(LA), np.ascontiguousarray(car.Bw[rows]),
+            H, x_dot, fa,
+        )  # fmt: skip
     if raw.Fa is not None and ctrl.actuation != "none":
         fa = raw.Fa
     info = {

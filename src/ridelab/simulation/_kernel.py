@@ -356,7 +356,8 @@ def run_force_loop(
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def output_products(S, n_read, W, LA, BwA, H, out_xdot, out_fa):
     """Per output row k: the state derivative ``out_xdot[k] = [q_dot; LA S[k, :n_read] +
-    BwA W[k]]`` (``LA``, ``BwA``: the acceleration rows of the closed loop; the upper half
+    BwA W[k]]`` (``LA``, ``BwA``: the acceleration rows of the plant on ``[x; f]`` where the
+    forces are states (force loops), on ``x`` alone for the passive car; the upper half
     copies the velocities) and the virtual force ``out_fa[k] = H x_k`` (``H`` may have zero
     rows).
 
@@ -385,6 +386,27 @@ def output_products(S, n_read, W, LA, BwA, H, out_xdot, out_fa):
             out_fa[k, i] = acc
 
 
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def output_products_applied(X, F, W, LA, LB, BwA, out_xdot):
+    """As :func:`output_products` where the applied force ``F`` (N, m) is not a state
+    (ideal actuation): ``out_xdot[k] = [q_dot; LA x_k + LB F_k + BwA W[k]]``."""
+    n = X.shape[0]
+    na, nx = LA.shape
+    nf = LB.shape[1]
+    m = W.shape[1]
+    for k in range(n):
+        for j in range(na):
+            out_xdot[k, j] = X[k, na + j]
+            acc = 0.0
+            for c in range(nx):
+                acc += LA[j, c] * X[k, c]
+            for c in range(nf):
+                acc += LB[j, c] * F[k, c]
+            for c in range(m):
+                acc += BwA[j, c] * W[k, c]
+            out_xdot[k, na + j] = acc
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel once; returns the seconds it took."""
     import time
@@ -409,4 +431,5 @@ def warm_up() -> float:
     )  # fmt: skip
     x = np.zeros((2, 2))
     output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, x, x)
+    output_products_applied(x, x, x, np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), x)
     return time.perf_counter() - t0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 import warnings
@@ -133,6 +134,13 @@ def load_or_design(
         its certificate and original ``solve_time_s``; uncertified entries are subject to
         ``allow_uncertified`` exactly like fresh ones.
     """
+    cache = DesignCache(cache_dir)
+    memo_key = (
+        config, force_limit, disturbance, sigma, y_max, control_penalty, gamma_relax, solver,
+        scaling, str(cache.directory),
+    )  # fmt: skip
+    if use_cache and (hit := _recall(memo_key, cache)) is not None:
+        return _enforce(hit, allow_uncertified)
     request = make_request(
         config,
         force_limit=force_limit,
@@ -144,10 +152,10 @@ def load_or_design(
         solver=solver,
         scaling=scaling,
     )
-    cache = DesignCache(cache_dir)
     if use_cache:
         cached = cache.load(request.key, request.Ap, request.Bp)
         if cached is not None:
+            _remember(memo_key, cached, cache)
             return _enforce(cached, allow_uncertified)
     design = _solve_and_certify(request)
     try:
@@ -160,7 +168,45 @@ def load_or_design(
             UserWarning,
             stacklevel=2,
         )
+    else:
+        _remember(memo_key, dataclasses.replace(design, from_cache=True), cache)
     return _enforce(design, allow_uncertified)
+
+
+_MEMO: dict[tuple, tuple[Design, tuple[int, int, int, int]]] = {}
+_MEMO_SIZE = 64
+
+
+def _stamp(cache: DesignCache, key: str) -> tuple[int, int, int, int] | None:
+    """(mtime, size) of both cache files of ``key``, None if either is missing."""
+    try:
+        a, b = (os.stat(p) for p in cache.paths(key))
+    except OSError:
+        return None
+    return a.st_mtime_ns, a.st_size, b.st_mtime_ns, b.st_size
+
+
+def _remember(key: tuple, design: Design, cache: DesignCache) -> None:
+    """Keep a design that is in the cache for this process: a repeated ``simulate`` by name
+    then skips building the request, hashing its matrices and reading the cache files. The
+    files' stamps are kept with it, so an entry changed or removed on disk is read again."""
+    stamp = _stamp(cache, design.key)
+    if stamp is None:
+        return
+    if len(_MEMO) >= _MEMO_SIZE:
+        _MEMO.pop(next(iter(_MEMO)))
+    _MEMO[key] = (design, stamp)
+
+
+def _recall(key: tuple, cache: DesignCache) -> Design | None:
+    hit = _MEMO.get(key)
+    if hit is None:
+        return None
+    design, stamp = hit
+    if _stamp(cache, design.key) != stamp:
+        del _MEMO[key]
+        return None
+    return design
 
 
 def _solve_and_certify(request: DesignRequest) -> Design:
