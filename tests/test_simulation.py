@@ -243,7 +243,7 @@ def test_output_grid_and_substeps(sun2013, design):
 @pytest.mark.parametrize(
     ("kwargs", "error", "fragment"),
     [
-        ({"controller": "lqr"}, ConfigError, "unknown controller 'lqr'"),
+        ({"controller": "nosuch"}, ConfigError, "unknown controller 'nosuch'"),
         ({"t_end": -1.0}, SimulationError, "t_end must be a finite number > 0"),
         ({"t_end": float("nan")}, SimulationError, "t_end must be a finite number > 0"),
         ({"t_end": 1.0005}, SimulationError, "whole number of output intervals"),
