@@ -1,4 +1,7 @@
-"""H-infinity virtual-force synthesis by LMIs (spec Sec. 2, paper Lemma 1), certified.
+"""H-infinity synthesis by LMIs: the virtual-force state feedback and a general dynamic
+output feedback (:func:`hinf_output_feedback`).
+
+The virtual-force synthesis (spec Sec. 2, paper Lemma 1), certified.
 
 :func:`design_hinf` solves the linearised LMIs (5)-(6) with the actuator-force constraint that
 makes them well posed, in scaled coordinates, and checks the result by methods that do not use
@@ -10,6 +13,13 @@ from ridelab.synthesis._api import design_hinf, load_or_design
 from ridelab.synthesis._cache import DesignCache, default_cache_dir
 from ridelab.synthesis._certify import frequency_sweep_peak, hinf_norm
 from ridelab.synthesis._design import JSON_CONTRACT_KEYS, Design
+from ridelab.synthesis._output_feedback import (
+    GeneralisedPlant,
+    OutputFeedbackDesign,
+    hinf_norm_proper,
+    hinf_output_feedback,
+)
+from ridelab.synthesis._output_feedback import closed_loop as output_feedback_closed_loop
 from ridelab.synthesis._request import FROM_CONFIG
 from ridelab.synthesis._scaling import Scaling
 
@@ -18,10 +28,15 @@ __all__ = [
     "JSON_CONTRACT_KEYS",
     "Design",
     "DesignCache",
+    "GeneralisedPlant",
+    "OutputFeedbackDesign",
     "Scaling",
     "default_cache_dir",
     "design_hinf",
     "frequency_sweep_peak",
     "hinf_norm",
+    "hinf_norm_proper",
+    "hinf_output_feedback",
     "load_or_design",
+    "output_feedback_closed_loop",
 ]
