@@ -154,7 +154,7 @@ def _study(**doc):
         (_study(random={"n": -2, "vehicle.M": {"uniform": [1.0, 2.0]}}), r"random\.n .*>= 1"),
         (_study(random={"vehicle.M": {"uniform": [1.0, 2.0]}}), r"random\.n is missing"),
         (_study(random={"n": 4}), r"no distributions"),
-        (_study(controllers=["arc", "lqr"]), r"controllers\[1\]: unknown controller 'lqr'"),
+        (_study(controllers=["arc", "lqr2"]), r"controllers\[1\]: unknown controller 'lqr2'"),
         (_study(controllers=[]), r"controllers must not be empty"),
         (_study(road={"name": "gravel"}), r"road\.name: unknown road 'gravel'"),
         (_study(road={"name": "bump", "hieght_left": 0.1}), r"road: .*hieght_left"),

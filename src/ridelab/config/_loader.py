@@ -15,6 +15,11 @@ from ridelab.config._schema import (
     Config,
     ControllerParams,
     DesignParams,
+    GroundhookParams,
+    HybridParams,
+    LQGParams,
+    LQRParams,
+    SkyhookParams,
     VehicleParams,
 )
 from ridelab.errors import ConfigError
@@ -35,6 +40,11 @@ _SECTION_TYPES: dict[str, type] = {
     "actuator": ActuatorParams,
     "controller": ControllerParams,
     "design": DesignParams,
+    "skyhook": SkyhookParams,
+    "groundhook": GroundhookParams,
+    "hybrid": HybridParams,
+    "lqr": LQRParams,
+    "lqg": LQGParams,
 }
 
 PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter")
@@ -102,7 +112,9 @@ def load_config(
     ----------
     name_or_path
         A preset name from :data:`PRESETS` or the path of a TOML file with sections
-        ``[vehicle] [actuator] [controller] [design]`` (all SI units).
+        ``[vehicle] [actuator] [controller] [design]`` and, for the classical baselines,
+        ``[skyhook] [groundhook] [hybrid] [lqr] [lqg]`` (all SI units; a missing section
+        takes its defaults).
     overrides
         Mapping of dotted keys to values, e.g. ``{"vehicle.M": 1100.0}``. String values are
         parsed as TOML values, so ``{"vehicle.M": "1100"}`` works as from the CLI.

@@ -14,7 +14,18 @@ from typing import Any
 
 from ridelab.errors import ConfigError
 
-__all__ = ["ActuatorParams", "Config", "ControllerParams", "DesignParams", "VehicleParams"]
+__all__ = [
+    "ActuatorParams",
+    "Config",
+    "ControllerParams",
+    "DesignParams",
+    "GroundhookParams",
+    "HybridParams",
+    "LQGParams",
+    "LQRParams",
+    "SkyhookParams",
+    "VehicleParams",
+]
 
 VEHICLE_MODELS = {"full": 4, "half": 2, "quarter": 1}
 """Vehicle model name -> number of corners (actuators, unsprung masses, road inputs)."""
@@ -211,14 +222,111 @@ class DesignParams:
         _validate(self, "design")
 
 
+# -- classical baselines (ridelab.controllers._baselines) ---------------------------------
+# Defaults are chosen for the sun2013 car (about 300 kg of body and 25-45 kg of wheel per
+# corner, k_s 15-17 kN/m, b_s 1500 N s/m, k_t 250 kN/m): see each field's comment.
+
+
+@dataclass(frozen=True)
+class SkyhookParams:
+    """Active skyhook damper ``u_i = -c_sky zc_i'`` (Karnopp, Crosby & Harwood 1974)."""
+
+    c_sky: float = field(default=3000.0, metadata=_num("N s/m", "nonneg"))
+    """Damper to the sky at each corner; 3000 N s/m is 0.7 of critical damping of a 300 kg
+    corner of body on its 15 kN/m spring, 2 sqrt(k_s M/4) = 4240 N s/m."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "skyhook")
+
+
+@dataclass(frozen=True)
+class GroundhookParams:
+    """Active groundhook damper ``u_i = +c_ground y_i'`` (Valasek et al. 1997)."""
+
+    c_ground: float = field(default=1500.0, metadata=_num("N s/m", "nonneg"))
+    """Damper from each wheel to the ground; 1500 N s/m is 0.3 of critical damping of a
+    25 kg wheel on k_s + k_t = 265 kN/m, 2 sqrt((k_s + k_t) m_u) = 5150 N s/m."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "groundhook")
+
+
+@dataclass(frozen=True)
+class HybridParams:
+    """Hybrid skyhook-groundhook ``u_i = -alpha c_sky zc_i' + (1 - alpha) c_ground y_i'``
+    (Ahmadian & Pare 2000; Goncalves & Ahmadian 2003)."""
+
+    c_sky: float = field(default=3000.0, metadata=_num("N s/m", "nonneg"))
+    c_ground: float = field(default=1500.0, metadata=_num("N s/m", "nonneg"))
+    alpha: float = field(default=0.5, metadata=_num("-", "nonneg"))
+    """Share of skyhook, in [0, 1]: 1 is pure skyhook, 0 pure groundhook."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "hybrid")
+        if self.alpha > 1.0:
+            raise ConfigError(f"hybrid.alpha must lie in [0, 1] (-), got {self.alpha!r}")
+
+
+@dataclass(frozen=True)
+class LQRParams:
+    """Weights of the LQR cost ``J = integral of |z|^2 dt`` with
+    ``z = [sqrt(q_comfort) body accelerations; sqrt(q_travel) s / y_max;
+    sqrt(q_tyre) k_t y_i / static wheel load; sqrt(r_force) F]`` (also the regulator of
+    ``lqg``)."""
+
+    q_comfort: float = field(default=1.0, metadata=_num("s^4/m^2", "nonneg"))
+    """Weight of the body accelerations z'', theta'', phi'' (m/s^2, rad/s^2) squared."""
+    q_travel: float = field(default=1.0, metadata=_num("-", "nonneg"))
+    """Weight of (suspension deflection / y_max)^2 at each corner."""
+    q_tyre: float = field(default=1.0, metadata=_num("-", "nonneg"))
+    """Weight of (dynamic tyre load k_t (y_i - w_i) / static wheel load)^2 at each corner."""
+    r_force: float = field(default=1e-7, metadata=_num("1/N^2"))
+    """Weight of each actuator force squared: 1e-7 prices 1000 N like 0.3 m/s^2."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "lqr")
+
+
+@dataclass(frozen=True)
+class LQGParams:
+    """Kalman filter of ``lqg`` (regulator weights from ``[lqr]``): the road velocity is
+    white noise of intensity ``2 pi^2 n0^2 road_G0 V`` (an ISO 8608 road, ``n0 = 0.1``/m),
+    the sensors (deflections, corner accelerometers, forces) have white noise of the given
+    standard deviation over ``bandwidth``."""
+
+    road_G0: float = field(default=256e-6, metadata=_num("m^3"))
+    """Road roughness Gd(n0) the filter is designed for: 256e-6 m^3, ISO 8608 class C (the
+    random road of the paper)."""
+    s_std: float = field(default=1e-3, metadata=_num("m"))
+    """Noise of each suspension deflection sensor."""
+    acc_std: float = field(default=0.1, metadata=_num("m/s^2"))
+    """Noise of each corner accelerometer."""
+    f_std: float = field(default=10.0, metadata=_num("N"))
+    """Noise of each force sensor."""
+    bandwidth: float = field(default=500.0, metadata=_num("Hz"))
+    """Band over which the standard deviations hold: intensity = std^2 / (2 bandwidth)."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "lqg")
+
+
 @dataclass(frozen=True)
 class Config:
-    """A whole parameter set: vehicle, actuator, controller gains and design options."""
+    """A whole parameter set: vehicle, actuator, controller gains and design options, and
+    the parameters of the classical baselines (skyhook, groundhook, hybrid, lqr, lqg)."""
 
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     actuator: ActuatorParams = field(default_factory=ActuatorParams)
     controller: ControllerParams = field(default_factory=ControllerParams)
     design: DesignParams = field(default_factory=DesignParams)
+    skyhook: SkyhookParams = field(default_factory=SkyhookParams)
+    groundhook: GroundhookParams = field(default_factory=GroundhookParams)
+    hybrid: HybridParams = field(default_factory=HybridParams)
+    lqr: LQRParams = field(default_factory=LQRParams)
+    lqg: LQGParams = field(default_factory=LQGParams)
     name: str = "custom"
 
-    SECTIONS = ("vehicle", "actuator", "controller", "design")
+    SECTIONS = (
+        "vehicle", "actuator", "controller", "design",
+        "skyhook", "groundhook", "hybrid", "lqr", "lqg",
+    )  # fmt: skip

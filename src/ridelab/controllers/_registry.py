@@ -19,6 +19,7 @@ import numpy as np
 from ridelab.actuators import build_actuator
 from ridelab.config import Config
 from ridelab.controllers._base import Controller
+from ridelab.controllers._baselines import groundhook, hybrid, lqg, lqr, skyhook
 from ridelab.controllers._laws import ARC, Backstepping
 from ridelab.controllers._linear_law import Ideal, Passive
 from ridelab.errors import ConfigError
@@ -93,6 +94,17 @@ CONTROLLERS: dict[str, ControllerEntry] = {
         _force_loop(Backstepping), True, "H x tracked by exact-model backstepping (valves)"
     ),
     "arc": ControllerEntry(_force_loop(ARC), True, "H x tracked by adaptive robust control"),
+    "skyhook": ControllerEntry(skyhook, False, "active skyhook damper -c_sky zc_i' (ideal force)"),
+    "groundhook": ControllerEntry(
+        groundhook, False, "active groundhook damper +c_ground y_i' (ideal force)"
+    ),
+    "hybrid": ControllerEntry(
+        hybrid, False, "alpha skyhook + (1 - alpha) groundhook (ideal force)"
+    ),
+    "lqr": ControllerEntry(lqr, False, "full-state LQR -K x (privileged state, ideal force)"),
+    "lqg": ControllerEntry(
+        lqg, False, "LQR on a Kalman filter of deflections, accelerometers, forces"
+    ),
 }
 """Registered controllers by name (built-ins and baselines)."""
 
@@ -165,11 +177,28 @@ def needs_design(name: str) -> bool:
     return _resolve(name).needs_design
 
 
-def _call(factory: Callable[..., Any], config: Config, design: Any, use_cache: bool) -> Any:
+_PARAMS: dict[Any, frozenset[str]] = {}
+
+
+def _parameters(factory: Callable[..., Any]) -> frozenset[str]:
+    key = factory
     try:
-        params = inspect.signature(factory).parameters
+        hit = _PARAMS.get(key)
+    except TypeError:  # unhashable callable
+        hit, key = None, None
+    if hit is not None:
+        return hit
+    try:
+        names = frozenset(inspect.signature(factory).parameters)
     except (TypeError, ValueError):
-        params = {}  # type: ignore[assignment]
+        names = frozenset()
+    if key is not None:
+        _PARAMS[key] = names
+    return names
+
+
+def _call(factory: Callable[..., Any], config: Config, design: Any, use_cache: bool) -> Any:
+    params = _parameters(factory)
     kwargs: dict[str, Any] = {}
     if "design" in params:
         kwargs["design"] = design
