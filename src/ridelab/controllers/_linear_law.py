@@ -51,6 +51,8 @@ class LinearController(Controller):
         Display / registry name (default ``"linear"``).
     actuation
         ``"force"`` (default) or ``"none"`` (the empty controller: the passive car).
+    info
+        Facts about the design (gamma, weights ...) reported in ``SimResult.info``.
 
     Examples
     --------
@@ -74,6 +76,7 @@ class LinearController(Controller):
         *,
         name: str | None = None,
         actuation: str = "force",
+        info: dict[str, Any] | None = None,
     ) -> None:
         Dm = _matrix("D", D, (None, None))
         m, p = Dm.shape
@@ -96,6 +99,7 @@ class LinearController(Controller):
             )
         self._actuation = actuation
         self.name = name or "linear"
+        self.info = dict(info or {})
 
     @property  # type: ignore[override]
     def actuation(self) -> str:  # type: ignore[override]
@@ -149,7 +153,12 @@ class LinearController(Controller):
         return self.output(x, state), self.state_rate(x, state)
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "sensors": list(self.sensors), "n_states": self.n_states}
+        return {
+            **super().describe(),
+            "sensors": list(self.sensors),
+            "n_states": self.n_states,
+            **self.info,
+        }
 
 
 class Passive(LinearController):

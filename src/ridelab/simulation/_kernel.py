@@ -164,13 +164,12 @@ def run_lti(s0, n_steps, sub, h, PhiT, GT, W, Wd, out):
     return n_steps
 
 
-@njit(cache=True, nogil=True)
-def run_lti_held(s, k_start, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out):
+@njit(cache=True, nogil=True, inline="always")
+def run_lti_held(s, k_start, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt, gh):
     """Linear closed loop with a held input ``hv`` (exact response ``GhT``, n_h x ns) from
-    step ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps."""
+    step ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps.
+    ``nxt`` and ``gh`` are scratch vectors (ns,), so a call per sample allocates nothing."""
     ns = s.shape[0]
-    nxt = np.empty(ns)
-    gh = np.zeros(ns)
     _matvec_t(GhT, hv, gh)
     for k in range(k_start, k_stop):
         _matvec_t(PhiT, s, nxt)
@@ -182,7 +181,7 @@ def run_lti_held(s, k_start, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out):
     return k_stop
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def measure(s, w, hv, YsT, YwT, YhT, bias, std, noise, y):
     """Sampled sensors ``y = Ys s + Yw w + Yh hv + bias + std * noise`` (maps transposed)."""
     for i in range(y.shape[0]):
@@ -217,6 +216,8 @@ def drive_sampled(
     Python (``drive_sampled_py``: ``step_fn`` any Python callable).
     """
     k, next_sample, next_apply, n = ist[0], ist[1], ist[2], ist[3]
+    nxt = np.empty(s.shape[0])
+    gh = np.empty(s.shape[0])
     while k < n_steps:
         if k == next_apply:
             for i in range(hv.shape[0]):
@@ -247,7 +248,7 @@ def drive_sampled(
                 f_off, v_off, KET, n_road, GhT, hv, n_steps,
             )  # fmt: skip
         else:
-            k_new = run_lti_held(s, k, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out)
+            k_new = run_lti_held(s, k, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt, gh)
         # outputs strictly inside (k, k_new] were written by the advance; record the held
         # input for those output rows too
         for kk in range(k + 1, k_new):

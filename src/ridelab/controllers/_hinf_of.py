@@ -1,0 +1,175 @@
+"""``hinf-of``: dynamic output-feedback H-infinity control of the car on measurable sensors.
+
+The generalised plant (Zhou, Doyle & Glover 1996, Ch. 14; for suspensions e.g. Gao, Lam &
+Wang 2006, "Multi-objective control of vehicle active suspension systems via load-dependent
+controllers", J. Sound Vib. 290) has
+
+* exogenous inputs ``w = [road displacement under each wheel / road_scale; sensor noise]``;
+* performance outputs ``z = [w_acc * body accelerations; w_travel * s_i / y_max;
+  w_tyre * k_t (y_i - w_i) / static load_i; F_i / force_ref]``;
+* measurements ``y = [s_1..s_m (suspension deflections); zc_1_acc..zc_m_acc (body
+  accelerometers above the corners)] + noise`` -- signals a production car can carry; no
+  absolute position or velocity.
+
+:func:`ridelab.synthesis.hinf_output_feedback` solves the LMIs (cvxpy + Clarabel) and
+certifies the closed loop by an independent norm computation. The result is kept on disk
+(``$RIDELAB_CACHE_DIR/hinf_of``) with a checksum over everything it holds and re-certified
+on every load; a changed or failing entry is solved again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ridelab.config import Config
+from ridelab.controllers._linear_law import LinearController
+from ridelab.errors import DesignError
+from ridelab.sensors import sensor_set
+from ridelab.vehicles import Vehicle, build_vehicle
+
+__all__ = ["car_generalised_plant", "hinf_of", "hinf_of_design", "hinf_of_sensors"]
+
+CERTIFY_RTOL = 1e-6
+"""A cached controller's closed-loop norm may exceed its gamma by this fraction at most."""
+
+
+def hinf_of_sensors(car: Vehicle) -> list[str]:
+    """The measured signals: suspension deflections, then corner accelerometers."""
+    m = car.n_corners
+    return [f"s{i + 1}" for i in range(m)] + [f"zc{i + 1}_acc" for i in range(m)]
+
+
+def car_generalised_plant(car: Vehicle, params):
+    """The generalised plant of the module docstring (a
+    :class:`ridelab.synthesis.GeneralisedPlant`), for ``params`` = ``config.hinf_of``."""
+    from ridelab.synthesis import GeneralisedPlant
+
+    m, nb, nx = car.n_corners, car.n_body, car.n_states
+    meas = sensor_set(car, hinf_of_sensors(car))
+    acc = sensor_set(car, [f"{lab}_acc" for lab in car.body_labels])
+    kt = np.asarray(car.params.k_t, dtype=float)
+    static = car.static_wheel_loads()
+    r = params.road_scale
+    noise = np.array([params.noise_travel] * m + [params.noise_accel] * m)
+    tyre_x = np.zeros((m, nx))
+    tyre_x[:, nb : nb + m] = np.diag(params.w_tyre * kt / static)
+    C1 = np.vstack([params.w_acc * acc.Cx, params.w_travel * car.C2 / car.params.y_max, tyre_x,
+                    np.zeros((m, nx))])  # fmt: skip
+    D11_road = np.vstack([params.w_acc * acc.Dw * r, np.zeros((m, m)),
+                          -np.diag(params.w_tyre * kt / static) * r, np.zeros((m, m))])  # fmt: skip
+    D12 = np.vstack([params.w_acc * acc.DF, np.zeros((2 * m, m)), np.eye(m) / params.force_ref])
+    p = meas.size
+    return GeneralisedPlant(
+        A=car.Ap,
+        B1=np.hstack([car.Bw * r, np.zeros((nx, p))]),
+        B2=car.Bp,
+        C1=C1,
+        C2=meas.Cx,
+        D11=np.hstack([D11_road, np.zeros((C1.shape[0], p))]),
+        D12=D12,
+        D21=np.hstack([meas.Dw * r, np.diag(noise)]),
+        D22=meas.DF,
+    )
+
+
+def _cache_dir() -> Path:
+    from ridelab.synthesis import default_cache_dir
+
+    return default_cache_dir() / "hinf_of"
+
+
+def _key(plant, params) -> str:
+    h = hashlib.sha256(b"ridelab-hinf-of-v1")
+    for name in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22"):
+        h.update(np.ascontiguousarray(getattr(plant, name), dtype=float).tobytes())
+    h.update(repr(params.gamma_relax).encode())
+    return h.hexdigest()[:32]
+
+
+def _checksum(arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(arrays[name], dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _certify(plant, arrays) -> bool:
+    """Hurwitz and closed-loop norm <= gamma (independent of the LMI), as at design time."""
+    from ridelab.synthesis import hinf_norm_proper, output_feedback_closed_loop
+
+    A, B, C, D = output_feedback_closed_loop(
+        plant, arrays["Ak"], arrays["Bk"], arrays["Ck"], arrays["Dk"]
+    )
+    if np.max(np.linalg.eigvals(A).real) >= 0:
+        return False
+    norm, _ = hinf_norm_proper(A, B, C, D)
+    return bool(norm <= float(arrays["gamma"]) * (1 + CERTIFY_RTOL))
+
+
+def _load(path: Path, plant) -> dict[str, np.ndarray] | None:
+    try:
+        with np.load(path) as data:
+            arrays = {k: np.array(data[k]) for k in data.files}
+    except (OSError, ValueError, KeyError):
+        return None
+    stored = arrays.pop("checksum", None)
+    if stored is None or str(stored) != _checksum(arrays):
+        return None
+    if not _certify(plant, arrays):
+        return None
+    return arrays
+
+
+def _save(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    from ridelab._files import atomic_write_stream
+
+    def write(fh) -> None:
+        np.savez(fh, checksum=np.array(_checksum(arrays)), **arrays)
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_stream(path, write)
+    except OSError:
+        pass  # not being able to cache must not fail the design
+
+
+@lru_cache(maxsize=16)
+def _design_arrays(car: Vehicle, params, use_cache: bool) -> tuple[tuple[str, np.ndarray], ...]:
+    from ridelab.synthesis import hinf_output_feedback
+
+    plant = car_generalised_plant(car, params)
+    path = _cache_dir() / f"{_key(plant, params)}.npz"
+    arrays = _load(path, plant) if use_cache else None
+    if arrays is None:
+        n_meas = plant.C2.shape[0]
+        d = hinf_output_feedback(plant, n_meas, car.n_corners, gamma_relax=params.gamma_relax)
+        arrays = {
+            "Ak": d.Ak, "Bk": d.Bk, "Ck": d.Ck, "Dk": d.Dk,
+            "gamma": np.array(d.gamma), "closed_loop_hinf": np.array(d.closed_loop_hinf),
+        }  # fmt: skip
+        _save(path, arrays)
+    return tuple(sorted(arrays.items()))
+
+
+def hinf_of_design(config: Config, *, use_cache: bool = True) -> dict[str, np.ndarray]:
+    """The certified controller matrices ``Ak, Bk, Ck, Dk`` with ``gamma`` and the
+    independently computed ``closed_loop_hinf`` (solved, or loaded and re-certified)."""
+    try:
+        return dict(_design_arrays(build_vehicle(config), config.hinf_of, use_cache))
+    except DesignError as exc:
+        raise DesignError(f"hinf-of: {exc}") from None
+
+
+def hinf_of(config: Config, *, design=None, use_cache: bool = True) -> LinearController:
+    """The registered ``hinf-of`` controller: dynamic H-infinity output feedback (2n states)
+    on suspension deflections and corner accelerometers (see the module docstring)."""
+    car = build_vehicle(config)
+    d = hinf_of_design(config, use_cache=use_cache)
+    info = {"gamma": float(d["gamma"]), "closed_loop_hinf": float(d["closed_loop_hinf"])}
+    return LinearController(d["Ak"], d["Bk"], d["Ck"], d["Dk"], hinf_of_sensors(car),
+                            name="hinf-of", info=info)  # fmt: skip
