@@ -133,3 +133,21 @@ def test_reproduce_runs_for_smaller_cars(preset, tmp_path):
     panels = [key for key, _ in _body_panels(rep)]
     assert panels == list(rep.bump["passive"].vehicle.body_labels)
     assert pixel_variance(tmp_path / "fig3_body_motion.png") > 1e-3
+
+
+def test_baseline_comparison_covers_every_controller_on_both_roads(rep, written):
+    from ridelab.experiments import BASELINES
+
+    table = rep.baselines
+    assert len(table["road"].unique()) == 2
+    for road, rows in table.groupby("road"):
+        assert list(rows["system"]) == list(BASELINES), road
+        assert set(rows["status"]) == {"ok"}, rows[["system", "status"]]
+        by = rows.set_index("system")
+        # the Riccati designs weight comfort: they beat passive on ISO-weighted acceleration
+        for name in ("lqr", "lqg"):
+            assert by.loc[name, "a_w_cg_vs_passive_pct"] > 10.0, (road, name)
+        assert np.all(by["valid"].str.len() > 0)  # "ok" or the named doubts, never empty
+    md = (written / "report.md").read_text()
+    assert "Baselines — every controller" in md and "hinf-of" in md
+    assert (written / "baselines.md").read_text().count("\n") == 2 + 2 * len(BASELINES)

@@ -16,6 +16,7 @@ from ridelab.config._schema import (
     ControllerParams,
     DesignParams,
     GroundhookParams,
+    HinfOFParams,
     HybridParams,
     LQGParams,
     LQRParams,
@@ -45,6 +46,7 @@ _SECTION_TYPES: dict[str, type] = {
     "hybrid": HybridParams,
     "lqr": LQRParams,
     "lqg": LQGParams,
+    "hinf_of": HinfOFParams,
 }
 
 PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter")
@@ -113,7 +115,7 @@ def load_config(
     name_or_path
         A preset name from :data:`PRESETS` or the path of a TOML file with sections
         ``[vehicle] [actuator] [controller] [design]`` and, for the classical baselines,
-        ``[skyhook] [groundhook] [hybrid] [lqr] [lqg]`` (all SI units; a missing section
+        ``[skyhook] [groundhook] [hybrid] [lqr] [lqg] [hinf_of]`` (all SI units; a missing section
         takes its defaults).
     overrides
         Mapping of dotted keys to values, e.g. ``{"vehicle.M": 1100.0}``. String values are

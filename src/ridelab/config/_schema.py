@@ -20,6 +20,7 @@ __all__ = [
     "ControllerParams",
     "DesignParams",
     "GroundhookParams",
+    "HinfOFParams",
     "HybridParams",
     "LQGParams",
     "LQRParams",
@@ -311,6 +312,32 @@ class LQGParams:
 
 
 @dataclass(frozen=True)
+class HinfOFParams:
+    """Weights of ``hinf-of``, the dynamic output-feedback H-infinity design on suspension
+    deflections and corner accelerometers (see :mod:`ridelab.controllers._hinf_of`)."""
+
+    road_scale: float = field(default=0.01, metadata=_num("m"))
+    """Road displacement per unit of the exogenous road input."""
+    noise_travel: float = field(default=1e-3, metadata=_num("m"))
+    """Deflection-sensor noise per unit of its exogenous input."""
+    noise_accel: float = field(default=0.05, metadata=_num("m/s^2"))
+    """Accelerometer noise per unit of its exogenous input."""
+    w_acc: float = field(default=1.0, metadata=_num("s^2/m"))
+    """Weight of the body accelerations (m/s^2, rad/s^2)."""
+    w_travel: float = field(default=1.0, metadata=_num("-"))
+    """Weight of suspension deflection / y_max."""
+    w_tyre: float = field(default=1.0, metadata=_num("-"))
+    """Weight of dynamic tyre load / static wheel load."""
+    force_ref: float = field(default=1000.0, metadata=_num("N"))
+    """Force that costs as much as one unit of the other outputs."""
+    gamma_relax: float = field(default=0.05, metadata=_num("-", "nonneg"))
+    """Re-solve at (1 + gamma_relax) gamma_min for a well-conditioned controller."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "hinf_of")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole parameter set: vehicle, actuator, controller gains and design options, and
     the parameters of the classical baselines (skyhook, groundhook, hybrid, lqr, lqg)."""
@@ -324,9 +351,10 @@ class Config:
     hybrid: HybridParams = field(default_factory=HybridParams)
     lqr: LQRParams = field(default_factory=LQRParams)
     lqg: LQGParams = field(default_factory=LQGParams)
+    hinf_of: HinfOFParams = field(default_factory=HinfOFParams)
     name: str = "custom"
 
     SECTIONS = (
         "vehicle", "actuator", "controller", "design",
-        "skyhook", "groundhook", "hybrid", "lqr", "lqg",
+        "skyhook", "groundhook", "hybrid", "lqr", "lqg", "hinf_of",
     )  # fmt: skip

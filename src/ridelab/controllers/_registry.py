@@ -20,6 +20,7 @@ from ridelab.actuators import build_actuator
 from ridelab.config import Config
 from ridelab.controllers._base import Controller
 from ridelab.controllers._baselines import groundhook, hybrid, lqg, lqr, skyhook
+from ridelab.controllers._hinf_of import hinf_of
 from ridelab.controllers._laws import ARC, Backstepping
 from ridelab.controllers._linear_law import Ideal, Passive
 from ridelab.errors import ConfigError
@@ -102,6 +103,9 @@ CONTROLLERS: dict[str, ControllerEntry] = {
         hybrid, False, "alpha skyhook + (1 - alpha) groundhook (ideal force)"
     ),
     "lqr": ControllerEntry(lqr, False, "full-state LQR -K x (privileged state, ideal force)"),
+    "hinf-of": ControllerEntry(
+        hinf_of, False, "dynamic output-feedback H-infinity (LMIs) on deflections + accelerometers"
+    ),
     "lqg": ControllerEntry(
         lqg, False, "LQR on a Kalman filter of deflections, accelerometers, forces"
     ),

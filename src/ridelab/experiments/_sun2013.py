@@ -14,17 +14,31 @@ import numpy as np
 
 from ridelab.config import Config, apply_overrides, theta1_overrides
 from ridelab.controllers import make_controller
-from ridelab.errors import SimulationError
+from ridelab.errors import RidelabError, SimulationError
 from ridelab.roads import make_road
 from ridelab.simulation import SimResult, simulate
 from ridelab.vehicles import build_vehicle
 
-__all__ = ["SYSTEMS", "Reproduction", "Scenario", "reproduce_sun2013", "seed_summary"]
+__all__ = [
+    "BASELINES",
+    "SYSTEMS",
+    "Reproduction",
+    "Scenario",
+    "baseline_comparison",
+    "reproduce_sun2013",
+    "seed_summary",
+]
 
 SYSTEMS = ("passive", "backstepping", "arc")
 """The three systems the paper compares (Figs. 3-4, Table I)."""
 
 TABLE_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
+
+BASELINES = (
+    "passive", "ideal", "backstepping", "arc", "skyhook", "groundhook", "hybrid", "lqr", "lqg",
+    "hinf-of",
+)  # fmt: skip
+"""The controllers of the comparison next to Table I: the paper's and ridelab's baselines."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +54,7 @@ class Scenario:
     theta1 : true theta1 values of the mismatch study (N/m^5); default 9 points spanning
         [theta_min, theta_max] of the config.
     road_method : generator of the random road (the paper's: white-velocity).
+    baseline_road_class : ISO 8608 class of the stationary road of the baseline comparison.
     """
 
     t_bump: float = 5.0
@@ -49,6 +64,7 @@ class Scenario:
     theta1: tuple[float, ...] | None = None
     road_method: str = "white-velocity"
     n_theta: int = 9
+    baseline_road_class: str = "C"
 
 
 @dataclass
@@ -66,6 +82,7 @@ class Reproduction:
     table1_seeds: Any
     mismatch: Any
     comfort: Any = None
+    baselines: Any = None
     timings: dict[str, float] = field(default_factory=dict)
     n_runs: int = 0
 
@@ -130,6 +147,7 @@ def reproduce_sun2013(
         + 1  # normalised adaptation
         + len(SYSTEMS) * len(scenario.seeds)  # Table I over seeds
         + 2 * len(thetas)  # mismatch study
+        + 2 * len(BASELINES)  # baseline comparison on two roads
     )
     done = 0
 
@@ -202,6 +220,15 @@ def reproduce_sun2013(
             except SimulationError as exc:  # e.g. unstable for this mismatch: say so
                 rows.append({"theta1": theta, "system": name, "status": f"failed: {exc}"})
             tick(f"theta1 = {theta:.3g}: {name}")
+    iso_road = make_road(
+        "random", car, t_end=scenario.t_random, dt=1e-3, seed=scenario.seeds[0],
+        method="filtered", road_class=scenario.baseline_road_class,
+    )  # fmt: skip
+    baselines = baseline_comparison(
+        config, {"paper random road": rand_road, f"ISO 8608 class {scenario.baseline_road_class} "
+                 "(stationary)": iso_road}, t_end=scenario.t_random, design=design, tick=tick,
+        use_cache=use_cache,
+    )  # fmt: skip
     timings["runs_s"] = time.perf_counter() - t1
     return Reproduction(
         config=config,
@@ -214,9 +241,80 @@ def reproduce_sun2013(
         table1=_table1(random),
         table1_seeds=seeds_table,
         mismatch=pd.DataFrame(rows),
+        baselines=baselines,
         timings=timings,
         n_runs=done,
     )
+
+
+def _validity(res: SimResult) -> str:
+    """What makes a run not a result a car could give: '' when nothing does."""
+    m = res.metrics
+    flags = []
+    if m["suspension"]["max_ratio"] > 1.0:
+        flags.append(f"travel {m['suspension']['max_ratio']:.2f} x y_max")
+    if m["road_holding"]["lift_off_any"]:
+        flags.append("wheel lift-off (linear tyre pulls)")
+    if m["actuator"]["flow_saturated"]:
+        flags.append("valve saturated")
+    return "; ".join(flags)
+
+
+def baseline_comparison(
+    config: Config,
+    roads: dict[str, Any],
+    *,
+    t_end: float,
+    design: Any = None,
+    controllers: Sequence[str] = BASELINES,
+    tick: Callable[[str], None] | None = None,
+    use_cache: bool = True,
+):
+    """Every controller of ``controllers`` on every road: RMS body motion and acceleration,
+    ISO 2631-1 a_w at the CG, suspension use, dynamic tyre load and peak force, with a
+    ``valid`` column that names what makes a run physically doubtful (travel beyond y_max,
+    lift-off, saturated valves) and ``status`` for runs that could not be made.
+
+    Returns a pandas DataFrame, one row per (road, controller), with ``*_vs_passive_pct``
+    improvements (positive = better than passive on that road).
+    """
+    import pandas as pd
+
+    rows = []
+    for road_name, road in roads.items():
+        passive = None
+        for name in controllers:
+            row: dict[str, Any] = {"road": road_name, "system": name}
+            try:
+                ctrl = make_controller(name, config, design=design, use_cache=use_cache)
+                res = simulate(config, ctrl, road, t_end=t_end)
+            except RidelabError as exc:  # a design or run that cannot be made: say so
+                row["status"] = f"failed: {exc}"
+                rows.append(row)
+                if tick is not None:
+                    tick(f"{road_name}: {name}")
+                continue
+            m = res.metrics
+            row.update({
+                "rms_z_acc": m["rms"]["z_acc"],
+                "rms_theta_acc": m["rms"]["theta_acc"],
+                "rms_phi_acc": m["rms"]["phi_acc"],
+                "a_w_cg": m["comfort"]["seats"]["cg"]["a_w"],
+                "max_travel_ratio": m["suspension"]["max_ratio"],
+                "max_tyre_load_rms_ratio": m["road_holding"]["max_rms_ratio"],
+                "peak_force": float(np.max(m["actuator"]["peak_force"])),
+                "valid": _validity(res) or "ok",
+                "status": "ok",
+            })  # fmt: skip
+            if name == "passive":
+                passive = row
+            elif passive is not None:
+                for key in ("rms_z_acc", "a_w_cg", "max_tyre_load_rms_ratio"):
+                    row[f"{key}_vs_passive_pct"] = _improvement(row[key], passive[key])
+            rows.append(row)
+            if tick is not None:
+                tick(f"{road_name}: {name}")
+    return pd.DataFrame(rows)
 
 
 def seed_summary(table1_seeds, keys: Sequence[str] = TABLE_KEYS):

@@ -31,6 +31,8 @@ OUTPUT_FILES = (
     "table1_seeds.csv",
     "theta1_mismatch.csv",
     "comfort.csv",
+    "baselines.csv",
+    "baselines.md",
     "frequency_response.png",
     "frequency_response.csv",
     *(f"{name}.{ext}" for name in FIGURES for ext in ("png", "pdf")),
@@ -45,6 +47,43 @@ _LABELS = {
     "theta_acc": "pitch acc. (rad/s²)",
     "phi_acc": "roll acc. (rad/s²)",
 }
+
+
+_BASELINES_TEXT = (
+    "The paper's systems next to ridelab's baselines (skyhook, groundhook, hybrid, LQR, LQG "
+    "on realistic sensors, output-feedback H∞ on deflections and accelerometers), each run "
+    "on the Table I road and on a stationary ISO 8608 road of the same length. RMS heave "
+    "acceleration, ISO 2631-1 weighted a_w at the CG and the worst corner's RMS dynamic tyre "
+    "load (fraction of static), in brackets the change against passive (positive = better); "
+    "suspension use as a fraction of y_max; *valid* names whatever makes a run doubtful on a "
+    "real car (travel beyond y_max, wheel lift-off, a saturated valve). The baselines drive "
+    "ideal force actuators; backstepping and ARC drive the electrohydraulic valves."
+)
+
+_BASELINE_COLS = (
+    ("rms_z_acc", "RMS heave acc. (m/s²)"),
+    ("a_w_cg", "a_w CG (m/s²)"),
+    ("max_tyre_load_rms_ratio", "tyre load RMS / static"),
+)
+
+
+def baseline_rows(table) -> tuple[list[str], list[list[str]]]:
+    """The baseline comparison as header + rows (values with the change vs passive)."""
+    header = ["road", "system", *(label for _, label in _BASELINE_COLS),
+              "travel / y_max", "peak force (N)", "valid"]  # fmt: skip
+    rows = []
+    for r in table.to_dict("records"):
+        if r.get("status") != "ok":
+            rows.append([r["road"], r["system"], *["—"] * (len(header) - 3), str(r["status"])])
+            continue
+        cells = [r["road"], r["system"]]
+        for key, _ in _BASELINE_COLS:
+            pct = r.get(f"{key}_vs_passive_pct")
+            ok = pct is not None and np.isfinite(pct)
+            cells.append(_fmt(r[key]) + (f" ({pct:+.1f} %)" if ok else ""))
+        cells += [_fmt(r["max_travel_ratio"], 3), _fmt(r["peak_force"]), str(r["valid"])]
+        rows.append(cells)
+    return header, rows
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
@@ -248,6 +287,10 @@ def _blocks(rep, figures: dict[str, list[Path]], extras: list[tuple]) -> list[tu
     b.append(("p", "Is the ranking robust to the road realisation? Mean ± standard deviation over "
               f"{len(sc.seeds)} seeds, and how often each system was best."))  # fmt: skip
     b.append(("table", *_seed_rows(rep)))
+    if rep.baselines is not None:
+        b.append(("h2", "Baselines — every controller on the Table I road and a stationary road"))
+        b.append(("p", _BASELINES_TEXT))
+        b.append(("table", *baseline_rows(rep.baselines)))
     for block in extras:
         b.append(block)
     b.append(("h2", "Figures"))
@@ -357,6 +400,11 @@ def write_reproduction(
                      ("theta1_mismatch", rep.mismatch)):  # fmt: skip
         written.append(atomic_write_text(out / f"{name}.csv", df.to_csv(index=False)))
     written.append(atomic_write_text(out / "table1.md", table_text + "\n"))
+    if rep.baselines is not None:
+        written.append(atomic_write_text(out / "baselines.csv", rep.baselines.to_csv(index=False)))
+        written.append(
+            atomic_write_text(out / "baselines.md", _md_table(*baseline_rows(rep.baselines)) + "\n")
+        )
     figures = draw_all(rep, out)
     for paths in figures.values():
         written += paths
