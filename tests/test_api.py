@@ -50,6 +50,12 @@ def test_readme_python_example_runs(capsys):
         "ridelab.roads._bump",
         "ridelab.actuators._hydraulic",
         "ridelab.simulation._api",
+        "ridelab.simulation._check",
+        "ridelab.sensors._signals",
+        "ridelab.sensors._noise",
+        "ridelab.controllers._linear_law",
+        "ridelab.controllers._sampled",
+        "ridelab.synthesis._output_feedback",
     ],
 )
 def test_docstring_examples_run(module):

@@ -457,3 +457,42 @@ def test_check_controller_passes_good_and_names_what_is_wrong(sun2013, design):
     bad = check_controller(ClippedIdeal(build_vehicle(sun2013), np.asarray(design.H)), sun2013,
                            t_end=1.2, raise_on_failure=False)  # fmt: skip
     assert not bad.fast and bad.passed and "fast path refused" in bad.notes[0]
+
+
+def test_controllers_declare_extra_output_columns(sun2013, tmp_path):
+    from ridelab.reporting import write_run
+
+    lin = LinearController(
+        -10.0 * np.eye(4), 10.0 * np.eye(4), -2000.0 * np.eye(4), np.zeros((4, 4)), ZC_DOT,
+        extra_outputs={"v_filt_fl": [1.0, 0, 0, 0], "v_filt_mean": [0.25] * 4},
+    )  # fmt: skip
+    fast = simulate(sun2013, lin, "bump", t_end=2.0)
+    ref = simulate(sun2013, lin, "bump", t_end=2.0, method="scipy", rtol=1e-10)
+    # u = -2000 xc, so the filter state is -u / 2000: the column is what the law held
+    np.testing.assert_allclose(fast.extra["v_filt_fl"], -fast.f[:, 0] / 2000.0, rtol=1e-12)
+    np.testing.assert_allclose(fast.extra["v_filt_mean"], -fast.f.mean(axis=1) / 2000.0,
+                               rtol=1e-12, atol=1e-18)  # fmt: skip
+    peak = np.max(np.abs(ref.extra["v_filt_fl"]))
+    assert np.max(np.abs(fast.extra["v_filt_fl"] - ref.extra["v_filt_fl"])) < 1e-6 * peak
+
+    class Tracker(SampledController):
+        state_names = ("count", "last_y1")
+
+        def reset(self, rng):
+            return np.zeros(2)
+
+        def step(self, t, y, state):
+            return np.zeros(4), np.array([state[0] + 1.0, y[0]])
+
+    run = simulate(sun2013, Tracker(100.0, ZC_DOT, 4), "bump", t_end=1.0)
+    # 100 samples at 0, 10, ..., 990 ms (none at t_end); after the sample at t the count is
+    # floor(t / 10 ms) + 1
+    expect = np.minimum(np.floor(run.t * 100 + 1e-9) + 1, 100)
+    np.testing.assert_array_equal(run.extra["count"], expect)
+    paths = write_run(fast, tmp_path)
+    header = paths[0].read_text().splitlines()[0].split(",")
+    assert header[: len(CSV_COLUMNS)] == list(CSV_COLUMNS)
+    assert header[len(CSV_COLUMNS) :] == ["v_filt_fl", "v_filt_mean"]
+    with pytest.raises(ConfigError, match="contract column"):
+        LinearController([], np.zeros((0, 1)), np.zeros((4, 0)), np.zeros((4, 1)), ["s1"],
+                         extra_outputs={"z": []})  # fmt: skip

@@ -11,7 +11,24 @@ from ridelab.errors import ConfigError, SimulationError
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.vehicles import Vehicle
 
-__all__ = ["Ideal", "LinearController", "Passive"]
+__all__ = ["Ideal", "LinearController", "Passive", "check_output_names"]
+
+_CONTRACT = frozenset(
+    ["t", "z", "theta", "phi", "theta_hat"]
+    + [f"{p}{i}" for p in ("y", "s", "road", "f", "fa", "u") for i in range(1, 5)]
+    + [f"{n}_{d}" for n in ("z", "theta", "phi") for d in ("dot", "acc")]
+)
+
+
+def check_output_names(names: tuple[str, ...], what: str) -> None:
+    """Extra output columns must be distinct identifiers that no contract column uses."""
+    seen: set[str] = set()
+    for n in names:
+        if not isinstance(n, str) or not n.isidentifier():
+            raise ConfigError(f"{what}: an output column name must be an identifier, got {n!r}")
+        if n in _CONTRACT or n in seen:
+            raise ConfigError(f"{what}: output column {n!r} is a contract column or repeated")
+        seen.add(n)
 
 
 def _matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> np.ndarray:
@@ -53,6 +70,9 @@ class LinearController(Controller):
         ``"force"`` (default) or ``"none"`` (the empty controller: the passive car).
     info
         Facts about the design (gamma, weights ...) reported in ``SimResult.info``.
+    extra_outputs
+        Extra output columns: ``{name: row}`` with ``row`` (k,) a combination of the
+        controller state (e.g. an observer's estimate), written after the contract columns.
 
     Examples
     --------
@@ -77,6 +97,7 @@ class LinearController(Controller):
         name: str | None = None,
         actuation: str = "force",
         info: dict[str, Any] | None = None,
+        extra_outputs: dict[str, Any] | None = None,
     ) -> None:
         Dm = _matrix("D", D, (None, None))
         m, p = Dm.shape
@@ -100,6 +121,12 @@ class LinearController(Controller):
         self._actuation = actuation
         self.name = name or "linear"
         self.info = dict(info or {})
+        outs = dict(extra_outputs or {})
+        check_output_names(tuple(outs), f"LinearController {self.name!r} extra_outputs")
+        self.extra_outputs = {
+            n: _matrix(f"extra_outputs[{n!r}]", np.reshape(r, (1, -1)), (1, k))[0]
+            for n, r in outs.items()
+        }
 
     @property  # type: ignore[override]
     def actuation(self) -> str:  # type: ignore[override]

@@ -13,6 +13,12 @@ from ridelab.sensors import SensorNoise
 __all__ = ["SampledController"]
 
 
+def _check_column_names(names: tuple[str, ...], what: str) -> None:
+    from ridelab.controllers._linear_law import check_output_names
+
+    check_output_names(names, what)
+
+
 class SampledController(Controller):
     """A discrete-time law run every ``1 / rate`` seconds, its output held in between.
 
@@ -46,6 +52,8 @@ class SampledController(Controller):
         :class:`~ridelab.sensors.SensorNoise` (default none).
     name
         Display name (default the class name, lower case).
+    state_names
+        Output columns for the first entries of the state (see :attr:`state_names`).
 
     Examples
     --------
@@ -59,6 +67,9 @@ class SampledController(Controller):
 
     law_methods: ClassVar[tuple[str, ...]] = ("step",)
     compiled_step: Any = None
+    state_names: tuple[str, ...] = ()
+    """Names for the first entries of the state: each becomes an output column (the value
+    after the latest sample, held), e.g. a filter's estimate."""
 
     def __init__(
         self,
@@ -69,6 +80,7 @@ class SampledController(Controller):
         delay: float = 0.0,
         noise: SensorNoise | None = None,
         name: str | None = None,
+        state_names: tuple[str, ...] | list[str] | None = None,
     ) -> None:
         try:
             rate = float(rate)
@@ -91,6 +103,9 @@ class SampledController(Controller):
         self._m = int(n_corners)
         self.noise = noise if noise is not None else SensorNoise()
         self.name = name or type(self).__name__.lower()
+        if state_names is not None:
+            self.state_names = tuple(state_names)
+        _check_column_names(self.state_names, "state_names")
 
     @property
     def n_corners(self) -> int:

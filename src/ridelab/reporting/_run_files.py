@@ -14,8 +14,9 @@ __all__ = ["timeseries_csv", "write_run"]
 
 
 def timeseries_csv(result: Any) -> str:
-    """The contract CSV (header + one row per output time) as text; full float precision."""
-    cols = result.columns
+    """The contract CSV (header + one row per output time) as text; full float precision.
+    A controller's extra columns follow the contract ones."""
+    cols = getattr(result, "all_columns", result.columns)
     data = np.column_stack(list(cols.values()))
     buf = io.StringIO()
     buf.write(",".join(cols) + "\n")

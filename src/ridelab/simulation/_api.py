@@ -278,6 +278,7 @@ def assemble(
         )  # fmt: skip
     if raw.Fa is not None and ctrl.actuation != "none":
         fa = raw.Fa
+    extra = _extra_columns(raw, ctrl)
     info = {
         "n_steps": raw.n_steps,
         "n_saturated": raw.n_saturated,
@@ -299,4 +300,23 @@ def assemble(
         config=plant_cfg,
         controller=ctrl.name,
         info=info,
+        extra=extra,
     )
+
+
+def _extra_columns(raw: Raw, ctrl: Controller) -> dict[str, np.ndarray]:
+    """The output columns a controller declared, from the path's own state histories."""
+    from ridelab.controllers import controller_kind
+
+    kind = controller_kind(ctrl)
+    law = ctrl.force_loop().virtual if kind == "force_loop" else ctrl
+    out: dict[str, np.ndarray] = {}
+    rows = getattr(law, "extra_outputs", None)
+    if rows and raw.xc is not None and raw.xc.shape[1]:
+        for name, row in rows.items():
+            out[name] = raw.xc @ row
+    names = getattr(law, "state_names", ())
+    if names and raw.held_state is not None:
+        for i, name in enumerate(names):
+            out[name] = raw.held_state[:, i].copy()
+    return out

@@ -81,6 +81,8 @@ class Raw:
     road: np.ndarray | None = None
     F: np.ndarray | None = None  # (N, m) force applied to the car (N)
     Fa: np.ndarray | None = None  # (N, m) virtual force (N), None: the paper's H x
+    xc: np.ndarray | None = None  # (N, k) continuous state of a linear law (own or virtual)
+    held_state: np.ndarray | None = None  # (N, k) a sampled law's state, held per sample
 
 
 def compile_seconds() -> float:
@@ -154,13 +156,17 @@ def _rngs(seed) -> tuple[np.random.Generator, np.random.Generator]:
 
 
 class _PyStep:
-    """Adapts ``step(t, y, state) -> (u, state)`` to the in-place form of the driver."""
+    """Adapts ``step(t, y, state) -> (u, state)`` to the in-place form of the driver; the
+    first ``record.size`` entries of the state (its ``state_names``) are copied to
+    ``record`` for the output."""
 
-    def __init__(self, ctrl, state) -> None:
-        self.ctrl, self.state = ctrl, state
+    def __init__(self, ctrl, state, record: np.ndarray) -> None:
+        self.ctrl, self.state, self.record = ctrl, state, record
 
     def __call__(self, t, y, _st, u) -> None:
         new_u, self.state = self.ctrl.step(t, y.copy(), self.state)
+        if self.record.size:
+            self.record[:] = np.asarray(self.state, dtype=float).reshape(-1)[: self.record.size]
         new_u = np.asarray(new_u, dtype=float)
         if new_u.shape != u.shape or not np.all(np.isfinite(new_u)):
             raise SimulationError(
@@ -235,8 +241,9 @@ def run_fast(
         K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
         Wo = W[::sub]
         F = _apply_maps(loop.F, out, Wo, None)
+        xc = out[:, loop.n_x : loop.n_x + loop.n_c]
         return Raw(t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts,
-                   Wo, F=F, Fa=F)  # fmt: skip
+                   Wo, F=F, Fa=F, xc=xc)  # fmt: skip
     out_th = np.empty(n_out)
     out_u = np.empty((n_out, loop.n_f))
     out[0], out_th[0] = s0, theta
@@ -266,6 +273,7 @@ def run_fast(
     return Raw(
         t_out, out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps,
         int(counters[0]), facts, Wo, F=out[:, nx : nx + m], Fa=Fa,
+        xc=out[:, nx + m : loop.n_read],
     )  # fmt: skip
 
 
@@ -301,17 +309,23 @@ def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_
     std, bias, noise = sample_noise(law, sens, n_samples, noise_rng)
     state0 = law.reset(ctrl_rng)
     compiled = type(law).compiled_step
+    n_rec = len(law.state_names)
     if compiled is not None:
         st = np.array(state0, dtype=float, copy=True).reshape(-1)
         step_fn, driver = compiled, K.drive_sampled
     else:
-        st = np.zeros(0)
-        step_fn, driver = _PyStep(law, state0), K.drive_sampled_py
+        st = np.zeros(n_rec)
+        step_fn, driver = _PyStep(law, state0, st), K.drive_sampled_py
+    if n_rec > st.size:
+        raise SimulationError(
+            f"{law.name} declares {n_rec} state_names but its state has {st.size} entries"
+        )
     m = plant.n_corners
     n_out = len(t_out)
     out = np.empty((n_out, loop.n_states))
     out[0] = s0
     out_h = np.zeros((n_out, m))
+    out_st = np.zeros((n_out, st.size))
     out_th = np.full(n_out, theta)
     out_u = np.zeros((n_out, m))
     s, th = s0.copy(), np.array([theta])
@@ -333,8 +347,8 @@ def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_
         k = driver(
             step_fn, st, ist, s, th, n_steps, sub, sps, d_steps, 0.0, h, disc.PhiT, disc.GT,
             disc.GhT, disc.Gn1T, disc.Gn2T, W, Wd, YsT, YwT, YhT, bias, std, noise, hv,
-            pending, y, ucmd, out, out_h, valve, m, loop.n_read, KT, prm, RELIN_TOL, out_th,
-            out_u, counters, loop.n_x, loop.v_off, KET, n_road,
+            pending, y, ucmd, out, out_h, out_st, valve, m, loop.n_read, KT, prm, RELIN_TOL,
+            out_th, out_u, counters, loop.n_x, loop.v_off, KET, n_road,
         )  # fmt: skip
         if k >= n_steps:
             break
@@ -349,9 +363,9 @@ def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_
         xv = out[:, loop.v_off :] if loop.n_v else None
         f = out[:, nx : nx + m]
         return Raw(t_out, out, out[:, :nx], f, xv, out_th, out_u, n_steps, int(counters[0]),
-                   facts, Wo, F=f, Fa=out_h.copy())  # fmt: skip
+                   facts, Wo, F=f, Fa=out_h.copy(), held_state=out_st[:, :n_rec])  # fmt: skip
     return Raw(t_out, out, out[:, :nx], None, None, None, None, n_steps, 0, facts, Wo,
-               F=out_h.copy(), Fa=out_h.copy())  # fmt: skip
+               F=out_h.copy(), Fa=out_h.copy(), held_state=out_st[:, :n_rec])  # fmt: skip
 
 
 def _scipy_law(controller: Controller, plant: Vehicle):
@@ -542,6 +556,8 @@ def run_scipy(
     edges = sorted(cuts)
     ys = np.empty((len(t_out), len(y0)))
     hv_out = np.zeros((len(t_out), m))
+    n_rec = len(sampled.state_names) if sampled is not None else 0
+    st_out = np.zeros((len(t_out), n_rec))
     y, n_fev = y0, 0
     pending = None
     for ta, tb in itertools.pairwise(edges):
@@ -581,6 +597,8 @@ def run_scipy(
             raise SimulationError(f"scipy reference failed on [{ta}, {tb}] s: {sol.message}")
         ys[sel] = sol.y.T[np.searchsorted(t_eval, t_out[sel])]
         hv_out[sel] = held["hv"]
+        if n_rec:
+            st_out[sel] = np.asarray(c_state, dtype=float).reshape(-1)[:n_rec]
         y, n_fev = sol.y[:, -1], n_fev + sol.nfev
     # what the law applied at the output instants, from the readable law itself
     x_o = ys[:, :n_x]
@@ -604,6 +622,10 @@ def run_scipy(
     if sampled is not None:
         extra["n_samples"] = len(samples)
     static_h = valve and fast_refusal(controller) is None and controller.force_loop().H is not None
+    kind = controller_kind(controller)
+    xc = None
+    if fast_refusal(controller) is None and kind in ("linear", "force_loop"):
+        xc = ys[:, o_c + 1 :] if kind == "force_loop" else ys[:, o_c:]
     return Raw(
         t_out,
         states,
@@ -617,5 +639,7 @@ def run_scipy(
         extra,
         w_o,
         F=F_o,
-        Fa=None if static_h or (valve and controller_kind(controller) == "continuous") else Fa_o,
+        Fa=None if static_h or (valve and kind == "continuous") else Fa_o,
+        xc=xc,
+        held_state=st_out if sampled is not None else None,
     )

@@ -199,9 +199,17 @@ def measure(s, w, hv, YsT, YwT, YhT, bias, std, noise, y):
             y[i] += YhT[c, i] * hv[c]
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _record(out_h, out_st, row, hv, st):
+    for i in range(hv.shape[0]):
+        out_h[row, i] = hv[i]
+    for i in range(out_st.shape[1]):
+        out_st[row, i] = st[i]
+
+
 def drive_sampled(
     step_fn, st, ist, s, th, n_steps, sub, sps, d_steps, t0, h, PhiT, GT, GhT, Gn1T, Gn2T,
-    W, Wd, YsT, YwT, YhT, bias, std, noise, hv, pending, y, ucmd, out, out_h, valve,
+    W, Wd, YsT, YwT, YhT, bias, std, noise, hv, pending, y, ucmd, out, out_h, out_st, valve,
     m, nxf, KT, prm, relin_tol, out_th, out_u, counters, f_off, v_off, KET, n_road,
 ):  # fmt: skip
     """Sampled law under zero-order hold, from step ``ist[0]`` to ``n_steps``.
@@ -212,7 +220,8 @@ def drive_sampled(
     for a force loop tracking the held force, :func:`run_force_loop`. ``ist`` = [k, next
     sample step, step at which ``pending`` applies (-1: none), sample count] makes the run
     resumable when the force loop returns early to be re-linearised; returns the step
-    reached. The same source runs compiled (``step_fn`` a numba function) or as plain
+    reached. ``out_st`` records the law's state ``st`` at the output rows, like ``out_h``.
+    The same source runs compiled (``step_fn`` a numba function) or as plain
     Python (``drive_sampled_py``: ``step_fn`` any Python callable).
     """
     k, next_sample, next_apply, n = ist[0], ist[1], ist[2], ist[3]
@@ -236,8 +245,7 @@ def drive_sampled(
                 next_apply = k + d_steps
             next_sample += sps
         if k % sub == 0:
-            for i in range(hv.shape[0]):
-                out_h[k // sub, i] = hv[i]
+            _record(out_h, out_st, k // sub, hv, st)
         k_stop = min(next_sample, n_steps)
         if next_apply >= 0:
             k_stop = min(k_stop, next_apply)
@@ -253,14 +261,12 @@ def drive_sampled(
         # input for those output rows too
         for kk in range(k + 1, k_new):
             if kk % sub == 0:
-                for i in range(hv.shape[0]):
-                    out_h[kk // sub, i] = hv[i]
+                _record(out_h, out_st, kk // sub, hv, st)
         k = k_new
         if k < k_stop:  # the force loop asks to be re-linearised
             break
     if k == n_steps:
-        for i in range(hv.shape[0]):
-            out_h[k // sub, i] = hv[i]
+        _record(out_h, out_st, k // sub, hv, st)
     ist[0], ist[1], ist[2], ist[3] = k, next_sample, next_apply, n
     return k
 

@@ -55,6 +55,8 @@ class SimResult:
     config : the plant configuration.
     controller : controller name.
     info : run facts: method, dt, n_steps, wall_s, compile_s, flow_saturated, n_saturated ...
+    extra : (N,) columns the controller declared (``LinearController(extra_outputs=...)``,
+        ``SampledController.state_names``), written after the contract columns.
     """
 
     t: np.ndarray
@@ -69,6 +71,7 @@ class SimResult:
     config: Config
     controller: str
     info: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     # -- views ---------------------------------------------------------------------
     @property
@@ -138,11 +141,16 @@ class SimResult:
         assert tuple(cols) == CSV_COLUMNS
         return cols
 
+    @property
+    def all_columns(self) -> dict[str, np.ndarray]:
+        """The contract columns followed by the controller's extra ones."""
+        return {**self.columns, **self.extra}
+
     def to_frame(self):
-        """The contract columns as a pandas DataFrame."""
+        """The contract columns (then the controller's extra ones) as a pandas DataFrame."""
         import pandas as pd
 
-        return pd.DataFrame(self.columns)
+        return pd.DataFrame(self.all_columns)
 
     @cached_property
     def metrics(self) -> dict[str, Any]:
