@@ -52,7 +52,7 @@ valve's square roots is then integrated explicitly, with an error second order i
 0.1 ms)."""
 
 
-def _event_grid(output_dt: float, events: list[float], dt: float | None) -> float | None:
+def _event_grid(output_dt: float, events: list[float], dt: float | None) -> float:
     """The step length for a sampled law: the largest step (at most ``dt`` or
     ``output_dt``) that divides the output interval, the sample period and the delay."""
     from fractions import Fraction
