@@ -113,8 +113,13 @@ def test_fast_path_matches_scipy_reference(sun2013, design, name):
 
 def test_spool_lag_and_travel_limit_agree_with_scipy(design):
     cfg = load_config("sun2013", overrides={"actuator.spool_tau": 2e-3, "actuator.xv_max": 0.012})
-    fast = simulate(cfg, "arc", "bump", t_end=3.0, design=design, dt=1e-4)
-    ref = simulate(cfg, "arc", "bump", t_end=3.0, design=design, method="scipy", rtol=1e-10)
+    # a 2 ms spool lag the design ignores leaves a slowly growing 7 Hz mode (+0.04 1/s): the
+    # run is allowed here to compare the paths, and flagged
+    opts = {"design": design, "allow_unstable": True}
+    fast = simulate(cfg, "arc", "bump", t_end=3.0, dt=1e-4, **opts)
+    ref = simulate(cfg, "arc", "bump", t_end=3.0, method="scipy", rtol=1e-10, **opts)
+    assert fast.metrics["sim"]["stable"] is False and fast.metrics["sim"]["valid"] is False
+    assert fast.metrics["sim"]["limits"]["spool"]["exceeded"]
     err, col = _worst_column_error(fast, ref)
     # the travel limit is hit (a kink in the residual the explicit corrector sees), so the
     # bound is looser than the smooth case's 1e-6 and the step is 0.1 ms
@@ -297,6 +302,10 @@ def test_unstable_plant_is_reported_not_returned(design):
     with pytest.raises(
         SimulationError, match=r"diverged: actuator force reached .*unstable for this plant"
     ):
+        simulate("sun2013", "arc", "bump", t_end=5.0, design=design, plant={"actuator.Ps": 6e6},
+                 allow_unstable=True)  # fmt: skip
+    # without allow_unstable it is refused before it runs, naming the mode and the culprit
+    with pytest.raises(SimulationError, match=r"unstable on this plant.*actuator\.Ps"):
         simulate("sun2013", "arc", "bump", t_end=5.0, design=design, plant={"actuator.Ps": 6e6})
 
 
@@ -306,4 +315,4 @@ def test_scipy_path_stops_on_divergence_or_budget(design, monkeypatch):
     monkeypatch.setattr(engine, "SCIPY_EVALUATIONS_PER_S", 100)  # budget floor: 1e5 evals
     with pytest.raises(SimulationError, match=r"diverged|gave up"):
         simulate("sun2013", "arc", "bump", t_end=1.5, design=design,
-                 plant={"actuator.Ps": 6e6}, method="scipy")  # fmt: skip
+                 plant={"actuator.Ps": 6e6}, method="scipy", allow_unstable=True)  # fmt: skip

@@ -187,7 +187,13 @@ def test_metric_names_are_checked_before_running(tmp_path):
     df = sweep(_study(metrics=["rms.z", "suspension"], controllers=["passive"]), workers=1)
     metric_cols = list(df.columns[df.columns.get_loc("error") + 1 :])
     assert metric_cols[0] == "rms.z" and "suspension.max_ratio" in metric_cols
-    assert all(c == "rms.z" or c.startswith("suspension.") for c in metric_cols)
+    # what was asked for, plus the validity columns every table carries
+    validity = {"sim.valid", "sim.stable"} | {
+        f"sim.limits.{k}.exceeded"
+        for k in ("travel", "force", "spool", "lift_off", "valve_saturation")
+    }
+    assert validity <= set(metric_cols)
+    assert all(c == "rms.z" or c.startswith("suspension.") or c in validity for c in metric_cols)
 
 
 # -- execution ---------------------------------------------------------------------------

@@ -113,8 +113,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     result = simulate(
         config, args.controller, road, t_end=args.t_end, output_dt=args.output_dt, dt=args.dt,
         method=args.method, plant=plant, use_cache=not args.no_cache, seed=args.seed,
+        allow_unstable=args.allow_unstable,
     )  # fmt: skip
     written = write_run(result, args.out) if args.out else []
+    _warn_validity(result.metrics["sim"])
     if args.json:
         print(json.dumps(result.metrics, indent=2))
     else:
@@ -127,6 +129,36 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for path in written:
             print(f"wrote {path}")
     return 0
+
+
+def _warn_validity(sim: dict) -> None:
+    """One warning line on stderr for an unstable loop and for every limit exceeded."""
+    if sim.get("stable") is False:
+        start = sim["stability"]["start"]
+        print(
+            f"ridelab: warning: the linearised closed loop is UNSTABLE (max Re eig "
+            f"{start['max_real']:+.3g} 1/s at {start['frequency_hz']:.3g} Hz): this run is "
+            "not a valid result",
+            file=sys.stderr,
+        )
+    for name, lim in sim["limits"].items():
+        if lim["exceeded"]:
+            ratio = lim.get("worst_ratio")
+            worst = f", worst {ratio:.3g} x the limit" if ratio is not None else ""
+            print(
+                f"ridelab: warning: {_LIMIT_WORDS.get(name, name)} from t = "
+                f"{lim['first_time']:g} s{worst}",
+                file=sys.stderr,
+            )
+
+
+_LIMIT_WORDS = {
+    "travel": "suspension travel beyond y_max",
+    "force": "actuator force beyond Ps A",
+    "spool": "spool at its travel limit",
+    "lift_off": "wheel lift-off (the linear tyre pulls the wheel down)",
+    "valve_saturation": "valve saturated (no pressure drop left)",
+}
 
 
 def _cmd_controllers(args: argparse.Namespace) -> int:
@@ -270,6 +302,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default="fast", choices=("fast", "scipy"))
     p.add_argument("--out", metavar="DIR", help="write timeseries.csv and metrics.json here")
     p.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    p.add_argument(
+        "--allow-unstable", action="store_true",
+        help="run a closed loop that is unstable on this plant (flagged) instead of refusing it",
+    )  # fmt: skip
     _add_config_options(p, plant=True)
     p.set_defaults(func=_cmd_simulate)
 

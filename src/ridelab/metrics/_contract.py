@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from ridelab.metrics._limits import run_limits
+
 __all__ = ["contract_metrics", "peak", "rms"]
 
 _BODY_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
@@ -35,7 +37,10 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     Returns ``{"rms": {z, theta, phi, z_acc, theta_acc, phi_acc}, "peak": {same},
     "suspension": {"peak": [m], "limit", "max_ratio"}, "actuator": {"peak_force": [m],
     "peak_valve": [m], "flow_saturated"}, "theta_hat": {"initial", "final"},
-    "sim": {"t_end", "dt", "n_steps", "wall_s", "method"}}``.
+    "sim": {"t_end", "dt", "n_steps", "wall_s", "method", "stable", "stability", "limits",
+    "valid"}}``: ``stable`` is the linearised loop's verdict (None where there is no
+    continuous linear loop), ``limits`` the physical limits of :func:`run_limits`, ``valid``
+    False when the run was unstable or exceeded any of them.
     """
     cols = result.columns
     body = np.column_stack([cols[k] for k in _BODY_KEYS])
@@ -66,5 +71,16 @@ def contract_metrics(result: Any) -> dict[str, Any]:
             "n_steps": int(info.get("n_steps", 0)),
             "wall_s": float(info.get("wall_s", np.nan)),
             "method": str(info.get("method", "")),
+            "stable": info.get("stable"),
+            "stability": info.get("stability"),
+            "limits": run_limits(result),
+            "valid": _valid(info.get("stable"), result),
         },
     }
+
+
+def _valid(stable: bool | None, result: Any) -> bool:
+    """A run is a result a car could give: not unstable, and no limit exceeded."""
+    from ridelab.metrics._limits import run_limits
+
+    return stable is not False and not any(v["exceeded"] for v in run_limits(result).values())

@@ -27,11 +27,22 @@ from ridelab.simulation._engine import (
 from ridelab.simulation._linear import valve_law_cancels
 from ridelab.simulation._result import SimResult
 from ridelab.simulation._setup import setup_loop
+from ridelab.simulation._stability import Stability, loop_stability, most_responsible
 from ridelab.vehicles import Vehicle
 
 __all__ = ["METHODS", "simulate"]
 
 METHODS = ("fast", "scipy")
+
+
+def _stability_facts(start: Stability, raw: Raw, car, hyd, ctrl) -> dict[str, Any]:
+    """``stable`` (None: not assessed) and the linearised loop at the start and, for an
+    adaptive force loop, at the final estimate."""
+    final = start
+    if start.assessed and raw.theta_hat is not None and raw.theta_hat[-1] != start.theta_hat:
+        final = loop_stability(car, hyd, ctrl, float(raw.theta_hat[-1]))
+    stable = None if not start.assessed else bool(start.stable and final.stable)
+    return {"stable": stable, "stability": {"start": start.as_dict(), "final": final.as_dict()}}
 
 
 def _check_positive(name: str, value: float, unit: str) -> float:
@@ -114,6 +125,7 @@ def simulate(
     use_cache: bool = True,
     rtol: float = 1e-9,
     seed: int | None = None,
+    allow_unstable: bool = False,
 ) -> SimResult:
     """Simulate one car with one controller on one road.
 
@@ -155,6 +167,10 @@ def simulate(
     seed
         Seed of a sampled law's random streams (its ``reset(rng)`` and the sensor noise); the
         same seed gives the same run on both paths.
+    allow_unstable
+        Run a closed loop whose linearisation is unstable on this plant (otherwise refused
+        with a :class:`SimulationError` naming the mode and the parameter most responsible);
+        the result then says ``metrics["sim"]["stable"] = False``.
 
     Returns
     -------
@@ -197,6 +213,14 @@ def simulate(
             f"x0 must have shape ({car.n_states},) and f0 ({car.n_corners},), "
             f"got {x0.shape} and {f0.shape}"
         )
+    start = loop_stability(car, hyd, ctrl)
+    if start.stable is False and not allow_unstable:
+        blame = most_responsible(design_cfg, plant_cfg, ctrl)
+        raise SimulationError(
+            f"the {ctrl.name} closed loop is unstable on this plant: {start.describe()}"
+            + (f"; most responsible: {blame}" if blame else "")
+            + "; pass allow_unstable=True (--allow-unstable) to run it anyway, flagged"
+        )
     if method == "fast":
         compile_seconds()  # compile / load the kernels outside the timed run
     wall0 = time.perf_counter()
@@ -214,6 +238,7 @@ def simulate(
         "road": road_obj.describe(),
         "design_config": design_cfg.name,
         "seed": seed,
+        **_stability_facts(start, raw, car, hyd, ctrl),
     }
     result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj, facts)
     if not np.all(np.isfinite(result.x)):

@@ -131,6 +131,8 @@ _DESIGN_PREFIXES = ("vehicle.", "design.")
 _DESIGN_KEYS = ("controller.sigma",)
 _ALWAYS_EXCLUDED_METRICS = ("sim.wall_s",)
 """Wall-clock time is not a result: it would make tables of the same study differ."""
+_ALWAYS_INCLUDED_METRICS = ("sim.valid", "sim.stable", "sim.limits.*.exceeded")
+"""Whether a run is a result a car could give is a column of every study table."""
 
 DEFAULT_SUMMARY_METRICS = ("rms.z", "rms.theta", "rms.phi", "rms.z_acc", "suspension.max_ratio")
 
@@ -504,6 +506,8 @@ def _keep(name: str, patterns: tuple[str, ...]) -> bool:
     # cached: asked for every metric of every run (~200 names x 1000s of runs)
     if name in _ALWAYS_EXCLUDED_METRICS:
         return False
+    if any(_matches(name, p) for p in _ALWAYS_INCLUDED_METRICS):
+        return True
     return any(_matches(name, p) for p in patterns)
 
 

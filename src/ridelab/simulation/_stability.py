@@ -1,0 +1,142 @@
+"""Is the linearised closed loop of a run stable? Eigenvalues of the same matrix the engine
+integrates (:func:`~ridelab.simulation._linear.closed_loop`), and what to blame when not."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from ridelab.controllers import Controller, controller_kind, fast_refusal
+from ridelab.simulation._linear import ClosedLoop, closed_loop
+from ridelab.vehicles import Vehicle
+
+__all__ = ["Stability", "loop_stability", "most_responsible", "state_labels"]
+
+STABILITY_RTOL = 1e-9
+"""A mode counts as unstable when its real part exceeds this fraction of the spectral
+radius (a pure integrator of a controller sits at 0 up to rounding)."""
+
+
+@dataclass(frozen=True)
+class Stability:
+    """The linearised loop's verdict.
+
+    Attributes
+    ----------
+    assessed : False where there is no continuous linear loop (a sampled or bare law).
+    stable : None when not assessed.
+    max_real : largest real part of the eigenvalues (1/s).
+    frequency_hz : |imag| / 2 pi of that mode (Hz).
+    states : the three states that dominate that mode (largest eigenvector entries).
+    theta_hat : estimate at which a force loop was linearised (N/m^5), else None.
+    reason : why it was not assessed.
+    """
+
+    assessed: bool
+    stable: bool | None
+    max_real: float = float("nan")
+    frequency_hz: float = float("nan")
+    states: tuple[str, ...] = ()
+    theta_hat: float | None = None
+    reason: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["states"] = list(self.states)
+        return d
+
+    def describe(self) -> str:
+        if not self.assessed:
+            return f"not assessed ({self.reason})"
+        mode = f"max Re eig {self.max_real:+.4g} 1/s at {self.frequency_hz:.3g} Hz"
+        return f"{'stable' if self.stable else 'UNSTABLE'}: {mode} ({', '.join(self.states)})"
+
+
+def state_labels(car: Vehicle, loop: ClosedLoop) -> list[str]:
+    """Names of ``s = [x; f; xc; l; x_v]``."""
+    labels = list(car.state_labels)
+    labels += [f"f{i + 1}" for i in range(loop.n_f)]
+    labels += [f"xc{i + 1}" for i in range(loop.n_c)]
+    labels += [f"lag{i + 1}" for i in range(loop.n_l)]
+    labels += [f"xv{i + 1}" for i in range(loop.n_v)]
+    return labels
+
+
+_CACHE: dict[bytes, tuple[float, float, tuple[int, ...]]] = {}
+
+
+def _scales(car: Vehicle, loop: ClosedLoop) -> np.ndarray:
+    """Typical magnitudes of the states (m, rad: 1e-2; their rates 1e-1; forces 1e3 N;
+    spool 1e-3 m; controller and lag states 1), so 'dominant' does not mean 'largest unit'."""
+    n = car.n_dof
+    return np.concatenate([np.full(n, 1e-2), np.full(n, 1e-1), np.full(loop.n_f, 1e3),
+                           np.ones(loop.n_c + loop.n_l), np.full(loop.n_v, 1e-3)])  # fmt: skip
+
+
+def _eig_summary(L: np.ndarray, scale: np.ndarray) -> tuple[float, float, tuple[int, ...]]:
+    key = L.tobytes() + np.int64(L.shape[0]).tobytes()
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    w, V = np.linalg.eig(L)
+    k = int(np.argmax(w.real))
+    vec = np.abs(V[:, k]) / scale
+    top = tuple(int(i) for i in np.argsort(vec)[::-1][:3])
+    out = (float(w[k].real), float(abs(w[k].imag)) / (2 * np.pi), top)
+    if len(_CACHE) >= 128:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = out
+    return out
+
+
+def loop_stability(
+    car: Vehicle, actuator: Any, controller: Controller, theta_hat: float | None = None
+) -> Stability:
+    """Stability of the closed loop linearised at ``theta_hat`` (force loops; default the
+    controller's initial estimate), or ``assessed=False`` with the reason."""
+    kind = controller_kind(controller)
+    if fast_refusal(controller) is not None or kind in ("continuous", "sampled"):
+        return Stability(False, None, reason=f"{kind} law: no continuous linear loop")
+    if kind == "force_loop":
+        v = controller.force_loop().virtual  # type: ignore[attr-defined]
+        if controller_kind(v) == "sampled":
+            return Stability(False, None, reason="sampled virtual law: no continuous loop")
+        th = float(controller.force_loop().gains.theta0 if theta_hat is None else theta_hat)  # type: ignore[attr-defined]
+    else:
+        th = None
+    loop = closed_loop(car, actuator, controller, th if th is not None else 0.0)
+    max_real, freq, top = _eig_summary(loop.L, _scales(car, loop))
+    radius = float(np.max(np.abs(np.linalg.eigvals(loop.L)))) if max_real > 0 else 1.0
+    stable = not (max_real > STABILITY_RTOL * max(1.0, radius))
+    labels = state_labels(car, loop)
+    return Stability(True, stable, max_real, freq, tuple(labels[i] for i in top), th)
+
+
+def most_responsible(design_cfg: Any, plant_cfg: Any, controller: Controller) -> str | None:
+    """The plant parameter (of those that differ from the design model) whose design value
+    restores stability best, described in one phrase; None if the plant is the design."""
+    from ridelab.actuators import build_actuator
+    from ridelab.config import apply_overrides, config_to_dict
+    from ridelab.vehicles import build_vehicle
+
+    d, p = config_to_dict(design_cfg), config_to_dict(plant_cfg)
+    best: tuple[float, str] | None = None
+    hydraulic = controller.actuation == "valve"
+    for section in ("vehicle", "actuator"):
+        for key, pv in p[section].items():
+            dv = d[section][key]
+            if pv == dv:
+                continue
+            dotted = f"{section}.{key}"
+            try:
+                trial = apply_overrides(plant_cfg, {dotted: dv})
+            except Exception:  # a value that only fits with others: not a single culprit
+                continue
+            act = build_actuator(trial) if hydraulic else None
+            st = loop_stability(build_vehicle(trial), act, controller)
+            if st.assessed and (best is None or st.max_real < best[0]):
+                best = (st.max_real, f"{dotted} (plant {pv} vs design {dv}; with the design's "
+                        f"value max Re eig {st.max_real:+.3g} 1/s)")  # fmt: skip
+    return None if best is None else best[1]
