@@ -1,0 +1,344 @@
+"""State of N cars in episodes: the shared machinery of the single and the vector env."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ridelab.config import Config, apply_overrides, load_config
+from ridelab.controllers import SampledController
+from ridelab.errors import ConfigError
+from ridelab.sensors import SensorNoise, sensor_set
+from ridelab.vehicles import build_vehicle
+
+__all__ = ["ACTUATIONS", "Batch", "EnvSpec", "RewardWeights"]
+
+ACTUATIONS = ("force", "arc", "backstepping")
+_ROAD_KEYS = ("road_class", "road_seed")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the reward ``r = -(comfort a_wk^2 + travel (s/y_max)^2 + tyre (dF/W)^2 +
+    power P / 1 kW + rate (du / F_max)^2)``, each term averaged over the physics steps of the
+    control period (and over the corners): ``a_wk`` the ISO 2631-1 Wk-weighted vertical
+    acceleration at the CG (m/s^2, a causal filter carried in the env), ``s`` suspension
+    deflections, ``dF/W`` dynamic over static tyre load, ``P = sum |F_i s_i'|`` the
+    actuators' mechanical power (W), ``du`` the change of the scaled action."""
+
+    comfort: float = 1.0
+    travel: float = 1.0
+    tyre: float = 1.0
+    power: float = 0.0
+    rate: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("comfort", "travel", "tyre", "power", "rate"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"reward weight {name} must be a finite number >= 0, got {v!r}")
+
+
+class _Policy(SampledController):
+    """Stands for the agent in the engine's closed loop: its sensors, rate and noise."""
+
+    def step(self, t, y, state):  # pragma: no cover - the env feeds actions itself
+        raise NotImplementedError
+
+
+@dataclass
+class EnvSpec:
+    """Everything that defines an environment (validated once)."""
+
+    config: Config
+    actuation: str = "force"
+    control_rate: float = 100.0
+    physics_rate: float = 1000.0
+    episode_s: float = 10.0
+    sensors: tuple[str, ...] = ("x",)
+    noise: SensorNoise = field(default_factory=SensorNoise)
+    preview: int = 0
+    preview_dt: float = 0.01
+    road_class: str = "C"
+    road_method: str = "filtered"
+    force_limit: float | None = None
+    reward: RewardWeights = field(default_factory=RewardWeights)
+    randomize: Mapping[str, Any] = field(default_factory=dict)
+    terminate_on_travel: bool = True
+
+    def __post_init__(self) -> None:
+        from ridelab.studies._spec import Distribution
+
+        if not isinstance(self.config, Config):
+            self.config = load_config(self.config)
+        if self.actuation not in ACTUATIONS:
+            raise ConfigError(f"actuation must be one of {', '.join(ACTUATIONS)}, got "
+                              f"{self.actuation!r}")  # fmt: skip
+        for name in ("control_rate", "physics_rate", "episode_s", "preview_dt"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be a finite number > 0, got {v!r}")
+        ratio = self.physics_rate / self.control_rate
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(
+                f"physics_rate ({self.physics_rate} Hz) must be a whole multiple of "
+                f"control_rate ({self.control_rate} Hz)"
+            )
+        n = self.episode_s * self.control_rate
+        if abs(n - round(n)) > 1e-9 or round(n) < 1:
+            raise ConfigError(f"episode_s ({self.episode_s} s) must be a whole number of "
+                              "control periods")  # fmt: skip
+        if not isinstance(self.preview, int) or self.preview < 0:
+            raise ConfigError(f"preview must be a whole number >= 0, got {self.preview!r}")
+        if isinstance(self.sensors, str):
+            self.sensors = (self.sensors,)
+        self.sensors = tuple(self.sensors)
+        sensor_set(build_vehicle(self.config), self.sensors)  # names checked here
+        if not isinstance(self.reward, RewardWeights):
+            self.reward = RewardWeights(**dict(self.reward))
+        if self.force_limit is None:
+            fl = self.config.design.force_limit
+            self.force_limit = 2000.0 if fl is None else float(fl)
+        if not (math.isfinite(self.force_limit) and self.force_limit > 0):
+            raise ConfigError(f"force_limit must be > 0 N, got {self.force_limit!r}")
+        dists = {}
+        for key, spec in dict(self.randomize).items():
+            if key == "road_class":
+                spec = spec if isinstance(spec, Mapping) else {"choice": list(spec)}
+            dists[key] = Distribution.parse(f"randomize.{key}", spec)
+            if key not in _ROAD_KEYS:
+                for v in dists[key].representatives():
+                    apply_overrides(self.config, {key: v})  # a bad key or value fails now
+        self._dists = dists
+
+    @property
+    def n_sub(self) -> int:
+        return round(self.physics_rate / self.control_rate)
+
+    @property
+    def h(self) -> float:
+        return 1.0 / self.physics_rate
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.episode_s * self.control_rate) * self.n_sub
+
+    @property
+    def preview_steps(self) -> np.ndarray:
+        d = max(1, round(self.preview_dt * self.physics_rate))
+        return np.arange(1, self.preview + 1, dtype=np.int64) * d
+
+    @property
+    def randomises_car(self) -> bool:
+        return any(k not in _ROAD_KEYS for k in self._dists)
+
+    def draw(self, rng: np.random.Generator) -> tuple[Config, str, int]:
+        """(config, road class, road seed) of one episode, from ``rng`` in a fixed order."""
+        overrides = {}
+        road_class = self.road_class
+        for key in sorted(self._dists):
+            v = self._dists[key].draw(rng)
+            if key == "road_class":
+                road_class = str(v)
+            elif key != "road_seed":
+                overrides[key] = v
+        road_seed = int(rng.integers(0, 2**31 - 1))
+        cfg = apply_overrides(self.config, overrides) if overrides else self.config
+        return cfg, road_class, road_seed
+
+
+@dataclass
+class CarMatrices:
+    """One car's discretised loop and the rows of the reward terms and sensors."""
+
+    PhiT: np.ndarray
+    GT: np.ndarray
+    GhT: np.ndarray
+    acc_row: np.ndarray
+    T: np.ndarray
+    dT: np.ndarray
+    tyre: np.ndarray
+    W0: np.ndarray
+    y_max: float
+    YsT: np.ndarray
+    YwT: np.ndarray
+    YhT: np.ndarray
+    n_lag: int
+    lag_index: np.ndarray
+    std: np.ndarray
+    bias: np.ndarray
+    loop: Any
+
+
+def car_matrices(spec: EnvSpec, config: Config) -> CarMatrices:
+    """The engine's closed loop of a sampled law (the agent) with ideal actuators on the car
+    of ``config``, discretised at the physics step."""
+    from ridelab.simulation._linear import closed_loop, discretise
+
+    car = build_vehicle(config)
+    m = car.n_corners
+    law = _Policy(spec.control_rate, spec.sensors, m, noise=spec.noise, name="agent")
+    loop = closed_loop(car, None, law, 0.0)
+    disc = discretise(loop, spec.h)
+    sens = sensor_set(car, spec.sensors)
+    std, bias, tau = spec.noise.resolve(sens.names)
+    z_acc = sensor_set(car, ["z_acc"])
+    Ys, Yw, Yh = loop.Y
+    return CarMatrices(
+        PhiT=disc.PhiT, GT=disc.GT, GhT=disc.GhT,
+        acc_row=np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]]),
+        T=np.ascontiguousarray(car.T), dT=np.ascontiguousarray(car.T),
+        tyre=np.asarray(car.params.k_t, dtype=float), W0=car.static_wheel_loads(),
+        y_max=float(car.params.y_max),
+        YsT=np.ascontiguousarray(Ys.T), YwT=np.ascontiguousarray(Yw.T),
+        YhT=np.ascontiguousarray(Yh.T),
+        n_lag=loop.n_l, lag_index=np.nonzero(tau > 0)[0], std=std, bias=bias, loop=loop,
+    )  # fmt: skip
+
+
+_MATRIX_FIELDS = ("PhiT", "GT", "GhT", "acc_row", "T", "dT", "tyre", "W0", "YsT", "YwT", "YhT")
+
+
+class Batch:
+    """N cars, each in its own episode; ``serial`` picks the one-car kernel (no threads)."""
+
+    def __init__(self, spec: EnvSpec, n: int, *, serial: bool = False) -> None:
+        from ridelab.envs import _kernel as EK
+        from ridelab.metrics._iso2631 import weighting_sos
+
+        if spec.actuation != "force":
+            raise ConfigError(
+                f"actuation {spec.actuation!r}: the batched kernel drives ideal actuators; "
+                "the force loops run in the single environment"
+            )
+        self.spec = spec
+        self.n = n
+        self.kernel = EK.step_car if serial else EK.step_cars
+        self.observe = EK.observe_cars
+        base = car_matrices(spec, spec.config)
+        self.base = base
+        self.m = build_vehicle(spec.config).n_corners
+        n_mat = n if spec.randomises_car else 1
+        self.mats = {f: np.repeat(np.asarray(getattr(base, f))[None], n_mat, axis=0)
+                     for f in _MATRIX_FIELDS}  # fmt: skip
+        self.mats["y_max"] = np.full(n_mat, base.y_max)
+        ns = base.PhiT.shape[0]
+        n_nodes = spec.n_steps + 1 + int(spec.preview_steps[-1] if spec.preview else 0)
+        self.n_nodes = n_nodes
+        self.S = np.zeros((n, ns))
+        self.sos = np.ascontiguousarray(weighting_sos("Wk", spec.physics_rate))
+        self.Z = np.zeros((n, self.sos.shape[0], 2))
+        self.K = np.zeros(n, dtype=np.int64)
+        self.W = np.zeros((n, n_nodes, self.m))
+        self.Wd = np.zeros((n, 0, self.m))
+        self.hv = np.zeros((n, self.m))
+        self.prev = np.zeros((n, self.m))
+        self.terms = np.zeros((n, EK.N_TERMS))
+        p = len(base.std)
+        self.n_obs = p + self.m * spec.preview
+        self.obs = np.zeros((n, self.n_obs), dtype=np.float32)
+        self.noise = np.zeros((n, p))
+        self.rngs: list[np.random.Generator | None] = [None] * n
+        self.roads: list[Any] = [None] * n
+        self.configs: list[Config] = [spec.config] * n
+        self.aw2_sum = np.zeros(n)
+        self.samples = np.zeros(n, dtype=np.int64)
+        self.rewards = np.zeros(n)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
+        # the spec's derived values, looked up once (a step is a few microseconds)
+        self._n_sub, self._h, self._n_steps = spec.n_sub, spec.h, spec.n_steps
+        self._preview = spec.preview_steps
+        self._limit = float(spec.force_limit)
+        w = spec.reward
+        self._weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
+        self._stop_on_travel = bool(spec.terminate_on_travel)
+        self._noisy = bool(np.any(base.std > 0))
+
+    # -- episodes ------------------------------------------------------------------------
+    def reset_car(self, c: int, rng: np.random.Generator) -> None:
+        from ridelab.roads import make_road
+
+        spec = self.spec
+        self.rngs[c] = rng
+        cfg, road_class, road_seed = spec.draw(rng)
+        self.configs[c] = cfg
+        if spec.randomises_car:
+            mats = car_matrices(spec, cfg)
+            for f in _MATRIX_FIELDS:
+                self.mats[f][c] = getattr(mats, f)
+            self.mats["y_max"][c] = mats.y_max
+        car = build_vehicle(cfg)
+        t_nodes = np.arange(self.n_nodes) * spec.h
+        road = make_road("random", car, t_end=float(t_nodes[-1]), dt=spec.h, seed=road_seed,
+                         method=spec.road_method, road_class=road_class)  # fmt: skip
+        self.roads[c] = road
+        self.W[c] = road.displacement(t_nodes)
+        self.S[c] = 0.0
+        if self.base.n_lag:  # lagged sensors start settled on their initial signal
+            y0 = sensor_set(car, spec.sensors).measure(np.zeros(car.n_states),
+                                                       np.zeros(self.m), self.W[c, 0])  # fmt: skip
+            nx = car.n_states
+            self.S[c, nx : nx + self.base.n_lag] = y0[self.base.lag_index]
+        self.Z[c] = 0.0
+        self.K[c] = 0
+        self.hv[c] = 0.0
+        self.prev[c] = 0.0
+        self.aw2_sum[c] = 0.0
+        self.samples[c] = 0
+        self._draw_noise(c)
+
+    def _draw_noise(self, c: int) -> None:
+        base = self.base
+        if self._noisy:
+            rng = self.rngs[c]
+            assert rng is not None
+            self.noise[c] = base.bias + base.std * rng.standard_normal(len(base.std))
+        else:
+            self.noise[c] = base.bias
+
+    def observe_all(self, active: np.ndarray) -> None:
+        M = self.mats
+        self.observe(self.S, self.K, self.W, self.hv, M["YsT"], M["YwT"], M["YhT"],
+                     self._preview, self.noise, self.obs, active)  # fmt: skip
+
+    def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Apply the scaled ``actions`` (n, m) in [-1, 1] to the cars with ``active`` and
+        advance them one control period; returns the rewards (n,) (0 where inactive)."""
+        a = np.asarray(actions, dtype=float).reshape(self.n, self.m)
+        if self._noisy:
+            for c in np.flatnonzero(active):
+                self._draw_noise(c)  # the measurement at the end of this period
+        M = self.mats
+        self.kernel(
+            self.S, self.Z, self.K, self._n_sub, self._h, self.W, self.Wd, M["PhiT"], M["GT"],
+            M["GhT"], self.hv, M["acc_row"], M["T"], M["tyre"], M["W0"], M["dT"],
+            M["y_max"], self.sos, self.terms, M["YsT"], M["YwT"], M["YhT"], self._preview,
+            self.noise, self.obs, active, a, self._limit, self._weights, self.prev,
+            self.rewards, self.terminated, self.truncated, self.aw2_sum, self.samples,
+            self._n_steps, self._stop_on_travel,
+        )  # fmt: skip
+        return self.rewards
+
+    def status(self) -> tuple[np.ndarray, np.ndarray]:
+        """(terminated, truncated) of every car after its last step."""
+        return self.terminated, self.truncated
+
+    def info_terms(self, c: int) -> dict[str, float]:
+        from ridelab.envs import _kernel as EK
+
+        t = self.terms[c]
+        return {
+            "aw2": float(t[EK.T_AW2]), "travel2": float(t[EK.T_TRAVEL2]),
+            "tyre2": float(t[EK.T_TYRE2]), "power": float(t[EK.T_POWER]),
+            "action_rate2": float(t[EK.T_RATE]), "travel_max": float(t[EK.T_TRAVEL_MAX]),
+            "lift_off": bool(t[EK.T_LIFT] > 0.5), "t": float(self.K[c] * self.spec.h),
+        }  # fmt: skip
+
+    def episode_a_w(self, c: int) -> float:
+        """ISO 2631-1 a_w at the CG over the episode so far (m/s^2)."""
+        return float(np.sqrt(self.aw2_sum[c] / max(self.samples[c], 1)))

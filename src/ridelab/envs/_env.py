@@ -1,0 +1,156 @@
+"""Gymnasium environments of the full, half and quarter car, and the batched vector env."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from ridelab.envs._batch import Batch, EnvSpec
+from ridelab.envs._force_loop import ForceLoopCar
+
+__all__ = ["SuspensionEnv", "SuspensionVectorEnv"]
+
+
+def _spaces(n_obs: int, m: int) -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
+    act = spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
+    return obs, act
+
+
+class SuspensionEnv(gym.Env):
+    """One car on a random ISO 8608 road, driven by an agent at ``control_rate``.
+
+    **Action** (m,) in [-1, 1]: the actuator forces divided by ``force_limit`` (N). With
+    ``actuation="force"`` ideal actuators apply them; with ``"arc"`` or ``"backstepping"``
+    the electrohydraulic valves are driven by the paper's force loop tracking the action as
+    its virtual force (held between control instants). **Observation** (float32): the named
+    ``sensors`` (:func:`ridelab.sensors.sensor_set`; default the privileged full state
+    ``"x"``) measured at the control instant with the sensor model ``noise``, then
+    ``preview`` road heights ahead of each wheel every ``preview_dt`` s. **Reward**: see
+    :class:`~ridelab.envs.RewardWeights`; ``info`` carries the raw terms.
+    **Termination**: suspension travel beyond y_max (``terminate_on_travel``), or a
+    non-finite state; **truncation** after ``episode_s``. **Domain randomisation**:
+    ``randomize={"road_class": ["B", "C", "D"], "vehicle.V": {"uniform": [15, 25]}, ...}``
+    (any config key, with the study files' distributions), drawn from ``reset(seed=...)``.
+
+    Parameters
+    ----------
+    config
+        Preset name, TOML path or :class:`~ridelab.config.Config` (default ``sun2013``).
+    kwargs
+        The fields of :class:`~ridelab.envs.EnvSpec`: ``actuation``, ``control_rate``
+        (Hz, default 100), ``physics_rate`` (Hz, default 1000), ``episode_s`` (s, 10),
+        ``sensors``, ``noise``, ``preview``, ``preview_dt``, ``road_class`` ("C"),
+        ``road_method`` ("filtered", stationary), ``force_limit`` (N; default
+        ``design.force_limit``), ``reward``, ``randomize``, ``terminate_on_travel``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(self, config: Any = "sun2013", **kwargs: Any) -> None:
+        self.spec_ = EnvSpec(config=config, **kwargs)
+        if self.spec_.actuation == "force":
+            self._car: Any = Batch(self.spec_, 1, serial=True)
+        else:
+            self._car = ForceLoopCar(self.spec_)
+        self.observation_space, self.action_space = _spaces(self._car.n_obs, self._car.m)
+        self._active = np.ones(1, dtype=bool)
+        self._needs_reset = True
+
+    @property
+    def road(self):
+        """The road of the current episode (a :class:`ridelab.roads.Road`)."""
+        return self._car.roads[0]
+
+    @property
+    def episode_config(self):
+        """The config of the current episode (after domain randomisation)."""
+        return self._car.configs[0]
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._car.reset_car(0, self.np_random)
+        self._car.observe_all(self._active)
+        self._needs_reset = False
+        return self._car.obs[0].copy(), {"t": 0.0}
+
+    def step(self, action):
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("call reset() before step() (the episode has ended)")
+        reward = self._car.step(np.asarray(action, dtype=float)[None, :], self._active)
+        terminated, truncated = self._car.status()
+        info = self._car.info_terms(0)
+        term, trunc = bool(terminated[0]), bool(truncated[0])
+        if term or trunc:
+            info["episode_a_w"] = self._car.episode_a_w(0)
+            self._needs_reset = True
+        return self._car.obs[0].copy(), float(reward[0]), term, trunc, info
+
+
+class SuspensionVectorEnv(VectorEnv):
+    """N cars stepped in one compiled, threaded call (ideal actuators).
+
+    Equal, step for step, to N :class:`SuspensionEnv` under
+    ``gymnasium.vector.SyncVectorEnv`` with the same seeds: sub-env ``i`` of
+    ``reset(seed=s)`` is seeded with ``s + i``, and an episode that ends is reset on the
+    next ``step`` (Gymnasium's next-step autoreset: that step ignores the sub-env's action
+    and returns its first observation, reward 0).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(self, num_envs: int = 16, config: Any = "sun2013", **kwargs: Any) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        self.spec_ = EnvSpec(config=config, **kwargs)
+        self.num_envs = num_envs
+        self._batch = Batch(self.spec_, num_envs)
+        obs, act = _spaces(self._batch.n_obs, self._batch.m)
+        self.single_observation_space, self.single_action_space = obs, act
+        self.observation_space = spaces.Box(-np.inf, np.inf, (num_envs, obs.shape[0]),
+                                            np.float32)  # fmt: skip
+        self.action_space = spaces.Box(-1.0, 1.0, (num_envs, act.shape[0]), np.float32)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+        for c, s in enumerate(seeds):
+            rng, _ = seeding.np_random(s)
+            self._batch.reset_car(c, rng)
+        everyone = np.ones(self.num_envs, dtype=bool)
+        self._batch.observe_all(everyone)
+        self._autoreset[:] = False
+        return self._batch.obs.copy(), {}
+
+    def step(self, actions):
+        b = self._batch
+        restart = self._autoreset.copy()
+        active = ~restart
+        rewards = b.step(np.asarray(actions, dtype=float), active).copy()
+        terminated, truncated = (x.copy() for x in b.status())
+        for c in np.flatnonzero(restart):
+            rng = b.rngs[c]
+            assert rng is not None
+            b.reset_car(c, rng)
+        if restart.any():
+            b.observe_all(restart)
+        ended = terminated | truncated
+        self._autoreset = ended
+        infos: dict[str, Any] = {}
+        if ended.any():
+            a_w = np.array([b.episode_a_w(c) if ended[c] else 0.0 for c in range(self.num_envs)])
+            infos = {"episode_a_w": a_w, "_episode_a_w": ended.copy()}
+        return b.obs.copy(), rewards, terminated, truncated, infos

@@ -1,0 +1,134 @@
+"""``evaluate``: a policy on an environment's scenarios, with ``simulate``'s metrics."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["evaluate"]
+
+
+def _as_policy(policy: Any, env) -> Callable[[np.ndarray], np.ndarray]:
+    """A callable ``obs -> action``: a function, an object with ``predict`` (SB3 style) or
+    ``act``, or a ridelab SampledController / controller name run on the env's sensors."""
+    from ridelab.controllers import SampledController, make_controller
+
+    if isinstance(policy, str):
+        policy = make_controller(policy, env.unwrapped.spec_.config)
+    if isinstance(policy, SampledController) or hasattr(policy, "linear_law"):
+        return _ControllerPolicy(policy, env)
+    if hasattr(policy, "predict"):
+        return lambda obs: np.asarray(policy.predict(obs, deterministic=True)[0])
+    if hasattr(policy, "act"):
+        return lambda obs: np.asarray(policy.act(obs))
+    if callable(policy):
+        return policy
+    raise TypeError(f"policy must be callable, have predict()/act(), or be a controller; got "
+                    f"{type(policy).__name__}")  # fmt: skip
+
+
+class _ControllerPolicy:
+    """A ridelab controller as a policy: a static LinearController (D on its sensors) or a
+    SampledController, fed the env's observation when the sensors are the env's."""
+
+    def __init__(self, ctrl, env) -> None:
+        spec = env.unwrapped.spec_
+        if tuple(ctrl.sensors) != tuple(spec.sensors) and ctrl.sensors != ():
+            raise ValueError(
+                f"the controller reads {ctrl.sensors}, the environment observes "
+                f"{spec.sensors}: make the env with sensors={list(ctrl.sensors)}"
+            )
+        if hasattr(ctrl, "linear_law") and ctrl.linear_law().n_states:
+            raise ValueError("a dynamic LinearController is continuous-time; wrap it in a "
+                             "SampledController to run it at the env's control rate")  # fmt: skip
+        self.ctrl, self.limit, self.p = ctrl, spec.force_limit, len(spec.noise.resolve(
+            tuple(ctrl.sensors))[0]) if ctrl.sensors else 0  # fmt: skip
+        self.state = None
+        self.t = 0.0
+        self.dt = 1.0 / spec.control_rate
+
+    def reset(self, rng) -> None:
+        self.state = self.ctrl.reset(rng) if hasattr(self.ctrl, "reset") else None
+        self.t = 0.0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        y = np.asarray(obs[: self.p], dtype=float)
+        if hasattr(self.ctrl, "step"):
+            u, self.state = self.ctrl.step(self.t, y, self.state)
+        else:
+            u = self.ctrl.linear_law().D @ y if self.p else np.zeros(self.ctrl.n_corners)
+        self.t += self.dt
+        return np.asarray(u, dtype=float) / self.limit
+
+
+def evaluate(
+    policy: Any,
+    env_id: str = "ridelab/FullCar-v0",
+    episodes: int = 5,
+    seed: int = 0,
+    **env_kwargs: Any,
+):
+    """Run ``policy`` for ``episodes`` on ``env_id`` (seeds ``seed, seed + 1, ...``) and
+    return one row per episode with the metrics ``simulate`` reports: each episode is
+    replayed through :func:`ridelab.simulate` on the same road with the forces the policy
+    applied, so a trained policy and the built-in controllers are compared on the same
+    scenarios and the same numbers (RMS/peak body motion, ISO 2631-1 a_w, road holding,
+    suspension use, validity).
+
+    ``policy``: a callable ``obs -> action`` in [-1, 1], an object with ``predict`` (e.g. a
+    Stable-Baselines3 model) or ``act``, a :class:`~ridelab.controllers.SampledController`,
+    or a controller name whose law reads the env's sensors (``"passive"``, ``"skyhook"``
+    with ``sensors=["zc1_dot", ...]``, ``"lqr"`` with ``sensors="x"``).
+
+    Returns a pandas DataFrame (columns ``episode, seed, return, length, a_w_env`` and the
+    flattened metrics).
+    """
+    import gymnasium as gym
+    import pandas as pd
+
+    import ridelab.envs  # noqa: F401  (registers the ids)
+    from ridelab.controllers import SampledController
+    from ridelab.simulation import simulate
+    from ridelab.studies._table import flatten_metrics
+
+    env = gym.make(env_id, **env_kwargs)
+    spec = env.unwrapped.spec_
+    if spec.actuation != "force":
+        raise ValueError("evaluate replays the applied forces on ideal actuators: use "
+                         "actuation='force'")  # fmt: skip
+    act = _as_policy(policy, env)
+    rows = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        if hasattr(act, "reset"):
+            act.reset(np.random.default_rng(seed + ep))
+        forces, ret, n = [], 0.0, 0
+        while True:
+            a = np.clip(np.asarray(act(obs), dtype=float), -1.0, 1.0)
+            forces.append(a * spec.force_limit)
+            obs, r, term, trunc, info = env.step(a.astype(np.float32))
+            ret += float(r)
+            n += 1
+            if term or trunc:
+                break
+        held = np.array(forces)
+
+        class _Replay(SampledController):
+            def step(self, t, y, state, held=held):
+                k = min(round(t * spec.control_rate), len(held) - 1)
+                return held[k], state
+
+        replay = _Replay(spec.control_rate, [], env.unwrapped._car.m, name="policy")
+        t_end = n / spec.control_rate
+        res = simulate(env.unwrapped.episode_config, replay, env.unwrapped.road, t_end=t_end,
+                       output_dt=1.0 / spec.physics_rate)  # fmt: skip
+        row = {
+            "episode": ep, "seed": seed + ep, "return": ret, "length": n,
+            "a_w_env": info.get("episode_a_w", float("nan")), "terminated": bool(term),
+        }  # fmt: skip
+        row.update(flatten_metrics(res.metrics))
+        rows.append(row)
+    env.close()
+    return pd.DataFrame(rows)
