@@ -43,8 +43,11 @@ class _ControllerPolicy:
         if hasattr(ctrl, "linear_law") and ctrl.linear_law().n_states:
             raise ValueError("a dynamic LinearController is continuous-time; wrap it in a "
                              "SampledController to run it at the env's control rate")  # fmt: skip
-        self.ctrl, self.limit, self.p = ctrl, spec.force_limit, len(spec.noise.resolve(
-            tuple(ctrl.sensors))[0]) if ctrl.sensors else 0  # fmt: skip
+        from ridelab.sensors import sensor_set
+        from ridelab.vehicles import build_vehicle
+
+        self.ctrl, self.limit = ctrl, spec.force_limit
+        self.p = sensor_set(build_vehicle(spec.config), spec.sensors).size if ctrl.sensors else 0
         self.state = None
         self.t = 0.0
         self.dt = 1.0 / spec.control_rate

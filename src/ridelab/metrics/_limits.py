@@ -53,7 +53,9 @@ def run_limits(result: Any) -> dict[str, dict[str, Any]]:
         out["spool"] = {"exceeded": False, "first_time": None, "worst_ratio": None,
                         "limit": None}  # fmt: skip
     load = car.static_wheel_loads() + np.asarray(car.params.k_t) * (-result.tyre_deflection)
-    out["lift_off"] = _first(load < 0.0, t)
+    lifted = load < 0.0
+    out["lift_off"] = {**_first(lifted, t),
+                       "time_fraction": float(np.mean(np.any(lifted, axis=1)))}  # fmt: skip
     if valve:
         drop = act.Ps - np.sign(result.u) * result.f / act.A
         out["valve_saturation"] = _first((drop <= 0.0) & (result.u != 0.0), t)
