@@ -1,4 +1,4 @@
-"""Frequency-domain analysis: transmissibilities of the linear(ised) closed loop and
+"""Frequency-domain and robustness analysis: transmissibilities of the linear(ised) closed loop and
 stationary random-road responses."""
 
 from ridelab.analysis._frequency import (
@@ -11,16 +11,36 @@ from ridelab.analysis._frequency import (
     road_patterns,
     wheel_response,
 )
+from ridelab.analysis._margins import (
+    DERIVED_KEYS,
+    BoxResult,
+    Confirmation,
+    Crossing,
+    ParamMargin,
+    StabilityMap,
+    StabilityMargins,
+    stability_map,
+    stability_margins,
+)
 from ridelab.analysis._random_road import random_road_rms
 
 __all__ = [
     "DEFAULT_FREQS",
+    "DERIVED_KEYS",
+    "BoxResult",
+    "Confirmation",
+    "Crossing",
     "FrequencyResponse",
     "LinearLoop",
+    "ParamMargin",
     "RoadPattern",
+    "StabilityMap",
+    "StabilityMargins",
     "frequency_response",
     "linear_loop",
     "random_road_rms",
     "road_patterns",
+    "stability_map",
+    "stability_margins",
     "wheel_response",
 ]
