@@ -12,6 +12,7 @@ from ridelab.config._loader import (
 )
 from ridelab.config._schema import (
     ActuatorParams,
+    ArcRobustParams,
     Config,
     ControllerParams,
     DesignParams,
@@ -27,6 +28,7 @@ from ridelab.config._schema import (
 __all__ = [
     "PRESETS",
     "ActuatorParams",
+    "ArcRobustParams",
     "Config",
     "ControllerParams",
     "DesignParams",

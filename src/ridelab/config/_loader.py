@@ -12,6 +12,7 @@ from typing import Any
 from ridelab._files import read_toml
 from ridelab.config._schema import (
     ActuatorParams,
+    ArcRobustParams,
     Config,
     ControllerParams,
     DesignParams,
@@ -47,6 +48,7 @@ _SECTION_TYPES: dict[str, type] = {
     "lqr": LQRParams,
     "lqg": LQGParams,
     "hinf_of": HinfOFParams,
+    "arc_robust": ArcRobustParams,
 }
 
 PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter")
@@ -114,9 +116,9 @@ def load_config(
     ----------
     name_or_path
         A preset name from :data:`PRESETS` or the path of a TOML file with sections
-        ``[vehicle] [actuator] [controller] [design]`` and, for the classical baselines,
-        ``[skyhook] [groundhook] [hybrid] [lqr] [lqg] [hinf_of]`` (all SI units; a missing section
-        takes its defaults).
+        ``[vehicle] [actuator] [controller] [design]``, for the classical baselines
+        ``[skyhook] [groundhook] [hybrid] [lqr] [lqg] [hinf_of]`` and for ``arc-robust``
+        ``[arc_robust]`` (all SI units; a missing section takes its defaults).
     overrides
         Mapping of dotted keys to values, e.g. ``{"vehicle.M": 1100.0}``. String values are
         parsed as TOML values, so ``{"vehicle.M": "1100"}`` works as from the CLI.

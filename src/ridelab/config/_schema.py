@@ -16,6 +16,7 @@ from ridelab.errors import ConfigError
 
 __all__ = [
     "ActuatorParams",
+    "ArcRobustParams",
     "Config",
     "ControllerParams",
     "DesignParams",
@@ -338,6 +339,50 @@ class HinfOFParams:
 
 
 @dataclass(frozen=True)
+class ArcRobustParams:
+    """Tolerance box and design knobs of ``arc-robust`` (see
+    :mod:`ridelab.controllers._robust`): the loop is certified stable, with damping ratio at
+    least ``zeta_min``, for every plant with Ps, kv = mu/alpha and A within the given
+    relative half-widths of the design values, true theta1 in [controller.theta_min,
+    controller.theta_max] and the estimate anywhere in the same interval."""
+
+    Ps_tol: float = field(default=0.2, metadata=_num("-", "nonneg"))
+    """Relative half-width of the supply pressure Ps (0.2: +-20 %)."""
+    kv_tol: float = field(default=0.1, metadata=_num("-", "nonneg"))
+    """Relative half-width of the valve constant kv = mu/alpha (mu varied at fixed alpha)."""
+    A_tol: float = field(default=0.05, metadata=_num("-", "nonneg"))
+    """Relative half-width of the ram area A."""
+    kappa: float | None = field(default=None, metadata=_num("-", optional=True))
+    """Share of the hydraulic stiffness A^2 T q' the law cancels, in (0, 1]; none: chosen at
+    construction, maximising the smallest damping ratio over the box."""
+    ki: float = field(default=1000.0, metadata=_num("1/s", "nonneg"))
+    """Integral gain on the force-tracking error (Fa = H x - ki int(f - H x) dt); 0: none."""
+    zeta_min: float = field(default=0.05, metadata=_num("-"))
+    """Smallest damping ratio -Re/|lambda| of the linearised loop required at every point."""
+    n_random: float = field(default=16.0, metadata=_num("-", "nonneg"))
+    """Interior points of the box checked besides its vertices (drawn with ``seed``)."""
+    seed: float = field(default=0.0, metadata=_num("-", "nonneg"))
+    """Seed of the interior points."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "arc_robust")
+        for name in ("Ps_tol", "kv_tol", "A_tol"):
+            if getattr(self, name) >= 1.0:
+                raise ConfigError(
+                    f"arc_robust.{name} must be < 1 (a relative half-width), "
+                    f"got {getattr(self, name)!r}"
+                )
+        if self.kappa is not None and self.kappa > 1.0:
+            raise ConfigError(f"arc_robust.kappa must lie in (0, 1] or be none, got {self.kappa!r}")
+        if self.zeta_min >= 1.0:
+            raise ConfigError(f"arc_robust.zeta_min must lie in (0, 1), got {self.zeta_min!r}")
+        for name in ("n_random", "seed"):
+            v = getattr(self, name)
+            if v != int(v):
+                raise ConfigError(f"arc_robust.{name} must be a whole number, got {v!r}")
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole parameter set: vehicle, actuator, controller gains and design options, and
     the parameters of the classical baselines (skyhook, groundhook, hybrid, lqr, lqg)."""
@@ -352,9 +397,10 @@ class Config:
     lqr: LQRParams = field(default_factory=LQRParams)
     lqg: LQGParams = field(default_factory=LQGParams)
     hinf_of: HinfOFParams = field(default_factory=HinfOFParams)
+    arc_robust: ArcRobustParams = field(default_factory=ArcRobustParams)
     name: str = "custom"
 
     SECTIONS = (
         "vehicle", "actuator", "controller", "design",
-        "skyhook", "groundhook", "hybrid", "lqr", "lqg", "hinf_of",
+        "skyhook", "groundhook", "hybrid", "lqr", "lqg", "hinf_of", "arc_robust",
     )  # fmt: skip

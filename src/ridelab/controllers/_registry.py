@@ -23,6 +23,7 @@ from ridelab.controllers._baselines import groundhook, hybrid, lqg, lqr, skyhook
 from ridelab.controllers._hinf_of import hinf_of
 from ridelab.controllers._laws import ARC, Backstepping
 from ridelab.controllers._linear_law import Ideal, Passive
+from ridelab.controllers._robust import arc_robust
 from ridelab.errors import ConfigError
 from ridelab.vehicles import build_vehicle
 
@@ -95,6 +96,9 @@ CONTROLLERS: dict[str, ControllerEntry] = {
         _force_loop(Backstepping), True, "H x tracked by exact-model backstepping (valves)"
     ),
     "arc": ControllerEntry(_force_loop(ARC), True, "H x tracked by adaptive robust control"),
+    "arc-robust": ControllerEntry(
+        arc_robust, True, "ARC certified stable over a box of valve tolerances (Ps, kv, A)"
+    ),
     "skyhook": ControllerEntry(skyhook, False, "active skyhook damper -c_sky zc_i' (ideal force)"),
     "groundhook": ControllerEntry(
         groundhook, False, "active groundhook damper +c_ground y_i' (ideal force)"
