@@ -48,9 +48,10 @@ def test_report_lists_every_decision_and_embeds_figures(written):
     for d in DECISIONS:
         assert d.title in md and d.title in html, d.title
     assert "Where this differs from the paper" in md
-    # every figure plus the frequency-response plot, embedded: readable offline
-    assert html.count("data:image/png;base64,") == len(FIGURES) + 1
-    for name in [*FIGURES, "frequency_response"]:
+    # every figure plus the frequency-response plot and the stability map, embedded:
+    # readable offline
+    assert html.count("data:image/png;base64,") == len(FIGURES) + 2
+    for name in [*FIGURES, "frequency_response", "robustness_map"]:
         assert f"({name}.png)" in md
     assert "ISO 2631-1" in md and "lift-off" in md
 
@@ -151,3 +152,22 @@ def test_baseline_comparison_covers_every_controller_on_both_roads(rep, written)
     md = (written / "report.md").read_text()
     assert "Baselines — every controller" in md and "hinf-of" in md
     assert (written / "baselines.md").read_text().count("\n") == 2 + 2 * len(BASELINES)
+
+
+def test_robustness_section_shows_margins_and_the_small_ram_failure(rep, written):
+    from ridelab.experiments import ROBUST_SYSTEMS
+
+    rob = rep.robustness
+    assert set(rob["margins"]) == set(ROBUST_SYSTEMS)
+    arc, bs = rob["margins"]["arc"], rob["margins"]["backstepping"]
+    # the valve-gain errors bound both; backstepping is the more fragile
+    assert arc.param("actuator.A").lower > 0.9 and bs.param("actuator.A").lower >= (
+        arc.param("actuator.A").lower
+    )
+    assert arc.param("theta1").lower == 0.5 and arc.param("theta1").upper == 1.5
+    for name in ("arc", "backstepping"):  # the A -8 % plant: refused, then flagged
+        row = rob["small_ram"][name]
+        assert row["refused"] and "unstable" in row["refused"]
+        assert row["stable"] is False
+    md = (written / "report.md").read_text()
+    assert "Robustness — stability margins" in md and "The ram 8 % smaller" in md

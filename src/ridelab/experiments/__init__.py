@@ -3,22 +3,28 @@
 from ridelab.experiments._decisions import DECISIONS, Decision
 from ridelab.experiments._sun2013 import (
     BASELINES,
+    ROBUST_PARAMS,
+    ROBUST_SYSTEMS,
     SYSTEMS,
     Reproduction,
     Scenario,
     baseline_comparison,
     reproduce_sun2013,
+    robustness_study,
     seed_summary,
 )
 
 __all__ = [
     "BASELINES",
     "DECISIONS",
+    "ROBUST_PARAMS",
+    "ROBUST_SYSTEMS",
     "SYSTEMS",
     "Decision",
     "Reproduction",
     "Scenario",
     "baseline_comparison",
     "reproduce_sun2013",
+    "robustness_study",
     "seed_summary",
 ]

@@ -21,11 +21,14 @@ from ridelab.vehicles import build_vehicle
 
 __all__ = [
     "BASELINES",
+    "ROBUST_PARAMS",
+    "ROBUST_SYSTEMS",
     "SYSTEMS",
     "Reproduction",
     "Scenario",
     "baseline_comparison",
     "reproduce_sun2013",
+    "robustness_study",
     "seed_summary",
 ]
 
@@ -83,6 +86,7 @@ class Reproduction:
     mismatch: Any
     comfort: Any = None
     baselines: Any = None
+    robustness: Any = None
     timings: dict[str, float] = field(default_factory=dict)
     n_runs: int = 0
 
@@ -148,6 +152,7 @@ def reproduce_sun2013(
         + len(SYSTEMS) * len(scenario.seeds)  # Table I over seeds
         + 2 * len(thetas)  # mismatch study
         + 2 * len(BASELINES)  # baseline comparison on two roads
+        + 1  # robustness margins
     )
     done = 0
 
@@ -229,6 +234,8 @@ def reproduce_sun2013(
                  "(stationary)": iso_road}, t_end=scenario.t_random, design=design, tick=tick,
         use_cache=use_cache,
     )  # fmt: skip
+    robustness = robustness_study(config, design=design, use_cache=use_cache)
+    tick("robustness margins")
     timings["runs_s"] = time.perf_counter() - t1
     return Reproduction(
         config=config,
@@ -242,6 +249,7 @@ def reproduce_sun2013(
         table1_seeds=seeds_table,
         mismatch=pd.DataFrame(rows),
         baselines=baselines,
+        robustness=robustness,
         timings=timings,
         n_runs=done,
     )
@@ -315,6 +323,59 @@ def baseline_comparison(
             if tick is not None:
                 tick(f"{road_name}: {name}")
     return pd.DataFrame(rows)
+
+
+ROBUST_SYSTEMS = ("backstepping", "arc", "arc-robust")
+"""The force loops whose stability margins the reproduction reports."""
+
+ROBUST_PARAMS = ("actuator.Ps", "actuator.A", "actuator.kv", "theta1", "vehicle.M")
+"""Plant parameters of the margins (ratios to nominal; kv at a fixed theta1)."""
+
+SMALL_RAM = 0.92
+"""The ram-area ratio of the failure case: 8 % less area than the force loop believes."""
+
+
+def robustness_study(config: Config, *, design: Any = None, use_cache: bool = True) -> dict:
+    """Stability margins of :data:`ROBUST_SYSTEMS` in :data:`ROBUST_PARAMS` (and over the
+    default tolerance box), the (Ps, A) stability map of ARC, and the small-ram case run as
+    a user would: refused by ``simulate``, then run with ``allow_unstable`` and flagged.
+
+    Returns ``{"margins": {name: StabilityMargins}, "map": StabilityMap, "small_ram":
+    {name: {"refused": message or None, "stable", "limits_exceeded", "peak_travel_ratio"}}}``.
+    """
+    from ridelab.analysis import stability_margins
+
+    g, th1 = config.controller, config.actuator.alpha
+    box = {"actuator.Ps": (0.8, 1.2), "actuator.kv": (0.9, 1.1), "actuator.A": (0.95, 1.05),
+           "theta1": (g.theta_min / th1, g.theta_max / th1)}  # fmt: skip
+    margins, small = {}, {}
+    for name in ROBUST_SYSTEMS:
+        try:
+            ctrl = make_controller(name, config, design=design, use_cache=use_cache)
+            margins[name] = stability_margins(config, ctrl, ROBUST_PARAMS, box=box)
+        except RidelabError as exc:
+            margins[name] = f"failed: {exc}"
+            continue
+        plant = {"actuator.A": config.actuator.A * SMALL_RAM}
+        row: dict[str, Any] = {"refused": None}
+        try:
+            simulate(config, ctrl, "bump", t_end=3.0, plant=plant)
+        except SimulationError as exc:
+            row["refused"] = str(exc)
+        try:
+            res = simulate(config, ctrl, "bump", t_end=3.0, plant=plant, allow_unstable=True)
+            sim = res.metrics["sim"]
+            row["stable"] = sim["stable"]
+            row["peak_travel_ratio"] = sim["limits"]["travel"]["worst_ratio"]
+            row["limits_exceeded"] = [k for k, v in sim["limits"].items() if v["exceeded"]]
+        except SimulationError as exc:  # diverged even when allowed: that is the result
+            row.update(stable=False, diverged=str(exc), limits_exceeded=[])
+        small[name] = row
+    ratios = np.linspace(0.7, 1.3, 25)
+    arc = margins.get("arc")
+    smap = None if isinstance(arc, str) or arc is None else arc.stability_map(
+        "actuator.Ps", "actuator.A", ratios, ratios)  # fmt: skip
+    return {"margins": margins, "map": smap, "small_ram": small}
 
 
 def seed_summary(table1_seeds, keys: Sequence[str] = TABLE_KEYS):

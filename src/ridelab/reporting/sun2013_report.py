@@ -33,6 +33,8 @@ OUTPUT_FILES = (
     "comfort.csv",
     "baselines.csv",
     "baselines.md",
+    "robustness.csv",
+    "robustness_map.png",
     "frequency_response.png",
     "frequency_response.csv",
     *(f"{name}.{ext}" for name in FIGURES for ext in ("png", "pdf")),
@@ -65,6 +67,57 @@ _BASELINE_COLS = (
     ("a_w_cg", "a_w CG (m/s²)"),
     ("max_tyre_load_rms_ratio", "tyre load RMS / static"),
 )
+
+
+def robustness_rows(robustness) -> tuple[list[str], list[list[str]]]:
+    """Stability intervals (ratio to nominal) per force loop and parameter, and the box."""
+    from ridelab.experiments import ROBUST_PARAMS
+
+    header = ["system", *ROBUST_PARAMS, "worst point of the box (max Re eig, 1/s)"]
+    rows = []
+    for name, m in robustness["margins"].items():
+        if isinstance(m, str):
+            rows.append([name, *["—"] * len(ROBUST_PARAMS), m])
+            continue
+        cells = [name]
+        for key in ROBUST_PARAMS:
+            p = m.param(key)
+            cells.append(f"[{p.lower:.4g}, {p.upper:.4g}]")
+        box = m.box
+        verdict = "—" if box is None else "stable" if box.stable else "UNSTABLE"
+        cells.append(verdict if box is None else f"{verdict} ({box.worst_max_real:+.3g})")
+        rows.append(cells)
+    return header, rows
+
+
+def _robustness_blocks(rep, figures) -> list[tuple]:
+    rob = rep.robustness
+    b: list[tuple] = [("h2", "Robustness — stability margins of the force loops")]
+    b.append(("p", (
+        "The interval of each plant parameter (as a ratio to the value the controller "
+        "believes) over which the linearised closed loop stays stable for every θ̂ in the "
+        "adaptation bounds (bisection to 1e-4; `ridelab robustness` for any controller); the "
+        "box is Ps ±20 %, kv ±10 %, A ±5 %. The paper's loops cancel the hydraulic stiffness "
+        "with the design's valve, so a small valve-gain error (Ps, kv, A) destabilises them; "
+        "θ1 and M do not. `arc-robust` is the variant of docs/decisions.md."
+    )))  # fmt: skip
+    b.append(("table", *robustness_rows(rob)))
+    rows = []
+    for name, r in rob["small_ram"].items():
+        refused = "refused (unstable)" if r.get("refused") else "runs"
+        run = ("diverged" if r.get("diverged") else
+               f"stable={r.get('stable')}, travel {_fmt(r.get('peak_travel_ratio'), 3)} x y_max, "
+               f"limits: {', '.join(r.get('limits_exceeded') or []) or 'none'}")  # fmt: skip
+        rows.append([name, refused, run])
+    b.append(("h3", "The ram 8 % smaller than believed"))
+    b.append(("p", "Run as a user would: `simulate` refuses an unstable loop; with "
+              "`allow_unstable` the run is flagged, never a result."))  # fmt: skip
+    b.append(("table", ["system", "simulate", "run with allow_unstable"], rows))
+    if "robustness_map" in figures:
+        b.append(("img", figures["robustness_map"][0],
+                  "ARC: max Re eig over supply pressure and ram area (ratios to the design's); "
+                  "black line: the stable boundary."))  # fmt: skip
+    return b
 
 
 def baseline_rows(table) -> tuple[list[str], list[list[str]]]:
@@ -287,6 +340,8 @@ def _blocks(rep, figures: dict[str, list[Path]], extras: list[tuple]) -> list[tu
     b.append(("p", "Is the ranking robust to the road realisation? Mean ± standard deviation over "
               f"{len(sc.seeds)} seeds, and how often each system was best."))  # fmt: skip
     b.append(("table", *_seed_rows(rep)))
+    if rep.robustness is not None:
+        b += _robustness_blocks(rep, figures)
     if rep.baselines is not None:
         b.append(("h2", "Baselines — every controller on the Table I road and a stationary road"))
         b.append(("p", _BASELINES_TEXT))
@@ -408,6 +463,18 @@ def write_reproduction(
     figures = draw_all(rep, out)
     for paths in figures.values():
         written += paths
+    if rep.robustness is not None:
+        from ridelab.reporting.robustness import plot_stability_map
+
+        rob_path = out / "robustness_map.png"
+        arc = rep.robustness["margins"].get("arc")
+        plot_stability_map(arc, rep.robustness["map"], rob_path,
+                           message="no map: the ARC margins failed")  # fmt: skip
+        figures = {**figures, "robustness_map": [rob_path]}
+        written.append(rob_path)
+        header, rows = robustness_rows(rep.robustness)
+        csv = "\n".join(",".join(f'"{c}"' for c in r) for r in [header, *rows]) + "\n"
+        written.append(atomic_write_text(out / "robustness.csv", csv))
     comfort_blocks, comfort = _comfort_blocks(rep, out)
     written.append(atomic_write_text(out / "comfort.csv", comfort.to_csv()))
     written += [out / "frequency_response.png", out / "frequency_response.csv"]
