@@ -1,8 +1,15 @@
 """The ``ridelab`` command line: the only module that parses arguments, prints, or decides
 exit codes. Each subcommand is a thin call into the Python API.
 
-Exit codes: 0 success, 2 bad input or a user-caused failure (one line on stderr, no
-traceback), 1 an internal error (a bug: the traceback is shown).
+Exit codes: 0 success; 2 bad input or a user-caused failure (one line on stderr, no
+traceback), including an output directory that cannot be written (read-only, a full disk,
+a name too long, another ridelab writing into it) and a study in which every run failed;
+130 interrupted (Ctrl-C), 143 terminated (SIGTERM): one line, the workers stopped, nothing
+half-written; 1 an internal error (a bug: the traceback is shown). Warnings are one line
+each, ``ridelab: warning: ...``, printed when the command ends (not before an error line).
+
+Every command that writes (``--out DIR``) claims DIR first, before computing anything: the
+path is checked and DIR locked, so a second writer into the same DIR fails at once.
 """
 
 from __future__ import annotations
@@ -10,7 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 from ridelab import __version__
@@ -19,6 +28,17 @@ from ridelab.errors import RidelabError
 __all__ = ["main"]
 
 _ROAD_NAMES = ("bump", "random", "file")
+
+_EXIT_CODES = (
+    "exit status: 0 success; 2 bad input, an output that cannot be written, or (sweep) a "
+    "study in which every run failed, with one line on stderr; 130 interrupted; 143 "
+    "terminated (SIGTERM); 1 an internal error (a bug)"
+)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that it unwinds like Ctrl-C (workers stopped,
+    temporary files removed)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -74,13 +94,36 @@ def _number(text: str) -> float:
     return v
 
 
+def _out_dir(text: str) -> str:
+    """An ``--out`` value: refused when empty (it would silently write nothing, or into
+    the current directory)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            "expected a directory path, got an empty string (use '.' for the current directory)"
+        )
+    return text
+
+
+@contextmanager
+def _claim_out(out: str | None) -> Iterator[Path | None]:
+    """Check and lock the output directory before anything is computed (see
+    :func:`ridelab._files.output_lock`); a no-op without ``--out``."""
+    if out is None:
+        yield None
+        return
+    from ridelab._files import output_lock
+
+    with output_lock(out) as path:
+        yield path
+
+
 def _overrides(items: Sequence[str]) -> dict[str, Any]:
     from ridelab.config import parse_override
 
     return dict(parse_override(item) for item in items)
 
 
-def _load(args: argparse.Namespace):
+def _load(args: argparse.Namespace) -> tuple[Any, Any]:
     """(design config, plant config) from --config, --set, --force-limit, --plant-set."""
     from ridelab.config import apply_overrides, load_config
 
@@ -93,7 +136,7 @@ def _load(args: argparse.Namespace):
     return config, plant
 
 
-def _road(args: argparse.Namespace, vehicle, t_end: float, dt: float):
+def _road(args: argparse.Namespace, vehicle: Any, t_end: float, dt: float) -> Any:
     from ridelab.roads import road_from_options
 
     return road_from_options(
@@ -103,19 +146,35 @@ def _road(args: argparse.Namespace, vehicle, t_end: float, dt: float):
 
 
 # -- subcommands ------------------------------------------------------------------------
+def _check_run_size(args: argparse.Namespace, vehicle: Any) -> None:
+    """The grid and the memory of the run, before its road is built (a long random road
+    alone can fill the memory): the same checks and messages as ``simulate``."""
+    from ridelab.simulation._api import _check_positive, _grid, check_run_memory
+
+    t_end = _check_positive("t_end", args.t_end, "s")
+    output_dt = _check_positive("output_dt", args.output_dt, "s")
+    dt = None if args.dt is None else _check_positive("dt", args.dt, "s")
+    n_out, sub, _ = _grid(t_end, output_dt, dt)
+    nodes = (n_out - 1) * sub * 2 if args.road in ("random", "file") else 0
+    check_run_memory(n_out, sub, vehicle, t_end=t_end, output_dt=output_dt, road_nodes=nodes)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from ridelab.reporting import write_run
     from ridelab.simulation import simulate
     from ridelab.vehicles import build_vehicle
 
     config, plant = _load(args)
-    road = _road(args, build_vehicle(plant), args.t_end, args.dt or args.output_dt)
-    result = simulate(
-        config, args.controller, road, t_end=args.t_end, output_dt=args.output_dt, dt=args.dt,
-        method=args.method, plant=plant, use_cache=not args.no_cache, seed=args.seed,
-        allow_unstable=args.allow_unstable,
-    )  # fmt: skip
-    written = write_run(result, args.out) if args.out else []
+    with _claim_out(args.out):
+        vehicle = build_vehicle(plant)
+        _check_run_size(args, vehicle)
+        road = _road(args, vehicle, args.t_end, args.dt or args.output_dt)
+        result = simulate(
+            config, args.controller, road, t_end=args.t_end, output_dt=args.output_dt,
+            dt=args.dt, method=args.method, plant=plant, use_cache=not args.no_cache,
+            seed=args.seed, allow_unstable=args.allow_unstable,
+        )  # fmt: skip
+        written = write_run(result, args.out) if args.out is not None else []
     _warn_validity(result.metrics["sim"])
     if args.json:
         print(json.dumps(result.metrics, indent=2))
@@ -131,7 +190,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warn_validity(sim: dict) -> None:
+def _warn_validity(sim: dict[str, Any]) -> None:
     """One warning line on stderr for an unstable loop and for every limit exceeded."""
     if sim.get("stable") is False:
         start = sim["stability"]["start"]
@@ -198,19 +257,29 @@ def _cmd_road(args: argparse.Namespace) -> int:
     from ridelab.vehicles import build_vehicle
 
     config, _ = _load(args)
-    road = _road(args, build_vehicle(config), args.t_end, args.output_dt)
-    for path in write_road(road, args.out, t_end=args.t_end, dt=args.output_dt):
+    with _claim_out(args.out):
+        road = _road(args, build_vehicle(config), args.t_end, args.output_dt)
+        written = write_road(road, args.out, t_end=args.t_end, dt=args.output_dt)
+    for path in written:
         print(f"wrote {path}")
     return 0
 
 
-def _progress_bar(desc: str):
-    """A tqdm bar on stderr driven by ``callback(done, total, label)``; (callback, close)."""
+@contextmanager
+def _progress_bar(desc: str) -> Iterator[Callable[..., None]]:
+    """A tqdm bar on stderr driven by ``callback(done, total, label)``, shown only when
+    stderr is a terminal (a log or a pipe gets no bar lines); on an error the bar is
+    cleared, so the error is the only line left."""
     from tqdm import tqdm
 
-    bar = tqdm(total=0, desc=desc, unit="run", file=sys.stderr, leave=True, dynamic_ncols=True)
+    bar = tqdm(
+        total=0, desc=desc, unit="run", file=sys.stderr, leave=True, dynamic_ncols=True,
+        disable=not _is_terminal(sys.stderr),
+    )  # fmt: skip
 
     def callback(done: int, total: int, label: str = "") -> None:
+        if bar.disable:
+            return
         if bar.total != total:
             bar.total = total
         bar.n = done
@@ -218,7 +287,20 @@ def _progress_bar(desc: str):
             bar.set_postfix_str(label, refresh=False)
         bar.refresh()
 
-    return callback, bar.close
+    try:
+        yield callback
+    except BaseException:
+        bar.leave = False  # close() then clears the line
+        bar.close()
+        raise
+    bar.close()
+
+
+def _is_terminal(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -234,12 +316,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if args.quick
         else Scenario()
     )
-    callback, close = _progress_bar("reproduce")
-    try:
-        rep = reproduce_sun2013(config, scenario, progress=callback, use_cache=not args.no_cache)
-    finally:
-        close()
-    written = write_reproduction(rep, args.out)
+    with _claim_out(args.out):  # checked and locked before the ~40 runs
+        with _progress_bar("reproduce") as callback:
+            rep = reproduce_sun2013(
+                config, scenario, progress=callback, use_cache=not args.no_cache
+            )
+        written = write_reproduction(rep, args.out)
     print(f"wrote {len(written)} files to {args.out} in {time.perf_counter() - t0:.1f} s")
     print(f"report: {args.out}/report.md (and report.html)")
     return 0
@@ -248,20 +330,22 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
+    from ridelab.errors import StudyError
     from ridelab.reporting.study_summary import sweep
     from ridelab.studies import load_study
+    from ridelab.studies._runner import all_failed
 
     t0 = time.perf_counter()
     study = load_study(args.study)  # validated up front: a bad file fails before any run
-    callback, close = _progress_bar(f"sweep {study.name}")
-    try:
+    with _claim_out(args.out), _progress_bar(f"sweep {study.name}") as callback:
         table = sweep(
             study, out=args.out, workers=args.workers, scheduler=args.scheduler,
             address=args.address, resume=args.resume,
             progress=lambda done, total: callback(done, total),
         )  # fmt: skip
-    finally:
-        close()
+    problem = all_failed(table)
+    if problem is not None:
+        raise StudyError(f"{problem}; the table is in {args.out}/results.csv")
     failed = int((table["status"] != "ok").sum()) if "status" in table else 0
     print(
         f"{len(table)} runs ({failed} failed) in {time.perf_counter() - t0:.1f} s; "
@@ -274,7 +358,9 @@ def _cmd_freq(args: argparse.Namespace) -> int:
     from ridelab.reporting.frequency_plot import write_frequency_report
 
     config, _ = _load(args)
-    for path in write_frequency_report(config, args.out, controllers=tuple(args.controllers)):
+    with _claim_out(args.out):  # checked and locked before the responses are computed
+        written = write_frequency_report(config, args.out, controllers=tuple(args.controllers))
+    for path in written:
         print(f"wrote {path}")
     return 0
 
@@ -315,16 +401,20 @@ def _map_keys(text: str) -> tuple[str, str]:
 
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
-    import re
-    from pathlib import Path
-
-    from ridelab.analysis import stability_margins
-    from ridelab.reporting.robustness import write_robustness
-
     config, plant = _load(args)
     box = dict(args.box) if args.box else None
     if len(box or {}) != len(args.box or []):
         raise RidelabError("a key is repeated in --box")
+    with _claim_out(args.out):
+        return _robustness(args, config, plant, box)
+
+
+def _robustness(args: argparse.Namespace, config: Any, plant: Any, box: Any) -> int:
+    import re
+
+    from ridelab.analysis import stability_margins
+    from ridelab.reporting.robustness import write_robustness
+
     results = [
         stability_margins(
             config,
@@ -364,6 +454,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ridelab",
         description="Model, design and evaluate active vehicle suspensions "
         "(Sun, Gao & Yao 2013: full car, electrohydraulic actuators, H-infinity + ARC).",
+        epilog=_EXIT_CODES,
     )
     parser.add_argument("--version", action="version", version=f"ridelab {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -380,7 +471,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output-dt", type=_number, default=1e-3, help="output grid (s)")
     p.add_argument("--dt", type=_number, default=None, help="integration step (s)")
     p.add_argument("--method", default="fast", choices=("fast", "scipy"))
-    p.add_argument("--out", metavar="DIR", help="write timeseries.csv and metrics.json here")
+    p.add_argument(
+        "--out", metavar="DIR", type=_out_dir,
+        help="write timeseries.csv, metrics.json and manifest.json here",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     p.add_argument(
         "--allow-unstable", action="store_true",
@@ -396,7 +490,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "reproduce", help="run the paper's experiments: Figs. 3-5, Table I, extensions, report"
     )
-    p.add_argument("--out", metavar="DIR", default="results", help="output folder (results)")
+    p.add_argument(
+        "--out", metavar="DIR", default="results", type=_out_dir, help="output folder (results)"
+    )
     p.add_argument("--quick", action="store_true", help="a shortened scenario (seconds)")
     _add_config_options(p)
     p.set_defaults(func=_cmd_reproduce)
@@ -412,9 +508,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_options(p)
     p.set_defaults(func=_cmd_design)
 
-    p = sub.add_parser("sweep", help="run a study: parameter sweep or Monte Carlo (TOML file)")
+    p = sub.add_parser(
+        "sweep",
+        help="run a study: parameter sweep or Monte Carlo (TOML file)",
+        description="Run a study. Failed runs are rows of the table (status 'failed', the "
+        "reason in 'error'); if every run failed, the table is still written and the exit "
+        "status is 2. Ctrl-C or SIGTERM stops the workers; what is stored stays, for --resume.",
+    )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/)")
-    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument("--out", metavar="DIR", required=True, type=_out_dir, help="output directory")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     p.add_argument("--scheduler", choices=("embedded", "dask"), default="embedded")
     p.add_argument("--address", metavar="tcp://HOST:PORT", help="a running Dask scheduler")
@@ -426,7 +528,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--controllers", nargs="+", default=["passive", "ideal", "arc"], metavar="NAME",
         help="controllers to compare (default: passive ideal arc)",
     )  # fmt: skip
-    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument("--out", metavar="DIR", required=True, type=_out_dir, help="output directory")
     _add_config_options(p)
     p.set_defaults(func=_cmd_freq)
 
@@ -470,7 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="simulate the bump just inside and just outside every boundary found",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument("--out", metavar="DIR", required=True, type=_out_dir, help="output directory")
     _add_config_options(p, plant=True)
     p.set_defaults(func=_cmd_robustness)
 
@@ -478,24 +580,74 @@ def build_parser() -> argparse.ArgumentParser:
     _add_road_options(p, "random")
     p.add_argument("--t-end", type=_number, default=100.0, help="length (s)")
     p.add_argument("--output-dt", type=_number, default=1e-3, help="sample time (s)")
-    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    p.add_argument("--out", metavar="DIR", required=True, type=_out_dir, help="output directory")
     _add_config_options(p)
     p.set_defaults(func=_cmd_road)
     return parser
 
 
+class _Warnings:
+    """Collects the warnings of a command, one line each, printed when it ends: after its
+    output on success, before the line of an interruption, and not at all before an error
+    (whose one line then stands alone; the warning was about input the error refuses)."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def show(
+        self,
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: Any = None,
+        line: str | None = None,
+    ) -> None:
+        text = "ridelab: warning: " + " ".join(str(message).split())
+        if text not in self.lines:
+            self.lines.append(text)
+
+    def flush(self) -> None:
+        for text in self.lines:
+            print(text, file=sys.stderr)
+        self.lines.clear()
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ridelab`` console script; returns the exit code."""
+    import signal
+    import threading
+    import warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
+    pending = _Warnings()
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = pending.show
+            code = int(args.func(args))
+        pending.flush()
+        return code
     except RidelabError as exc:
-        print(f"ridelab: error: {exc}", file=sys.stderr)
+        print(f"ridelab: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    except _Terminated:
+        pending.flush()
+        print("ridelab: terminated (SIGTERM); nothing half-written is left", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
+        pending.flush()
         print("ridelab: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

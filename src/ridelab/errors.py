@@ -5,6 +5,7 @@ from __future__ import annotations
 __all__ = [
     "ConfigError",
     "DesignError",
+    "OutputError",
     "RidelabError",
     "RoadError",
     "SimulationError",
@@ -34,3 +35,12 @@ class SimulationError(RidelabError):
 
 class StudyError(RidelabError, ValueError):
     """A study (sweep / Monte Carlo) file is invalid."""
+
+
+class OutputError(RidelabError, OSError):
+    """An output file or directory cannot be written: permissions, a full disk, a name too
+    long, a path that is not a directory, or another ridelab process writing into it.
+
+    Also an :class:`OSError`, so code that tolerates failed writes (the design cache) keeps
+    doing so.
+    """

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
+import warnings
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -27,10 +29,13 @@ from ridelab.config._schema import (
 from ridelab.errors import ConfigError
 
 __all__ = [
+    "IMPLAUSIBLE_FACTOR",
+    "PLAUSIBILITY_KEYS",
     "PRESETS",
     "apply_overrides",
     "config_from_dict",
     "config_to_dict",
+    "implausible_parameters",
     "load_config",
     "parse_override",
     "parse_value",
@@ -53,6 +58,51 @@ _SECTION_TYPES: dict[str, type] = {
 
 PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter")
 """Names of the presets shipped inside the package (``ridelab/config/presets/NAME.toml``)."""
+
+
+IMPLAUSIBLE_FACTOR = 1e3
+"""A physical parameter more than this factor above or below a car's value (the ``sun2013``
+preset's) is physically implausible: loading such a configuration warns (it still runs)."""
+
+PLAUSIBILITY_KEYS = (
+    "vehicle.M", "vehicle.Ix", "vehicle.Iy", "vehicle.m_u", "vehicle.k_s", "vehicle.k_t",
+    "vehicle.a", "vehicle.b", "vehicle.c", "vehicle.d", "vehicle.y_max", "vehicle.V",
+    "actuator.A", "actuator.Ps",
+)  # fmt: skip
+"""The keys checked against :data:`IMPLAUSIBLE_FACTOR` (damping, the hydraulic constants and
+the controller's gains vary legitimately over many decades, and are not)."""
+
+
+def implausible_parameters(config: Config, factor: float = IMPLAUSIBLE_FACTOR) -> list[str]:
+    """One phrase per :data:`PLAUSIBILITY_KEYS` value more than ``factor`` away from a car's
+    (the ``sun2013`` value; per-corner keys entry by entry), e.g. ``"vehicle.M = 1e-300 kg
+    (sun2013: 1200 kg)"``; empty for a plausible car."""
+    out = []
+    for dotted in PLAUSIBILITY_KEYS:
+        section, _, key = dotted.partition(".")
+        obj = getattr(config, section)
+        f = next(f for f in dataclasses.fields(obj) if f.name == key)
+        value, default = getattr(obj, key), f.default
+        values = value if isinstance(value, tuple) else (value,)
+        defaults = default if isinstance(default, tuple) else (default,)
+        ref = math.exp(sum(math.log(d) for d in defaults) / len(defaults))
+        unit = f.metadata.get("unit", "")
+        for v in values:
+            if isinstance(v, float) and v > 0 and not (ref / factor <= v <= ref * factor):
+                out.append(f"{dotted} = {v:g} {unit} (sun2013: {ref:.4g} {unit})")
+                break
+    return out
+
+
+def _warn_implausible(config: Config) -> None:
+    found = implausible_parameters(config)
+    if found:
+        warnings.warn(
+            f"physically implausible parameter(s), more than {IMPLAUSIBLE_FACTOR:g} times away "
+            f"from a car's: {'; '.join(found)}; check the units",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 def _known_keys(section: str) -> list[str]:
@@ -88,7 +138,9 @@ def config_from_dict(data: Mapping[str, Any], name: str = "custom") -> Config:
             parts[section] = cls(**kwargs)
         except TypeError as exc:  # pragma: no cover - guarded by the key check above
             raise ConfigError(f"[{section}]: {exc}") from None
-    return Config(**parts, name=str(data.get("name", name)))
+    config = Config(**parts, name=str(data.get("name", name)))
+    _warn_implausible(config)
+    return config
 
 
 def config_to_dict(config: Config) -> dict[str, dict[str, Any]]:
@@ -133,7 +185,7 @@ def load_config(
     if key in PRESETS:
         text = resources.files("ridelab.config").joinpath(f"presets/{key}.toml").read_text("utf-8")
         data, name = tomllib.loads(text), key
-    elif key.endswith(".toml") or Path(key).exists():
+    elif key.endswith(".toml") or _exists(key):
         data, name = read_toml(key, "configuration file", ConfigError), Path(key).stem
     else:
         raise ConfigError(
@@ -141,6 +193,13 @@ def load_config(
         )
     config = config_from_dict(data, name=data.get("name", name))
     return apply_overrides(config, overrides or {})
+
+
+def _exists(path: str) -> bool:
+    try:
+        return Path(path).exists()
+    except OSError:  # a name too long: no such file (read_toml then says why)
+        return True
 
 
 def parse_value(text: str) -> Any:

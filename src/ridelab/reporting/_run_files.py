@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ridelab._files import atomic_write_json, atomic_write_text, prepare_out_dir
+from ridelab._files import atomic_write_many, config_hash
 
-__all__ = ["timeseries_csv", "write_run"]
+__all__ = ["RUN_FILES", "run_hash", "timeseries_csv", "write_run"]
+
+RUN_FILES = ("timeseries.csv", "metrics.json")
+"""The files of one run (plus ``manifest.json``, naming them with :func:`run_hash`)."""
+
+_RUN_FACTS = ("controller", "road", "design_config", "method", "dt", "output_dt", "seed")
 
 
 def timeseries_csv(result: Any) -> str:
@@ -24,15 +30,38 @@ def timeseries_csv(result: Any) -> str:
     return buf.getvalue()
 
 
+def run_hash(result: Any) -> str:
+    """Hash of what a run was made from: the plant configuration, the controller, the road
+    and the grid (not its wall time); ``manifest.json`` records it for both files."""
+    from ridelab.config import Config, config_to_dict
+
+    info = getattr(result, "info", {}) or {}
+    cfg = getattr(result, "config", None)
+    data = {
+        "plant": config_to_dict(cfg) if isinstance(cfg, Config) else repr(cfg),
+        **{key: info.get(key) for key in _RUN_FACTS},
+        "n_rows": len(result.t),
+    }
+    return config_hash(data)
+
+
 def write_run(result: Any, out_dir: str | Path) -> list[Path]:
     """Write ``timeseries.csv`` and ``metrics.json`` of a run into ``out_dir``.
 
-    Everything is computed before anything is written, and each file is written atomically.
+    Everything is computed before anything is written; both files are written to temporary
+    files and renamed together, with ``manifest.json`` naming them last, so they appear
+    together or not at all (a full disk at ``metrics.json`` leaves neither). The directory is
+    locked while it is written: a concurrent writer fails with an OutputError.
     """
     csv_text = timeseries_csv(result)
     metrics = result.metrics
-    out = prepare_out_dir(out_dir)
-    return [
-        atomic_write_text(out / "timeseries.csv", csv_text),
-        atomic_write_json(out / "metrics.json", metrics),
-    ]
+    metrics_text = json.dumps(metrics, indent=2, allow_nan=True) + "\n"
+    return atomic_write_many(
+        out_dir,
+        [
+            ("timeseries.csv", lambda p: p.write_text(csv_text, encoding="utf-8")),
+            ("metrics.json", lambda p: p.write_text(metrics_text, encoding="utf-8")),
+        ],
+        writer="ridelab simulate",
+        config_hash=run_hash(result),
+    )

@@ -11,15 +11,18 @@ import base64
 import html
 import platform
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ridelab import __version__
-from ridelab._files import atomic_write_text, prepare_out_dir
+from ridelab._files import atomic_write_text
 from ridelab.config import config_to_dict
-from ridelab.experiments import DECISIONS, seed_summary
+from ridelab.experiments import DECISIONS, Reproduction, seed_summary
 from ridelab.reporting.sun2013_figures import FIGURES, draw_all
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["OUTPUT_FILES", "write_reproduction"]
 
@@ -69,7 +72,7 @@ _BASELINE_COLS = (
 )
 
 
-def robustness_rows(robustness) -> tuple[list[str], list[list[str]]]:
+def robustness_rows(robustness: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     """Stability intervals (ratio to nominal) per force loop and parameter, and the box."""
     from ridelab.experiments import ROBUST_PARAMS
 
@@ -90,7 +93,7 @@ def robustness_rows(robustness) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
-def _robustness_blocks(rep, figures) -> list[tuple]:
+def _robustness_blocks(rep: Reproduction, figures: dict[str, list[Path]]) -> list[tuple]:
     rob = rep.robustness
     b: list[tuple] = [("h2", "Robustness — stability margins of the force loops")]
     b.append(("p", (
@@ -120,7 +123,7 @@ def _robustness_blocks(rep, figures) -> list[tuple]:
     return b
 
 
-def baseline_rows(table) -> tuple[list[str], list[list[str]]]:
+def baseline_rows(table: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
     """The baseline comparison as header + rows (values with the change vs passive)."""
     header = ["road", "system", *(label for _, label in _BASELINE_COLS),
               "travel / y_max", "peak force (N)", "valid"]  # fmt: skip
@@ -151,7 +154,7 @@ def _fmt(v: Any, digits: int = 4) -> str:
     return str(v)
 
 
-def table1_rows(table) -> tuple[list[str], list[list[str]]]:
+def table1_rows(table: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
     """Table I as header + rows: RMS per system and, for the active ones, % vs passive."""
     header = ["RMS", *table["system"].tolist()]
     rows = []
@@ -167,7 +170,7 @@ def table1_rows(table) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
-def _seed_rows(rep) -> tuple[list[str], list[list[str]]]:
+def _seed_rows(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
     mean, std = seed_summary(rep.table1_seeds)
     header = ["RMS (mean ± std over seeds)", *mean.index.tolist()]
     rows = []
@@ -187,7 +190,7 @@ def _seed_rows(rep) -> tuple[list[str], list[list[str]]]:
     return header, [*rows, ["**best in how many seeds**", ""], *ranking]
 
 
-def _comfort_blocks(rep, out: Path) -> tuple[list[tuple], Any]:
+def _comfort_blocks(rep: Reproduction, out: Path) -> tuple[list[tuple], Any]:
     """Comfort (ISO 2631-1), road holding and effort on the Table I runs, the frequency
     responses, and the findings they support, computed here rather than asserted."""
     from ridelab.analysis import frequency_response
@@ -243,7 +246,7 @@ def _comfort_blocks(rep, out: Path) -> tuple[list[tuple], Any]:
     return blocks, table
 
 
-def _decision_effects(rep) -> dict[str, str]:
+def _decision_effects(rep: Reproduction) -> dict[str, str]:
     """What each decision changes, measured on this run where it can be."""
     from ridelab.roads import PAPER_G0, classify_G0
 
@@ -292,7 +295,7 @@ def _decision_effects(rep) -> dict[str, str]:
     }
 
 
-def _blocks(rep, figures: dict[str, list[Path]], extras: list[tuple]) -> list[tuple]:
+def _blocks(rep: Reproduction, figures: dict[str, list[Path]], extras: list[tuple]) -> list[tuple]:
     d, c, sc = rep.design, rep.config, rep.scenario
     effects = _decision_effects(rep)
     b: list[tuple] = [("h1", "Reproduction of Sun, Gao & Yao (2013)")]
@@ -434,9 +437,16 @@ def _render_html(blocks: list[tuple]) -> str:
 
 
 def write_reproduction(
-    rep: Any, out_dir: str | Path, *, extras: list[tuple] | None = None
+    rep: Any, out_dir: str | Path, *, extras: list[tuple[Any, ...]] | None = None
 ) -> list[Path]:
     """Write tables, figures, ``report.md`` and ``report.html`` of a reproduction.
+
+    Everything is written into a fresh staging folder inside ``out_dir`` and moved into
+    place only when all of it is written, with ``manifest.json`` naming every file and the
+    hash of the configuration and scenario (files of an earlier reproduction that this one
+    does not write are removed). ``out_dir`` is locked meanwhile: a concurrent writer fails
+    with an OutputError, so two reproductions never mix; a failure (a full disk) leaves
+    ``out_dir`` as it was.
 
     Parameters
     ----------
@@ -448,8 +458,31 @@ def write_reproduction(
     -------
     The paths written.
     """
-    out = prepare_out_dir(out_dir)
-    written = []
+    from ridelab._files import staged_output
+
+    with staged_output(
+        out_dir, writer="ridelab reproduce", config_hash=reproduction_hash(rep)
+    ) as stage:
+        written = _write_reproduction_files(rep, stage.dir, extras)
+    return [stage.final(p) for p in written]
+
+
+def reproduction_hash(rep: Any) -> str:
+    """Hash of what a reproduction was made from: its configuration and scenario."""
+    import dataclasses
+
+    from ridelab._files import config_hash
+
+    scenario = rep.scenario
+    if dataclasses.is_dataclass(scenario) and not isinstance(scenario, type):
+        scenario = dataclasses.asdict(scenario)
+    return config_hash({"config": config_to_dict(rep.config), "scenario": scenario})
+
+
+def _write_reproduction_files(
+    rep: Any, out: Path, extras: list[tuple[Any, ...]] | None
+) -> list[Path]:
+    written: list[Path] = []
     table_text = _md_table(*table1_rows(rep.table1))
     for name, df in (("table1", rep.table1), ("table1_seeds", rep.table1_seeds),
                      ("theta1_mismatch", rep.mismatch)):  # fmt: skip

@@ -12,26 +12,43 @@ Two layouts, told apart by the name of the first column of the header row:
   this kind.
 
 Units in a header such as ``x [m]`` or ``t (s)`` are ignored; values must be in m and s.
-Lines that are empty or start with ``#`` are skipped. The file is validated (a header,
+The file must be UTF-8 text (a UTF-8 byte-order mark is accepted); any other encoding, or a
+binary file, is refused naming the first offending byte. Lines that are empty or start with
+``#`` are skipped. The file is validated (a header,
 numbers only, finite, strictly increasing first column, long enough for the run) and then
 resampled by linear interpolation onto the road's grid of step ``dt``; it is not low-pass
 filtered, so waves shorter than ``2 V dt`` in a finely sampled file alias: use a smaller
 ``dt`` or filter the file first.
+
+Physically absurd profiles are run, but warned about (``UserWarning``): an elevation of more
+than :data:`MAX_PLAUSIBLE_ELEVATION` (10 km, above any road on Earth: wrong units?) or a
+slope between consecutive samples steeper than :data:`MAX_PLAUSIBLE_SLOPE` (1, i.e. 45
+degrees; for a time-based file the slope at the car's speed V).
 """
 
 from __future__ import annotations
 
 import math
 import re
+import warnings
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from ridelab._files import read_text
 from ridelab.errors import RoadError
+from ridelab.roads._random import grid_breakpoints
 from ridelab.roads._sampled import SampledRoad, check_grid
 from ridelab.vehicles import Vehicle
 
-__all__ = ["FileRoad", "read_profile_csv"]
+__all__ = ["MAX_PLAUSIBLE_ELEVATION", "MAX_PLAUSIBLE_SLOPE", "FileRoad", "read_profile_csv"]
+
+MAX_PLAUSIBLE_ELEVATION = 1e4
+"""Largest |elevation| (m) of a road file that is not warned about (10 km)."""
+
+MAX_PLAUSIBLE_SLOPE = 1.0
+"""Steepest |slope| (rise over run, -) between two samples of a road file not warned about."""
 
 _DISTANCE_NAMES = ("x", "distance", "s")
 _TIME_NAMES = ("t", "time")
@@ -64,10 +81,7 @@ def read_profile_csv(path: str | Path) -> tuple[str, list[str], np.ndarray, np.n
         Elevations (m), shape ``(n_columns, N)``, all finite.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise RoadError(f"cannot read road file {str(path)!r}: {exc.strerror or exc}") from None
+    text = read_text(path, "road file", RoadError)
     lines = [
         (number, line)
         for number, line in enumerate(text.splitlines(), start=1)
@@ -135,6 +149,31 @@ def read_profile_csv(path: str | Path) -> tuple[str, list[str], np.ndarray, np.n
     return kind, header[1:], axis.copy(), np.ascontiguousarray(data[:, 1:].T)
 
 
+def _warn_if_absurd(path: str, kind: str, axis: np.ndarray, values: np.ndarray, V: float) -> None:
+    """Warn about elevations or slopes no road has (see the module docstring)."""
+    problems = []
+    peak = float(np.max(np.abs(values)))
+    if peak > MAX_PLAUSIBLE_ELEVATION:
+        problems.append(
+            f"elevations up to {peak:.3g} m (more than {MAX_PLAUSIBLE_ELEVATION:g} m: wrong units?)"
+        )
+    run = np.diff(axis) * (V if kind == "time" else 1.0)
+    if values.shape[1] > 1:
+        slope = float(np.max(np.abs(np.diff(values, axis=1)) / run))
+        if slope > MAX_PLAUSIBLE_SLOPE:
+            at = f", at V = {V:g} m/s" if kind == "time" else ""
+            problems.append(
+                f"slopes up to {slope:.3g} between samples (steeper than "
+                f"{MAX_PLAUSIBLE_SLOPE:g}, i.e. 45 degrees{at})"
+            )
+    if problems:
+        warnings.warn(
+            f"road file {path!r} is physically implausible: {'; '.join(problems)}",
+            UserWarning,
+            stacklevel=3,
+        )
+
+
 class FileRoad(SampledRoad):
     """A road profile from a CSV file (layouts in :mod:`ridelab.roads._file`).
 
@@ -186,6 +225,7 @@ class FileRoad(SampledRoad):
         if not (math.isfinite(V) and V > 0):
             raise RoadError(f"file road: vehicle speed V must be > 0 m/s, got {V}")
         kind, names, axis, values = read_profile_csv(path)
+        _warn_if_absurd(str(path), kind, axis, values, V)
         self.path, self.kind, self.V = str(path), kind, V
         n_after = math.ceil(t_end / dt - 1e-9) + 2  # nodes at tau >= 0, one step past t_end
         delays = np.asarray(vehicle.corner_delay, dtype=float)
@@ -253,6 +293,12 @@ class FileRoad(SampledRoad):
             delays=delays,
             t_end=t_end,
         )
+
+    @cached_property
+    def breakpoints(self) -> tuple[float, ...]:
+        """Every time a wheel passes a grid node: the resampled profile is piecewise linear,
+        so the road's slope jumps there (the scipy reference restarts at each)."""
+        return grid_breakpoints(self)
 
     def describe(self) -> dict:
         return {

@@ -40,6 +40,7 @@ The left track is the same with either setting (same seed).
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from numbers import Integral
 
 import numpy as np
@@ -56,7 +57,14 @@ from ridelab.roads._iso8608 import (
 from ridelab.roads._sampled import SampledRoad, check_grid
 from ridelab.vehicles import Vehicle
 
-__all__ = ["COHERENCES", "METHODS", "RandomRoad", "generate_tracks", "make_rng"]
+__all__ = [
+    "COHERENCES",
+    "METHODS",
+    "RandomRoad",
+    "generate_tracks",
+    "grid_breakpoints",
+    "make_rng",
+]
 
 METHODS = ("white-velocity", "filtered", "harmonic")
 """Random-road generators (see the module docstring)."""
@@ -79,6 +87,19 @@ def make_rng(seed: int | np.random.Generator) -> np.random.Generator:
         f"seed must be a non-negative int or a numpy.random.Generator, got {seed!r} "
         "(random roads are reproducible: the same seed gives the same road)"
     )
+
+
+def grid_breakpoints(road: SampledRoad) -> tuple[float, ...]:
+    """The times in (0, t_end) at which a wheel of a sampled road passes a grid node.
+
+    A sampled road is linear between its nodes, so its slope jumps at each of these times;
+    an integrator that steps across them (the scipy reference, LSODA) loses its order there
+    and needs many times the evaluations: it must restart at every one (``Road.breakpoints``).
+    """
+    ks = np.arange(road.profiles.shape[1]) - road._i0
+    t = (np.unique(road._delays)[:, None] + ks[None, :] * road.dt).ravel()
+    t = np.unique(np.round(t, 12))
+    return tuple(float(v) for v in t[(t > 0.0) & (t < road.t_end)])
 
 
 def _fast_len(n: int) -> int:
@@ -293,7 +314,7 @@ class RandomRoad(SampledRoad):
         self,
         vehicle: Vehicle,
         *,
-        t_end: float,
+        t_end: float | None,
         dt: float = 1e-3,
         method: str = "white-velocity",
         road_class: str | None = None,
@@ -380,6 +401,12 @@ class RandomRoad(SampledRoad):
         self.track_width, self.cutoff = track_width, cutoff
         self.band = (n_lo, min(n_hi, 0.5 / dx))
         self.zero_start, self.lead_in = bool(zero_start), bool(lead_in)
+
+    @cached_property
+    def breakpoints(self) -> tuple[float, ...]:
+        """Every time a wheel passes a grid node (:func:`grid_breakpoints`): the profile is
+        piecewise linear, so the road's slope jumps there."""
+        return grid_breakpoints(self)
 
     @property
     def dx(self) -> float:

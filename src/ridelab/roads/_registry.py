@@ -12,23 +12,28 @@ from ridelab.roads._base import Road
 from ridelab.roads._bump import BumpRoad, PotholeRoad
 from ridelab.roads._file import FileRoad
 from ridelab.roads._random import RandomRoad
+from ridelab.roads._sampled import check_grid
 from ridelab.vehicles import Vehicle
 
 __all__ = ["ROADS", "make_road", "road_from_options"]
 
 
-def _bump(vehicle: Vehicle, *, t_end: float | None = None, dt: float | None = None, **options: Any):
+def _bump(
+    vehicle: Vehicle, *, t_end: float | None = None, dt: float | None = None, **options: Any
+) -> Road:
     # A bump is defined in closed form for all t: the run's length and grid do not matter.
     return BumpRoad(vehicle, **options)
 
 
 def _pothole(
     vehicle: Vehicle, *, t_end: float | None = None, dt: float | None = None, **options: Any
-):
+) -> Road:
     return PotholeRoad(vehicle, **options)
 
 
-def _random(vehicle: Vehicle, *, t_end: float | None = None, dt: float | None = None, **options):
+def _random(
+    vehicle: Vehicle, *, t_end: float | None = None, dt: float | None = None, **options: Any
+) -> Road:
     # RandomRoad validates t_end (None is refused with a message); dt None -> 1 ms.
     return RandomRoad(vehicle, t_end=t_end, dt=1e-3 if dt is None else dt, **options)
 
@@ -40,10 +45,13 @@ def _file(
     dt: float | None = None,
     path: str | None = None,
     **options: Any,
-):
+) -> Road:
     if path is None:
         raise RoadError("the file road needs path= (a CSV profile; see ridelab.roads.FileRoad)")
-    return FileRoad(vehicle, path, t_end=t_end, dt=1e-3 if dt is None else dt, **options)
+    # FileRoad validates the grid first thing too; this is where None is refused (dt None ->
+    # 1 ms), with the same message
+    t_end_s, dt_s = check_grid(t_end, dt, "file")
+    return FileRoad(vehicle, path, t_end=t_end_s, dt=dt_s, **options)
 
 
 ROADS: dict[str, Callable[..., Road]] = {
@@ -58,6 +66,8 @@ Every factory accepts ``t_end`` (s, length of the run the road must cover) and `
 simulation's output grid) even if it does not need them, so callers can treat roads alike.
 ``random`` and ``file`` need ``t_end``; ``file`` needs ``path``.
 """
+
+_BUILTIN_FACTORIES = dict(ROADS)
 
 
 def make_road(
@@ -82,14 +92,76 @@ def make_road(
     **options
         The road's own keywords (e.g. ``height_left`` for the bump).
     """
+    if not isinstance(name, str):
+        raise RoadError(f"a road name is a string ({', '.join(sorted(ROADS))}), got {name!r}")
     try:
         factory = ROADS[name]
     except KeyError:
         raise RoadError(f"unknown road {name!r}; known roads: {', '.join(sorted(ROADS))}") from None
+    _check_options(name, options)
     try:
         return factory(vehicle, t_end=t_end, dt=dt, **options)
-    except TypeError as exc:
+    except RoadError:
+        raise
+    except (TypeError, ValueError) as exc:
         raise RoadError(f"road {name!r}: {exc}") from None
+
+
+_ROAD_CLASSES: dict[str, type[Road]] = {
+    "bump": BumpRoad,
+    "file": FileRoad,
+    "pothole": PotholeRoad,
+    "random": RandomRoad,
+}
+"""The class behind each built-in factory: its keywords are the road's options."""
+
+_SIMPLE_TYPES: dict[str, tuple[type, ...]] = {
+    "float": (int, float, np.integer, np.floating),
+    "int": (int, np.integer),
+    "str": (str,),
+    "bool": (bool, np.bool_),
+}
+
+
+def _check_options(name: str, options: dict[str, Any]) -> None:
+    """Refuse an option the road does not have, or a value of the wrong kind (a string for a
+    number), naming the option, before the road is built."""
+    import inspect
+
+    cls = _ROAD_CLASSES.get(name)
+    if cls is None or ROADS.get(name) is not _BUILTIN_FACTORIES.get(name):
+        return  # a factory registered by someone else checks its own options
+    params = {
+        p.name: p
+        for p in list(inspect.signature(cls.__init__).parameters.values())[2:]
+        if p.kind == inspect.Parameter.KEYWORD_ONLY
+    }
+    if name == "file":
+        params.pop("t_end", None)
+        params.pop("dt", None)
+        params["path"] = inspect.Parameter("path", inspect.Parameter.KEYWORD_ONLY)
+    for key in ("t_end", "dt"):
+        params.pop(key, None)
+    for key, value in options.items():
+        if key not in params:
+            known = ", ".join(params) or "none"
+            raise RoadError(f"road {name!r} has no option {key!r}; its options: {known}")
+        annotation = str(params[key].annotation).replace(" ", "")
+        optional = annotation.endswith("|None") or annotation.startswith("None|")
+        base = annotation.removesuffix("|None").removeprefix("None|")
+        kinds = _SIMPLE_TYPES.get(base)
+        if kinds is None or (value is None and optional):
+            continue
+        is_bool = isinstance(value, bool | np.bool_)
+        if not isinstance(value, kinds) or (is_bool and base != "bool"):
+            what = {"float": "a number", "int": "an integer", "str": "a string"}.get(
+                base, "true or false"
+            )
+            raise RoadError(
+                f"road {name!r}: option {key} must be {what}"
+                + (" or None" if optional else "")
+                + f", got {value!r}"
+            )
 
 
 def road_from_options(

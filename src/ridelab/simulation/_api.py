@@ -6,12 +6,13 @@ import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
+from ridelab.actuators import ElectroHydraulic
 from ridelab.config import Config
-from ridelab.controllers import Controller
+from ridelab.controllers import Controller, ForceLoopCapable
 from ridelab.errors import SimulationError
 from ridelab.roads import Road, make_road
 from ridelab.simulation import _kernel as K
@@ -30,12 +31,21 @@ from ridelab.simulation._setup import setup_loop
 from ridelab.simulation._stability import Stability, loop_stability, most_responsible
 from ridelab.vehicles import Vehicle
 
-__all__ = ["METHODS", "simulate"]
+__all__ = [
+    "MAX_RUN_BYTES",
+    "METHODS",
+    "STIFF_RATE_LIMIT",
+    "check_run_memory",
+    "estimate_run_bytes",
+    "simulate",
+]
 
 METHODS = ("fast", "scipy")
 
 
-def _stability_facts(start: Stability, raw: Raw, car, hyd, ctrl) -> dict[str, Any]:
+def _stability_facts(
+    start: Stability, raw: Raw, car: Vehicle, hyd: ElectroHydraulic | None, ctrl: Controller
+) -> dict[str, Any]:
     """``stable`` (None: not assessed) and the linearised loop at the start and, for an
     adaptive force loop, at the final estimate."""
     final = start
@@ -45,7 +55,9 @@ def _stability_facts(start: Stability, raw: Raw, car, hyd, ctrl) -> dict[str, An
     return {"stable": stable, "stability": {"start": start.as_dict(), "final": final.as_dict()}}
 
 
-def _check_positive(name: str, value: float, unit: str) -> float:
+def _check_positive(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool | np.bool_):
+        raise SimulationError(f"{name} must be a number ({unit}), got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -53,6 +65,190 @@ def _check_positive(name: str, value: float, unit: str) -> float:
     if not (math.isfinite(v) and v > 0):
         raise SimulationError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
     return v
+
+
+MAX_RUN_BYTES = 2 * 1024**3
+"""Largest memory (bytes, 2 GiB) a run may need by :func:`estimate_run_bytes` before
+``simulate`` refuses it up front (instead of filling the memory and failing with a
+MemoryError); the environment variable ``RIDELAB_MAX_RUN_BYTES`` overrides it."""
+
+RUN_COLUMNS_PER_STATE = 8
+"""Columns of 8 bytes held per output row and car state: the state histories of the path,
+their derivatives, the output columns and the metrics' temporaries (measured: about 120
+columns per row for the full car's 14 states)."""
+
+STIFF_RATE_LIMIT = 1e8
+"""Fastest mode (1/s) a car's model (``Ap``) may have; a car's fastest, the wheel hop, is
+about 1e2 1/s. Beyond it (a mass of micrograms, a stiffness of 1e15 N/m) the model is
+numerically stiff: double precision cannot integrate it, so ``simulate`` refuses it, saying
+so (it is not an instability)."""
+
+
+def max_run_bytes() -> int:
+    """:data:`MAX_RUN_BYTES`, or ``$RIDELAB_MAX_RUN_BYTES`` if set (an integer)."""
+    import os
+
+    env = os.environ.get("RIDELAB_MAX_RUN_BYTES", "").strip()
+    if env:
+        try:
+            return int(float(env))
+        except ValueError:
+            raise SimulationError(
+                f"RIDELAB_MAX_RUN_BYTES must be a number of bytes, got {env!r}"
+            ) from None
+    return MAX_RUN_BYTES
+
+
+def estimate_run_bytes(n_out: int, sub: int, car: Vehicle, road_nodes: int = 0) -> int:
+    """Memory (bytes) a run of ``n_out`` output rows at ``sub`` steps per row needs: rows x
+    (RUN_COLUMNS_PER_STATE x states + 4 x corners) columns x 8 bytes, plus the road the
+    engine reads (2 values per wheel and step) and ``road_nodes`` stored road samples."""
+    cols = RUN_COLUMNS_PER_STATE * car.n_states + 4 * car.n_corners
+    steps = max(n_out - 1, 1) * sub
+    return 8 * (n_out * cols + 2 * car.n_corners * steps + road_nodes)
+
+
+def check_run_memory(
+    n_out: int, sub: int, car: Vehicle, *, t_end: float, output_dt: float, road_nodes: int = 0
+) -> int:
+    """:func:`estimate_run_bytes`, or a SimulationError with the numbers if it exceeds
+    :func:`max_run_bytes`."""
+    need = estimate_run_bytes(n_out, sub, car, road_nodes)
+    limit = max_run_bytes()
+    if need > limit:
+        gib = 1024**3
+        raise SimulationError(
+            f"a run of t_end = {t_end:g} s at output_dt = {output_dt:g} s needs about "
+            f"{need / gib:.3g} GiB of memory ({n_out} output rows"
+            + (f", {(n_out - 1) * sub} steps" if sub > 1 else "")
+            + (f", {road_nodes} road samples" if road_nodes else "")
+            + f"), more than the limit of {limit / gib:.3g} GiB (RIDELAB_MAX_RUN_BYTES); "
+            "use a shorter t_end or a larger output_dt"
+        )
+    return need
+
+
+def _check_stiffness(cfg: Config, role: str) -> None:
+    """Refuse a car whose model no integrator can resolve (see STIFF_RATE_LIMIT), naming the
+    implausible parameters, before a controller is designed for it."""
+    from ridelab.config._loader import implausible_parameters
+    from ridelab.vehicles import build_vehicle
+
+    car = build_vehicle(cfg)
+    with np.errstate(all="ignore"):
+        finite = bool(np.all(np.isfinite(car.Ap)))
+        rate = float(np.max(np.abs(np.linalg.eigvals(car.Ap)))) if finite else math.inf
+    if finite and math.isfinite(rate) and rate <= STIFF_RATE_LIMIT:
+        return
+    found = implausible_parameters(cfg)
+    cause = (
+        f"physically implausible: {'; '.join(found)}"
+        if found
+        else "check the parameters and their units"
+    )
+    speed = f"a rate of {rate:.3g} 1/s" if math.isfinite(rate) else "a rate beyond double precision"
+    raise SimulationError(
+        f"the {role} is numerically stiff, not unstable: its fastest mode has {speed} (a "
+        f"car's is about 1e2 1/s; the limit is {STIFF_RATE_LIMIT:.0e} 1/s), which cannot be "
+        f"integrated in double precision; {cause}"
+    )
+
+
+def _check_arguments(
+    config: Any,
+    road: Any,
+    plant: Any,
+    design: Any,
+    road_options: Any,
+    method: Any,
+    rtol: Any,
+    seed: Any,
+) -> tuple[Config, Config]:
+    """Refuse arguments of the wrong kind with one line each (no AttributeError from deep
+    inside), and resolve ``config`` and ``plant`` to the design model and plant configs."""
+    import os
+
+    from ridelab.config import apply_overrides, load_config
+    from ridelab.roads import ROADS
+
+    if method not in METHODS:
+        raise SimulationError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    if isinstance(config, Config):
+        design_cfg = config
+    elif isinstance(config, str | os.PathLike):
+        design_cfg = load_config(os.fspath(config))
+    else:
+        raise SimulationError(
+            f"config must be a Config, a preset name or a TOML path, got {type(config).__name__}"
+        )
+    if plant is None:
+        plant_cfg = design_cfg
+    elif isinstance(plant, Config):
+        plant_cfg = plant
+    elif isinstance(plant, str | os.PathLike):  # a preset or file is a plant config too
+        plant_cfg = load_config(os.fspath(plant))
+    elif isinstance(plant, Mapping) and all(isinstance(k, str) for k in plant):
+        plant_cfg = apply_overrides(design_cfg, plant)
+    else:
+        raise SimulationError(
+            "plant must be a Config, a preset name or TOML path, or a mapping of dotted "
+            f"overrides such as {{'vehicle.M': 1300.0}}; got {type(plant).__name__} {plant!r}"
+        )
+    if not isinstance(road, str | Road):
+        raise SimulationError(
+            f"road must be a road name ({', '.join(sorted(ROADS))}) or a ridelab.roads.Road, "
+            f"got {type(road).__name__} {road!r}"
+        )
+    if road_options is not None:
+        if not isinstance(road_options, Mapping):
+            raise SimulationError(
+                f"road_options must be a mapping of option -> value, got {road_options!r}"
+            )
+        if not isinstance(road, str):
+            raise SimulationError(
+                "road_options apply to a road given by name; this road is already built "
+                f"({type(road).__name__})"
+            )
+    if design is not None:
+        try:
+            H = np.asarray(design.H, dtype=float)
+            P = np.asarray(design.P, dtype=float)
+        except AttributeError:
+            raise SimulationError(
+                "design must be a ridelab.synthesis.Design (or any object with the gain H "
+                f"and the Lyapunov matrix P), got {type(design).__name__}"
+            ) from None
+        except (TypeError, ValueError):
+            raise SimulationError("design.H and design.P must be arrays of numbers") from None
+        if H.ndim != 2 or P.ndim != 2 or P.shape != (H.shape[1], H.shape[1]):
+            raise SimulationError(
+                f"design.H must be (m, 2n) and design.P (2n, 2n), got {H.shape} and {P.shape}"
+            )
+        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(P))):
+            raise SimulationError("design.H and design.P must be finite")
+    _check_positive("rtol", rtol, "(-)")
+    if seed is not None and (
+        isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer) or seed < 0
+    ):
+        raise SimulationError(f"seed must be None or a non-negative integer, got {seed!r}")
+    if plant_cfg is design_cfg:
+        _check_stiffness(design_cfg, "car")
+    else:
+        _check_stiffness(design_cfg, "design model")
+        _check_stiffness(plant_cfg, "plant")
+    return design_cfg, plant_cfg
+
+
+def _initial(name: str, value: Any, shape: tuple[int]) -> np.ndarray:
+    if value is None:
+        return np.zeros(shape)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SimulationError(f"{name} must be an array of numbers, got {value!r}") from None
+    if arr.shape == shape and not np.all(np.isfinite(arr)):
+        raise SimulationError(f"{name} must be finite")
+    return arr
 
 
 INEXACT_VALVE_SUBSTEPS = 10
@@ -182,15 +378,18 @@ def simulate(
     >>> round(res.metrics["peak"]["z"], 4) > 0
     True
     """
-    parts = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
-    design_cfg, plant_cfg = parts.design_config, parts.plant_config
-    car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
-    if method not in METHODS:
-        raise SimulationError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
+    # Every argument is checked before anything is designed or allocated.
+    design_cfg, plant_cfg = _check_arguments(
+        config, road, plant, design, road_options, method, rtol, seed
+    )
     t_end = _check_positive("t_end", t_end, "s")
     output_dt = _check_positive("output_dt", output_dt, "s")
     if dt is not None:
         dt = _check_positive("dt", dt, "s")
+    _grid(t_end, output_dt, dt)  # the output grid, before a design is solved
+    parts = setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
+    design_cfg, plant_cfg = parts.design_config, parts.plant_config
+    car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
     exact = valve_law_cancels(hyd, ctrl)
     sampled = sampled_law_of(ctrl)
     if sampled is not None:
@@ -200,14 +399,21 @@ def simulate(
         n_out, sub, h = _grid(t_end, output_dt, h_s)
     else:
         n_out, sub, h = _grid(t_end, output_dt, dt, 1 if exact else INEXACT_VALVE_SUBSTEPS)
+    stored = getattr(road, "profiles", None)
+    if isinstance(road, str):
+        sampled_road = road in ("random", "file")
+        nodes = (n_out - 1) * sub * (2 if car.n_corners == 4 else 1) if sampled_road else 0
+    else:
+        nodes = int(stored.size) if isinstance(stored, np.ndarray) else 0
+    check_run_memory(n_out, sub, car, t_end=t_end, output_dt=output_dt, road_nodes=nodes)
     if isinstance(road, str):
         road_obj = make_road(road, car, t_end=t_end, dt=h, **dict(road_options or {}))
     else:
         road_obj = road
     if road_obj.n_wheels != car.n_corners:
         raise SimulationError(f"the road has {road_obj.n_wheels} wheels, the car {car.n_corners}")
-    x0 = np.zeros(car.n_states) if x0 is None else np.asarray(x0, dtype=float)
-    f0 = np.zeros(car.n_corners) if f0 is None else np.asarray(f0, dtype=float)
+    x0 = _initial("x0", x0, (car.n_states,))
+    f0 = _initial("f0", f0, (car.n_corners,))
     if x0.shape != (car.n_states,) or f0.shape != (car.n_corners,):
         raise SimulationError(
             f"x0 must have shape ({car.n_states},) and f0 ({car.n_corners},), "
@@ -256,7 +462,7 @@ def simulate(
 def assemble(
     raw: Raw,
     car: Vehicle,
-    actuator,
+    actuator: ElectroHydraulic | None,
     plant_cfg: Config,
     ctrl: Controller,
     road: Road,
@@ -276,6 +482,7 @@ def assemble(
     if valve:
         f, th = raw.f, raw.theta_hat
         u = raw.xv if raw.xv is not None else raw.u  # with spool lag the opening is the state
+        assert f is not None and th is not None and u is not None  # both paths record them
     else:
         th = np.zeros(N)
         u = np.zeros((N, m))
@@ -334,7 +541,7 @@ def _extra_columns(raw: Raw, ctrl: Controller) -> dict[str, np.ndarray]:
     from ridelab.controllers import controller_kind
 
     kind = controller_kind(ctrl)
-    law = ctrl.force_loop().virtual if kind == "force_loop" else ctrl
+    law = cast(ForceLoopCapable, ctrl).force_loop().virtual if kind == "force_loop" else ctrl
     out: dict[str, np.ndarray] = {}
     rows = getattr(law, "extra_outputs", None)
     if rows and raw.xc is not None and raw.xc.shape[1]:

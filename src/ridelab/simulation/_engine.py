@@ -6,17 +6,28 @@ integrate."""
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic, disturbance
-from ridelab.controllers import Controller, controller_kind, fast_refusal
+from ridelab.controllers import (
+    Controller,
+    ForceLoopCapable,
+    LawMatrices,
+    LinearController,
+    LinearLawCapable,
+    SampledCapable,
+    controller_kind,
+    fast_refusal,
+)
 from ridelab.errors import SimulationError
 from ridelab.roads import Road
-from ridelab.sensors import sensor_set
+from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation import _kernel as K
-from ridelab.simulation._linear import closed_loop, discretise
+from ridelab.simulation._linear import ClosedLoop, Discrete, closed_loop, discretise
 from ridelab.vehicles import Vehicle
 
 __all__ = ["Raw", "run_fast", "run_scipy", "stability_limit"]
@@ -27,7 +38,9 @@ the model (paper eq. 1) bounds nothing once the valve saturates, so an unstable 
 grows without limit instead of stopping at a physical pressure."""
 
 
-def divergence_message(controller: Controller, plant: Vehicle, actuator, peak: float) -> str:
+def divergence_message(
+    controller: Controller, plant: Vehicle, actuator: ElectroHydraulic, peak: float
+) -> str:
     """Why a run stopped: the force reached, the bound, and the linearised loop's stability."""
     limit = actuator.params.Ps * actuator.params.A
     loop = closed_loop(plant, actuator, controller, float(controller.init_state()[0]))
@@ -44,6 +57,10 @@ SCIPY_EVALUATIONS_PER_S = 20_000
 """Right-hand-side evaluations per simulated second (at least 100 000) after which the scipy
 path gives up: a 5 s bump run needs 3 000-16 000 at rtol 1e-10; an unstable or chattering
 loop needs millions."""
+
+
+SCIPY_EVALUATIONS_PER_RESTART = 100
+"""Evaluations added to the scipy path's budget per restart (LSODA restarts cost ~40)."""
 
 
 class _Budget(Exception):
@@ -104,7 +121,9 @@ def _loop_limit(L: np.ndarray) -> float:
     return _LIMIT_CACHE[key]
 
 
-def stability_limit(plant: Vehicle, actuator, controller: Controller) -> float:
+def stability_limit(
+    plant: Vehicle, actuator: ElectroHydraulic | None, controller: Controller
+) -> float:
     """Largest step (s) the fast engine accepts for this closed loop.
 
     The linear part is integrated exactly, but saturation and the theta_hat drift enter as
@@ -115,7 +134,7 @@ def stability_limit(plant: Vehicle, actuator, controller: Controller) -> float:
     """
     if controller_kind(controller) != "force_loop":
         return np.inf
-    loop = controller.force_loop()
+    loop = cast(ForceLoopCapable, controller).force_loop()
     return _loop_limit(closed_loop(plant, actuator, controller, loop.gains.theta0).L)
 
 
@@ -126,8 +145,14 @@ def _road_nodes(road: Road, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return W, Wd
 
 
-def _apply_maps(maps, S: np.ndarray, W: np.ndarray, held: np.ndarray | None) -> np.ndarray:
+def _apply_maps(
+    maps: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+    S: np.ndarray,
+    W: np.ndarray,
+    held: np.ndarray | None,
+) -> np.ndarray:
     """``Ms S + Mw W + Mh held`` row by row (an output map of :class:`ClosedLoop`)."""
+    assert maps is not None  # closed_loop sets F and Fa for every kind
     Ms, Mw, Mh = maps
     out = S @ Ms.T
     if np.any(Mw):
@@ -137,19 +162,19 @@ def _apply_maps(maps, S: np.ndarray, W: np.ndarray, held: np.ndarray | None) -> 
     return out
 
 
-def sampled_law_of(controller: Controller):
+def sampled_law_of(controller: Controller) -> SampledCapable | None:
     """The sampled law of a controller (itself, or a force loop's virtual law), or None."""
     kind = controller_kind(controller)
     if kind == "sampled":
-        return controller
+        return cast(SampledCapable, controller)
     if kind == "force_loop":
-        v = controller.force_loop().virtual
+        v = cast(ForceLoopCapable, controller).force_loop().virtual
         if controller_kind(v) == "sampled":
-            return v
+            return cast(SampledCapable, v)
     return None
 
 
-def _rngs(seed) -> tuple[np.random.Generator, np.random.Generator]:
+def _rngs(seed: int | None) -> tuple[np.random.Generator, np.random.Generator]:
     """(controller stream, sensor-noise stream) of a run, both from ``seed``."""
     children = np.random.SeedSequence(seed).spawn(2)
     return np.random.default_rng(children[0]), np.random.default_rng(children[1])
@@ -160,10 +185,10 @@ class _PyStep:
     first ``record.size`` entries of the state (its ``state_names``) are copied to
     ``record`` for the output."""
 
-    def __init__(self, ctrl, state, record: np.ndarray) -> None:
+    def __init__(self, ctrl: SampledCapable, state: np.ndarray, record: np.ndarray) -> None:
         self.ctrl, self.state, self.record = ctrl, state, record
 
-    def __call__(self, t, y, _st, u) -> None:
+    def __call__(self, t: float, y: np.ndarray, _st: np.ndarray, u: np.ndarray) -> None:
         new_u, self.state = self.ctrl.step(t, y.copy(), self.state)
         if self.record.size:
             self.record[:] = np.asarray(self.state, dtype=float).reshape(-1)[: self.record.size]
@@ -176,7 +201,9 @@ class _PyStep:
         u[:] = new_u
 
 
-def sample_noise(law, sensors, n_samples: int, rng: np.random.Generator):
+def sample_noise(
+    law: SampledCapable, sensors: SensorSet, n_samples: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(std, bias, standard-normal draws (n_samples, p)) of a sampled law's sensors."""
     std, bias, _ = law.noise.resolve(sensors.names)
     draws = (
@@ -213,7 +240,7 @@ def run_fast(
     W, Wd = _road_nodes(road, t_nodes)
     t_out = t_nodes[::sub]
     valve = controller_kind(controller) == "force_loop"
-    theta = float(controller.force_loop().gains.theta0) if valve else 0.0
+    theta = float(cast(ForceLoopCapable, controller).force_loop().gains.theta0) if valve else 0.0
     loop = closed_loop(plant, actuator, controller, theta)
     if valve and h > (limit := _loop_limit(loop.L)):
         raise SimulationError(
@@ -233,7 +260,7 @@ def run_fast(
         _, _, tau = law.noise.resolve(sens.names)
         s0[loop.n_read : loop.n_read + loop.n_l] = y0[tau > 0]
     out = np.empty((n_out, loop.n_states))
-    facts: dict = {"compile_s": compile_s}
+    facts: dict[str, Any] = {"compile_s": compile_s}
     if law is not None:
         return _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out,
                             n_steps, sub, h, seed, facts, actuator)  # fmt: skip
@@ -252,7 +279,7 @@ def run_fast(
     k, n_relin = 0, 0
     while True:
         law_m = loop.law
-        assert law_m is not None
+        assert law_m is not None and loop.prm is not None  # a force loop's ClosedLoop has both
         KT, KET = _law_arrays(law_m)
         k = K.run_force_loop(
             s, th, k, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T, disc.Gn2T, W, Wd,
@@ -269,7 +296,8 @@ def run_fast(
     xv = out[:, loop.v_off :] if loop.n_v else None
     facts["n_relinearised"] = n_relin
     Wo = W[::sub]
-    Fa = None if controller.force_loop().H is not None else _apply_maps(loop.Fa, out, Wo, None)
+    static_h = cast(ForceLoopCapable, controller).force_loop().H is not None
+    Fa = None if static_h else _apply_maps(loop.Fa, out, Wo, None)
     return Raw(
         t_out, out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps,
         int(counters[0]), facts, Wo, F=out[:, nx : nx + m], Fa=Fa,
@@ -277,11 +305,13 @@ def run_fast(
     )  # fmt: skip
 
 
-def _law_arrays(law) -> tuple[np.ndarray, np.ndarray]:
+def _law_arrays(law: LawMatrices | None) -> tuple[np.ndarray, np.ndarray]:
     """``KT = [K0; K1; E1]^T`` and ``KET`` (the exogenous inputs' rows) as the kernel reads."""
+    assert law is not None  # a force loop's ClosedLoop carries its law
     KT = np.ascontiguousarray(np.vstack([law.K0, law.K1, law.E1]).T)
     m3 = KT.shape[1]
     if law.n_e:
+        assert law.K0e is not None and law.K1e is not None and law.E1e is not None
         KET = np.ascontiguousarray(np.vstack([law.K0e, law.K1e, law.E1e]).T)
     else:
         KET = np.zeros((0, m3))
@@ -297,8 +327,24 @@ def _event_steps(what: str, value: float, h: float) -> int:
     return round(n)
 
 
-def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_steps, sub, h,
-                 seed, facts, actuator) -> Raw:  # fmt: skip
+def _run_sampled(
+    plant: Vehicle,
+    controller: Controller,
+    law: SampledCapable,
+    loop: ClosedLoop,
+    disc: Discrete,
+    s0: np.ndarray,
+    theta: float,
+    W: np.ndarray,
+    Wd: np.ndarray,
+    t_out: np.ndarray,
+    n_steps: int,
+    sub: int,
+    h: float,
+    seed: int | None,
+    facts: dict[str, Any],
+    actuator: ElectroHydraulic | None,
+) -> Raw:
     """A sampled law (alone, or as the virtual force of a force loop) on the fast engine."""
     valve = loop.kind == "force_loop"
     sens = sensor_set(plant, law.sensors)
@@ -310,6 +356,7 @@ def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_
     state0 = law.reset(ctrl_rng)
     compiled = type(law).compiled_step
     n_rec = len(law.state_names)
+    step_fn: Callable[..., None]
     if compiled is not None:
         st = np.array(state0, dtype=float, copy=True).reshape(-1)
         step_fn, driver = compiled, K.drive_sampled
@@ -333,12 +380,14 @@ def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_
     y, ucmd = np.zeros(sens.size), np.zeros(m)
     ist = np.array([0, 0, -1, 0], dtype=np.int64)
     counters = np.zeros(1, dtype=np.int64)
+    assert loop.Y is not None  # a sampled law's ClosedLoop carries its sensor read-out
     Ys, Yw, Yh = loop.Y
     YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
     n_relin = 0
     m3 = 3 * m
     while True:
         if valve:
+            assert loop.law is not None and loop.prm is not None
             KT, KET = _law_arrays(loop.law)
             n_road = loop.law.n_road
             prm = loop.prm
@@ -368,7 +417,14 @@ def _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out, n_
                F=out_h.copy(), Fa=out_h.copy(), held_state=out_st[:, :n_rec])  # fmt: skip
 
 
-def _scipy_law(controller: Controller, plant: Vehicle):
+ScipyLaw = Callable[
+    [float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    tuple[np.ndarray, np.ndarray, np.ndarray],
+]
+"""``law(t, x, f, cs, w, hv) -> (command, cs_dot, Fa)`` (see :func:`_scipy_law`)."""
+
+
+def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
     """The readable numpy law the scipy path integrates: a function
     ``law(t, x, f, cs, w, hv) -> (command (m,), cs_dot, Fa (m,))`` where ``command`` is the
     force applied (ideal actuation) or the valve opening (force loops), ``cs`` the continuous
@@ -377,19 +433,28 @@ def _scipy_law(controller: Controller, plant: Vehicle):
     m = plant.n_corners
     if kind == "sampled":
 
-        def sampled(t, x, f, cs, w, hv):
+        def sampled(
+            t: float, x: np.ndarray, f: np.ndarray, cs: np.ndarray, w: np.ndarray, hv: np.ndarray
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             return hv, cs[:0], hv
 
         return sampled
     if kind == "force_loop" and fast_refusal(controller) is None:
-        fl = controller.force_loop()
+        fl = cast(ForceLoopCapable, controller).force_loop()
         vkind = controller_kind(fl.virtual)
         if fl.H is not None:
             pass  # the paper's law: command() below, as it always was
         elif vkind == "linear":
-            sens = sensor_set(plant, fl.virtual.sensors)
+            sens = sensor_set(plant, cast(LinearController, fl.virtual).sensors)
 
-            def tracking_linear(t, x, f, cs, w, hv):
+            def tracking_linear(
+                t: float,
+                x: np.ndarray,
+                f: np.ndarray,
+                cs: np.ndarray,
+                w: np.ndarray,
+                hv: np.ndarray,
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                 ys = sens.measure(x, f, w)
                 Fa, Fa_dot, xc_dot = fl.virtual_rate(x, f, ys, cs[1:])
                 th = cs[0]
@@ -400,7 +465,14 @@ def _scipy_law(controller: Controller, plant: Vehicle):
             return tracking_linear
         else:
 
-            def tracking_sampled(t, x, f, cs, w, hv):
+            def tracking_sampled(
+                t: float,
+                x: np.ndarray,
+                f: np.ndarray,
+                cs: np.ndarray,
+                w: np.ndarray,
+                hv: np.ndarray,
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                 th = cs[0]
                 eta, e1, phi = fl.eta_from(x, f, th, hv, np.zeros(m))
                 u, _ = fl.actuator.valve_command(eta, f)
@@ -408,11 +480,13 @@ def _scipy_law(controller: Controller, plant: Vehicle):
 
             return tracking_sampled
     if kind == "linear" and fast_refusal(controller) is None:
-        lin = controller.linear_law()
+        lin = cast(LinearLawCapable, controller).linear_law()
         sens = lin.sensor_set(plant)
         algebraic = sens.uses_force and controller.actuation == "force"
 
-        def linear(t, x, f, cs, w, hv):
+        def linear(
+            t: float, x: np.ndarray, f: np.ndarray, cs: np.ndarray, w: np.ndarray, hv: np.ndarray
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             if controller.actuation == "none":
                 return np.zeros(m), cs[:0], np.zeros(m)
             y_no_force = x @ sens.Cx.T + w @ sens.Dw.T
@@ -426,7 +500,9 @@ def _scipy_law(controller: Controller, plant: Vehicle):
 
         return linear
 
-    def continuous(t, x, f, cs, w, hv):
+    def continuous(
+        t: float, x: np.ndarray, f: np.ndarray, cs: np.ndarray, w: np.ndarray, hv: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         cmd, cs_dot = controller.command(t, x, f, cs)
         return cmd, cs_dot, controller.virtual_force(x) if controller.actuation == "valve" else cmd
 
@@ -458,15 +534,20 @@ def run_scipy(
 
     n_x, m = plant.n_states, plant.n_corners
     valve = controller.actuation == "valve"
-    lag = valve and actuator.params.spool_tau > 0.0
+    if valve:
+        assert actuator is not None  # setup_loop gives a valve controller the plant's hydraulics
+    # read only where `valve`
+    hyd = cast(ElectroHydraulic, actuator)
+    lag = valve and hyd.params.spool_tau > 0.0
     n_f = m if valve else 0
     n_v = m if lag else 0
     law = _scipy_law(controller, plant)
     sampled = sampled_law_of(controller)
     if controller_kind(controller) == "sampled" and fast_refusal(controller) is None:
-        sampled = controller
+        sampled = cast(SampledCapable, controller)
     c0 = np.zeros(0) if controller_kind(controller) == "sampled" else controller.init_state()
     # a sampled law's sensors, lag and noise
+    sens: SensorSet | None
     if sampled is not None:
         sens = sensor_set(plant, sampled.sensors)
         std, bias, tau = sampled.noise.resolve(sens.names)
@@ -475,7 +556,7 @@ def run_scipy(
         sens, lagged = None, np.zeros(0, dtype=int)
     n_l = len(lagged)
     Ap, Bp, Bw, C2dot = plant.Ap, plant.Bp, plant.Bw, plant.C2dot
-    d_amp = actuator.params.d_amp if valve else 0.0
+    d_amp = hyd.params.d_amp if valve else 0.0
     counts = {"saturated": 0, "evaluations": 0}
     budget = max(100_000, int(SCIPY_EVALUATIONS_PER_S * float(t_out[-1])))
     held = {"hv": np.zeros(m)}
@@ -498,30 +579,32 @@ def run_scipy(
             d = disturbance(t, d_amp)
             if lag:
                 xv = y[n_x + n_f : n_x + n_f + n_v]
-                xv_dot = (cmd - xv) / actuator.params.spool_tau
+                xv_dot = (cmd - xv) / hyd.params.spool_tau
                 opening = xv
             else:
                 xv_dot = np.zeros(0)
                 opening = cmd
-            if np.any(actuator.flow(opening, f)[1]):
+            if np.any(hyd.flow(opening, f)[1]):
                 counts["saturated"] += 1
-            parts += [actuator.force_rate(f, opening, C2dot @ x, d), xv_dot]
+            parts += [hyd.force_rate(f, opening, C2dot @ x, d), xv_dot]
         if n_l:
+            assert sens is not None  # lagged sensors are a sampled law's
             y_true = sens.measure(x, force, w)
             parts.append((y_true[lagged] - y[o_l:o_c]) / tau[lagged])
         parts.append(cs_dot)
         return np.concatenate(parts)
 
-    f_bound = DIVERGENCE_FACTOR * actuator.params.Ps * actuator.params.A if valve else np.inf
+    f_bound = DIVERGENCE_FACTOR * hyd.params.Ps * hyd.params.A if valve else np.inf
 
     def diverged(t: float, y: np.ndarray) -> float:
         """Zero when a force leaves the divergence bound: stops LSODA before it grinds."""
         return f_bound - np.max(np.abs(y[n_x : n_x + n_f])) if valve else 1.0
 
-    diverged.terminal = True
+    diverged.terminal = True  # type: ignore[attr-defined]  # the flag solve_ivp reads
 
     y0 = np.concatenate([x0, f0[:n_f], np.zeros(n_v), np.zeros(n_l), c0])
     if n_l:
+        assert sens is not None
         F0 = f0 if valve else np.zeros(m)
         y0[o_l:o_c] = sens.measure(x0, F0, road(0.0))[lagged]
     scale = np.concatenate(
@@ -541,6 +624,7 @@ def run_scipy(
     samples: dict[float, int] = {}
     applies: set[float] = set()
     if sampled is not None:
+        assert sens is not None
         T, delay = sampled.period, sampled.delay
         n_samp = int(np.floor(t_end / T * (1 + 1e-12))) + 1
         ctrl_rng, noise_rng = _rngs(seed)
@@ -554,6 +638,9 @@ def run_scipy(
                     applies.add(round(tn + delay, 12))
         cuts |= set(samples) | applies
     edges = sorted(cuts)
+    # every restart costs LSODA a fresh start-up (~40 evaluations on this model): a road
+    # with a kink at every grid node needs that much more than a smooth one
+    budget += SCIPY_EVALUATIONS_PER_RESTART * (len(edges) - 1)
     ys = np.empty((len(t_out), len(y0)))
     hv_out = np.zeros((len(t_out), m))
     n_rec = len(sampled.state_names) if sampled is not None else 0
@@ -564,6 +651,7 @@ def run_scipy(
         if round(ta, 12) in applies and pending is not None:
             held["hv"], pending = pending, None
         if sampled is not None and round(ta, 12) in samples:
+            assert sens is not None
             n = samples[round(ta, 12)]
             x = y[:n_x]
             F = y[n_x : n_x + m] if valve else held["hv"]
@@ -586,13 +674,14 @@ def run_scipy(
             )  # fmt: skip
         except _Budget:
             raise SimulationError(
-                f"the scipy reference gave up at t = {ta:g}..{tb:g} s after "
-                f"{budget} right-hand-side evaluations: the closed loop is "
-                "unstable or chatters (valve saturation) here; method='fast' reports why"
+                f"the scipy reference gave up at t = {ta:g}..{tb:g} s after {budget} "
+                f"right-hand-side evaluations over {len(edges) - 1} integration segments: "
+                f"{counts['saturated']} evaluations saw a saturated valve; the loop chatters "
+                "or is too stiff for LSODA here (method='fast' integrates it exactly)"
             ) from None
         if sol.status == 1:  # the divergence event fired
             peak = float(np.max(np.abs(sol.y_events[0][-1][n_x : n_x + n_f])))
-            raise SimulationError(divergence_message(controller, plant, actuator, peak))
+            raise SimulationError(divergence_message(controller, plant, hyd, peak))
         if not sol.success:
             raise SimulationError(f"scipy reference failed on [{ta}, {tb}] s: {sol.message}")
         ys[sel] = sol.y.T[np.searchsorted(t_eval, t_out[sel])]
@@ -621,7 +710,11 @@ def run_scipy(
     extra = {"rtol": rtol, "n_fev": n_fev}
     if sampled is not None:
         extra["n_samples"] = len(samples)
-    static_h = valve and fast_refusal(controller) is None and controller.force_loop().H is not None
+    static_h = (
+        valve
+        and fast_refusal(controller) is None
+        and cast(ForceLoopCapable, controller).force_loop().H is not None
+    )
     kind = controller_kind(controller)
     xc = None
     if fast_refusal(controller) is None and kind in ("linear", "force_loop"):

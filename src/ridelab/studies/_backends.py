@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import logging
+import os
 import uuid
 from collections.abc import Sequence
 from typing import Any
@@ -47,6 +48,27 @@ IDLE_TIMEOUT_S = 300
 session skips the start-up (imports, numba cache load: ~2 s per worker)."""
 
 
+PARENT_POLL_S = 0.5
+"""How often (s) an embedded worker checks that the process that started it is alive."""
+
+
+def watch_parent(parent: int) -> None:
+    """Worker initializer: exit as soon as the parent process ``parent`` is gone.
+
+    A sweep killed without a chance to clean up (SIGKILL, a crash) would otherwise leave its
+    workers idling for IDLE_TIMEOUT_S; a reparented worker (``getppid()`` changes) exits.
+    """
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="ridelab-parent-watch", daemon=True).start()
+
+
 def default_workers() -> int:
     """Usable CPU cores (affinity and cgroup limits respected)."""
     from joblib.externals.loky import cpu_count
@@ -71,13 +93,17 @@ class EmbeddedBackend:
         self.max_inflight = 2 * self.workers
         self._last = self._executor()
 
-    def _executor(self):
+    def _executor(self) -> Any:
         from joblib.externals.loky import get_reusable_executor
 
         # Same arguments -> the same live executor; a broken one (a worker died) is
         # replaced by a fresh one here.
         self._last = get_reusable_executor(
-            max_workers=self.workers, timeout=IDLE_TIMEOUT_S, env=WORKER_ENV
+            max_workers=self.workers,
+            timeout=IDLE_TIMEOUT_S,
+            env=WORKER_ENV,
+            initializer=watch_parent,
+            initargs=(os.getpid(),),
         )
         return self._last
 
@@ -150,15 +176,17 @@ class DaskBackend:
         else:
             try:
                 self.client = Client(address, timeout="30s")
-            except OSError as exc:
+            except (OSError, ValueError, TypeError) as exc:
                 raise StudyError(
                     f"cannot connect to the Dask scheduler at {address!r}: {exc}"
                 ) from None
-        self.address = self.client.scheduler.address
+        scheduler = self.client.scheduler
+        assert scheduler is not None  # a connected client has its scheduler's rpc
+        self.address = scheduler.address
         self.parallelism = max(1, sum(self.client.nthreads().values()))
         self.max_inflight = 2 * self.parallelism
 
-    def submit(self, payload: bytes):
+    def submit(self, payload: bytes) -> Any:
         # pure=False and a unique key: a re-submitted chunk is new work, never a cache hit.
         return self.client.submit(
             run_packed, payload, pure=False, key=f"ridelab-chunk-{uuid.uuid4().hex}"
@@ -209,7 +237,9 @@ def check_scheduler(scheduler: str, workers: int | None, address: str | None) ->
         raise StudyError("address is for scheduler 'dask'; the embedded scheduler is local")
 
 
-def make_backend(scheduler: str, workers: int | None, address: str | None):
+def make_backend(
+    scheduler: str, workers: int | None, address: str | None
+) -> EmbeddedBackend | DaskBackend:
     """The backend for ``sweep(scheduler=..., workers=..., address=...)``."""
     check_scheduler(scheduler, workers, address)
     if scheduler == "embedded":

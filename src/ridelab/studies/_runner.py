@@ -38,7 +38,7 @@ from ridelab.studies._worker import (
     simulate_run,
 )
 
-__all__ = ["sweep"]
+__all__ = ["all_failed", "sweep"]
 
 MAX_CHUNK = 100
 CHUNKS_PER_WORKER = 16
@@ -206,7 +206,7 @@ def sweep(
     progress: Callable[[int, int], None] | None = None,
     chunk_size: int | None = None,
     use_cache: bool = True,
-):
+) -> Any:
     """Run every run of a study and return the tidy result table.
 
     Parameters
@@ -264,9 +264,36 @@ def sweep(
         raise StudyError("resume needs out, the directory holding the results to continue")
     if progress is not None and not callable(progress):
         raise StudyError(f"progress must be callable as progress(done, total), got {progress!r}")
-    from ridelab.studies._backends import check_scheduler, make_backend
+    from ridelab.studies._backends import check_scheduler
 
     check_scheduler(scheduler, workers, address)  # before anything is written
+    if out is None:
+        return _sweep(study, None, workers, scheduler, address, resume, progress, chunk_size,
+                      use_cache)  # fmt: skip
+    from ridelab._files import output_lock
+
+    # The output directory is ours for the whole study: a second sweep (or any other
+    # ridelab writer) into it fails at once instead of mixing its results in.
+    with output_lock(out):
+        return _sweep(study, out, workers, scheduler, address, resume, progress, chunk_size,
+                      use_cache)  # fmt: skip
+
+
+def _sweep(
+    study: Study,
+    out: str | Path | None,
+    workers: int | None,
+    scheduler: str,
+    address: str | None,
+    resume: bool,
+    progress: Callable[[int, int], None] | None,
+    chunk_size: int | None,
+    use_cache: bool,
+) -> Any:
+    """:func:`sweep` after its arguments are checked (and ``out`` is locked)."""
+    from ridelab.errors import OutputError
+    from ridelab.studies._backends import make_backend
+
     store = ResultStore(out, study) if out is not None else None
     runs = study.runs()
     total = len(runs)
@@ -276,31 +303,41 @@ def sweep(
         study, [r for r in runs if r.run_id not in done_ids], use_cache=use_cache
     )
     _check_metric_names(study, designs)
-    if store is not None:
-        done_ids = store.open(resume=resume)
     pending = [r for r in runs if r.run_id not in done_ids]
-    memory: list[dict[str, Any]] = []
-    count = [total - len(pending)]
-
-    def sink(rows: list[dict[str, Any]]) -> None:
+    # The scheduler is started (a Dask cluster connected) before the store is: a failed
+    # connection leaves no store behind that would refuse the next plain run.
+    backend = make_backend(scheduler, workers, address) if pending else None
+    try:
         if store is not None:
-            store.write(rows)
-        else:
-            memory.extend(rows)
+            done_ids = store.open(resume=resume)
+            pending = [r for r in runs if r.run_id not in done_ids]
+        memory: list[dict[str, Any]] = []
+        count = [total - len(pending)]
 
-    def tick(n: int) -> None:
-        count[0] += n
-        if progress is not None:
-            progress(count[0], total)
+        def sink(rows: list[dict[str, Any]]) -> None:
+            if store is not None:
+                store.write(rows)
+            else:
+                memory.extend(rows)
 
-    tick(0)
-    if pending:
-        backend = make_backend(scheduler, workers, address)
-        try:
+        def tick(n: int) -> None:
+            count[0] += n
+            if progress is not None:
+                progress(count[0], total)
+
+        tick(0)
+        if pending and backend is not None:
             size = _chunk_size(len(pending), backend.parallelism, chunk_size)
             chunks = [_Chunk(tuple(pending[i : i + size])) for i in range(0, len(pending), size)]
-            _execute(backend, study, chunks, designs, sink, tick)
-        finally:
+            try:
+                _execute(backend, study, chunks, designs, sink, tick)
+            except OutputError as exc:
+                raise OutputError(
+                    f"{exc}; the {count[0]} runs stored so far stay in {str(out)!r}: make room, "
+                    "then run the study again with resume (--resume)"
+                ) from None
+    finally:
+        if backend is not None:
             backend.close()
 
     rows = store.rows() if store is not None else memory
@@ -311,3 +348,16 @@ def sweep(
     if store is not None:
         store.write_tables(df)
     return df
+
+
+def all_failed(df: Any) -> str | None:
+    """If every run of a result table failed: a one-line account (how many, the most common
+    reason); else None. The CLI exits non-zero on it, as no run gave a result."""
+    if len(df) == 0 or "status" not in df or bool((df["status"] == "ok").any()):
+        return None
+    reasons = df["error"].fillna("unknown").astype(str) if "error" in df else None
+    top = ""
+    if reasons is not None and len(reasons):
+        counts = reasons.value_counts()
+        top = f"; most common reason ({int(counts.iloc[0])} runs): {counts.index[0]}"
+    return f"every run of the study failed ({len(df)} of {len(df)}){top}"

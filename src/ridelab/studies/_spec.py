@@ -156,7 +156,7 @@ def _scalar(where: str, v: Any) -> Any:
     )
 
 
-def _config_field(key: str):
+def _config_field(key: str) -> Any:
     """The dataclass field of dotted config key ``section.name``, or None."""
     section, _, name = key.partition(".")
     if section not in _SECTIONS:
@@ -592,6 +592,18 @@ def _require(where: str, value: Any, check: str) -> float:
     return float(value)
 
 
+def _check_grid(t_end: float, output_dt: float, dt: float | None) -> None:
+    """Refuse run settings every run of the study would fail on (t_end not a whole number
+    of output_dt, dt not dividing output_dt), by the simulation's own grid arithmetic."""
+    from ridelab.errors import SimulationError
+    from ridelab.simulation._api import _grid
+
+    try:
+        _grid(t_end, output_dt, dt)
+    except SimulationError as exc:
+        raise StudyError(f"t_end / output_dt / dt: {exc}; every run would fail") from None
+
+
 def _string_list(where: str, value: Any, *, allow_empty: bool) -> tuple[str, ...]:
     if isinstance(value, str):
         value = [value]
@@ -810,6 +822,7 @@ def load_study(
         dt = _require("dt", dt, "(s)")
     else:
         dt = None
+    _check_grid(t_end, output_dt, dt)
     seed = doc.get("seed", 0)
     if not _is_int(seed) or seed < 0:
         raise StudyError(f"seed must be a non-negative integer, got {seed!r}")

@@ -20,12 +20,18 @@ from __future__ import annotations
 import json
 import os
 import uuid
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from ridelab import __version__
-from ridelab._files import atomic_write, atomic_write_json, atomic_write_text, prepare_out_dir
+from ridelab._files import (
+    atomic_write,
+    atomic_write_json,
+    atomic_write_many,
+    atomic_write_text,
+    prepare_out_dir,
+)
 from ridelab.errors import StudyError
 from ridelab.studies._spec import Study
 
@@ -133,7 +139,7 @@ class ResultStore:
             for tmp in self.parts.glob(".*.tmp"):
                 tmp.unlink(missing_ok=True)
 
-    def write(self, rows: list[Mapping[str, Any]]) -> Path:
+    def write(self, rows: Sequence[Mapping[str, Any]]) -> Path:
         """Store the rows of one finished chunk durably (one new part file)."""
         first = min(int(r["run_id"]) for r in rows)
         path = self.parts / f"part-{first:09d}-{uuid.uuid4().hex[:8]}.jsonl"
@@ -168,9 +174,16 @@ class ResultStore:
         return list(seen.values())
 
     def write_tables(self, df: Any) -> list[Path]:
-        """``results.parquet`` and ``results.csv`` of the final table, each atomically."""
-        parquet = atomic_write(
-            self.dir / "results.parquet", lambda p: df.to_parquet(p, index=False)
+        """``results.parquet`` and ``results.csv`` of the final table, together: both are
+        written to temporary files first and renamed only when both are complete, so a full
+        disk leaves neither (and the parts stay, for resume)."""
+        return atomic_write_many(
+            self.dir,
+            [
+                ("results.parquet", lambda p: df.to_parquet(p, index=False)),
+                ("results.csv", lambda p: df.to_csv(p, index=False)),
+            ],
+            writer="ridelab sweep",
+            config_hash=self.study.hash,
+            manifest=False,  # store.json is this directory's manifest
         )
-        csv = atomic_write(self.dir / "results.csv", lambda p: df.to_csv(p, index=False))
-        return [parquet, csv]

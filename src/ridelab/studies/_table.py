@@ -67,7 +67,7 @@ def row_columns(study: Study) -> list[str]:
     return [*FIXED_BEFORE, *study.swept_keys, *FIXED_AFTER]
 
 
-def build_frame(study: Study, rows: Iterable[Mapping[str, Any]]):
+def build_frame(study: Study, rows: Iterable[Mapping[str, Any]]) -> Any:
     """The tidy result table: one row per run sorted by ``run_id``, typed columns.
 
     Metric columns come in the order they first appear in run-id order, so the same rows give

@@ -101,7 +101,7 @@ def simulate_run(
     *,
     cache: dict | None = None,
     t_end: float | None = None,
-):
+) -> Any:
     """Simulate one run (a :class:`ridelab.simulation.SimResult`); raises on failure.
 
     ``cache`` (a dict kept across the runs of a chunk) holds design models and controllers,

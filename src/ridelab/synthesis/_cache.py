@@ -2,17 +2,27 @@
 
 No pickle: arrays go to ``.npz`` (loaded with ``allow_pickle=False``), everything else to JSON.
 Writes are atomic (a temporary file in the same directory, then :func:`os.replace`), the
-``.json`` last, so a reader sees either a whole entry or none. An entry that cannot be read,
-has the wrong key or format version, or fails the cheap re-checks on load is ignored (the
-design is then solved again and the entry overwritten).
+``.json`` last, so a reader sees either a whole entry or none.
+
+The ``.json`` holds a SHA-256 ``checksum`` over everything the entry holds: every array
+(name, dtype, shape and bytes) and the JSON record itself (key, format version and all the
+design's metadata: gamma, force_limit, the certificate ...). On load the checksum is
+verified and the entry re-certified cheaply against the plant of the request (see
+:meth:`DesignCache.load`). An entry that cannot be read, has the wrong key or format
+version, a wrong or missing checksum, or fails a re-check is refused with a warning; the
+design is then solved again and the entry overwritten.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
+import warnings
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +48,22 @@ def default_cache_dir() -> Path:
 
 class _Corrupt(Exception):
     """A cache entry that exists but must not be used."""
+
+
+_ARRAY_NAMES = ("H", "P", "X")
+
+
+def entry_checksum(arrays: Mapping[str, np.ndarray], record: Mapping[str, Any]) -> str:
+    """SHA-256 over every array (name, dtype, shape, bytes) and the JSON ``record`` (all but
+    its ``checksum``, written canonically): a change of any number of an entry changes it."""
+    h = hashlib.sha256(b"ridelab-design-cache-v1")
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    body = {k: v for k, v in record.items() if k != "checksum"}
+    h.update(json.dumps(body, sort_keys=True, separators=(",", ":")).encode("utf-8"))
+    return h.hexdigest()
 
 
 class DesignCache:
@@ -74,10 +100,17 @@ class DesignCache:
     def load(self, key: str, Ap: np.ndarray, Bp: np.ndarray) -> Design | None:
         """The cached design for ``key``, or None if absent or unusable.
 
-        The stored certificate is trusted (re-running it would cost more than the 50 ms a
-        load may take), but the cheap facts are re-checked against the plant the caller is
-        designing for: shapes, finiteness, and that the eigenvalues of ``Ap + Bp H`` give the
-        stored largest real part (1e-9 relative), which also ties the entry to this plant.
+        The entry's checksum (over its arrays and all its metadata) must match, and the
+        entry is re-certified cheaply (well under a millisecond) against the plant the
+        caller is designing for: shapes and finiteness; the eigenvalues of ``Ap + Bp H``
+        give the stored largest real part (1e-9 relative), which ties the entry to this
+        plant; ``P`` and ``X`` are symmetric, ``P`` positive definite and ``P X = I``; and
+        for a certified design ``Ap + Bp H`` is Hurwitz, ``P`` is a Lyapunov matrix of it
+        (``Acl' P + P Acl < 0``, which ties ``P``, the matrix the ARC law uses, to ``H``)
+        and the closed-loop norm is at most gamma. The full certificate (LMI residuals,
+        Hamiltonian norm) is trusted, as re-running it would cost more than a load may
+        take. An entry that exists but fails any of this is refused with a warning (the
+        caller then solves the design again and overwrites it).
 
         Parameters
         ----------
@@ -88,18 +121,35 @@ class DesignCache:
             Actuator input matrix of the request (N).
         """
         npz_path, json_path = self.paths(key)
-        if not (npz_path.is_file() and json_path.is_file()):
+        if not (npz_path.is_file() or json_path.is_file()):
             return None
         try:
+            if not (npz_path.is_file() and json_path.is_file()):
+                raise _Corrupt("half of the entry is missing")
             record = json.loads(json_path.read_text(encoding="utf-8"))
+            if not isinstance(record, dict):
+                raise _Corrupt("the JSON record is not an object")
             if record.get("format_version") != FORMAT_VERSION or record.get("key") != key:
                 raise _Corrupt("wrong key or format version")
             with np.load(npz_path, allow_pickle=False) as data:
-                arrays = {name: np.array(data[name]) for name in ("H", "P", "X")}
+                if sorted(data.files) != sorted(_ARRAY_NAMES):
+                    raise _Corrupt(f"arrays {sorted(data.files)}, expected H, P, X")
+                arrays = {name: np.array(data[name]) for name in _ARRAY_NAMES}
+            stored = record.get("checksum")
+            if stored is None:
+                raise _Corrupt("no checksum (written by an older ridelab)")
+            if stored != entry_checksum(arrays, record):
+                raise _Corrupt("checksum mismatch: the entry was changed after it was written")
             design = Design._from_storage(arrays, record["design"])
             _recheck(design, key, Ap, Bp)
         except Exception as exc:  # any unreadable or inconsistent entry is a cache miss
             _log.info("ignoring cache entry %s: %s: %s", json_path, type(exc).__name__, exc)
+            reason = str(exc) if isinstance(exc, _Corrupt) else f"{type(exc).__name__}: {exc}"
+            warnings.warn(
+                f"design cache entry {json_path} refused ({reason}); solving the design again",
+                UserWarning,
+                stacklevel=3,
+            )
             return None
         return design
 
@@ -108,8 +158,16 @@ class DesignCache:
         npz_path, json_path = self.paths(design.key)
         self._directory.mkdir(parents=True, exist_ok=True)
         arrays, meta = design._storage()
-        record = {"format_version": FORMAT_VERSION, "key": design.key, "design": meta}
-        atomic_write_stream(npz_path, lambda fh: np.savez(fh, **arrays))
+        arrays = {name: np.ascontiguousarray(arrays[name], dtype=float) for name in _ARRAY_NAMES}
+        record: dict[str, Any] = {
+            "format_version": FORMAT_VERSION,
+            "key": design.key,
+            "design": json.loads(json.dumps(meta)),  # as it will read back
+        }
+        record["checksum"] = entry_checksum(arrays, record)
+        atomic_write_stream(
+            npz_path, lambda fh: np.savez(fh, H=arrays["H"], P=arrays["P"], X=arrays["X"])
+        )
         text = json.dumps(record, indent=1, sort_keys=True)
         atomic_write_stream(json_path, lambda fh: fh.write(text.encode("utf-8")))
 
@@ -133,8 +191,28 @@ def _recheck(design: Design, key: str, Ap: np.ndarray, Bp: np.ndarray) -> None:
         raise _Corrupt(f"shapes {design.H.shape}, {design.P.shape} do not fit the plant")
     if not all(np.all(np.isfinite(a)) for a in (design.H, design.P, design.X)):
         raise _Corrupt("non-finite arrays")
-    max_re = float(np.linalg.eigvals(Ap + Bp @ design.H).real.max())
+    A_cl = Ap + Bp @ design.H
+    max_re = float(np.linalg.eigvals(A_cl).real.max())
     if not abs(max_re - design.max_real_eig) <= 1e-9 * max(1.0, abs(design.max_real_eig)):
         raise _Corrupt(f"max Re eig {max_re:.6g} != stored {design.max_real_eig:.6g}")
-    if design.certified and not max_re < 0:
+    P, X = design.P, design.X
+    for name, S in (("P", P), ("X", X)):
+        if np.max(np.abs(S - S.T)) > 1e-9 * np.max(np.abs(S)):
+            raise _Corrupt(f"{name} is not symmetric")
+    try:
+        np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        raise _Corrupt("P is not positive definite") from None
+    eig_x = np.linalg.eigvalsh(X)
+    cond_x = float(eig_x.max() / eig_x.min()) if eig_x.min() > 0 else np.inf
+    if not np.max(np.abs(P @ X - np.eye(n))) <= 1e-9 * max(1.0, cond_x):
+        raise _Corrupt("P is not the inverse of X")
+    if not design.certified:
+        return
+    if not max_re < 0:
         raise _Corrupt("stored as certified but the closed loop is not Hurwitz")
+    lyap = A_cl.T @ P + P @ A_cl
+    if not float(np.linalg.eigvalsh(0.5 * (lyap + lyap.T)).max()) < 0:
+        raise _Corrupt("stored as certified but P is not a Lyapunov matrix of Ap + Bp H")
+    if not design.closed_loop_hinf <= design.gamma * (1 + 1e-6):
+        raise _Corrupt("stored as certified but its closed-loop norm exceeds gamma")
