@@ -25,7 +25,9 @@ def main() -> None:
         import gymnasium as gym
         from stable_baselines3 import SAC
     except ImportError:
-        raise SystemExit("this example needs stable-baselines3: pip install stable-baselines3")
+        raise SystemExit(
+            "this example needs stable-baselines3: pip install stable-baselines3"
+        ) from None
     import ridelab.envs  # noqa: F401
 
     env = gym.make(ENV, sensors=SENSORS, episode_s=5.0)

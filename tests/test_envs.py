@@ -157,3 +157,29 @@ def test_evaluate_compares_policies_on_the_same_metrics():
     # the replay through simulate gives the env's own a_w: the same scenario, the same numbers
     np.testing.assert_allclose(table["a_w_env"], table["comfort.seats.cg.a_w"], rtol=1e-9)
     assert np.all(table["rms.z_acc"] < passive["rms.z_acc"])
+
+
+@pytest.mark.parametrize("delay", [0.0, 3e-3])
+def test_actuation_delay_equals_simulate_with_the_same_delay(delay):
+    """A delayed policy in the env and a SampledController with the same delay in
+    simulate: the same held-force sequence, so the same trajectory (round-off)."""
+    sensors = ["zc1_dot", "zc2_dot", "zc3_dot", "zc4_dot"]
+    env = SuspensionEnv("sun2013", sensors=sensors, episode_s=2.0, road_class="D", delay=delay)
+    c, limit = 2500.0, env.spec_.force_limit
+
+    class Sky(SampledController):
+        def step(self, t, y, state):
+            return -c * y.astype(np.float32).astype(float), state
+
+    obs, _ = env.reset(seed=5)
+    xs = [env._car.S[0, :14].copy()]
+    while True:
+        obs, _, term, trunc, _ = env.step(-c * obs.astype(float) / limit)
+        xs.append(env._car.S[0, :14].copy())
+        if term or trunc:
+            break
+    res = simulate("sun2013", Sky(100.0, sensors, 4, delay=delay), env.road, t_end=2.0)
+    ref = res.x[::10]
+    assert np.max(np.abs(np.array(xs) - ref)) / np.max(np.abs(ref)) < 1e-12
+    with pytest.raises(ConfigError, match="delay must be"):
+        SuspensionEnv(delay=0.02)  # more than one 10 ms control period

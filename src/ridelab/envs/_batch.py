@@ -46,7 +46,9 @@ class RewardWeights:
 class _Policy(SampledController):
     """Stands for the agent in the engine's closed loop: its sensors, rate and noise."""
 
-    def step(self, t, y, state):  # pragma: no cover - the env feeds actions itself
+    def step(  # pragma: no cover - the env feeds actions itself
+        self, t: float, y: np.ndarray, state: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
 
@@ -69,6 +71,7 @@ class EnvSpec:
     reward: RewardWeights = field(default_factory=RewardWeights)
     randomize: Mapping[str, Any] = field(default_factory=dict)
     terminate_on_travel: bool = True
+    delay: float = 0.0
 
     def __post_init__(self) -> None:
         from ridelab.studies._spec import Distribution
@@ -92,6 +95,12 @@ class EnvSpec:
         if abs(n - round(n)) > 1e-9 or round(n) < 1:
             raise ConfigError(f"episode_s ({self.episode_s} s) must be a whole number of "
                               "control periods")  # fmt: skip
+        d = self.delay * self.physics_rate if isinstance(self.delay, int | float) else -1.0
+        if not (0.0 <= d <= ratio * (1 + 1e-12) and abs(d - round(d)) < 1e-9):
+            raise ConfigError(
+                f"delay must be a whole number of physics steps in [0, 1/control_rate] s, "
+                f"got {self.delay!r}"
+            )
         if not isinstance(self.preview, int) or self.preview < 0:
             raise ConfigError(f"preview must be a whole number >= 0, got {self.preview!r}")
         if isinstance(self.sensors, str):
@@ -118,6 +127,11 @@ class EnvSpec:
     @property
     def n_sub(self) -> int:
         return round(self.physics_rate / self.control_rate)
+
+    @property
+    def delay_steps(self) -> int:
+        """Physics steps by which an action is applied late (the computation delay)."""
+        return round(self.delay * self.physics_rate)
 
     @property
     def h(self) -> float:
@@ -187,6 +201,7 @@ def car_matrices(spec: EnvSpec, config: Config) -> CarMatrices:
     sens = sensor_set(car, spec.sensors)
     std, bias, tau = spec.noise.resolve(sens.names)
     z_acc = sensor_set(car, ["z_acc"])
+    assert loop.Y is not None  # a sampled law's ClosedLoop carries its sensor read-out
     Ys, Yw, Yh = loop.Y
     return CarMatrices(
         PhiT=disc.PhiT, GT=disc.GT, GhT=disc.GhT,
@@ -236,6 +251,7 @@ class Batch:
         self.W = np.zeros((n, n_nodes, self.m))
         self.Wd = np.zeros((n, 0, self.m))
         self.hv = np.zeros((n, self.m))
+        self.hv_old = np.zeros((n, self.m))
         self.prev = np.zeros((n, self.m))
         self.terms = np.zeros((n, EK.N_TERMS))
         p = len(base.std)
@@ -253,10 +269,12 @@ class Batch:
         # the spec's derived values, looked up once (a step is a few microseconds)
         self._n_sub, self._h, self._n_steps = spec.n_sub, spec.h, spec.n_steps
         self._preview = spec.preview_steps
+        assert spec.force_limit is not None  # EnvSpec.__post_init__ fills it in
         self._limit = float(spec.force_limit)
         w = spec.reward
         self._weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
         self._stop_on_travel = bool(spec.terminate_on_travel)
+        self._delay_steps = spec.delay_steps
         self._noisy = bool(np.any(base.std > 0))
 
     # -- episodes ------------------------------------------------------------------------
@@ -312,7 +330,7 @@ class Batch:
         a = np.asarray(actions, dtype=float).reshape(self.n, self.m)
         if self._noisy:
             for c in np.flatnonzero(active):
-                self._draw_noise(c)  # the measurement at the end of this period
+                self._draw_noise(int(c))  # the measurement at the end of this period
         M = self.mats
         self.kernel(
             self.S, self.Z, self.K, self._n_sub, self._h, self.W, self.Wd, M["PhiT"], M["GT"],
@@ -320,7 +338,7 @@ class Batch:
             M["y_max"], self.sos, self.terms, M["YsT"], M["YwT"], M["YhT"], self._preview,
             self.noise, self.obs, active, a, self._limit, self._weights, self.prev,
             self.rewards, self.terminated, self.truncated, self.aw2_sum, self.samples,
-            self._n_steps, self._stop_on_travel,
+            self._n_steps, self._stop_on_travel, self.hv_old, self._delay_steps,
         )  # fmt: skip
         return self.rewards
 

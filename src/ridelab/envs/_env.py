@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -12,6 +12,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ridelab.envs._batch import Batch, EnvSpec
 from ridelab.envs._force_loop import ForceLoopCar
+
+if TYPE_CHECKING:
+    from ridelab.config import Config
+    from ridelab.roads import Road
 
 __all__ = ["SuspensionEnv", "SuspensionVectorEnv"]
 
@@ -47,10 +51,13 @@ class SuspensionEnv(gym.Env):
         (Hz, default 100), ``physics_rate`` (Hz, default 1000), ``episode_s`` (s, 10),
         ``sensors``, ``noise``, ``preview``, ``preview_dt``, ``road_class`` ("C"),
         ``road_method`` ("filtered", stationary), ``force_limit`` (N; default
-        ``design.force_limit``), ``reward``, ``randomize``, ``terminate_on_travel``.
+        ``design.force_limit``), ``reward``, ``randomize``, ``terminate_on_travel``,
+        ``delay`` (s: the action is applied this long after the control instant, a whole
+        number of physics steps up to one control period; the previous force is held).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    # gymnasium declares metadata as a plain (not ClassVar) attribute of Env: override in kind
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
 
     def __init__(self, config: Any = "sun2013", **kwargs: Any) -> None:
         self.spec_ = EnvSpec(config=config, **kwargs)
@@ -63,23 +70,25 @@ class SuspensionEnv(gym.Env):
         self._needs_reset = True
 
     @property
-    def road(self):
+    def road(self) -> Road:
         """The road of the current episode (a :class:`ridelab.roads.Road`)."""
         return self._car.roads[0]
 
     @property
-    def episode_config(self):
+    def episode_config(self) -> Config:
         """The config of the current episode (after domain randomisation)."""
         return self._car.configs[0]
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self._car.reset_car(0, self.np_random)
         self._car.observe_all(self._active)
         self._needs_reset = False
         return self._car.obs[0].copy(), {"t": 0.0}
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before step() (the episode has ended)")
         reward = self._car.step(np.asarray(action, dtype=float)[None, :], self._active)
@@ -102,7 +111,8 @@ class SuspensionVectorEnv(VectorEnv):
     and returns its first observation, reward 0).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # as SuspensionEnv.metadata: VectorEnv declares it as a plain attribute
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": [],
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
@@ -120,7 +130,9 @@ class SuspensionVectorEnv(VectorEnv):
         self.action_space = spaces.Box(-1.0, 1.0, (num_envs, act.shape[0]), np.float32)
         self._autoreset = np.zeros(num_envs, dtype=bool)
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, int):
@@ -135,7 +147,9 @@ class SuspensionVectorEnv(VectorEnv):
         self._autoreset[:] = False
         return self._batch.obs.copy(), {}
 
-    def step(self, actions):
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         b = self._batch
         restart = self._autoreset.copy()
         active = ~restart
@@ -144,7 +158,7 @@ class SuspensionVectorEnv(VectorEnv):
         for c in np.flatnonzero(restart):
             rng = b.rngs[c]
             assert rng is not None
-            b.reset_car(c, rng)
+            b.reset_car(int(c), rng)
         if restart.any():
             b.observe_all(restart)
         ended = terminated | truncated

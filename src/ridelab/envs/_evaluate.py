@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from ridelab.envs._env import SuspensionEnv
 
 __all__ = ["evaluate"]
 
 
-def _as_policy(policy: Any, env) -> Callable[[np.ndarray], np.ndarray]:
+def _as_policy(policy: Any, env: Any) -> Callable[[np.ndarray], np.ndarray]:
     """A callable ``obs -> action``: a function, an object with ``predict`` (SB3 style) or
     ``act``, or a ridelab SampledController / controller name run on the env's sensors."""
     from ridelab.controllers import SampledController, make_controller
@@ -33,7 +38,8 @@ class _ControllerPolicy:
     """A ridelab controller as a policy: a static LinearController (D on its sensors) or a
     SampledController, fed the env's observation when the sensors are the env's."""
 
-    def __init__(self, ctrl, env) -> None:
+    def __init__(self, ctrl: Any, env: Any) -> None:
+        # ctrl: a static LinearController or a SampledController (told apart by hasattr)
         spec = env.unwrapped.spec_
         if tuple(ctrl.sensors) != tuple(spec.sensors) and ctrl.sensors != ():
             raise ValueError(
@@ -48,11 +54,11 @@ class _ControllerPolicy:
 
         self.ctrl, self.limit = ctrl, spec.force_limit
         self.p = sensor_set(build_vehicle(spec.config), spec.sensors).size if ctrl.sensors else 0
-        self.state = None
+        self.state: np.ndarray | None = None
         self.t = 0.0
         self.dt = 1.0 / spec.control_rate
 
-    def reset(self, rng) -> None:
+    def reset(self, rng: np.random.Generator) -> None:
         self.state = self.ctrl.reset(rng) if hasattr(self.ctrl, "reset") else None
         self.t = 0.0
 
@@ -72,7 +78,7 @@ def evaluate(
     episodes: int = 5,
     seed: int = 0,
     **env_kwargs: Any,
-):
+) -> pd.DataFrame:
     """Run ``policy`` for ``episodes`` on ``env_id`` (seeds ``seed, seed + 1, ...``) and
     return one row per episode with the metrics ``simulate`` reports: each episode is
     replayed through :func:`ridelab.simulate` on the same road with the forces the policy
@@ -97,7 +103,8 @@ def evaluate(
     from ridelab.studies._table import flatten_metrics
 
     env = gym.make(env_id, **env_kwargs)
-    spec = env.unwrapped.spec_
+    unwrapped = cast("SuspensionEnv", env.unwrapped)  # every ridelab id is a SuspensionEnv
+    spec = unwrapped.spec_
     if spec.actuation != "force":
         raise ValueError("evaluate replays the applied forces on ideal actuators: use "
                          "actuation='force'")  # fmt: skip
@@ -119,13 +126,15 @@ def evaluate(
         held = np.array(forces)
 
         class _Replay(SampledController):
-            def step(self, t, y, state, held=held):
+            def step(
+                self, t: float, y: np.ndarray, state: np.ndarray, held: np.ndarray = held
+            ) -> tuple[np.ndarray, np.ndarray]:
                 k = min(round(t * spec.control_rate), len(held) - 1)
                 return held[k], state
 
-        replay = _Replay(spec.control_rate, [], env.unwrapped._car.m, name="policy")
+        replay = _Replay(spec.control_rate, [], unwrapped._car.m, name="policy")
         t_end = n / spec.control_rate
-        res = simulate(env.unwrapped.episode_config, replay, env.unwrapped.road, t_end=t_end,
+        res = simulate(unwrapped.episode_config, replay, unwrapped.road, t_end=t_end,
                        output_dt=1.0 / spec.physics_rate)  # fmt: skip
         row = {
             "episode": ep, "seed": seed + ep, "return": ret, "length": n,

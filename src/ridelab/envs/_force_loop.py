@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ridelab.actuators import build_actuator
+from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config
 from ridelab.controllers import ARC, Backstepping
 from ridelab.envs import _kernel as EK
@@ -24,7 +24,11 @@ __all__ = ["ForceLoopCar"]
 
 
 @njit(cache=True, nogil=True)
-def _terms_from_rows(out, W, rows, f_off, m, acc_row, T, tyre, W0, dT, y_max, sos, Z, terms):
+def _terms_from_rows(
+    out: np.ndarray, W: np.ndarray, rows: int, f_off: int, m: int, acc_row: np.ndarray,
+    T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray, y_max: float,
+    sos: np.ndarray, Z: np.ndarray, terms: np.ndarray,
+) -> None:  # fmt: skip
     """Reward terms of the physics samples ``rows`` of ``out`` (the force is the state f)."""
     for j in range(terms.shape[0]):
         terms[j] = 0.0
@@ -56,6 +60,7 @@ class ForceLoopCar:
             raise SimulationError(
                 f"actuation {spec.actuation!r} needs actuator.kind = electrohydraulic"
             )
+        assert isinstance(actuator, ElectroHydraulic)  # the only non-ideal actuator
         law = _Policy(spec.control_rate, spec.sensors, self.m, noise=spec.noise, name="agent")
         self.controller = cls(car, actuator, spec.config.controller, law, None)
         sens = sensor_set(car, spec.sensors)
@@ -75,7 +80,9 @@ class ForceLoopCar:
         cfg, road_class, road_seed = spec.draw(rng)
         self.configs[0] = cfg
         car = build_vehicle(cfg)
-        self.car, self.hyd = car, build_actuator(cfg)
+        hyd = build_actuator(cfg)
+        assert isinstance(hyd, ElectroHydraulic), "the force loop's plant needs hydraulics"
+        self.car, self.hyd = car, hyd
         n_nodes = spec.n_steps + 1 + int(spec.preview_steps[-1] if spec.preview else 0)
         t_nodes = np.arange(n_nodes) * spec.h
         road = make_road("random", car, t_end=float(t_nodes[-1]), dt=spec.h, seed=road_seed,
@@ -108,8 +115,10 @@ class ForceLoopCar:
         self.loop = closed_loop(self.car, self.hyd, self.controller, theta)
         self.disc = discretise(self.loop, self.spec.h)
         self.KT, self.KET = _law_arrays(self.loop.law)
+        assert self.loop.Y is not None  # the agent is a sampled virtual law: Y is its read-out
         Ys, Yw, Yh = self.loop.Y
-        self.Y = tuple(np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
+        YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
+        self.Y = (YsT, YwT, YhT)
 
     def _noise(self) -> None:
         self.noise = self.bias.copy()
@@ -127,9 +136,13 @@ class ForceLoopCar:
     def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
         spec = self.spec
         a = np.clip(np.asarray(actions, dtype=float).reshape(self.m), -1.0, 1.0)
-        self.prev = self.hv / spec.force_limit
-        self.hv = a * spec.force_limit
+        limit = spec.force_limit
+        assert limit is not None  # EnvSpec.__post_init__ fills it in
+        old = self.hv
+        self.prev = self.hv / limit
+        self.hv = a * limit
         n_sub, k0 = spec.n_sub, self.k
+        d_steps = spec.delay_steps
         final = k0 + n_sub >= spec.n_steps
         W = np.ascontiguousarray(self.W[k0 : k0 + n_sub + 1])
         Wd = np.zeros((0, self.m))
@@ -138,17 +151,19 @@ class ForceLoopCar:
         out_th, out_u = np.empty(n_sub + 1), np.empty((n_sub + 1, self.m))
         counters = np.zeros(1, dtype=np.int64)
         k = 0
-        while True:
-            d, lp = self.disc, self.loop
-            k = K.run_force_loop(
-                self.s, self.th, k, n_sub, 1, k0 * spec.h, spec.h, d.PhiT, d.GT, d.Gn1T,
-                d.Gn2T, W, Wd, self.m, lp.n_read, self.KT, lp.prm, RELIN_TOL, out, out_th,
-                out_u, counters, lp.n_x, lp.v_off, self.KET, lp.law.n_road, d.GhT, self.hv,
-                n_sub,
-            )  # fmt: skip
-            if k >= n_sub:
-                break
-            self._form(float(self.th[0]))  # theta_hat drifted: re-linearise and go on
+        # the first d_steps still track the previous action (the actuation delay)
+        for stop, held in ((d_steps, old), (n_sub, self.hv)):
+            while k < stop:
+                d, lp = self.disc, self.loop
+                assert lp.law is not None and lp.prm is not None  # a force loop's ClosedLoop
+                k = K.run_force_loop(
+                    self.s, self.th, k, stop, 1, k0 * spec.h, spec.h, d.PhiT, d.GT, d.Gn1T,
+                    d.Gn2T, W, Wd, self.m, lp.n_read, self.KT, lp.prm, RELIN_TOL, out, out_th,
+                    out_u, counters, lp.n_x, lp.v_off, self.KET, lp.law.n_road, d.GhT, held,
+                    n_sub,
+                )  # fmt: skip
+                if k < stop:  # theta_hat drifted: re-linearise and go on
+                    self._form(float(self.th[0]))
         rows = n_sub + (1 if final else 0)
         r = self.rows
         _terms_from_rows(out, W, rows, self.loop.n_x, self.m, r["acc"], r["T"], r["tyre"],

@@ -32,7 +32,7 @@ N_TERMS = 8
 
 
 @njit(cache=True, nogil=True)
-def _sos_step(sos, z, x):
+def _sos_step(sos: np.ndarray, z: np.ndarray, x: float) -> float:
     """One sample through second-order sections in direct form II transposed (in place)."""
     y = x
     for j in range(sos.shape[0]):
@@ -45,7 +45,11 @@ def _sos_step(sos, z, x):
 
 
 @njit(cache=True, nogil=True)
-def _sample_terms(s, hv, w, acc_row, T, tyre, W0, dT, y_max, sos, z, terms):
+def _sample_terms(
+    s: np.ndarray, hv: np.ndarray, w: np.ndarray, acc_row: np.ndarray, T: np.ndarray,
+    tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray, y_max: float, sos: np.ndarray,
+    z: np.ndarray, terms: np.ndarray,
+) -> None:  # fmt: skip
     """Reward terms of one physics sample (state ``s``, force ``hv``, road ``w``); ``T``
     maps the coordinates q to the deflections, so ``T q`` and ``T q_dot`` are the travel
     and its rate (``dT`` is unused: kept for the call's shape)."""
@@ -85,7 +89,7 @@ def _sample_terms(s, hv, w, acc_row, T, tyre, W0, dT, y_max, sos, z, terms):
 
 
 @njit(cache=True, nogil=True)
-def _road_step_linear(k, W, GT, s_out):
+def _road_step_linear(k: int, W: np.ndarray, GT: np.ndarray, s_out: np.ndarray) -> None:
     """The engine's road step for a road without slopes (linear between nodes): the same
     sums without the two cubic terms, which are exact zeros there."""
     m = W.shape[1]
@@ -101,12 +105,16 @@ def _road_step_linear(k, W, GT, s_out):
 
 @njit(cache=True, nogil=True)
 def _advance_one(
-    c, S, Z, K, n_sub, h, W, Wd, PhiT, GT, GhT, hv, acc_row, T, tyre, W0, dT, y_max, sos,
-    terms, final, nxt, gh,
-):  # fmt: skip
-    """Car ``c``: ``n_sub`` physics steps from step ``K[c]`` under the held force ``hv[c]``;
-    the reward terms of the samples at the start of each step (and of the final state if
-    ``final``) are averaged into ``terms[c]``."""
+    c: int, S: np.ndarray, Z: np.ndarray, K: np.ndarray, n_sub: int, h: float, W: np.ndarray,
+    Wd: np.ndarray, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray, hv: np.ndarray,
+    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray,
+    y_max: np.ndarray, sos: np.ndarray, terms: np.ndarray, final: bool, nxt: np.ndarray,
+    gh: np.ndarray, hv_old: np.ndarray, d_steps: int, gh_old: np.ndarray,
+) -> None:  # fmt: skip
+    """Car ``c``: ``n_sub`` physics steps from step ``K[c]`` under the held force ``hv[c]``
+    (the first ``d_steps`` still under the previous force ``hv_old[c]``: the actuation
+    delay); the reward terms of the samples at the start of each step (and of the final
+    state if ``final``) are averaged into ``terms[c]``."""
     s = S[c]
     ns = s.shape[0]
     pc = c if PhiT.shape[0] > 1 else 0
@@ -114,10 +122,15 @@ def _advance_one(
         terms[c, j] = 0.0
     terms[c, T_FINITE] = 1.0
     _matvec_t(GhT[pc], hv[c], gh)
+    if d_steps > 0:
+        _matvec_t(GhT[pc], hv_old[c], gh_old)
     k0 = K[c]
     n_samples = 0
     for k in range(k0, k0 + n_sub):
-        _sample_terms(s, hv[c], W[c, k], acc_row[pc], T[pc], tyre[pc], W0[pc], dT[pc],
+        late = k - k0 < d_steps
+        force = hv_old[c] if late else hv[c]
+        g = gh_old if late else gh
+        _sample_terms(s, force, W[c, k], acc_row[pc], T[pc], tyre[pc], W0[pc], dT[pc],
                       y_max[pc], sos, Z[c], terms[c])  # fmt: skip
         n_samples += 1
         _matvec_t(PhiT[pc], s, nxt)
@@ -126,7 +139,7 @@ def _advance_one(
         else:
             _road_step(k, h, W[c], Wd[c], GT[pc], nxt)
         for r in range(ns):
-            s[r] = nxt[r] + gh[r]
+            s[r] = nxt[r] + g[r]
     if final:
         _sample_terms(s, hv[c], W[c, k0 + n_sub], acc_row[pc], T[pc], tyre[pc], W0[pc], dT[pc],
                       y_max[pc], sos, Z[c], terms[c])  # fmt: skip
@@ -140,7 +153,10 @@ def _advance_one(
 
 
 @njit(cache=True, nogil=True)
-def _observe_one(c, S, K, W, hv, YsT, YwT, YhT, preview, noise, obs):
+def _observe_one(
+    c: int, S: np.ndarray, K: np.ndarray, W: np.ndarray, hv: np.ndarray, YsT: np.ndarray,
+    YwT: np.ndarray, YhT: np.ndarray, preview: np.ndarray, noise: np.ndarray, obs: np.ndarray,
+) -> None:  # fmt: skip
     """Sensors of car ``c`` at its current step (the force held so far in ``hv``), plus the
     road ``preview`` steps ahead of each wheel, into ``obs[c]`` (float32)."""
     pc = c if YsT.shape[0] > 1 else 0
@@ -165,12 +181,19 @@ def _observe_one(c, S, K, W, hv, YsT, YwT, YhT, preview, noise, obs):
 
 
 def step_cars(
-    S, Z, K, n_sub, h, W, Wd, PhiT, GT, GhT, hv, acc_row, T, tyre, W0, dT, y_max, sos, terms,
-    YsT, YwT, YhT, preview, noise, obs, active, actions, limit, weights, prev, rewards,
-    terminated, truncated, aw2_sum, samples, n_steps, stop_on_travel,
-):  # fmt: skip
+    S: np.ndarray, Z: np.ndarray, K: np.ndarray, n_sub: int, h: float, W: np.ndarray,
+    Wd: np.ndarray, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray, hv: np.ndarray,
+    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray,
+    y_max: np.ndarray, sos: np.ndarray, terms: np.ndarray, YsT: np.ndarray, YwT: np.ndarray,
+    YhT: np.ndarray, preview: np.ndarray, noise: np.ndarray, obs: np.ndarray,
+    active: np.ndarray, actions: np.ndarray, limit: float, weights: np.ndarray,
+    prev: np.ndarray, rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+    aw2_sum: np.ndarray, samples: np.ndarray, n_steps: int, stop_on_travel: bool,
+    hv_old: np.ndarray, d_steps: int,
+) -> None:  # fmt: skip
     """Advance every car with ``active[c]`` by one control period under its scaled action
-    (clipped to [-1, 1], times ``limit`` N), observe it, and write its reward (``weights``
+    (clipped to [-1, 1], times ``limit`` N; applied ``d_steps`` physics steps late, the
+    previous force held until then), observe it, and write its reward (``weights``
     = comfort, travel, tyre, power, rate), termination and truncation; cars run in parallel
     (numba ``prange``). Matrices with a leading axis of 1 are shared by all cars (no domain
     randomisation of the car)."""
@@ -186,6 +209,7 @@ def step_cars(
         rate = 0.0
         for i in range(m):
             a = min(max(actions[c, i], -1.0), 1.0)
+            hv_old[c, i] = hv[c, i]
             prev[c, i] = hv[c, i] / limit
             hv[c, i] = a * limit
             rate += (a - prev[c, i]) ** 2
@@ -193,8 +217,9 @@ def step_cars(
         final = K[c] + n_sub >= n_steps
         nxt = np.empty(ns)
         gh = np.empty(ns)
+        gh_old = np.empty(ns)
         _advance_one(c, S, Z, K, n_sub, h, W, Wd, PhiT, GT, GhT, hv, acc_row, T, tyre, W0, dT,
-                     y_max, sos, terms, final, nxt, gh)  # fmt: skip
+                     y_max, sos, terms, final, nxt, gh, hv_old, d_steps, gh_old)  # fmt: skip
         _observe_one(c, S, K, W, hv, YsT, YwT, YhT, preview, noise, obs)
         t = terms[c]
         n_samp = n_sub + (1 if final else 0)
@@ -210,7 +235,11 @@ def step_cars(
 
 
 @njit(cache=True, nogil=True)
-def observe_cars(S, K, W, hv, YsT, YwT, YhT, preview, noise, obs, active):
+def observe_cars(
+    S: np.ndarray, K: np.ndarray, W: np.ndarray, hv: np.ndarray, YsT: np.ndarray,
+    YwT: np.ndarray, YhT: np.ndarray, preview: np.ndarray, noise: np.ndarray, obs: np.ndarray,
+    active: np.ndarray,
+) -> None:  # fmt: skip
     """Observe the cars with ``active[c]`` (after a reset)."""
     for c in range(S.shape[0]):
         if active[c]:
