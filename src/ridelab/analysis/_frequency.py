@@ -44,11 +44,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from ridelab.errors import RidelabError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from ridelab.config import Config
 
 __all__ = [
     "DEFAULT_FREQS",
@@ -144,7 +149,7 @@ class LinearLoop:
         return ev[np.argsort(ev.real)]
 
 
-def _as_config(config: Any):
+def _as_config(config: Any) -> Config:
     from ridelab.config import Config, load_config
 
     return config if isinstance(config, Config) else load_config(config)
@@ -181,7 +186,7 @@ def linear_loop(
     from ridelab.simulation._setup import setup_loop
 
     parts = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
-    from ridelab.controllers import controller_kind, fast_refusal
+    from ridelab.controllers import ForceLoopCapable, controller_kind, fast_refusal
     from ridelab.simulation._engine import sampled_law_of
 
     ctrl, car, actuator = parts.controller, parts.vehicle, parts.hydraulics
@@ -194,7 +199,7 @@ def linear_loop(
             "continuous linear system; simulate it instead"
         )
     if controller_kind(ctrl) == "force_loop":
-        th0 = ctrl.force_loop().gains.theta0
+        th0 = cast(ForceLoopCapable, ctrl).force_loop().gains.theta0
         th = float(th0 if theta_hat is None else theta_hat)
         if not (np.isfinite(th) and th > 0):
             raise RidelabError(f"theta_hat must be a finite value > 0 N/m^5, got {theta_hat!r}")
@@ -334,7 +339,7 @@ class FrequencyResponse:
         """``|get(output, input)|`` in ``units[output]``, shape ``(nf,)``."""
         return np.abs(self.get(output, input))
 
-    def to_frame(self):
+    def to_frame(self) -> pd.DataFrame:
         """All responses as a long pandas DataFrame.
 
         Columns: ``controller``, ``input``, ``output``, ``unit``, ``freq_hz``, ``magnitude``

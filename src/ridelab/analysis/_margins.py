@@ -41,11 +41,14 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ridelab.errors import ConfigError, RidelabError
+
+if TYPE_CHECKING:
+    from ridelab.simulation import SimResult
 
 __all__ = [
     "DERIVED_KEYS",
@@ -327,7 +330,11 @@ class StabilityMargins:
         raise KeyError(key)
 
     def stability_map(
-        self, param_x: str, param_y: str, ratios_x: Sequence[float], ratios_y: Sequence[float]
+        self,
+        param_x: str,
+        param_y: str,
+        ratios_x: Sequence[float] | np.ndarray,
+        ratios_y: Sequence[float] | np.ndarray,
     ) -> StabilityMap:
         """A map for this controller and plant (the loop kept from the analysis)."""
         if self._evaluator is None:
@@ -484,8 +491,9 @@ def _resolve(key: str, plant_cfg: Any, valve: bool) -> _Param:
         raise _unknown(key, plant_cfg)
     v = values[name]
     if isinstance(v, tuple):
-        nominal: float | tuple[float, ...] = tuple(float(x) for x in v)
-        zero = all(x == 0.0 for x in nominal)  # type: ignore[union-attr]
+        per_corner = tuple(float(x) for x in v)
+        nominal: float | tuple[float, ...] = per_corner
+        zero = all(x == 0.0 for x in per_corner)
     elif isinstance(v, int | float) and not isinstance(v, bool):
         nominal = float(v)
         zero = nominal == 0.0
@@ -624,9 +632,11 @@ class _Evaluator:
 
 
 # -- per-parameter intervals ------------------------------------------------------------
-def _bisect(ev: _Evaluator, key: str, r_stable: float, r_unstable: float, tol: float):
+def _bisect(
+    ev: _Evaluator, key: str, r_stable: float, r_unstable: float, tol: float
+) -> tuple[float, float, list[tuple[float, float]]]:
     """Shrink a (stable, unstable) bracket to ``tol``; the points visited."""
-    seen = []
+    seen: list[tuple[float, float]] = []
     while abs(r_unstable - r_stable) > tol:
         mid = 0.5 * (r_stable + r_unstable)
         v, bad, _ = ev.value({key: mid})
@@ -687,7 +697,7 @@ def _confirm(ev: _Evaluator, key: str, side: str, boundary: float) -> Confirmati
         outside = 0.5 * boundary
     notes = []
 
-    def run(ratio: float, allow: bool):
+    def run(ratio: float, allow: bool) -> SimResult:
         return simulate(
             ev.design_cfg, ev.ctrl, "bump", t_end=CONFIRM_T_END,
             plant=ev.plant_config({key: ratio}), allow_unstable=allow,
@@ -828,7 +838,9 @@ def _map(
 
 
 # -- entry points -----------------------------------------------------------------------
-def _evaluator(config, controller, plant, design, theta_points, use_cache) -> _Evaluator:
+def _evaluator(
+    config: Any, controller: Any, plant: Any, design: Any, theta_points: int, use_cache: bool
+) -> _Evaluator:
     from ridelab.simulation._setup import setup_loop
 
     setup = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
@@ -980,8 +992,8 @@ def stability_map(
     param_x: str,
     param_y: str,
     *,
-    ratios_x: Sequence[float],
-    ratios_y: Sequence[float],
+    ratios_x: Sequence[float] | np.ndarray,
+    ratios_y: Sequence[float] | np.ndarray,
     plant: Any = None,
     design: Any = None,
     theta_points: int = 3,

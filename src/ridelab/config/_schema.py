@@ -33,12 +33,14 @@ VEHICLE_MODELS = {"full": 4, "half": 2, "quarter": 1}
 """Vehicle model name -> number of corners (actuators, unsprung masses, road inputs)."""
 
 
-def _num(unit: str, check: str = "positive", *, corners: bool = False, optional: bool = False):
+def _num(
+    unit: str, check: str = "positive", *, corners: bool = False, optional: bool = False
+) -> dict[str, Any]:
     """Field metadata: unit, constraint (positive | nonneg | any), per-corner list, may be None."""
     return {"unit": unit, "check": check, "corners": corners, "optional": optional}
 
 
-def _choice(*options: str):
+def _choice(*options: str) -> dict[str, Any]:
     return {"choices": options}
 
 

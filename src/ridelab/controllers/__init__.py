@@ -6,7 +6,16 @@ zero-order hold), :class:`ForceLoop` (ARC / backstepping tracking a virtual forc
 either), and bare ``command`` laws (scipy path only).
 """
 
-from ridelab.controllers._base import CAPABILITIES, Controller, controller_kind, fast_refusal
+from ridelab.controllers._base import (
+    CAPABILITIES,
+    Controller,
+    ForceLoopCapable,
+    LinearLawCapable,
+    SampledCapable,
+    ValveDriven,
+    controller_kind,
+    fast_refusal,
+)
 from ridelab.controllers._laws import ARC, Backstepping, ForceLoop, LawMatrices
 from ridelab.controllers._linear_law import Ideal, LinearController, Passive
 from ridelab.controllers._registry import (
@@ -29,11 +38,15 @@ __all__ = [
     "Controller",
     "ControllerEntry",
     "ForceLoop",
+    "ForceLoopCapable",
     "Ideal",
     "LawMatrices",
     "LinearController",
+    "LinearLawCapable",
     "Passive",
+    "SampledCapable",
     "SampledController",
+    "ValveDriven",
     "available_controllers",
     "controller_kind",
     "fast_refusal",

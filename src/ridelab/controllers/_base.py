@@ -24,13 +24,28 @@ its own; :func:`fast_refusal` catches that too.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast, runtime_checkable
 
 import numpy as np
 
 from ridelab.errors import SimulationError
 
-__all__ = ["CAPABILITIES", "Controller", "controller_kind", "fast_refusal"]
+if TYPE_CHECKING:
+    from ridelab.actuators import ElectroHydraulic
+    from ridelab.controllers._laws import ForceLoop
+    from ridelab.controllers._linear_law import LinearController
+    from ridelab.sensors import SensorNoise
+
+__all__ = [
+    "CAPABILITIES",
+    "Controller",
+    "ForceLoopCapable",
+    "LinearLawCapable",
+    "SampledCapable",
+    "ValveDriven",
+    "controller_kind",
+    "fast_refusal",
+]
 
 ACTUATIONS = ("none", "force", "valve")
 
@@ -88,6 +103,87 @@ class Controller(ABC):
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "actuation": self.actuation, "kind": controller_kind(self)}
+
+
+@runtime_checkable
+class LinearLawCapable(Protocol):
+    """A controller whose law is continuous linear output feedback (``kind == "linear"``)."""
+
+    def linear_law(self) -> LinearController:
+        """The law's matrices and sensors (a :class:`LinearController`)."""
+        ...
+
+
+@runtime_checkable
+class SampledCapable(Protocol):
+    """A controller with a sampled law under zero-order hold (``kind == "sampled"``): what
+    the engine reads of a :class:`~ridelab.controllers.SampledController`."""
+
+    compiled_step: ClassVar[Any]
+    """A numba ``@njit`` in-place law, or None (then :meth:`step` is called)."""
+
+    @property
+    def name(self) -> str:
+        """Display name."""
+        ...
+
+    @property
+    def rate(self) -> float:
+        """Sample rate (Hz)."""
+        ...
+
+    @property
+    def period(self) -> float:
+        """Sample period ``1 / rate`` (s)."""
+        ...
+
+    @property
+    def delay(self) -> float:
+        """Computation delay (s)."""
+        ...
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        """Measured signal names."""
+        ...
+
+    @property
+    def noise(self) -> SensorNoise:
+        """The sensor model."""
+        ...
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """Output columns for the first entries of the state."""
+        ...
+
+    def reset(self, rng: np.random.Generator | None) -> np.ndarray:
+        """Initial discrete state (k,)."""
+        ...
+
+    def step(self, t: float, y: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample: measured ``y`` at ``t`` -> (force u (m,), next state)."""
+        ...
+
+
+@runtime_checkable
+class ForceLoopCapable(Protocol):
+    """A controller that is a hydraulic force loop (``kind == "force_loop"``)."""
+
+    def force_loop(self) -> ForceLoop:
+        """The loop: its virtual controller, gains and design actuator."""
+        ...
+
+
+@runtime_checkable
+class ValveDriven(Protocol):
+    """A controller with ``actuation == "valve"``: it carries the design actuator whose
+    valve law it inverts."""
+
+    @property
+    def actuator(self) -> ElectroHydraulic:
+        """The design actuator."""
+        ...
 
 
 def _owner(cls: type, attr: str) -> type | None:
@@ -148,7 +244,7 @@ def fast_refusal(ctrl: Any) -> str | None:
                 "(any nonlinear law), or use method='scipy'"
             )
     if kind == "force_loop":
-        virtual = ctrl.force_loop().virtual
+        virtual = cast(ForceLoopCapable, ctrl).force_loop().virtual
         if virtual is not None:
             why = fast_refusal(virtual)
             if why is not None:

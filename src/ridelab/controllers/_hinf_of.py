@@ -22,14 +22,18 @@ from __future__ import annotations
 import hashlib
 from functools import lru_cache
 from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
-from ridelab.config import Config
+from ridelab.config import Config, HinfOFParams
 from ridelab.controllers._linear_law import LinearController
 from ridelab.errors import DesignError
 from ridelab.sensors import sensor_set
 from ridelab.vehicles import Vehicle, build_vehicle
+
+if TYPE_CHECKING:
+    from ridelab.synthesis import GeneralisedPlant
 
 __all__ = ["car_generalised_plant", "hinf_of", "hinf_of_design", "hinf_of_sensors"]
 
@@ -43,7 +47,7 @@ def hinf_of_sensors(car: Vehicle) -> list[str]:
     return [f"s{i + 1}" for i in range(m)] + [f"zc{i + 1}_acc" for i in range(m)]
 
 
-def car_generalised_plant(car: Vehicle, params):
+def car_generalised_plant(car: Vehicle, params: HinfOFParams) -> GeneralisedPlant:
     """The generalised plant of the module docstring (a
     :class:`ridelab.synthesis.GeneralisedPlant`), for ``params`` = ``config.hinf_of``."""
     from ridelab.synthesis import GeneralisedPlant
@@ -82,7 +86,7 @@ def _cache_dir() -> Path:
     return default_cache_dir() / "hinf_of"
 
 
-def _key(plant, params) -> str:
+def _key(plant: GeneralisedPlant, params: HinfOFParams) -> str:
     h = hashlib.sha256(b"ridelab-hinf-of-v1")
     for name in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22"):
         h.update(np.ascontiguousarray(getattr(plant, name), dtype=float).tobytes())
@@ -98,7 +102,7 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def _certify(plant, arrays) -> bool:
+def _certify(plant: GeneralisedPlant, arrays: dict[str, np.ndarray]) -> bool:
     """Hurwitz and closed-loop norm <= gamma (independent of the LMI), as at design time."""
     from ridelab.synthesis import hinf_norm_proper, output_feedback_closed_loop
 
@@ -111,7 +115,7 @@ def _certify(plant, arrays) -> bool:
     return bool(norm <= float(arrays["gamma"]) * (1 + CERTIFY_RTOL))
 
 
-def _load(path: Path, plant) -> dict[str, np.ndarray] | None:
+def _load(path: Path, plant: GeneralisedPlant) -> dict[str, np.ndarray] | None:
     try:
         with np.load(path) as data:
             arrays = {k: np.array(data[k]) for k in data.files}
@@ -128,8 +132,11 @@ def _load(path: Path, plant) -> dict[str, np.ndarray] | None:
 def _save(path: Path, arrays: dict[str, np.ndarray]) -> None:
     from ridelab._files import atomic_write_stream
 
-    def write(fh) -> None:
-        np.savez(fh, checksum=np.array(_checksum(arrays)), **arrays)
+    # typed Any: the stubs' keyword allow_pickle: bool clashes with **dict[str, ndarray]
+    named: dict[str, Any] = arrays
+
+    def write(fh: IO[bytes]) -> None:
+        np.savez(fh, checksum=np.array(_checksum(arrays)), **named)
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -139,7 +146,9 @@ def _save(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 @lru_cache(maxsize=16)
-def _design_arrays(car: Vehicle, params, use_cache: bool) -> tuple[tuple[str, np.ndarray], ...]:
+def _design_arrays(
+    car: Vehicle, params: HinfOFParams, use_cache: bool
+) -> tuple[tuple[str, np.ndarray], ...]:
     from ridelab.synthesis import hinf_output_feedback
 
     plant = car_generalised_plant(car, params)
@@ -165,7 +174,7 @@ def hinf_of_design(config: Config, *, use_cache: bool = True) -> dict[str, np.nd
         raise DesignError(f"hinf-of: {exc}") from None
 
 
-def hinf_of(config: Config, *, design=None, use_cache: bool = True) -> LinearController:
+def hinf_of(config: Config, *, design: Any = None, use_cache: bool = True) -> LinearController:
     """The registered ``hinf-of`` controller: dynamic H-infinity output feedback (2n states)
     on suspension deflections and corner accelerometers (see the module docstring)."""
     car = build_vehicle(config)

@@ -12,6 +12,7 @@ from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ridelab.actuators import ElectroHydraulic
 from ridelab.config import ControllerParams
@@ -116,7 +117,7 @@ class ForceLoop(Controller):
                    np.asarray(P, dtype=float))  # fmt: skip
 
     @property
-    def name(self) -> str:  # type: ignore[override]
+    def name(self) -> str:  # type: ignore[override]  # derived, where the base has an attribute
         base = type(self).loop_name
         v = self.virtual
         return base if self.H is not None else f"{base}[{v.name}]"
@@ -155,23 +156,29 @@ class ForceLoop(Controller):
         n_c = v.n_states if isinstance(v, LinearController) else 0
         return np.concatenate([[self.gains.theta0], np.zeros(n_c)])
 
-    def theta_hat(self, state):
+    def theta_hat(self, state: np.ndarray) -> np.ndarray:
         return np.asarray(state)[..., 0]
 
-    def virtual_force(self, x):
+    def virtual_force(self, x: np.ndarray) -> np.ndarray:
         if self.H is None:
             return super().virtual_force(x)
         return np.asarray(x) @ self.H.T
 
-    def eta(self, x, f, theta_hat) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def eta(
+        self, x: ArrayLike, f: ArrayLike, theta_hat: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Commanded valve term ``eta`` (m^5/s), tracking error ``e1`` (N), regressor ``phi``
         for the paper's ``Fa = H x`` (``Fa' = H (Ap x + Bp f)``)."""
+        H = self.H
+        assert H is not None, "eta() is the law of the paper's Fa = H x"
         car = self.vehicle
         x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
         x_dot_model = x @ car.Ap.T + f @ car.Bp.T
-        return self.eta_from(x, f, theta_hat, x @ self.H.T, x_dot_model @ self.H.T)
+        return self.eta_from(x, f, theta_hat, x @ H.T, x_dot_model @ H.T)
 
-    def eta_from(self, x, f, theta_hat, Fa, Fa_dot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def eta_from(
+        self, x: ArrayLike, f: ArrayLike, theta_hat: ArrayLike, Fa: np.ndarray, Fa_dot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Eqs. (8), (10)-(11) for a virtual force ``Fa`` (N) and its model rate ``Fa_dot``."""
         car, p = self.vehicle, self.actuator.params
         x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
@@ -183,7 +190,9 @@ class ForceLoop(Controller):
         eta = p.Ctp * f + p.A**2 * (x @ car.C2dot.T) + phi
         return eta, e1, phi
 
-    def virtual_rate(self, x, f, y, xc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def virtual_rate(
+        self, x: ArrayLike, f: ArrayLike, y: np.ndarray, xc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(Fa, Fa', xc')`` of a linear virtual law for measured sensors ``y``."""
         v = self.virtual
         assert isinstance(v, LinearController)
@@ -194,7 +203,7 @@ class ForceLoop(Controller):
         y_dot = (np.asarray(x) @ car.Ap.T + np.asarray(f) @ car.Bp.T) @ s_design.Cx.T
         return Fa, xc_dot @ v.C.T + y_dot @ v.D.T, xc_dot
 
-    def theta_rate(self, theta_hat, e1, phi) -> np.ndarray:
+    def theta_rate(self, theta_hat: ArrayLike, e1: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """Projected adaptation law (9): keeps theta_hat in [theta_min, theta_max]."""
         r = self.adaptation_gain
         raw = r * np.sum(e1 * phi, axis=-1)
@@ -204,7 +213,9 @@ class ForceLoop(Controller):
         )
         return np.where(blocked, 0.0, raw)
 
-    def command(self, t, x, f, state):
+    def command(
+        self, t: float, x: np.ndarray, f: np.ndarray, state: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The paper's law for ``Fa = H x`` (continuous, full state)."""
         if self.H is None:
             return super().command(t, x, f, state)

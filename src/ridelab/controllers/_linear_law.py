@@ -128,8 +128,8 @@ class LinearController(Controller):
             for n, r in outs.items()
         }
 
-    @property  # type: ignore[override]
-    def actuation(self) -> str:  # type: ignore[override]
+    @property
+    def actuation(self) -> str:  # type: ignore[override]  # per instance, a ClassVar in the base
         return self._actuation
 
     @property
@@ -170,7 +170,9 @@ class LinearController(Controller):
     def init_state(self) -> np.ndarray:
         return np.zeros(self.n_states)
 
-    def command(self, t, x, f, state):
+    def command(
+        self, t: float, x: np.ndarray, f: np.ndarray, state: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Full-state form, defined only when the sensors are the full state ``"x"``."""
         if self.sensors != ("x",):
             raise SimulationError(
@@ -214,5 +216,5 @@ class Ideal(LinearController):
     def H(self) -> np.ndarray:
         return self.D
 
-    def virtual_force(self, x):
+    def virtual_force(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x) @ self.H.T

@@ -16,16 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from ridelab.actuators import build_actuator
+from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config
 from ridelab.controllers._base import Controller
 from ridelab.controllers._baselines import groundhook, hybrid, lqg, lqr, skyhook
 from ridelab.controllers._hinf_of import hinf_of
-from ridelab.controllers._laws import ARC, Backstepping
+from ridelab.controllers._laws import ARC, Backstepping, ForceLoop
 from ridelab.controllers._linear_law import Ideal, Passive
 from ridelab.controllers._robust import arc_robust
 from ridelab.errors import ConfigError
-from ridelab.vehicles import build_vehicle
+from ridelab.vehicles import Vehicle, build_vehicle
 
 __all__ = [
     "CONTROLLERS",
@@ -51,7 +51,9 @@ class ControllerEntry:
     description: str
 
 
-def _design_gain(config: Config, design: Any, use_cache: bool):
+def _design_gain(
+    config: Config, design: Any, use_cache: bool
+) -> tuple[Vehicle, np.ndarray, np.ndarray]:
     vehicle = build_vehicle(config)
     if design is None:
         from ridelab.synthesis import load_or_design
@@ -75,7 +77,7 @@ def _ideal(config: Config, *, design: Any = None, use_cache: bool = True) -> Con
     return Ideal(vehicle, H)
 
 
-def _force_loop(cls):
+def _force_loop(cls: type[ForceLoop]) -> Callable[..., Controller]:
     def factory(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
         actuator = build_actuator(config)
         if actuator.is_ideal:
@@ -83,6 +85,7 @@ def _force_loop(cls):
                 f"controller {cls.loop_name!r} commands hydraulic valves; it needs "
                 f"actuator.kind = electrohydraulic, got {config.actuator.kind!r}"
             )
+        assert isinstance(actuator, ElectroHydraulic)  # the only non-ideal actuator
         vehicle, H, P = _design_gain(config, design, use_cache)
         return cls.from_design(vehicle, actuator, config.controller, H, P)
 
@@ -189,7 +192,7 @@ _PARAMS: dict[Any, frozenset[str]] = {}
 
 
 def _parameters(factory: Callable[..., Any]) -> frozenset[str]:
-    key = factory
+    key: Callable[..., Any] | None = factory
     try:
         hit = _PARAMS.get(key)
     except TypeError:  # unhashable callable

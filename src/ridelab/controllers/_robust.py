@@ -55,6 +55,7 @@ from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import ArcRobustParams, Config
@@ -166,7 +167,7 @@ class RobustARC(ARC):
         return v.inner if isinstance(v, IntegralAugmented) else v
 
     @property
-    def name(self) -> str:  # type: ignore[override]
+    def name(self) -> str:  # type: ignore[override]  # derived, where the base has an attribute
         t = self.tracked
         return self.loop_name if _is_static_full_state(t) else f"{self.loop_name}[{t.name}]"
 
@@ -175,7 +176,9 @@ class RobustARC(ARC):
         :meth:`law_matrices`, which carry kappa; the integral states are the virtual law's)."""
         return self
 
-    def eta_from(self, x, f, theta_hat, Fa, Fa_dot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def eta_from(
+        self, x: ArrayLike, f: ArrayLike, theta_hat: ArrayLike, Fa: np.ndarray, Fa_dot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Eq. (8) with the stiffness cancelled by ``kappa``: ``eta`` of the paper's law plus
         ``(kappa - 1) A^2 T q'``; ``e1`` and the regressor ``phi`` as the paper's (the
         regressor of the de-rated model is ``-Ctp f - kappa A^2 T q' + eta = phi``)."""
@@ -339,7 +342,9 @@ def _evaluate(
     return re, zeta
 
 
-def _plants(config: Config, design_act: ElectroHydraulic, params: ArcRobustParams):
+def _plants(
+    config: Config, design_act: ElectroHydraulic, params: ArcRobustParams
+) -> list[tuple[BoxPoint, ElectroHydraulic]]:
     return [(pt, pt.actuator(design_act)) for pt in box_points(config, params)]
 
 

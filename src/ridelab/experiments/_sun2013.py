@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from ridelab.errors import RidelabError, SimulationError
 from ridelab.roads import make_road
 from ridelab.simulation import SimResult, simulate
 from ridelab.vehicles import build_vehicle
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "BASELINES",
@@ -96,14 +99,14 @@ def _improvement(value: float, passive: float) -> float:
     return 100.0 * (1.0 - value / passive) if passive else float("nan")
 
 
-def _table1(runs: dict[str, SimResult]):
+def _table1(runs: dict[str, SimResult]) -> pd.DataFrame:
     import pandas as pd
 
     rows = []
     passive = runs["passive"].metrics["rms"]
     for name in SYSTEMS:
         rms = runs[name].metrics["rms"]
-        row = {"system": name}
+        row: dict[str, Any] = {"system": name}
         for key in TABLE_KEYS:
             row[f"rms_{key}"] = rms[key]
             if name != "passive":
@@ -277,7 +280,7 @@ def baseline_comparison(
     controllers: Sequence[str] = BASELINES,
     tick: Callable[[str], None] | None = None,
     use_cache: bool = True,
-):
+) -> pd.DataFrame:
     """Every controller of ``controllers`` on every road: RMS body motion and acceleration,
     ISO 2631-1 a_w at the CG, suspension use, dynamic tyre load and peak force, with a
     ``valid`` column that names what makes a run physically doubtful (travel beyond y_max,
@@ -348,7 +351,8 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
     g, th1 = config.controller, config.actuator.alpha
     box = {"actuator.Ps": (0.8, 1.2), "actuator.kv": (0.9, 1.1), "actuator.A": (0.95, 1.05),
            "theta1": (g.theta_min / th1, g.theta_max / th1)}  # fmt: skip
-    margins, small = {}, {}
+    margins: dict[str, Any] = {}  # StabilityMargins, or "failed: ..."
+    small: dict[str, dict[str, Any]] = {}
     for name in ROBUST_SYSTEMS:
         try:
             ctrl = make_controller(name, config, design=design, use_cache=use_cache)
@@ -378,7 +382,9 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
     return {"margins": margins, "map": smap, "small_ram": small}
 
 
-def seed_summary(table1_seeds, keys: Sequence[str] = TABLE_KEYS):
+def seed_summary(
+    table1_seeds: pd.DataFrame, keys: Sequence[str] = TABLE_KEYS
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Mean and standard deviation over seeds of each RMS value, per system."""
     cols = [f"rms_{k}" for k in keys]
     grouped = table1_seeds.groupby("system", sort=False)[cols]

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["DEFAULT_COMPARISON", "improvement_table", "metric_value"]
 
@@ -85,7 +88,7 @@ def improvement_table(
     runs: Mapping[str, Any],
     baseline: str = "passive",
     metrics: Sequence[str] | Mapping[str, str] | None = None,
-):
+) -> pd.DataFrame:
     """Values of each run and their improvement over ``baseline``, as a DataFrame.
 
     Parameters

@@ -6,7 +6,7 @@ from __future__ import annotations
 import io
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, cast
 
 import numpy as np
 
@@ -58,7 +58,9 @@ def _label(output: str) -> str:
     return output
 
 
-def _panels(responses: Sequence[Any], panels: Sequence[tuple[str, str]] | None):
+def _panels(
+    responses: Sequence[Any], panels: Sequence[tuple[str, str]] | None
+) -> list[tuple[str, str]]:
     first = responses[0]
     wanted = DEFAULT_PANELS if panels is None else tuple(panels)
     have = [(o, i) for o, i in wanted if all(o in r.outputs and i in r.inputs for r in responses)]
@@ -79,7 +81,7 @@ def plot_frequency_response(
     panels: Sequence[tuple[str, str]] | None = None,
     db: bool = False,
     title: str | None = None,
-) -> Path:
+) -> Path | BinaryIO:
     """Save Bode magnitude plots (PNG) of one or more closed loops, one curve each.
 
     Parameters
@@ -143,7 +145,8 @@ def plot_frequency_response(
         "humans are most sensitive to vertical vibration (ISO 2631-1)",
         fontsize=10,
     )
-    target = path if hasattr(path, "write") else Path(path)
+    # a file object is anything with write(); anything else names a file
+    target = cast(BinaryIO, path) if hasattr(path, "write") else Path(path)
     fig.savefig(target, format="png", dpi=110)
     return target
 
@@ -213,7 +216,11 @@ def write_frequency_report(
     plot_frequency_response(responses, png)
     out = prepare_out_dir(out_dir)
     data = png.getvalue()
+
+    def write_png(p: Path) -> None:
+        p.write_bytes(data)
+
     return [
-        atomic_write(out / "frequency_response.png", lambda p: p.write_bytes(data)),
+        atomic_write(out / "frequency_response.png", write_png),
         atomic_write_text(out / "frequency_response.csv", csv_text),
     ]

@@ -71,7 +71,7 @@ def plot_road_psd(
     labels = labels or [f"road{i + 1}" for i in range(w.shape[1])]
     dt = float(t[1] - t[0])
     spatial = V is not None
-    dx = V * dt if spatial else dt
+    dx = V * dt if V is not None else dt
 
     # Figure + Agg canvas directly, not pyplot: no global figure state, no GUI backend.
     fig = Figure(figsize=(7.5, 5.0), layout="constrained")

@@ -12,10 +12,14 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "CSV_COLUMNS",
@@ -40,7 +44,7 @@ MAP_POINTS = 31
 _SYMLOG_LINTHRESH = 1.0  # 1/s: linear around zero, logarithmic beyond
 
 
-def _figure(width: float, height: float):
+def _figure(width: float, height: float) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -297,7 +301,7 @@ def write_robustness(
     text_md = robustness_markdown(result, map_note=note)
     out = prepare_out_dir(out_dir)
 
-    def png(data: bytes):
+    def png(data: bytes) -> Callable[[Path], None]:
         def write(path: Path) -> None:
             path.write_bytes(data)
 

@@ -12,16 +12,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ridelab._files import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["plot_metric_boxes", "plot_metric_vs"]
 
 _MAX_COLS = 3
 
 
-def _figure(n_panels: int, *, width: float = 4.2, height: float = 3.2):
+def _figure(n_panels: int, *, width: float = 4.2, height: float = 3.2) -> tuple[Figure, Any]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

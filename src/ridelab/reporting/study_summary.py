@@ -6,11 +6,14 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ridelab._files import atomic_write_text
 from ridelab.studies import Study, load_study
 from ridelab.studies import sweep as run_study
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["group_columns", "summary_text", "write_summary"]
 
@@ -180,7 +183,9 @@ def write_summary(study: Study, df: Any, out: str | Path, *, plots: bool = True)
     return [path, *(p for _, p in figures)]
 
 
-def sweep(study: Any, *, out: str | Path | None = None, plots: bool = True, **options: Any):
+def sweep(
+    study: Any, *, out: str | Path | None = None, plots: bool = True, **options: Any
+) -> pd.DataFrame:
     """Run a study (:func:`ridelab.studies.sweep`) and, with ``out``, write its summary.
 
     The study runner writes the data (``results.parquet``, ``results.csv``, ``study.toml``);

@@ -7,11 +7,14 @@ as PNG and PDF, and returns the paths. matplotlib (Agg) is imported inside the f
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ridelab._files import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["FIGURES", "draw_all"]
 
@@ -25,7 +28,7 @@ STYLE = {
 _BODY = (("z", "heave z (m)"), ("theta", "pitch θ (rad)"), ("phi", "roll φ (rad)"))
 
 
-def _pyplot():
+def _pyplot() -> Any:  # the matplotlib.pyplot module
     import matplotlib
 
     matplotlib.use("Agg")
@@ -37,13 +40,15 @@ def _pyplot():
     return plt
 
 
-def _save(fig, out: Path, stem: str) -> list[Path]:
+def _save(fig: Figure, out: Path, stem: str) -> list[Path]:
     paths = []
     for ext in ("png", "pdf"):
         path = out / f"{stem}.{ext}"
-        atomic_write(
-            path, lambda p, ext=ext: fig.savefig(p, format=ext, dpi=150, bbox_inches="tight")
-        )
+
+        def save(p: Path, ext: str = ext) -> None:
+            fig.savefig(p, format=ext, dpi=150, bbox_inches="tight")
+
+        atomic_write(path, save)
         paths.append(path)
     return paths
 
@@ -54,7 +59,7 @@ def _body_panels(rep: Any) -> tuple[tuple[str, str], ...]:
     return tuple(p for p in _BODY if p[0] in labels)
 
 
-def _rows(plt, n: int):
+def _rows(plt: Any, n: int) -> tuple[Figure, np.ndarray]:
     fig, axes = plt.subplots(n, 1, figsize=(6.5, 0.6 + 2.0 * n), sharex=True, squeeze=False)
     return fig, axes[:, 0]
 

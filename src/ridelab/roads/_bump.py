@@ -84,6 +84,7 @@ class BumpRoad(Road):
         # only the samples inside each wheel's window are evaluated (a bump run is mostly
         # flat road); t is usually sorted, else fall back to a mask
         ordered = t.size > 1 and bool(np.all(t[1:] >= t[:-1]))
+        idx: slice | np.ndarray
         for i, (onset, height) in enumerate(zip(self.onsets, self.heights, strict=True)):
             if ordered:
                 lo = np.searchsorted(t, onset, side="left")

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ridelab.errors import RoadError
 
@@ -93,7 +94,7 @@ def classify_G0(G0: float) -> str:
     return "ABCDEFGH"[min(max(k, 0), 7)]
 
 
-def iso8608_psd(n: np.ndarray, G0: float, waviness: float = 2.0) -> np.ndarray:
+def iso8608_psd(n: ArrayLike, G0: float, waviness: float = 2.0) -> np.ndarray:
     """ISO 8608 displacement PSD ``Gd(n) = G0 (n / n0)^-w`` (m³, one-sided) at n (m⁻¹)."""
     return G0 * (np.asarray(n, dtype=float) / N0) ** (-waviness)
 

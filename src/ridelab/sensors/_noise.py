@@ -18,7 +18,9 @@ from ridelab.errors import ConfigError
 __all__ = ["SensorNoise"]
 
 
-def _per_signal(what: str, value: float | Mapping[str, float], names: tuple[str, ...]):
+def _per_signal(
+    what: str, value: float | Mapping[str, float], names: tuple[str, ...]
+) -> np.ndarray:
     if isinstance(value, Mapping):
         unknown = sorted(set(value) - set(names))
         if unknown:
@@ -63,7 +65,7 @@ class SensorNoise:
 
     @property
     def is_zero(self) -> bool:
-        vals = []
+        vals: list[float] = []
         for v in (self.std, self.bias, self.tau):
             vals.extend(v.values() if isinstance(v, Mapping) else [v])
         return all(float(v) == 0.0 and not math.isnan(float(v)) for v in vals)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ridelab.errors import ConfigError
 from ridelab.vehicles import Vehicle
@@ -74,7 +75,14 @@ def _catalogue(car: Vehicle) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarr
     out: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str, bool]] = {}
     q_units = [*("m", "rad", "rad")[:nb], *("m",) * m]
 
-    def add(name, cx, dF=zero_m, dw=zero_m, unit="m", privileged=True):
+    def add(
+        name: str,
+        cx: ArrayLike,
+        dF: ArrayLike = zero_m,
+        dw: ArrayLike = zero_m,
+        unit: str = "m",
+        privileged: bool = True,
+    ) -> None:
         out[name] = (np.asarray(cx, dtype=float), np.asarray(dF, dtype=float),
                      np.asarray(dw, dtype=float), unit, privileged)  # fmt: skip
 
@@ -121,7 +129,9 @@ def available_sensors(car: Vehicle) -> tuple[str, ...]:
 
 
 @lru_cache(maxsize=64)
-def _catalogue_cached(car: Vehicle):
+def _catalogue_cached(
+    car: Vehicle,
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str, bool]]:
     return _catalogue(car)
 
 

@@ -5,16 +5,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from ridelab.config import Config, load_config
-from ridelab.controllers import Controller, controller_kind, fast_refusal
+from ridelab.controllers import (
+    Controller,
+    LinearLawCapable,
+    SampledCapable,
+    controller_kind,
+    fast_refusal,
+)
 from ridelab.errors import RidelabError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation._api import simulate
-from ridelab.simulation._result import CSV_COLUMNS
+from ridelab.simulation._result import CSV_COLUMNS, SimResult
 from ridelab.vehicles import build_vehicle
 
 __all__ = ["ControllerCheck", "check_controller"]
@@ -47,7 +53,7 @@ class ControllerCheck:
         return not self.problems
 
 
-def _worst(a, b) -> tuple[float, str]:
+def _worst(a: SimResult, b: SimResult) -> tuple[float, str]:
     worst = (0.0, "")
     for name in CSV_COLUMNS:
         peak = float(np.max(np.abs(b.columns[name])))
@@ -117,7 +123,7 @@ def check_controller(
         try:
             s = sensor_set(car, sensors)
             if kind == "linear":
-                controller.linear_law().sensor_set(car)
+                cast(LinearLawCapable, controller).linear_law().sensor_set(car)
             report.notes.append(f"sensors: {', '.join(s.names)}")
             if any(s.privileged):
                 priv = [n for n, p in zip(s.names, s.privileged, strict=True) if p]
@@ -125,9 +131,10 @@ def check_controller(
         except RidelabError as exc:
             report.problems.append(str(exc))
     if kind == "sampled" and not report.problems:
-        state = controller.reset(np.random.default_rng(seed))
+        sampled = cast(SampledCapable, controller)
+        state = sampled.reset(np.random.default_rng(seed))
         for y in (np.zeros(s.size), np.random.default_rng(seed).normal(size=s.size)):
-            u, state = controller.step(0.0, y, state)
+            u, state = sampled.step(0.0, y, state)
             u = np.asarray(u)
             if u.shape != (car.n_corners,) or not np.all(np.isfinite(u)):
                 report.problems.append(

@@ -15,6 +15,7 @@ node values and slopes, via phi-functions); ``nu`` by the ETD2RK corrector of Co
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -40,7 +41,11 @@ N_PRM = 18
 
 
 @njit(cache=True, nogil=True)
-def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u, f_off, v_off, KET, ev):
+def _residual(
+    d: float, s: np.ndarray, th: float, m: int, nxf: int, KT: np.ndarray, prm: np.ndarray,
+    nu: np.ndarray, u_out: np.ndarray, acc: np.ndarray, want_u: bool, f_off: int, v_off: int,
+    KET: np.ndarray, ev: np.ndarray,
+) -> tuple[float, bool]:  # fmt: skip
     """Actuator residual nu (written in place) and theta_hat rate; returns (rate, saturated).
 
     ``KT`` is ``[K0; K1; E1]^T`` (nxf x 3m), so the three products are one pass of axpys
@@ -103,12 +108,12 @@ def _residual(d, s, th, m, nxf, KT, prm, nu, u_out, acc, want_u, f_off, v_off, K
 
 
 @njit(cache=True, nogil=True)
-def _clip(th, lo, hi):
+def _clip(th: float, lo: float, hi: float) -> float:
     return min(max(th, lo), hi)
 
 
 @njit(cache=True, nogil=True)
-def _matvec_t(AT, v, out):
+def _matvec_t(AT: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     """out = A v for A given transposed (AT = A^T, C order): axpys over contiguous rows,
     which vectorise without reassociating any sum."""
     out[:] = 0.0
@@ -120,7 +125,9 @@ def _matvec_t(AT, v, out):
 
 
 @njit(cache=True, nogil=True)
-def _road_step(k, h, W, Wd, GT, s_out):
+def _road_step(
+    k: int, h: float, W: np.ndarray, Wd: np.ndarray, GT: np.ndarray, s_out: np.ndarray
+) -> None:
     """Add the exact response to the road on step k to s_out (in place).
 
     ``GT[i, j]`` (m x 4 x ns) holds ``j! phi_{j+1}(hL) h Bw[:, i]``, the exact response to
@@ -149,7 +156,10 @@ def _road_step(k, h, W, Wd, GT, s_out):
 
 
 @njit(cache=True, nogil=True)
-def run_lti(s0, n_steps, sub, h, PhiT, GT, W, Wd, out):
+def run_lti(
+    s0: np.ndarray, n_steps: int, sub: int, h: float, PhiT: np.ndarray, GT: np.ndarray,
+    W: np.ndarray, Wd: np.ndarray, out: np.ndarray,
+) -> int:  # fmt: skip
     """Linear closed loop (passive, ideal): s_{k+1} = Phi s_k + road term. Stores every
     ``sub`` steps into ``out`` (row 0 = s0)."""
     s = s0.copy()
@@ -165,7 +175,11 @@ def run_lti(s0, n_steps, sub, h, PhiT, GT, W, Wd, out):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def run_lti_held(s, k_start, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt, gh):
+def run_lti_held(
+    s: np.ndarray, k_start: int, k_stop: int, sub: int, h: float, PhiT: np.ndarray,
+    GT: np.ndarray, GhT: np.ndarray, W: np.ndarray, Wd: np.ndarray, hv: np.ndarray,
+    out: np.ndarray, nxt: np.ndarray, gh: np.ndarray,
+) -> int:  # fmt: skip
     """Linear closed loop with a held input ``hv`` (exact response ``GhT``, n_h x ns) from
     step ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps.
     ``nxt`` and ``gh`` are scratch vectors (ns,), so a call per sample allocates nothing."""
@@ -182,7 +196,10 @@ def run_lti_held(s, k_start, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt,
 
 
 @njit(cache=True, nogil=True, inline="always")
-def measure(s, w, hv, YsT, YwT, YhT, bias, std, noise, y):
+def measure(
+    s: np.ndarray, w: np.ndarray, hv: np.ndarray, YsT: np.ndarray, YwT: np.ndarray,
+    YhT: np.ndarray, bias: np.ndarray, std: np.ndarray, noise: np.ndarray, y: np.ndarray,
+) -> None:  # fmt: skip
     """Sampled sensors ``y = Ys s + Yw w + Yh hv + bias + std * noise`` (maps transposed)."""
     for i in range(y.shape[0]):
         y[i] = bias[i] + std[i] * noise[i]
@@ -200,7 +217,9 @@ def measure(s, w, hv, YsT, YwT, YhT, bias, std, noise, y):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _record(out_h, out_st, row, hv, st):
+def _record(
+    out_h: np.ndarray, out_st: np.ndarray, row: int, hv: np.ndarray, st: np.ndarray
+) -> None:
     for i in range(hv.shape[0]):
         out_h[row, i] = hv[i]
     for i in range(out_st.shape[1]):
@@ -208,10 +227,16 @@ def _record(out_h, out_st, row, hv, st):
 
 
 def drive_sampled(
-    step_fn, st, ist, s, th, n_steps, sub, sps, d_steps, t0, h, PhiT, GT, GhT, Gn1T, Gn2T,
-    W, Wd, YsT, YwT, YhT, bias, std, noise, hv, pending, y, ucmd, out, out_h, out_st, valve,
-    m, nxf, KT, prm, relin_tol, out_th, out_u, counters, f_off, v_off, KET, n_road,
-):  # fmt: skip
+    step_fn: Callable[[float, np.ndarray, np.ndarray, np.ndarray], None], st: np.ndarray,
+    ist: np.ndarray, s: np.ndarray, th: np.ndarray, n_steps: int, sub: int, sps: int,
+    d_steps: int, t0: float, h: float, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray,
+    Gn1T: np.ndarray, Gn2T: np.ndarray, W: np.ndarray, Wd: np.ndarray, YsT: np.ndarray,
+    YwT: np.ndarray, YhT: np.ndarray, bias: np.ndarray, std: np.ndarray, noise: np.ndarray,
+    hv: np.ndarray, pending: np.ndarray, y: np.ndarray, ucmd: np.ndarray, out: np.ndarray,
+    out_h: np.ndarray, out_st: np.ndarray, valve: bool, m: int, nxf: int, KT: np.ndarray,
+    prm: np.ndarray, relin_tol: float, out_th: np.ndarray, out_u: np.ndarray,
+    counters: np.ndarray, f_off: int, v_off: int, KET: np.ndarray, n_road: int,
+) -> int:  # fmt: skip
     """Sampled law under zero-order hold, from step ``ist[0]`` to ``n_steps``.
 
     Every ``sps`` steps the sensors are measured and ``step_fn(t, y, st, ucmd)`` writes a
@@ -277,10 +302,12 @@ drive_sampled = njit(nogil=True)(drive_sampled)
 
 @njit(cache=True, nogil=True)
 def run_force_loop(
-    s, th, k_start, n_steps, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
-    m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
-    f_off, v_off, KET, n_road, GhT, hv, k_final,
-):  # fmt: skip
+    s: np.ndarray, th: np.ndarray, k_start: int, n_steps: int, sub: int, t0: float, h: float,
+    PhiT: np.ndarray, GT: np.ndarray, Gn1T: np.ndarray, Gn2T: np.ndarray, W: np.ndarray,
+    Wd: np.ndarray, m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, relin_tol: float,
+    out: np.ndarray, out_th: np.ndarray, out_u: np.ndarray, counters: np.ndarray, f_off: int,
+    v_off: int, KET: np.ndarray, n_road: int, GhT: np.ndarray, hv: np.ndarray, k_final: int,
+) -> int:  # fmt: skip
     """Valve-controlled closed loop from step ``k_start``; state ``s`` and the one-element
     ``th`` are advanced in place. Returns the step index reached: ``n_steps`` when done, or
     earlier when theta_hat drifted more than ``relin_tol`` (relative) from the theta_ref of
@@ -361,7 +388,10 @@ def run_force_loop(
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-def output_products(S, n_read, W, LA, BwA, H, out_xdot, out_fa):
+def output_products(
+    S: np.ndarray, n_read: int, W: np.ndarray, LA: np.ndarray, BwA: np.ndarray, H: np.ndarray,
+    out_xdot: np.ndarray, out_fa: np.ndarray,
+) -> None:  # fmt: skip
     """Per output row k: the state derivative ``out_xdot[k] = [q_dot; LA S[k, :n_read] +
     BwA W[k]]`` (``LA``, ``BwA``: the acceleration rows of the plant on ``[x; f]`` where the
     forces are states (force loops), on ``x`` alone for the passive car; the upper half
@@ -394,7 +424,10 @@ def output_products(S, n_read, W, LA, BwA, H, out_xdot, out_fa):
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-def output_products_applied(X, F, W, LA, LB, BwA, out_xdot):
+def output_products_applied(
+    X: np.ndarray, F: np.ndarray, W: np.ndarray, LA: np.ndarray, LB: np.ndarray,
+    BwA: np.ndarray, out_xdot: np.ndarray,
+) -> None:  # fmt: skip
     """As :func:`output_products` where the applied force ``F`` (N, m) is not a state
     (ideal actuation): ``out_xdot[k] = [q_dot; LA x_k + LB F_k + BwA W[k]]``."""
     n = X.shape[0]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import scipy.linalg
@@ -13,8 +14,12 @@ from ridelab.actuators import ElectroHydraulic
 from ridelab.controllers import (
     Controller,
     ForceLoop,
+    ForceLoopCapable,
     LawMatrices,
     LinearController,
+    LinearLawCapable,
+    SampledCapable,
+    ValveDriven,
     controller_kind,
     fast_refusal,
 )
@@ -94,17 +99,20 @@ def valve_law_cancels(actuator: ElectroHydraulic | None, controller: Controller)
     roots is in the residual too."""
     if controller.actuation != "valve" or actuator is None:
         return True
-    pd_, pp = controller.actuator.params, actuator.params
+    design = cast(ValveDriven, controller).actuator
+    pd_, pp = design.params, actuator.params
     # to 1e-12: kv = mu / alpha of a plant built with theta1_overrides differs from the
     # design's by one rounding for some theta1, which is the same valve
     same = all(
         math.isclose(d, p, rel_tol=1e-12)
-        for d, p in ((pd_.A, pp.A), (controller.actuator.kv, actuator.kv), (pd_.Ps, pp.Ps))
+        for d, p in ((pd_.A, pp.A), (design.kv, actuator.kv), (pd_.Ps, pp.Ps))
     )
     return same and pp.spool_tau == 0.0 and actuator.xv_limit == math.inf
 
 
-def _lag_layout(ctrl, sensors: SensorSet):
+def _lag_layout(
+    ctrl: SampledCapable, sensors: SensorSet
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(std, bias, tau, lagged indices) of a sampled law's sensor model."""
     std, bias, tau = ctrl.noise.resolve(sensors.names)
     return std, bias, tau, np.nonzero(tau > 0)[0]
@@ -139,14 +147,15 @@ def closed_loop(
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
     if kind == "force_loop":
         assert actuator is not None
-        return _force_loop(plant, actuator, controller.force_loop(), theta_ref)
+        loop = cast(ForceLoopCapable, controller).force_loop()
+        return _force_loop(plant, actuator, loop, theta_ref)
     if controller.actuation == "valve":
         raise SimulationError(
             f"controller {controller.name!r} drives valves but offers no force_loop(): the "
             "engine has no model of its law"
         )
     if kind == "linear":
-        law = controller.linear_law()
+        law = cast(LinearLawCapable, controller).linear_law()
         sens = law.sensor_set(plant)
         k = law.n_states
         if sens.uses_force and controller.actuation == "force":
@@ -177,8 +186,9 @@ def closed_loop(
         return ClosedLoop(L, Bw_s, np.zeros((L.shape[0], 0)), n_x, 0, 0, None, 0.0, n_c=k,
                           F=F, Fa=F, kind="linear")  # fmt: skip
     if kind == "sampled":
-        sens = sensor_set(plant, controller.sensors)
-        _, _, tau, lagged = _lag_layout(controller, sens)
+        sampled = cast(SampledCapable, controller)
+        sens = sensor_set(plant, sampled.sensors)
+        _, _, tau, lagged = _lag_layout(sampled, sens)
         n_l = len(lagged)
         ns = n_x + n_l
         L = np.zeros((ns, ns))
@@ -200,7 +210,9 @@ def closed_loop(
     raise SimulationError(fast_refusal(controller) or "no fast capability")
 
 
-def _sampled_readout(sens: SensorSet, lagged: np.ndarray, l_off: int, ns: int, DFh: np.ndarray):
+def _sampled_readout(
+    sens: SensorSet, lagged: np.ndarray, l_off: int, ns: int, DFh: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Ys, Yw, Yh): what a sampled law reads before noise: the lag state where lagged,
     else the signal itself (``DFh`` maps the held input to the applied-force channel)."""
     p = sens.size
@@ -223,14 +235,19 @@ def _force_loop(
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
     virtual = loop.virtual
     vkind = controller_kind(virtual)
-    sens = sensor_set(plant, virtual.sensors) if loop.H is None else None
+    # a force loop's virtual law is a LinearController or a sampled one (ForceLoop checks)
+    sens = (
+        sensor_set(plant, cast(LinearController | SampledCapable, virtual).sensors)
+        if loop.H is None
+        else None
+    )
     law = loop.law_matrices(sens)
-    n_c = virtual.n_states if vkind == "linear" and loop.H is None else 0
+    n_c = cast(LinearController, virtual).n_states if vkind == "linear" and loop.H is None else 0
     lagged = np.zeros(0, dtype=int)
     tau = np.zeros(0)
     if vkind == "sampled":
         assert sens is not None
-        _, _, tau, lagged = _lag_layout(virtual, sens)
+        _, _, tau, lagged = _lag_layout(cast(SampledCapable, virtual), sens)
     n_l = len(lagged)
     pd_, pp = loop.actuator.params, actuator.params
     c_d = 1.0 / (pd_.A * loop.actuator.kv * math.sqrt(pd_.Ps))
@@ -242,7 +259,11 @@ def _force_loop(
     ns = n_read + n_l + n_v
     K_ref = law.K0 + law.K1 / theta_ref  # eta_ref = K_ref [x; f; xc] + K_ref_e e
     n_e = law.n_e
-    K_ref_e = (law.K0e + law.K1e / theta_ref) if n_e else np.zeros((m, 0))
+    if n_e:
+        assert law.K0e is not None and law.K1e is not None  # set wherever n_e > 0
+        K_ref_e = law.K0e + law.K1e / theta_ref
+    else:
+        K_ref_e = np.zeros((m, 0))
     L = np.zeros((ns, ns))
     L[:n_x, :n_x] = Ap
     L[:n_x, n_x : n_x + m] = Bp

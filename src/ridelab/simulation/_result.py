@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ridelab.config import Config
 from ridelab.vehicles import Vehicle
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["CSV_COLUMNS", "SimResult"]
 
@@ -146,7 +149,7 @@ class SimResult:
         """The contract columns followed by the controller's extra ones."""
         return {**self.columns, **self.extra}
 
-    def to_frame(self):
+    def to_frame(self) -> pd.DataFrame:
         """The contract columns (then the controller's extra ones) as a pandas DataFrame."""
         import pandas as pd
 

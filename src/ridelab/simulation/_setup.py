@@ -74,5 +74,8 @@ def setup_loop(
             f"controller {ctrl.name!r} drives hydraulic valves; the plant's actuator.kind is "
             "'ideal'. Use controller 'ideal' for an ideal force actuator."
         )
-    hyd = actuator if ctrl.actuation == "valve" else None
+    hyd: ElectroHydraulic | None = None
+    if ctrl.actuation == "valve":
+        assert isinstance(actuator, ElectroHydraulic)  # an ideal one was refused above
+        hyd = actuator
     return LoopSetup(design_cfg, plant_cfg, ctrl, car, hyd)

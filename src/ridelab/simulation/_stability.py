@@ -4,11 +4,11 @@ integrates (:func:`~ridelab.simulation._linear.closed_loop`), and what to blame 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from ridelab.controllers import Controller, controller_kind, fast_refusal
+from ridelab.controllers import Controller, ForceLoopCapable, controller_kind, fast_refusal
 from ridelab.simulation._linear import ClosedLoop, closed_loop
 from ridelab.vehicles import Vehicle
 
@@ -100,10 +100,10 @@ def loop_stability(
     if fast_refusal(controller) is not None or kind in ("continuous", "sampled"):
         return Stability(False, None, reason=f"{kind} law: no continuous linear loop")
     if kind == "force_loop":
-        v = controller.force_loop().virtual  # type: ignore[attr-defined]
-        if controller_kind(v) == "sampled":
+        fl = cast(ForceLoopCapable, controller).force_loop()
+        if controller_kind(fl.virtual) == "sampled":
             return Stability(False, None, reason="sampled virtual law: no continuous loop")
-        th = float(controller.force_loop().gains.theta0 if theta_hat is None else theta_hat)  # type: ignore[attr-defined]
+        th = float(fl.gains.theta0 if theta_hat is None else theta_hat)
     else:
         th = None
     loop = closed_loop(car, actuator, controller, th if th is not None else 0.0)

@@ -13,7 +13,7 @@ import json
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Final
+from typing import Any, Final, Literal, overload
 
 import numpy as np
 
@@ -215,6 +215,14 @@ def _matrix_digest(*matrices: np.ndarray) -> str:
 
 
 # -- argument resolution and validation -----------------------------------------------------
+
+
+@overload
+def _positive(name: str, value: Any, unit: str, *, optional: Literal[False]) -> float: ...
+
+
+@overload
+def _positive(name: str, value: Any, unit: str, *, optional: bool) -> float | None: ...
 
 
 def _positive(name: str, value: Any, unit: str, *, optional: bool) -> float | None:
