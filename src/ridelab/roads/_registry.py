@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -123,6 +124,18 @@ _SIMPLE_TYPES: dict[str, tuple[type, ...]] = {
 }
 
 
+@functools.lru_cache(maxsize=32)
+def _keyword_parameters(cls: type) -> tuple[tuple[str, Any], ...]:
+    """The keyword-only parameters of a road class's constructor (cached: asked per run)."""
+    import inspect
+
+    return tuple(
+        (p.name, p)
+        for p in list(inspect.signature(cls.__init__).parameters.values())[2:]  # type: ignore[misc]
+        if p.kind == inspect.Parameter.KEYWORD_ONLY
+    )
+
+
 def _check_options(name: str, options: dict[str, Any]) -> None:
     """Refuse an option the road does not have, or a value of the wrong kind (a string for a
     number), naming the option, before the road is built."""
@@ -131,11 +144,7 @@ def _check_options(name: str, options: dict[str, Any]) -> None:
     cls = _ROAD_CLASSES.get(name)
     if cls is None or ROADS.get(name) is not _BUILTIN_FACTORIES.get(name):
         return  # a factory registered by someone else checks its own options
-    params = {
-        p.name: p
-        for p in list(inspect.signature(cls.__init__).parameters.values())[2:]
-        if p.kind == inspect.Parameter.KEYWORD_ONLY
-    }
+    params = dict(_keyword_parameters(cls))
     if name == "file":
         params.pop("t_end", None)
         params.pop("dt", None)

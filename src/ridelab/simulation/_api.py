@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Mapping
@@ -128,6 +129,16 @@ def check_run_memory(
     return need
 
 
+@functools.lru_cache(maxsize=256)
+def _fastest_rate(car: Vehicle) -> float:
+    """Spectral radius of the car's Ap (1/s), inf if it has non-finite entries; vehicles are
+    immutable and shared, so this is computed once per parameter set."""
+    with np.errstate(all="ignore"):
+        if not np.all(np.isfinite(car.Ap)):
+            return math.inf
+        return float(np.max(np.abs(np.linalg.eigvals(car.Ap))))
+
+
 def _check_stiffness(cfg: Config, role: str) -> None:
     """Refuse a car whose model no integrator can resolve (see STIFF_RATE_LIMIT), naming the
     implausible parameters, before a controller is designed for it."""
@@ -135,9 +146,8 @@ def _check_stiffness(cfg: Config, role: str) -> None:
     from ridelab.vehicles import build_vehicle
 
     car = build_vehicle(cfg)
-    with np.errstate(all="ignore"):
-        finite = bool(np.all(np.isfinite(car.Ap)))
-        rate = float(np.max(np.abs(np.linalg.eigvals(car.Ap)))) if finite else math.inf
+    rate = _fastest_rate(car)
+    finite = math.isfinite(rate)
     if finite and math.isfinite(rate) and rate <= STIFF_RATE_LIMIT:
         return
     found = implausible_parameters(cfg)

@@ -3,7 +3,7 @@ integrates (:func:`~ridelab.simulation._linear.closed_loop`), and what to blame 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, cast
 
 import numpy as np
@@ -43,9 +43,11 @@ class Stability:
     reason: str = ""
 
     def as_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["states"] = list(self.states)
-        return d
+        return {
+            "assessed": self.assessed, "stable": self.stable, "max_real": self.max_real,
+            "frequency_hz": self.frequency_hz, "states": list(self.states),
+            "theta_hat": self.theta_hat, "reason": self.reason,
+        }  # fmt: skip
 
     def describe(self) -> str:
         if not self.assessed:
