@@ -96,6 +96,14 @@ class EmbeddedBackend:
     def _executor(self) -> Any:
         from joblib.externals.loky import get_reusable_executor
 
+        # loky's resource tracker (a process of its own, started with the first executor)
+        # warns at its shutdown about the semaphores of workers killed by SIGTERM/Ctrl-C: a
+        # second stderr line after ridelab's own one-line message. It inherits this filter.
+        quiet = "ignore:resource_tracker:UserWarning"
+        current = os.environ.get("PYTHONWARNINGS", "")
+        if quiet not in current:
+            os.environ["PYTHONWARNINGS"] = f"{current},{quiet}" if current else quiet
+
         # Same arguments -> the same live executor; a broken one (a worker died) is
         # replaced by a fresh one here.
         self._last = get_reusable_executor(
