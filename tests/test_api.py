@@ -64,3 +64,19 @@ def test_docstring_examples_run(module):
     mod = importlib.import_module(module)
     failures, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
     assert failures == 0
+
+
+def test_no_bare_assert_in_the_package():
+    """`python -O` strips asserts: invariants raise InvariantError (a RidelabError) instead."""
+    import ast
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src" / "ridelab"
+    found = [
+        f"{path.relative_to(src)}:{node.lineno}"
+        for path in sorted(src.rglob("*.py"))
+        for node in ast.walk(ast.parse(path.read_text("utf-8")))
+        if isinstance(node, ast.Assert)
+    ]
+    assert found == [], f"bare asserts: {found}"
+    assert issubclass(ridelab.InvariantError, ridelab.RidelabError)

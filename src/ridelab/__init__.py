@@ -31,6 +31,7 @@ _EXPORTS = {
     "DesignError": "ridelab.errors",
     "DesignParams": "ridelab.config",
     "ROADS": "ridelab.roads",
+    "InvariantError": "ridelab.errors",
     "OutputError": "ridelab.errors",
     "RidelabError": "ridelab.errors",
     "RoadError": "ridelab.errors",

@@ -5,6 +5,7 @@ from __future__ import annotations
 __all__ = [
     "ConfigError",
     "DesignError",
+    "InvariantError",
     "OutputError",
     "RidelabError",
     "RoadError",
@@ -44,3 +45,8 @@ class OutputError(RidelabError, OSError):
     Also an :class:`OSError`, so code that tolerates failed writes (the design cache) keeps
     doing so.
     """
+
+
+class InvariantError(RidelabError):
+    """An internal invariant did not hold: a bug in ridelab (please report it). Raised
+    instead of a bare ``assert``, which ``python -O`` would remove."""

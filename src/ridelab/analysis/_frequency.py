@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from ridelab.errors import RidelabError
+from ridelab.errors import InvariantError, RidelabError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -240,7 +240,8 @@ def linear_loop(
         d = np.zeros(m)
         d[i] = k_t[i]
         add(f"tyre_load{i + 1}", "N/m", c, d)
-    assert loop.F is not None
+    if loop.F is None:
+        raise InvariantError("loop.F is not None")
     Fs, Fw, _ = loop.F  # the force applied to the car: F = Fs s + Fw w
     for i in range(m):
         add(f"force{i + 1}", "N/m", Fs[i].copy(), Fw[i].copy())

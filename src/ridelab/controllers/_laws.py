@@ -18,7 +18,7 @@ from ridelab.actuators import ElectroHydraulic
 from ridelab.config import ControllerParams
 from ridelab.controllers._base import Controller, controller_kind
 from ridelab.controllers._linear_law import Ideal, LinearController
-from ridelab.errors import ConfigError
+from ridelab.errors import ConfigError, InvariantError
 from ridelab.sensors import SensorSet
 from ridelab.vehicles import Vehicle
 
@@ -170,7 +170,8 @@ class ForceLoop(Controller):
         """Commanded valve term ``eta`` (m^5/s), tracking error ``e1`` (N), regressor ``phi``
         for the paper's ``Fa = H x`` (``Fa' = H (Ap x + Bp f)``)."""
         H = self.H
-        assert H is not None, "eta() is the law of the paper's Fa = H x"
+        if H is None:
+            raise InvariantError("eta() is the law of the paper's Fa = H x")
         car = self.vehicle
         x, f = np.asarray(x, dtype=float), np.asarray(f, dtype=float)
         x_dot_model = x @ car.Ap.T + f @ car.Bp.T
@@ -195,7 +196,8 @@ class ForceLoop(Controller):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(Fa, Fa', xc')`` of a linear virtual law for measured sensors ``y``."""
         v = self.virtual
-        assert isinstance(v, LinearController)
+        if not isinstance(v, LinearController):
+            raise InvariantError("isinstance(v, LinearController)")
         car = self.vehicle
         Fa = v.output(y, xc)
         xc_dot = v.state_rate(y, xc)
@@ -240,7 +242,8 @@ class ForceLoop(Controller):
         m = car.n_corners
         I = np.eye(m)
         H = self.H
-        assert H is not None and self.P is not None
+        if H is None or self.P is None:
+            raise InvariantError("H is not None and self.P is not None")
         K2 = 2.0 * car.Bp.T @ self.P
         c = self.robust_gain
         K1 = np.hstack([H @ car.Ap - K2 + g.eps1 * H, H @ car.Bp - g.eps1 * I])

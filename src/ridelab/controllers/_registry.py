@@ -24,7 +24,7 @@ from ridelab.controllers._hinf_of import hinf_of
 from ridelab.controllers._laws import ARC, Backstepping, ForceLoop
 from ridelab.controllers._linear_law import Ideal, Passive
 from ridelab.controllers._robust import arc_robust
-from ridelab.errors import ConfigError
+from ridelab.errors import ConfigError, InvariantError
 from ridelab.vehicles import Vehicle, build_vehicle
 
 __all__ = [
@@ -85,7 +85,8 @@ def _force_loop(cls: type[ForceLoop]) -> Callable[..., Controller]:
                 f"controller {cls.loop_name!r} commands hydraulic valves; it needs "
                 f"actuator.kind = electrohydraulic, got {config.actuator.kind!r}"
             )
-        assert isinstance(actuator, ElectroHydraulic)  # the only non-ideal actuator
+        if not isinstance(actuator, ElectroHydraulic):
+            raise InvariantError("the only non-ideal actuator")
         vehicle, H, P = _design_gain(config, design, use_cache)
         return cls.from_design(vehicle, actuator, config.controller, H, P)
 

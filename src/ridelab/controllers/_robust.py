@@ -62,7 +62,7 @@ from ridelab.config import ArcRobustParams, Config
 from ridelab.controllers._base import Controller, controller_kind
 from ridelab.controllers._laws import ARC, ForceLoop, LawMatrices
 from ridelab.controllers._linear_law import LinearController
-from ridelab.errors import ConfigError, DesignError
+from ridelab.errors import ConfigError, DesignError, InvariantError
 from ridelab.sensors import SensorSet
 from ridelab.vehicles import Vehicle, build_vehicle
 
@@ -360,7 +360,8 @@ def certify_box(
     p = config.arc_robust if params is None else params
     car = build_vehicle(config)
     act = build_actuator(config)
-    assert isinstance(act, ElectroHydraulic)
+    if not isinstance(act, ElectroHydraulic):
+        raise InvariantError("isinstance(act, ElectroHydraulic)")
     plants = _plants(config, act, p)
     re, zeta = _evaluate(loop, car, plants)
     nominal = np.linalg.eigvals(closed_loop(car, act, loop, config.controller.theta0).L)
@@ -381,7 +382,8 @@ def tune_kappa(
     p = config.arc_robust if params is None else params
     car = build_vehicle(config)
     act = build_actuator(config)
-    assert isinstance(act, ElectroHydraulic)
+    if not isinstance(act, ElectroHydraulic):
+        raise InvariantError("isinstance(act, ElectroHydraulic)")
     plants = _plants(config, act, p)
     memo: dict[float, float] = {}
 
@@ -442,7 +444,8 @@ def arc_robust(config: Config, *, design: Any = None, use_cache: bool = True) ->
     vehicle, H, P = _design_gain(config, design, use_cache)
     p = config.arc_robust
     base = RobustARC.from_design(vehicle, actuator, config.controller, H, P)
-    assert isinstance(base, RobustARC)
+    if not isinstance(base, RobustARC):
+        raise InvariantError("isinstance(base, RobustARC)")
 
     def make(kappa: float) -> RobustARC:
         return dataclasses.replace(base, kappa=kappa, ki=p.ki)

@@ -11,7 +11,7 @@ import numpy as np
 
 from ridelab.config import Config, apply_overrides, load_config
 from ridelab.controllers import SampledController
-from ridelab.errors import ConfigError
+from ridelab.errors import ConfigError, InvariantError
 from ridelab.sensors import SensorNoise, sensor_set
 from ridelab.vehicles import build_vehicle
 
@@ -201,7 +201,8 @@ def car_matrices(spec: EnvSpec, config: Config) -> CarMatrices:
     sens = sensor_set(car, spec.sensors)
     std, bias, tau = spec.noise.resolve(sens.names)
     z_acc = sensor_set(car, ["z_acc"])
-    assert loop.Y is not None  # a sampled law's ClosedLoop carries its sensor read-out
+    if loop.Y is None:
+        raise InvariantError("a sampled law's ClosedLoop carries its sensor read-out")
     Ys, Yw, Yh = loop.Y
     return CarMatrices(
         PhiT=disc.PhiT, GT=disc.GT, GhT=disc.GhT,
@@ -269,7 +270,8 @@ class Batch:
         # the spec's derived values, looked up once (a step is a few microseconds)
         self._n_sub, self._h, self._n_steps = spec.n_sub, spec.h, spec.n_steps
         self._preview = spec.preview_steps
-        assert spec.force_limit is not None  # EnvSpec.__post_init__ fills it in
+        if spec.force_limit is None:
+            raise InvariantError("EnvSpec.__post_init__ fills it in")
         self._limit = float(spec.force_limit)
         w = spec.reward
         self._weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
@@ -314,7 +316,8 @@ class Batch:
         base = self.base
         if self._noisy:
             rng = self.rngs[c]
-            assert rng is not None
+            if rng is None:
+                raise InvariantError("rng is not None")
             self.noise[c] = base.bias + base.std * rng.standard_normal(len(base.std))
         else:
             self.noise[c] = base.bias

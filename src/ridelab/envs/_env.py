@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ridelab.envs._batch import Batch, EnvSpec
 from ridelab.envs._force_loop import ForceLoopCar
+from ridelab.errors import InvariantError
 
 if TYPE_CHECKING:
     from ridelab.config import Config
@@ -157,7 +158,8 @@ class SuspensionVectorEnv(VectorEnv):
         terminated, truncated = (x.copy() for x in b.status())
         for c in np.flatnonzero(restart):
             rng = b.rngs[c]
-            assert rng is not None
+            if rng is None:
+                raise InvariantError("rng is not None")
             b.reset_car(int(c), rng)
         if restart.any():
             b.observe_all(restart)

@@ -13,7 +13,7 @@ from ridelab.config import Config
 from ridelab.controllers import ARC, Backstepping
 from ridelab.envs import _kernel as EK
 from ridelab.envs._batch import EnvSpec, _Policy
-from ridelab.errors import SimulationError
+from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._engine import RELIN_TOL, _law_arrays
@@ -60,7 +60,8 @@ class ForceLoopCar:
             raise SimulationError(
                 f"actuation {spec.actuation!r} needs actuator.kind = electrohydraulic"
             )
-        assert isinstance(actuator, ElectroHydraulic)  # the only non-ideal actuator
+        if not isinstance(actuator, ElectroHydraulic):
+            raise InvariantError("the only non-ideal actuator")
         law = _Policy(spec.control_rate, spec.sensors, self.m, noise=spec.noise, name="agent")
         self.controller = cls(car, actuator, spec.config.controller, law, None)
         sens = sensor_set(car, spec.sensors)
@@ -81,7 +82,8 @@ class ForceLoopCar:
         self.configs[0] = cfg
         car = build_vehicle(cfg)
         hyd = build_actuator(cfg)
-        assert isinstance(hyd, ElectroHydraulic), "the force loop's plant needs hydraulics"
+        if not isinstance(hyd, ElectroHydraulic):
+            raise InvariantError("the force loop's plant needs hydraulics")
         self.car, self.hyd = car, hyd
         n_nodes = spec.n_steps + 1 + int(spec.preview_steps[-1] if spec.preview else 0)
         t_nodes = np.arange(n_nodes) * spec.h
@@ -115,7 +117,8 @@ class ForceLoopCar:
         self.loop = closed_loop(self.car, self.hyd, self.controller, theta)
         self.disc = discretise(self.loop, self.spec.h)
         self.KT, self.KET = _law_arrays(self.loop.law)
-        assert self.loop.Y is not None  # the agent is a sampled virtual law: Y is its read-out
+        if self.loop.Y is None:
+            raise InvariantError("the agent is a sampled virtual law: Y is its read-out")
         Ys, Yw, Yh = self.loop.Y
         YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
         self.Y = (YsT, YwT, YhT)
@@ -137,7 +140,8 @@ class ForceLoopCar:
         spec = self.spec
         a = np.clip(np.asarray(actions, dtype=float).reshape(self.m), -1.0, 1.0)
         limit = spec.force_limit
-        assert limit is not None  # EnvSpec.__post_init__ fills it in
+        if limit is None:
+            raise InvariantError("EnvSpec.__post_init__ fills it in")
         old = self.hv
         self.prev = self.hv / limit
         self.hv = a * limit
@@ -155,7 +159,8 @@ class ForceLoopCar:
         for stop, held in ((d_steps, old), (n_sub, self.hv)):
             while k < stop:
                 d, lp = self.disc, self.loop
-                assert lp.law is not None and lp.prm is not None  # a force loop's ClosedLoop
+                if lp.law is None or lp.prm is None:
+                    raise InvariantError("a force loop's ClosedLoop")
                 k = K.run_force_loop(
                     self.s, self.th, k, stop, 1, k0 * spec.h, spec.h, d.PhiT, d.GT, d.Gn1T,
                     d.Gn2T, W, Wd, self.m, lp.n_read, self.KT, lp.prm, RELIN_TOL, out, out_th,

@@ -53,6 +53,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from ridelab.errors import InvariantError
+
 __all__ = [
     "COMFORT_REACTIONS",
     "SEAT_ROTATION_FACTORS",
@@ -157,7 +159,8 @@ def weighting_sections(name: str) -> list[tuple[np.ndarray, np.ndarray, float]]:
         num = np.array([0.0, w4 * w4 / w3, w4 * w4])
     secs.append((num, np.array([1.0, w4 / w.Q4, w4 * w4]), w.f4))
     if w.f5 is not None:
-        assert w.f6 is not None and w.Q5 is not None and w.Q6 is not None
+        if w.f6 is None or w.Q5 is None or w.Q6 is None:
+            raise InvariantError("w.f6 is not None and w.Q5 is not None and w.Q6 is not None")
         w5, w6 = _TWO_PI * w.f5, _TWO_PI * w.f6
         secs.append(
             (

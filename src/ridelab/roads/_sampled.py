@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ridelab.errors import RoadError
+from ridelab.errors import InvariantError, RoadError
 from ridelab.roads._base import Road
 
 __all__ = ["MAX_SAMPLES", "SampledRoad", "check_grid"]
@@ -88,11 +88,13 @@ class SampledRoad(Road):
         self._rows = np.asarray(rows, dtype=np.intp)
         self._delays = np.asarray(delays, dtype=float)
         n = profiles.shape[1]
-        assert self._rows.shape == self._delays.shape == (self.n_wheels,)
+        if not (self._rows.shape == self._delays.shape == (self.n_wheels,)):
+            raise InvariantError("self._rows.shape == self._delays.shape == (self.n_wheels,)")
         # Readable range: every wheel's tau must lie on the grid [0, n - 1] (in steps).
         self._t_lo = float(np.max(self._delays - self._i0 * self.dt))
         self._t_hi = float(np.min(self._delays + (n - 1 - self._i0) * self.dt))
-        assert self._t_lo <= 1e-9 * self.dt and self._t_hi >= self.t_end, "grid too short"
+        if not (self._t_lo <= 1e-9 * self.dt and self._t_hi >= self.t_end):
+            raise InvariantError("grid too short")
 
     @property
     def profiles(self) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 from ridelab.actuators import ElectroHydraulic
 from ridelab.config import Config
 from ridelab.controllers import Controller, ForceLoopCapable
-from ridelab.errors import SimulationError
+from ridelab.errors import InvariantError, SimulationError
 from ridelab.roads import Road, make_road
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._engine import (
@@ -492,7 +492,8 @@ def assemble(
     if valve:
         f, th = raw.f, raw.theta_hat
         u = raw.xv if raw.xv is not None else raw.u  # with spool lag the opening is the state
-        assert f is not None and th is not None and u is not None  # both paths record them
+        if f is None or th is None or u is None:
+            raise InvariantError("both paths record them")
     else:
         th = np.zeros(N)
         u = np.zeros((N, m))

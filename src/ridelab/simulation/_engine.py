@@ -23,7 +23,7 @@ from ridelab.controllers import (
     controller_kind,
     fast_refusal,
 )
-from ridelab.errors import SimulationError
+from ridelab.errors import InvariantError, SimulationError
 from ridelab.roads import Road
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation import _kernel as K
@@ -152,7 +152,8 @@ def _apply_maps(
     held: np.ndarray | None,
 ) -> np.ndarray:
     """``Ms S + Mw W + Mh held`` row by row (an output map of :class:`ClosedLoop`)."""
-    assert maps is not None  # closed_loop sets F and Fa for every kind
+    if maps is None:
+        raise InvariantError("closed_loop sets F and Fa for every kind")
     Ms, Mw, Mh = maps
     out = S @ Ms.T
     if np.any(Mw):
@@ -253,7 +254,8 @@ def run_fast(
     law = sampled_law_of(controller)
     if law is not None and loop.n_l:
         # lagged sensors start settled on their initial signal
-        assert loop.Y is not None
+        if loop.Y is None:
+            raise InvariantError("loop.Y is not None")
         sens = sensor_set(plant, law.sensors)
         F0 = f0 if valve else np.zeros(plant.n_corners)
         y0 = sens.measure(x0, F0, W[0])
@@ -279,7 +281,8 @@ def run_fast(
     k, n_relin = 0, 0
     while True:
         law_m = loop.law
-        assert law_m is not None and loop.prm is not None  # a force loop's ClosedLoop has both
+        if law_m is None or loop.prm is None:
+            raise InvariantError("a force loop's ClosedLoop has both")
         KT, KET = _law_arrays(law_m)
         k = K.run_force_loop(
             s, th, k, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T, disc.Gn2T, W, Wd,
@@ -307,11 +310,15 @@ def run_fast(
 
 def _law_arrays(law: LawMatrices | None) -> tuple[np.ndarray, np.ndarray]:
     """``KT = [K0; K1; E1]^T`` and ``KET`` (the exogenous inputs' rows) as the kernel reads."""
-    assert law is not None  # a force loop's ClosedLoop carries its law
+    if law is None:
+        raise InvariantError("a force loop's ClosedLoop carries its law")
     KT = np.ascontiguousarray(np.vstack([law.K0, law.K1, law.E1]).T)
     m3 = KT.shape[1]
     if law.n_e:
-        assert law.K0e is not None and law.K1e is not None and law.E1e is not None
+        if law.K0e is None or law.K1e is None or law.E1e is None:
+            raise InvariantError(
+                "law.K0e is not None and law.K1e is not None and law.E1e is not None"
+            )
         KET = np.ascontiguousarray(np.vstack([law.K0e, law.K1e, law.E1e]).T)
     else:
         KET = np.zeros((0, m3))
@@ -380,14 +387,16 @@ def _run_sampled(
     y, ucmd = np.zeros(sens.size), np.zeros(m)
     ist = np.array([0, 0, -1, 0], dtype=np.int64)
     counters = np.zeros(1, dtype=np.int64)
-    assert loop.Y is not None  # a sampled law's ClosedLoop carries its sensor read-out
+    if loop.Y is None:
+        raise InvariantError("a sampled law's ClosedLoop carries its sensor read-out")
     Ys, Yw, Yh = loop.Y
     YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
     n_relin = 0
     m3 = 3 * m
     while True:
         if valve:
-            assert loop.law is not None and loop.prm is not None
+            if loop.law is None or loop.prm is None:
+                raise InvariantError("loop.law is not None and loop.prm is not None")
             KT, KET = _law_arrays(loop.law)
             n_road = loop.law.n_road
             prm = loop.prm
@@ -535,7 +544,8 @@ def run_scipy(
     n_x, m = plant.n_states, plant.n_corners
     valve = controller.actuation == "valve"
     if valve:
-        assert actuator is not None  # setup_loop gives a valve controller the plant's hydraulics
+        if actuator is None:
+            raise InvariantError("setup_loop gives a valve controller the plant's hydraulics")
     # read only where `valve`
     hyd = cast(ElectroHydraulic, actuator)
     lag = valve and hyd.params.spool_tau > 0.0
@@ -588,7 +598,8 @@ def run_scipy(
                 counts["saturated"] += 1
             parts += [hyd.force_rate(f, opening, C2dot @ x, d), xv_dot]
         if n_l:
-            assert sens is not None  # lagged sensors are a sampled law's
+            if sens is None:
+                raise InvariantError("lagged sensors are a sampled law's")
             y_true = sens.measure(x, force, w)
             parts.append((y_true[lagged] - y[o_l:o_c]) / tau[lagged])
         parts.append(cs_dot)
@@ -604,7 +615,8 @@ def run_scipy(
 
     y0 = np.concatenate([x0, f0[:n_f], np.zeros(n_v), np.zeros(n_l), c0])
     if n_l:
-        assert sens is not None
+        if sens is None:
+            raise InvariantError("sens is not None")
         F0 = f0 if valve else np.zeros(m)
         y0[o_l:o_c] = sens.measure(x0, F0, road(0.0))[lagged]
     scale = np.concatenate(
@@ -624,7 +636,8 @@ def run_scipy(
     samples: dict[float, int] = {}
     applies: set[float] = set()
     if sampled is not None:
-        assert sens is not None
+        if sens is None:
+            raise InvariantError("sens is not None")
         T, delay = sampled.period, sampled.delay
         n_samp = int(np.floor(t_end / T * (1 + 1e-12))) + 1
         ctrl_rng, noise_rng = _rngs(seed)
@@ -651,7 +664,8 @@ def run_scipy(
         if round(ta, 12) in applies and pending is not None:
             held["hv"], pending = pending, None
         if sampled is not None and round(ta, 12) in samples:
-            assert sens is not None
+            if sens is None:
+                raise InvariantError("sens is not None")
             n = samples[round(ta, 12)]
             x = y[:n_x]
             F = y[n_x : n_x + m] if valve else held["hv"]

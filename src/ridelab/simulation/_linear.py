@@ -23,7 +23,7 @@ from ridelab.controllers import (
     controller_kind,
     fast_refusal,
 )
-from ridelab.errors import SimulationError
+from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation import _kernel as K
 from ridelab.vehicles import Vehicle
@@ -146,7 +146,8 @@ def closed_loop(
     n_x, m = plant.n_states, plant.n_corners
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
     if kind == "force_loop":
-        assert actuator is not None
+        if actuator is None:
+            raise InvariantError("actuator is not None")
         loop = cast(ForceLoopCapable, controller).force_loop()
         return _force_loop(plant, actuator, loop, theta_ref)
     if controller.actuation == "valve":
@@ -246,7 +247,8 @@ def _force_loop(
     lagged = np.zeros(0, dtype=int)
     tau = np.zeros(0)
     if vkind == "sampled":
-        assert sens is not None
+        if sens is None:
+            raise InvariantError("sens is not None")
         _, _, tau, lagged = _lag_layout(cast(SampledCapable, virtual), sens)
     n_l = len(lagged)
     pd_, pp = loop.actuator.params, actuator.params
@@ -260,7 +262,8 @@ def _force_loop(
     K_ref = law.K0 + law.K1 / theta_ref  # eta_ref = K_ref [x; f; xc] + K_ref_e e
     n_e = law.n_e
     if n_e:
-        assert law.K0e is not None and law.K1e is not None  # set wherever n_e > 0
+        if law.K0e is None or law.K1e is None:
+            raise InvariantError("set wherever n_e > 0")
         K_ref_e = law.K0e + law.K1e / theta_ref
     else:
         K_ref_e = np.zeros((m, 0))
@@ -302,7 +305,8 @@ def _force_loop(
         As[:, :n_x] = loop.H
         Fa = (As, np.zeros((m, m)), np.zeros((m, 0)))
     elif vkind == "linear":
-        assert isinstance(virtual, LinearController) and sens is not None
+        if not (isinstance(virtual, LinearController) and sens is not None):
+            raise InvariantError("isinstance(virtual, LinearController) and sens is not None")
         ys = np.zeros((sens.size, ns))
         ys[:, :n_x] = sens.Cx
         ys[:, n_x : n_x + m] = sens.DF
@@ -313,7 +317,8 @@ def _force_loop(
         As[:, n_x + m : n_read] += virtual.C
         Fa = (As, virtual.D @ sens.Dw, np.zeros((m, 0)))
     else:
-        assert sens is not None
+        if sens is None:
+            raise InvariantError("sens is not None")
         l_off = n_read
         for r, j in enumerate(lagged):
             L[l_off + r, :n_x] = sens.Cx[j] / tau[j]

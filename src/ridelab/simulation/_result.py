@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ridelab.config import Config
+from ridelab.errors import InvariantError
 from ridelab.vehicles import Vehicle
 
 if TYPE_CHECKING:
@@ -141,7 +142,8 @@ class SimResult:
             for i in range(4):
                 cols[f"{prefix}{i + 1}"] = arr[:, i] if i < car.n_corners else zero
         cols["theta_hat"] = self.theta_hat
-        assert tuple(cols) == CSV_COLUMNS
+        if not (tuple(cols) == CSV_COLUMNS):
+            raise InvariantError("tuple(cols) == CSV_COLUMNS")
         return cols
 
     @property

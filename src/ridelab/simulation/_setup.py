@@ -14,7 +14,7 @@ from typing import Any
 from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config, apply_overrides, load_config
 from ridelab.controllers import Controller, make_controller
-from ridelab.errors import SimulationError
+from ridelab.errors import InvariantError, SimulationError
 from ridelab.vehicles import Vehicle, build_vehicle
 
 __all__ = ["LoopSetup", "setup_loop"]
@@ -76,6 +76,7 @@ def setup_loop(
         )
     hyd: ElectroHydraulic | None = None
     if ctrl.actuation == "valve":
-        assert isinstance(actuator, ElectroHydraulic)  # an ideal one was refused above
+        if not isinstance(actuator, ElectroHydraulic):
+            raise InvariantError("an ideal one was refused above")
         hyd = actuator
     return LoopSetup(design_cfg, plant_cfg, ctrl, car, hyd)

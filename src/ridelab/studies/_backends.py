@@ -15,7 +15,7 @@ import uuid
 from collections.abc import Sequence
 from typing import Any
 
-from ridelab.errors import StudyError
+from ridelab.errors import InvariantError, StudyError
 from ridelab.studies._worker import run_packed
 
 __all__ = ["SCHEDULERS", "DaskBackend", "EmbeddedBackend", "check_scheduler", "make_backend"]
@@ -189,7 +189,8 @@ class DaskBackend:
                     f"cannot connect to the Dask scheduler at {address!r}: {exc}"
                 ) from None
         scheduler = self.client.scheduler
-        assert scheduler is not None  # a connected client has its scheduler's rpc
+        if scheduler is None:
+            raise InvariantError("a connected client has its scheduler's rpc")
         self.address = scheduler.address
         self.parallelism = max(1, sum(self.client.nthreads().values()))
         self.max_inflight = 2 * self.parallelism
