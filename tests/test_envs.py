@@ -117,7 +117,9 @@ def test_reward_is_the_documented_combination_of_the_info_terms():
         expect = -(w["comfort"] * i["aw2"] + w["travel"] * i["travel2"] + w["tyre"] * i["tyre2"]
                    + w["power"] * i["power"] / 1e3 + w["rate"] * i["action_rate2"])  # fmt: skip
         assert r == pytest.approx(expect, rel=1e-12)
-    assert i["action_rate2"] == pytest.approx(0.25**2 * 0 + (0.1 + 0.4) ** 2)
+    # the last action moved from -0.4 to 0.1 (one corner): the squared change of the scaled
+    # action, derived here rather than read back from the env
+    assert i["action_rate2"] == pytest.approx((0.1 - (-0.4)) ** 2)
 
 
 def test_sensor_noise_and_preview_in_the_observation():
