@@ -121,11 +121,45 @@ class VehicleParams:
     d: float = field(default=0.8, metadata=_num("m"))
     y_max: float = field(default=0.1, metadata=_num("m"))
     V: float = field(default=20.0, metadata=_num("m/s"))
+    # -- plant elements beyond the paper's linear model (all off in sun2013) -------------
+    tyre: str = field(default="linear", metadata=_choice("linear", "unilateral"))
+    """Tyre contact: ``linear`` (the paper: a bilateral spring that pulls the wheel down when
+    the dynamic load exceeds the static load) or ``unilateral`` (no tension: the wheel
+    flies when its load would go negative and lands again)."""
+    bump_stop: float | None = field(default=None, metadata=_num("m", optional=True))
+    """Compression travel (from static equilibrium) at which the bump stop engages; none:
+    no stop."""
+    rebound_stop: float | None = field(default=None, metadata=_num("m", optional=True))
+    """Extension travel (from static equilibrium) at which the rebound stop engages; none:
+    no stop."""
+    stop_k: float = field(default=5e4, metadata=_num("N/m", "nonneg"))
+    """Stop stiffness at first contact: force k p + k3 p^3 at penetration p."""
+    stop_k3: float = field(default=5e8, metadata=_num("N/m^3", "nonneg"))
+    """Progressive (cubic) stiffness of the stops."""
+    stop_c: float = field(default=2000.0, metadata=_num("N s/m", "nonneg"))
+    """Stop damping, c min(p / stop_ramp, 1) p': it builds up over the first ``stop_ramp``
+    of penetration, so the stop force starts from zero (no impulse at contact)."""
+    stop_ramp: float = field(default=0.005, metadata=_num("m"))
+    """Penetration over which the stop damping builds up to ``stop_c``."""
 
     def __post_init__(self) -> None:
         if self.model not in VEHICLE_MODELS:
             _validate(self, "vehicle")  # raises the choice error
         _validate(self, "vehicle", VEHICLE_MODELS[self.model])
+        for name in ("bump_stop", "rebound_stop"):
+            v = getattr(self, name)
+            if v is not None and v <= 0:
+                raise ConfigError(f"vehicle.{name} must be > 0 (m) or none, got {v!r}")
+
+    @property
+    def has_stops(self) -> bool:
+        """Whether a bump or rebound stop is modelled."""
+        return self.bump_stop is not None or self.rebound_stop is not None
+
+    @property
+    def nonlinear(self) -> bool:
+        """Whether the plant has an element beyond the linear model (contact or stops)."""
+        return self.tyre != "linear" or self.has_stops
 
     @property
     def n_corners(self) -> int:
