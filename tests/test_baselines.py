@@ -38,7 +38,7 @@ def _lqr_weights(car, p):
     n, nb, m = car.n_dof, car.n_body, car.n_corners
     acc_x, acc_F = car.Ap[n : n + nb], car.Bp[n : n + nb]  # body accelerations
     s_x = np.hstack([car.T, np.zeros((m, n))]) / car.params.y_max
-    k_t, W = np.asarray(car.params.k_t), car.static_wheel_loads()
+    k_t, W = np.asarray(car.params.k_t), car.lever_rule_wheel_loads()
     tyre_x = np.zeros((m, 2 * n))
     for i in range(m):
         tyre_x[i, nb + i] = k_t[i] / W[i]  # wheel displacement y_i (road 0 in the design)

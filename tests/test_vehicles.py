@@ -136,6 +136,65 @@ def test_static_wheel_loads_sum_to_weight(name):
     assert np.all(loads > 0)
 
 
+@pytest.mark.parametrize("name", PRESETS)
+def test_static_wheel_loads_balance_pitch_and_roll_moments(name):
+    # Moments about the CG of the whole car at rest: tyre loads up at the contact points,
+    # the wheels' weights down at the same points, the body's weight through the CG (no
+    # moment). Pitch arm: x_i (+a front, -b rear); roll arm: L[:, 2] (-c left, +d right).
+    car = build_vehicle(load_config(name))
+    g = 9.81
+    net = car.static_wheel_loads(g) - g * np.asarray(car.params.m_u)  # what the body gets
+    scale = g * car.params.M * (car.params.a + car.params.b)  # N m, round-off scale
+    if car.n_body >= 2:
+        assert abs(net @ car.corner_x) < 1e-12 * scale
+    if car.n_body == 3:
+        assert abs(net @ car.L[:, 2]) < 1e-12 * scale
+
+
+def test_static_wheel_loads_half_car_is_the_lever_rule():
+    # Two supports, two equations (heave, pitch): the axle loads are the lever rule exactly,
+    # whatever the springs: front carries M g b / (a + b) plus its wheels' weight.
+    cfg = load_config("sun2013-half", overrides={"vehicle.k_s": [21000.0, 47000.0]})
+    p, g = cfg.vehicle, 9.81
+    W = build_vehicle(cfg).static_wheel_loads(g)
+    expected = [
+        p.M * g * p.b / (p.a + p.b) + p.m_u[0] * g,
+        p.M * g * p.a / (p.a + p.b) + p.m_u[1] * g,
+    ]
+    np.testing.assert_allclose(W, expected, rtol=1e-12)
+
+
+def test_static_wheel_loads_full_car_by_hand():
+    # Four supports, three equations: the fourth is the rigid body's compatibility. Body
+    # reaction R_i = W_i - m_i g at corner i; with the wheel's weight, the body's corner
+    # sinks u_i = -R_i / k_s - (R_i + m_i g) / k_t. A rigid body's corner heights are affine
+    # over the rectangle of corners, so u_FL - u_FR = u_RL - u_RR (no warp). With the same
+    # corner on the left and right of an axle (compliance s = 1/k_s + 1/k_t), the wheel
+    # weights cancel and s_f (R_FL - R_FR) = s_r (R_RL - R_RR). Heave and pitch give the axle
+    # sums R_f = M g b / (a + b), R_r = M g a / (a + b); roll about the CG, c (R_FL + R_RL) =
+    # d (R_FR + R_RR), gives D = (R_FL - R_FR) + (R_RL - R_RR) = M g (d - c) / (c + d); the
+    # no-warp condition shares D between the axles as s_r : s_f.
+    cfg = load_config("sun2013")
+    p, g = cfg.vehicle, 9.81
+    s_f = 1 / p.k_s[0] + 1 / p.k_t[0]
+    s_r = 1 / p.k_s[2] + 1 / p.k_t[2]
+    R_f, R_r = p.M * g * p.b / (p.a + p.b), p.M * g * p.a / (p.a + p.b)
+    D = p.M * g * (p.d - p.c) / (p.c + p.d)
+    d_f, d_r = D * s_r / (s_f + s_r), D * s_f / (s_f + s_r)
+    R = np.array([(R_f + d_f) / 2, (R_f - d_f) / 2, (R_r + d_r) / 2, (R_r - d_r) / 2])
+    W = build_vehicle(cfg).static_wheel_loads(g)
+    np.testing.assert_allclose(W, R + g * np.asarray(p.m_u), rtol=1e-12)
+    # the left (c = 0.7 m) side is nearer the CG and carries more: FL > FR, RL > RR
+    assert W[0] > W[1] and W[2] > W[3]
+    # and the lever rule (front share b/(a+b) times left share d/(c+d)) is not the model's
+    # equilibrium: it is off by 0.7-0.9 % per corner on sun2013
+    lever = p.M * g * np.outer([p.b, p.a], [p.d, p.c]).ravel() / ((p.a + p.b) * (p.c + p.d))
+    lever = lever + g * np.asarray(p.m_u)
+    np.testing.assert_allclose(build_vehicle(cfg).lever_rule_wheel_loads(g), lever, rtol=1e-12)
+    off = np.abs(lever / W - 1)
+    assert np.all((off > 0.005) & (off < 0.01))
+
+
 def test_vehicles_are_shared_per_parameter_set():
     a = build_vehicle(load_config("sun2013"))
     b = build_vehicle(load_config("sun2013"))

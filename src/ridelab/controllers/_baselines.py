@@ -130,12 +130,14 @@ def lqr_cost(vehicle: Vehicle, params: LQRParams) -> tuple[np.ndarray, np.ndarra
     sqrt(r_force) F]`` with ``a_body`` the body accelerations ``z'', theta'', phi''``
     (rows of ``Ap``, ``Bp``: they depend on the force, hence the cross term ``N``), ``s``
     the suspension deflections, ``k_t y_i / W_stat,i`` the dynamic tyre load relative to
-    the static wheel load (the road taken as 0 in the design) and ``F`` the forces (N).
+    the lever-rule wheel load (``Vehicle.lever_rule_wheel_loads``: a fixed scale; the road
+    taken as 0 in the design) and ``F`` the forces (N).
     """
     n, nb, m, ns = vehicle.n_dof, vehicle.n_body, vehicle.n_corners, vehicle.n_states
     y_max = vehicle.params.y_max
     tyre = np.zeros((m, ns))
-    tyre[:, nb : nb + m] = np.diag(np.asarray(vehicle.params.k_t) / vehicle.static_wheel_loads())
+    W = vehicle.lever_rule_wheel_loads()
+    tyre[:, nb : nb + m] = np.diag(np.asarray(vehicle.params.k_t) / W)
     Cz = np.vstack(
         [
             math.sqrt(params.q_comfort) * vehicle.Ap[n : n + nb],

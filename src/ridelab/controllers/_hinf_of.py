@@ -56,7 +56,7 @@ def car_generalised_plant(car: Vehicle, params: HinfOFParams) -> GeneralisedPlan
     meas = sensor_set(car, hinf_of_sensors(car))
     acc = sensor_set(car, [f"{lab}_acc" for lab in car.body_labels])
     kt = np.asarray(car.params.k_t, dtype=float)
-    static = car.static_wheel_loads()
+    static = car.lever_rule_wheel_loads()
     r = params.road_scale
     noise = np.array([params.noise_travel] * m + [params.noise_accel] * m)
     tyre_x = np.zeros((m, nx))

@@ -177,12 +177,40 @@ class Vehicle:
         return np.hstack([np.zeros((self.n_corners, self.n_dof)), self.T])
 
     # -- physical facts -------------------------------------------------------------
-    def static_wheel_loads(self, g: float = 9.81) -> np.ndarray:
-        """Static vertical tyre load of each corner (N), body weight split by geometry.
+    def static_deflections(self, g: float = 9.81) -> np.ndarray:
+        """Static coordinates q (m, rad; shape (n,)) of the car at rest on a flat road.
 
-        The body weight M g is distributed to the corners by statics of the rigid body
-        (front/rear by the lever rule over a, b; left/right by c, d), plus each wheel's own
-        weight. The loads sum to the total weight.
+        The equilibrium of ``E q'' = G1 q + G2 q' - g [M, 0, 0, m_u]`` with ``q' = q'' = 0``:
+        ``G1 q = g [M, 0, 0, m_1..m_m]`` (body weight at the CG, each wheel's weight at its
+        corner), measured from the unloaded springs and tyres. ``g`` in m/s^2.
+        """
+        p = self.params
+        weight = g * np.concatenate([[p.M], np.zeros(self.n_body - 1), np.asarray(p.m_u)])
+        q: np.ndarray = np.linalg.solve(self.G1, weight)
+        return q
+
+    def static_wheel_loads(self, g: float = 9.81) -> np.ndarray:
+        """Static vertical tyre load of each corner (N, shape (m,)), from the model's equilibrium.
+
+        The tyre forces ``-k_t,i y_i`` at :meth:`static_deflections`: the loads with which the
+        model's own springs and tyres hold the body and wheels against gravity. They sum to
+        the total weight ``(M + sum m_u) g`` and balance the weights' pitch and roll moments.
+        A half car (two supports) is statically determinate, so this is the lever rule there;
+        a full car is not: its left/right split follows the corners' compliances. ``g`` in
+        m/s^2.
+        """
+        q = self.static_deflections(g)
+        loads: np.ndarray = -np.asarray(self.params.k_t, dtype=float) * q[self.n_body :]
+        return loads
+
+    def lever_rule_wheel_loads(self, g: float = 9.81) -> np.ndarray:
+        """Wheel loads (N, shape (m,)) by the lever rule: a fixed scale for design weights.
+
+        The body weight split front/rear over a, b and left/right over c, d as products, plus
+        each wheel's weight. This is not the model's equilibrium (a full car's left/right split
+        depends on its springs; :meth:`static_wheel_loads` is 0.7-0.9 % off it on sun2013);
+        the lqr/lqg and hinf-of weightings normalise tyre loads by it so that their designs,
+        and the replication runs, stay as they were recorded. ``g`` in m/s^2.
         """
         p = self.params
         if self.n_corners == 1:
@@ -193,7 +221,8 @@ class Vehicle:
             front, rear = p.b / (p.a + p.b), p.a / (p.a + p.b)
             left, right = p.d / (p.c + p.d), p.c / (p.c + p.d)
             body = p.M * np.array([front * left, front * right, rear * left, rear * right])
-        return g * (body + np.asarray(p.m_u))
+        loads: np.ndarray = g * (body + np.asarray(p.m_u))
+        return loads
 
     def modal_frequencies(self) -> np.ndarray:
         """Damped natural frequencies (Hz) of the passive car, one per mode, ascending."""
