@@ -33,3 +33,61 @@ def design(sun2013):
     from ridelab.synthesis import load_or_design
 
     return load_or_design(sun2013)
+
+
+# -- the docs' validation page (docs/validation): numbers the tests verify ---------------
+# A test that takes ``record_check`` records the figure it asserts on, the reference it is
+# checked against and the tolerance; nothing is recorded unless RIDELAB_VALIDATION_JSON
+# names the file to write at the end of the session. RIDELAB_VALIDATION_ONLY=1 runs only
+# the tests that record (what the docs build does).
+_CHECKS: list[dict] = []
+_OUTCOMES: dict[str, str] = {}
+
+
+@pytest.fixture
+def record_check(request):
+    """``record_check(measured, tolerance, quantity=, reference=)`` for docs/validation.
+
+    ``measured`` is the value the test's assert compares with ``tolerance`` (same units);
+    ``reference`` says what it is checked against (computed another way), ``quantity``
+    what the number is. Recording changes nothing about what the test asserts.
+    """
+
+    def record(measured, tolerance, *, quantity: str, reference: str, bound: str = "<"):
+        _CHECKS.append(
+            {
+                "test": request.node.nodeid,
+                "doc": (request.function.__doc__ or "").strip(),
+                "quantity": quantity,
+                "reference": reference,
+                "measured": float(measured),
+                "tolerance": float(tolerance),
+                "bound": bound,
+            }
+        )
+
+    return record
+
+
+def pytest_collection_modifyitems(config, items):
+    if os.environ.get("RIDELAB_VALIDATION_ONLY") != "1":
+        return
+    keep = [item for item in items if "record_check" in getattr(item, "fixturenames", ())]
+    config.hook.pytest_deselected(items=[item for item in items if item not in keep])
+    items[:] = keep
+
+
+def pytest_runtest_logreport(report):
+    if report.when == "call" or report.outcome != "passed":
+        _OUTCOMES[report.nodeid] = report.outcome
+
+
+def pytest_sessionfinish(session, exitstatus):
+    path = os.environ.get("RIDELAB_VALIDATION_JSON")
+    if not path:
+        return
+    import json
+
+    checks = [{**c, "outcome": _OUTCOMES.get(c["test"], "unknown")} for c in _CHECKS]
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump({"checks": checks}, f, indent=1)

@@ -65,7 +65,7 @@ def _phasor(t, y, f0):
 
 
 @pytest.mark.parametrize("wheel", [0, 2])
-def test_passive_response_matches_fft_of_simulated_impulse_response(wheel):
+def test_passive_response_matches_fft_of_simulated_impulse_response(wheel, record_check):
     """A unit road impulse at wheel i (1 m s) puts the car in x(0+) = Bw e_i; the Fourier
     transform of the outputs that follow is G(jw) minus its direct part D."""
     T, dt = 20.0, 1e-3  # the slowest mode has decayed by e^-25 at 20 s; bins 0.05 Hz apart
@@ -94,6 +94,10 @@ def test_passive_response_matches_fft_of_simulated_impulse_response(wheel):
     idx = [loop.outputs.index(n) for n in sim]
     G = wheel_response(loop, f_test)[:, idx, wheel] - loop.D[idx, wheel]
     # Measured <= 0.02 %: what is left is the O(dt^4) quadrature and O(dt^2) difference error.
+    record_check(np.max(np.abs(Y - G) / np.abs(G)), 1e-3, bound="<=",
+                 quantity=f"passive G(jw) from wheel {wheel + 1}, 6 outputs x 9 frequencies: "
+                 "max |Y - G| / |G|",
+                 reference="Fourier transform of the simulated impulse response")  # fmt: skip
     np.testing.assert_allclose(Y, G, rtol=1e-3)
 
 
@@ -163,7 +167,7 @@ def test_valve_loop_close_to_ideal_and_stable():
         ("white-velocity", 0.02),
     ],
 )
-def test_tyre_load_rms_parseval(method, tol):
+def test_tyre_load_rms_parseval(method, tol, record_check):
     T = 200.0
     r = ridelab.simulate(CFG, "passive", "random", t_end=T,
                          road_options={"method": method, "seed": 1})  # fmt: skip
@@ -176,6 +180,11 @@ def test_tyre_load_rms_parseval(method, tol):
         method=method,
         dt=r.info["dt"],
     )
+    pred_rms = np.array(list(pred.values()))
+    record_check(np.max(np.abs(rms_time - pred_rms) / pred_rms), tol, bound="<=",
+                 quantity=f"passive dynamic tyre load RMS on a {method} random road, 4 wheels: "
+                 "max relative difference",
+                 reference="RMS of a 195 s simulation (time average)")  # fmt: skip
     np.testing.assert_allclose(rms_time, list(pred.values()), rtol=tol)
 
 

@@ -50,7 +50,7 @@ def _lqr_weights(car, p):
 
 
 @pytest.mark.parametrize("preset", ["sun2013", "sun2013-quarter"])
-def test_lqr_gain_is_the_riccati_gain(preset):
+def test_lqr_gain_is_the_riccati_gain(preset, record_check):
     cfg = load_config(preset, overrides={"lqr.q_tyre": 4.0, "lqr.r_force": 3e-7})
     car = build_vehicle(cfg)
     A, B = car.Ap, car.Bp
@@ -62,6 +62,12 @@ def test_lqr_gain_is_the_riccati_gain(preset):
     K, X, Q2, R2, N2 = lqr_gain(car, cfg.lqr)
     for got, want in ((Q2, Q), (R2, R), (N2, N)):
         assert _rel(got, want) < 1e-12
+    record_check(
+        max(_rel(K, K_ref), _rel(K, K_ctl)),
+        1e-8,
+        quantity=f"LQR gain ({preset}): relative difference of K",
+        reference="python-control lqr(A, B, Q, R, N) and scipy solve_continuous_are",
+    )
     assert _rel(K, K_ref) < 1e-8 and _rel(K, K_ctl) < 1e-8
     assert _rel(X, X_ref) < 1e-8 and _rel(X, X_ctl) < 1e-8
     ctrl = make_controller("lqr", cfg)

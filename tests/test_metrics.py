@@ -88,12 +88,18 @@ def db(x: np.ndarray) -> np.ndarray:
 # -- weighting filters -------------------------------------------------------------------
 
 
-def test_wk_analogue_matches_table3():
+def test_wk_analogue_matches_table3(record_check):
     err = db(np.abs(weighting_response("Wk", THIRD_OCTAVES)) / TABLE3_WK)
     assert np.max(np.abs(err)) < ISO_TOL_DB
     # Sharper: the table is rounded to 3 significant figures (<= 0.38 % = 0.033 dB at 132);
     # measured max 0.024 dB. 0.05 dB catches any wrong parameter (a 1 % change in f4 alone
     # moves the 16 Hz value by 0.1 dB).
+    record_check(
+        np.max(np.abs(err)),
+        0.05,
+        quantity="Wk weighting: max |error| (dB) over the third-octave bands",
+        reference="ISO 2631-1 Table 3",
+    )
     assert np.max(np.abs(err)) < 0.05
 
 
@@ -115,7 +121,7 @@ def test_we_landmarks():
 
 
 @pytest.mark.parametrize("name", ["Wk", "We"])
-def test_digital_filter_within_tolerance_up_to_80hz(name):
+def test_digital_filter_within_tolerance_up_to_80hz(name, record_check):
     fs = 1000.0
     f = np.concatenate([np.geomspace(0.1, 80.0, 300), [80.0]])
     _, hd = sosfreqz(weighting_sos(name, fs), worN=f, fs=fs)
@@ -123,6 +129,12 @@ def test_digital_filter_within_tolerance_up_to_80hz(name):
     assert np.max(np.abs(err)) < ISO_TOL_DB
     # Prewarped bilinear: measured 0.122 dB (Wk) / 0.125 dB (We), the largest at 80 Hz.
     # Plain bilinear is 0.30 dB there; 0.15 dB would catch losing the prewarp.
+    record_check(
+        np.max(np.abs(err)),
+        0.15,
+        quantity=f"digital {name} at 1 kHz, 0.1-80 Hz: max |error| (dB)",
+        reference="ISO 2631-1 Annex A analogue weighting",
+    )
     assert np.max(np.abs(err)) < 0.15
     assert abs(err[-1]) == pytest.approx(np.max(np.abs(err)), rel=1e-6)  # worst at 80 Hz
     assert weighting_error_db(name, fs) == pytest.approx(np.max(np.abs(err[:-1])), rel=0.02)
@@ -159,12 +171,20 @@ def test_a_w_of_sinusoid_is_rms_times_weighting_factor(name, f0):
     assert float(a_w(tail)) == pytest.approx(expected, rel=3e-3)
 
 
-def test_vdv_of_sinusoid_closed_form():
+def test_vdv_of_sinusoid_closed_form(record_check):
     fs, A, f0, T = 1000.0, 2.5, 5.0, 12.0
     t = np.arange(0.0, T, 1.0 / fs)
     a = A * np.sin(2 * np.pi * f0 * t)
     # (∫ A^4 sin^4 dt)^(1/4) = A (3T/8)^(1/4) over whole periods; the rectangle sum of sin^4
     # is exact for >= 5 samples per period, so only rounding remains.
+    exact = A * (3.0 * T / 8.0) ** 0.25
+    record_check(
+        abs(float(vdv(a, fs)) / exact - 1),
+        1e-12,
+        bound="<=",
+        quantity="VDV of a 5 Hz sinusoid: relative error",
+        reference="closed form A (3T/8)^(1/4)",
+    )
     assert float(vdv(a, fs)) == pytest.approx(A * (3.0 * T / 8.0) ** 0.25, rel=1e-12)
     assert float(crest_factor(a)) == pytest.approx(math.sqrt(2.0), rel=1e-9)
     # 1 s windows hold whole periods: every running RMS equals A / sqrt 2.

@@ -231,10 +231,17 @@ def test_mimo_plant_is_dgkf_normalised(mimo):
     )
 
 
-def test_gamma_matches_dgkf_riccati(mimo_min, gamma_riccati):
+def test_gamma_matches_dgkf_riccati(mimo_min, gamma_riccati, record_check):
     # Measured: 1.5e-7 relative (the LMI margin 1e-7 and the solver tolerance 1e-10 move gamma
     # by ~1e-7; the bisection is to 1e-10). 1e-5 leaves 60x room and is far below the percent
     # level errors of a wrong LMI block or a wrong scaling.
+    record_check(
+        abs(mimo_min.gamma / gamma_riccati - 1),
+        1e-5,
+        bound="<=",
+        quantity="output-feedback H-infinity: |gamma_LMI / gamma_opt - 1|",
+        reference="gamma_opt by bisection on the two DGKF Riccati equations",
+    )
     assert mimo_min.gamma == pytest.approx(gamma_riccati, rel=1e-5)
     assert mimo_min.gamma_min == mimo_min.gamma  # no relaxation asked for
     # No stabilising controller can beat gamma_opt: the independently computed closed-loop

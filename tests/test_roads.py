@@ -126,7 +126,7 @@ def _test_band(road: RandomRoad, dn: float) -> tuple[float, float]:
 
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("seed, road_class", [(1, "A"), (2, "C"), (3, "E"), (4, "H")])
-def test_displacement_psd_matches_iso8608(cars, method, seed, road_class):
+def test_displacement_psd_matches_iso8608(cars, method, seed, road_class, record_check):
     road = RandomRoad(
         cars["quarter"], t_end=SPEC_T, dt=SPEC_DT, method=method, road_class=road_class, seed=seed
     )
@@ -139,6 +139,13 @@ def test_displacement_psd_matches_iso8608(cars, method, seed, road_class):
     print(f"{method} {road_class}: band {band[0]:.4f}-{band[1]:.3f} 1/m, slope {slope:.4f}, "
           f"level {level_db:+.3f} dB")  # fmt: skip
     assert abs(slope + 2.0) <= 0.1, slope  # the waviness tolerance
+    record_check(
+        abs(level_db),
+        1.0,
+        bound="<=",
+        quantity=f"{method} road, class {road_class}: |level - G0| (dB) of the fitted PSD line",
+        reference="ISO 8608 class geometric mean G0 n^-2",
+    )
     assert abs(level_db) <= 1.0, level_db  # the level tolerance
     # Stronger: every tenth-decade band within 1 dB of the line (estimation scatter is
     # ~0.1-0.2 dB with this many averages, so 1 dB leaves room only for a real error).

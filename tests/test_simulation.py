@@ -31,7 +31,7 @@ def _worst_column_error(a, b) -> tuple[float, str]:
 
 
 # -- passive car against references that share no code with the engine ---------------------
-def test_passive_bump_against_solve_ivp_of_the_linear_system(sun2013):
+def test_passive_bump_against_solve_ivp_of_the_linear_system(sun2013, record_check):
     res = simulate(sun2013, "passive", "bump", t_end=5.0)
     car = build_vehicle(sun2013)
     road = BumpRoad(car)
@@ -54,16 +54,23 @@ def test_passive_bump_against_solve_ivp_of_the_linear_system(sun2013):
     scale = np.max(np.abs(ref), axis=0)
     # 1e-6 relative (the issue's bound); the engine is exact up to the road's cubic
     # interpolation, so what is left is LSODA's own error at rtol 1e-9
+    record_check(np.max(np.abs(res.x - ref) / scale), 1e-6,
+                 quantity="passive car on the bump: max |x - x_ref| / peak |x_ref|, 14 states",
+                 reference="scipy solve_ivp (LSODA, rtol 1e-9) of x' = Ap x + Bw w, split at "
+                 "the bump's kinks")  # fmt: skip
     assert np.max(np.abs(res.x - ref) / scale) < 1e-6
 
 
-def test_free_response_equals_matrix_exponential(sun2013):
+def test_free_response_equals_matrix_exponential(sun2013, record_check):
     car = build_vehicle(sun2013)
     rng = np.random.default_rng(11)
     x0 = rng.normal(scale=[0.02] * 7 + [0.2] * 7)
     res = simulate(sun2013, "passive", "bump", t_end=2.0, x0=x0, road_options=FLAT)
     ref = np.array([scipy.linalg.expm(car.Ap * t) @ x0 for t in res.t[::50]])
     # exact discretisation: only round-off of 2000 products with Phi remains
+    record_check(np.max(np.abs(res.x[::50] - ref)), 1e-12 * np.max(np.abs(x0)) * 1e3,
+                 quantity="free response from a random x0: max |x - x_ref| (m, m/s)",
+                 reference="scipy.linalg.expm(Ap t) x0")  # fmt: skip
     np.testing.assert_allclose(res.x[::50], ref, atol=1e-12 * np.max(np.abs(x0)) * 1e3)
 
 
@@ -103,10 +110,16 @@ def test_zero_order_hold_input_equals_exact_discretisation(sun2013):
 
 # -- all controllers: compiled engine against the scipy path ----------------------------
 @pytest.mark.parametrize("name", list(CONTROLLERS))
-def test_fast_path_matches_scipy_reference(sun2013, design, name):
+def test_fast_path_matches_scipy_reference(sun2013, design, name, record_check):
     fast = simulate(sun2013, name, "bump", t_end=5.0, design=design)
     ref = simulate(sun2013, name, "bump", t_end=5.0, design=design, method="scipy", rtol=1e-10)
     err, col = _worst_column_error(fast, ref)
+    record_check(
+        err,
+        1e-6,
+        quantity=f"{name} on the bump: worst column's max error / its peak",
+        reference="the scipy LSODA path (rtol 1e-10), restarted at kinks and samples",
+    )
     assert err < 1e-6, f"{name}: column {col} off by {err:.2e} of its peak"
     assert fast.info["method"] == "fast" and ref.info["method"] == "scipy"
 

@@ -96,7 +96,7 @@ def _riccati_gamma_star(A, Bw, B, C1, rho) -> float:
 
 
 @pytest.mark.parametrize("rho", [1e-2, 1e-3])
-def test_quarter_car_penalty_gamma_matches_riccati(rho):
+def test_quarter_car_penalty_gamma_matches_riccati(rho, record_check):
     config = load_config("sun2013-quarter")
     d = design_hinf(config, control_penalty=rho, y_max=None, force_limit=None)
     car = build_vehicle(config)
@@ -115,6 +115,10 @@ def test_quarter_car_penalty_gamma_matches_riccati(rho):
 
     assert d.certified and d.status == "optimal"
     # 1e-3 relative (the tolerance); observed ~6e-6, the LMI margin's effect.
+    record_check(abs(d.gamma / g_star - 1), 1e-3, bound="<=",
+                 quantity=f"quarter car, control penalty {rho}: |gamma_LMI / gamma* - 1|",
+                 reference="gamma* by bisection on the H-infinity Riccati equation "
+                 "(helper checked against scipy solve_continuous_are)")  # fmt: skip
     assert d.gamma == pytest.approx(g_star, rel=1e-3)
     assert d.gamma >= g_star * (1 - 1e-6)  # an LMI bound cannot beat the optimum
     # The achieved norm lies between the optimum and the bound (1e-6: norm bracket width).
@@ -266,13 +270,16 @@ def test_scaling_is_recorded(full_default):
 # -- the independent H-infinity norm ---------------------------------------------------------------
 
 
-def test_hinf_norm_analytic_second_order():
+def test_hinf_norm_analytic_second_order(record_check):
     for zeta in (0.05, 0.3, 0.6):
         A = np.array([[0.0, 1.0], [-4.0, -4.0 * zeta]])  # omega_n = 2
         B = np.array([[0.0], [4.0]])
         C = np.array([[1.0, 0.0]])
         exact = 1.0 / (2 * zeta * np.sqrt(1 - zeta**2))
         norm, w = hinf_norm(A, B, C)
+        record_check(abs(norm / exact - 1), 1e-9, bound="<=",
+                     quantity=f"H-infinity norm of a 2nd-order lag, zeta {zeta}: relative error",
+                     reference="closed form 1 / (2 zeta sqrt(1 - zeta^2))")  # fmt: skip
         assert norm == pytest.approx(exact, rel=1e-9)  # bracket width 2e-10
         assert w == pytest.approx(2 * np.sqrt(1 - 2 * zeta**2), rel=1e-3)
     assert hinf_norm(np.array([[0.5]]), np.ones((1, 1)), np.ones((1, 1)))[0] == np.inf
@@ -290,7 +297,7 @@ def _squared_up(A, B, C):
 
 
 @pytest.mark.parametrize("which", ["full", "quarter-penalty"])
-def test_hinf_norm_against_control_and_sweep(which, full_default):
+def test_hinf_norm_against_control_and_sweep(which, full_default, record_check):
     if which == "full":
         Acl, B, C = _closed_loop("sun2013", full_default)
     else:
@@ -303,6 +310,10 @@ def test_hinf_norm_against_control_and_sweep(which, full_default):
         assert hinf_norm(Acl, B, C)[0] == pytest.approx(d.closed_loop_hinf, rel=1e-9)
     norm, peak_w = hinf_norm(Acl, B, C)
     # python-control bisects to tol with an absolute 1e-8 test on Re(lambda): agree to 1e-6.
+    ctl_norm = control.norm(_squared_up(Acl, B, C), "inf", tol=1e-10)
+    record_check(abs(ctl_norm / norm - 1), 1e-6, bound="<=",
+                 quantity=f"closed-loop H-infinity norm ({which}): relative difference",
+                 reference="python-control norm(sys, 'inf')")  # fmt: skip
     assert control.norm(_squared_up(Acl, B, C), "inf", tol=1e-10) == pytest.approx(norm, rel=1e-6)
     # A dense sweep is a lower bound; refined around the peak it must come within 1e-6.
     sweep, _ = frequency_sweep_peak(Acl, B, C, n_points=4000)
