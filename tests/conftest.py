@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 
 import pytest
@@ -20,6 +21,15 @@ def _isolated_design_cache(tmp_path_factory):
         os.environ.pop("RIDELAB_CACHE_DIR", None)
     else:
         os.environ["RIDELAB_CACHE_DIR"] = old
+
+
+@pytest.fixture
+def run_faults(monkeypatch):
+    """``run_faults(fail=[...], crash_once=[...], marker_dir=...)``: runs of the studies the
+    test sweeps fail, or kill their worker process once (``tests/faults.py``)."""
+    from faults import inject_run_faults
+
+    return functools.partial(inject_run_faults, monkeypatch)
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,8 @@ Each helper makes one thing go wrong the way it does on a real machine:
 * :func:`run_and_signal` -- a ``ridelab`` command in a subprocess, signalled (SIGTERM,
   SIGKILL: a killed parent) when a condition holds, with the worker processes it had;
 * :func:`hold_output_lock` -- another process writing into a directory;
+* :func:`inject_run_faults` -- runs of a study that fail, or whose worker process dies, by
+  patching what the schedulers ship to their workers (the package itself has no test hook);
 * :func:`one_line_error` / :func:`visible_lines` -- what the user sees on stderr.
 
 Use them as context managers, or through the fixtures at the end of this module
@@ -23,6 +25,7 @@ from __future__ import annotations
 import builtins
 import contextlib
 import errno
+import functools
 import io
 import os
 import signal
@@ -39,10 +42,12 @@ import pytest
 
 __all__ = [
     "FullDisk",
+    "RunFaults",
     "Signalled",
     "children",
     "full_disk",
     "hold_output_lock",
+    "inject_run_faults",
     "name_too_long",
     "one_line_error",
     "pid_alive",
@@ -441,6 +446,74 @@ def hold_output_lock(directory: Path) -> Iterator[subprocess.Popen[str]]:
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
+
+
+# -- runs that fail, workers that die -----------------------------------------------------
+@dataclass(frozen=True)
+class RunFaults:
+    """What :func:`inject_run_faults` does to a study's runs, by run id: ``fail`` raise
+    inside the run (the worker records them as failed); ``crash_once`` kill their worker
+    process (``os._exit``, like a segfault) the first time one starts them, and
+    ``marker_dir`` remembers that it did, so the retry succeeds."""
+
+    fail: frozenset[int] = frozenset()
+    crash_once: frozenset[int] = frozenset()
+    marker_dir: str | None = None
+
+    def strike(self, run_id: int) -> None:
+        """Do to run ``run_id`` what the plan says (called in the worker, as the run starts)."""
+        if run_id in self.crash_once:
+            marker = Path(self.marker_dir or ".") / f"crashed-{run_id}"
+            if not marker.exists():
+                marker.parent.mkdir(parents=True, exist_ok=True)
+                with open(marker, "w") as fh:
+                    fh.write(str(os.getpid()))
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                os._exit(70)  # a worker process dying without cleanup
+        if run_id in self.fail:
+            raise RuntimeError(f"injected failure of run {run_id} (tests/faults.py)")
+
+
+def run_packed_with_faults(faults: RunFaults, payload: bytes) -> list[dict[str, Any]]:
+    """The worker's :func:`ridelab.studies._worker.run_packed`, with ``faults`` striking
+    each run as it starts: inside the worker's own per-run error handling, so a failure is
+    recorded (or a death seen by the scheduler) exactly as a real one would be. Runs in the
+    worker process (pickled by reference: ``tests/`` is on the workers' ``sys.path``)."""
+    from ridelab.studies import _worker
+
+    real = _worker.simulate_run
+
+    def simulate_run(study: Any, run: Any, designs: dict, **kwargs: Any) -> Any:
+        faults.strike(run.run_id)
+        return real(study, run, designs, **kwargs)
+
+    _worker.simulate_run = simulate_run
+    try:
+        return _worker.run_packed(payload)
+    finally:  # a reused worker process runs the next chunk unpatched
+        _worker.simulate_run = real
+
+
+def inject_run_faults(
+    monkeypatch: pytest.MonkeyPatch,
+    *,
+    fail: Sequence[int] = (),
+    crash_once: Sequence[int] = (),
+    marker_dir: str | os.PathLike[str] | None = None,
+) -> RunFaults:
+    """From now on (in this test), the studies this process sweeps have these runs fail or
+    kill their worker (see :class:`RunFaults`), on either scheduler: both backends submit
+    ``ridelab.studies._backends.run_packed``, which is replaced here."""
+    if crash_once and marker_dir is None:
+        raise ValueError("crash_once needs marker_dir (where a crash is remembered)")
+    faults = RunFaults(
+        frozenset(fail), frozenset(crash_once), None if marker_dir is None else str(marker_dir)
+    )
+    from ridelab.studies import _backends
+
+    monkeypatch.setattr(_backends, "run_packed", functools.partial(run_packed_with_faults, faults))
+    return faults
 
 
 # -- fixtures -----------------------------------------------------------------------------

@@ -201,8 +201,9 @@ def test_issue15_item3_study_grid_every_run_would_fail_on_is_refused(
     assert not out.exists()
 
 
-def test_issue15_item3_study_whose_runs_all_fail_exits_2(tmp_path, capsys):
-    study = _study(tmp_path / "s.toml", extra="[_faults]\nfail = [0, 1]")
+def test_issue15_item3_study_whose_runs_all_fail_exits_2(tmp_path, capsys, run_faults):
+    run_faults(fail=[0, 1])
+    study = _study(tmp_path / "s.toml")
     out = tmp_path / "out"
     assert _run(["sweep", str(study), "--out", str(out), "--workers", "1"]) == 2
     line = one_line_error(capsys.readouterr().err)

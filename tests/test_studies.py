@@ -141,6 +141,7 @@ def _study(**doc):
     ("doc", "match"),
     [
         (_study(colour="red"), r"unknown study key 'colour'"),
+        (_study(_faults={"fail": [0]}), r"unknown study key '_faults'"),  # no test hooks
         (_study(grid={"vehicle.MM": [1.0]}), r"grid\.vehicle\.MM: unknown key .*known keys"),
         (_study(grid={"wheel.M": [1.0]}), r"grid\.wheel\.M: unknown key"),
         (_study(grid={"vehicle.M": []}), r"grid\.vehicle\.M is empty"),
@@ -217,9 +218,9 @@ def test_embedded_and_dask_give_identical_tables(reference, dask_address, tmp_pa
     assert "sim.wall_s" not in emb  # timing is not a result
 
 
-def test_injected_failures_are_recorded_and_the_study_completes(tmp_path):
-    study = small_mc(**{"_faults": {"fail": [3, 7]}})
-    df = sweep(study, out=tmp_path / "o", workers=2, chunk_size=2)
+def test_injected_failures_are_recorded_and_the_study_completes(tmp_path, run_faults):
+    run_faults(fail=[3, 7])
+    df = sweep(small_mc(), out=tmp_path / "o", workers=2, chunk_size=2)
     assert list(df["run_id"]) == list(range(10))
     failed = df[df["status"] == "failed"]
     assert list(failed["run_id"]) == [3, 7]
@@ -244,13 +245,14 @@ def test_a_run_that_cannot_be_made_fails_alone():
     assert (df.loc[~neg, "status"] == "ok").all()
 
 
-def _crash_study(tmp_path: Path, run_ids: list[int]):
+def _crash_study(tmp_path: Path, run_faults, run_ids: list[int]):
     marker = tmp_path / "markers"
-    return small_mc(**{"_faults": {"crash_once": run_ids, "marker_dir": str(marker)}}), marker
+    run_faults(crash_once=run_ids, marker_dir=marker)
+    return small_mc(), marker
 
 
-def test_dask_worker_killed_mid_study(reference, dask_address, tmp_path):
-    study, marker = _crash_study(tmp_path, [4])
+def test_dask_worker_killed_mid_study(reference, dask_address, tmp_path, run_faults):
+    study, marker = _crash_study(tmp_path, run_faults, [4])
     df = sweep(study, scheduler="dask", address=dask_address, chunk_size=2)
     assert (marker / "crashed-4").exists()  # a worker process really died on run 4
     assert list(df["run_id"]) == list(range(10)) and (df["status"] == "ok").all()
@@ -258,8 +260,8 @@ def test_dask_worker_killed_mid_study(reference, dask_address, tmp_path):
     pd.testing.assert_frame_equal(df[cols], reference[cols], check_exact=True)
 
 
-def test_embedded_worker_killed_mid_study(reference, tmp_path):
-    study, marker = _crash_study(tmp_path, [1, 8])
+def test_embedded_worker_killed_mid_study(reference, tmp_path, run_faults):
+    study, marker = _crash_study(tmp_path, run_faults, [1, 8])
     df = sweep(study, workers=2, chunk_size=2)
     assert (marker / "crashed-1").exists() and (marker / "crashed-8").exists()
     assert list(df["run_id"]) == list(range(10)) and (df["status"] == "ok").all()

@@ -1,6 +1,6 @@
 """Studies at scale: parameter sweeps and Monte Carlo over cars, roads and controllers.
 
-A study file (TOML, see :mod:`ridelab.studies._spec` for the format) declares a base
+A study file (TOML, see :mod:`ridelab.studies._schema` for the format) declares a base
 configuration, controllers, roads, a grid over dotted keys and random draws; :func:`sweep`
 runs it embedded (local worker processes) or on Dask, streams one row per run to disk as
 results arrive, resumes an interrupted study, and writes ``results.parquet``,
@@ -13,16 +13,11 @@ results arrive, resumes an interrupted study, and writes ``results.parquet``,
 2
 """
 
+from ridelab.studies._expand import Run
+from ridelab.studies._parse import load_study
 from ridelab.studies._runner import sweep
-from ridelab.studies._spec import (
-    DERIVED_PARAMETERS,
-    DISTRIBUTIONS,
-    Distribution,
-    RoadSpec,
-    Run,
-    Study,
-    load_study,
-)
+from ridelab.studies._schema import DERIVED_PARAMETERS, DISTRIBUTIONS, Distribution, RoadSpec
+from ridelab.studies._spec import Study
 
 __all__ = [
     "DERIVED_PARAMETERS",

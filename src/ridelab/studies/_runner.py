@@ -27,7 +27,10 @@ from typing import Any
 import numpy as np
 
 from ridelab.errors import RidelabError, StudyError
-from ridelab.studies._spec import DEFAULT_SUMMARY_METRICS, Run, Study, _matches, load_study
+from ridelab.studies._expand import Run
+from ridelab.studies._parse import load_study
+from ridelab.studies._schema import DEFAULT_SUMMARY_METRICS, matches
+from ridelab.studies._spec import Study
 from ridelab.studies._store import ResultStore
 from ridelab.studies._table import build_frame, flatten_metrics
 from ridelab.studies._worker import (
@@ -101,7 +104,7 @@ def _check_metric_names(study: Study, designs: dict) -> None:
     except Exception:
         return
     for i, pattern in enumerate(study.metrics):
-        if not any(_matches(n, pattern) for n in names):
+        if not any(matches(n, pattern) for n in names):
             raise StudyError(
                 f"metrics[{i}]: {pattern!r} matches no metric; metrics are {', '.join(names)}"
             )

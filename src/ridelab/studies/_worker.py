@@ -7,15 +7,14 @@ for a run: a failing run becomes a row with ``status = "failed"`` and the reason
 
 from __future__ import annotations
 
-import os
 import pickle
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ridelab.studies._spec import Run, Study
+from ridelab.studies._expand import Run
+from ridelab.studies._spec import Study
 from ridelab.studies._table import flatten_metrics, non_finite
 
 __all__ = [
@@ -77,23 +76,6 @@ def failed_row(study: Study, run: Run, reason: str) -> dict[str, Any]:
     return {**base_row(study, run), "status": "failed", "error": reason}
 
 
-def _inject_faults(study: Study, run: Run) -> None:
-    faults = study.faults
-    if faults is None:
-        return
-    if run.run_id in faults.crash_once:
-        marker = Path(faults.marker_dir or ".") / f"crashed-{run.run_id}"
-        if not marker.exists():
-            marker.parent.mkdir(parents=True, exist_ok=True)
-            with open(marker, "w") as fh:
-                fh.write(str(os.getpid()))
-                fh.flush()
-                os.fsync(fh.fileno())
-            os._exit(70)  # a worker process dying without cleanup, like a segfault
-    if run.run_id in faults.fail:
-        raise RuntimeError(f"injected failure of run {run.run_id} (test hook _faults.fail)")
-
-
 def simulate_run(
     study: Study,
     run: Run,
@@ -141,7 +123,6 @@ def simulate_run(
 def _one(study: Study, run: Run, designs: dict, cache: dict) -> dict[str, Any]:
     row = base_row(study, run)
     try:
-        _inject_faults(study, run)
         result = simulate_run(study, run, designs, cache=cache)
         flat = flatten_metrics(result.metrics)
     except Exception as exc:  # every failure of a run is data, never the end of the study
