@@ -106,8 +106,18 @@ html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
     "navbar_align": "left",
+    "header_links_before_dropdown": 4,
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],
+}
+html_css_files = ["ridelab.css"]
+# Single pages have no section navigation: give their width to the content.
+html_sidebars = {
+    "*": [],
+    "validation/*": [],
+    "api/cli": [],
+    "api/config": [],
+    "api/changelog": [],
 }
 html_show_sourcelink = False
 html_copy_source = False

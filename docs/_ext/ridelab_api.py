@@ -81,10 +81,18 @@ def _module_page(module_name: str, names: list[str]) -> str:
         "",
         f".. currentmodule:: {module_name}",
         "",
-        ".. autosummary::",
+        ".. list-table::",
+        "   :widths: 35 65",
+        "   :class: ridelab-summary",
         "",
     ]
-    lines += [f"   {name}" for name in names]
+    for name in names:
+        obj = getattr(module, name)
+        if _directive(obj) == "autodata":
+            summary = _first_sentence(_attr_doc(module_name, name)) or _data_summary(obj)
+        else:
+            summary = _summary(obj, name)
+        lines += [f"   * - :py:obj:`{name}`", f"     - {summary}"]
     lines.append("")
     for name in names:
         obj = getattr(module, name)
@@ -201,12 +209,16 @@ def _package_page(api: dict[str, list[str]]) -> str:
     return "\n".join(lines)
 
 
+def _first_sentence(doc: str) -> str:
+    """The docstring's first paragraph, on one line, safe in a table cell."""
+    first = doc.strip().split("\n\n")[0].replace("\n", " ").strip()
+    return first.replace("*", r"\*").replace("|", r"\|")
+
+
 def _summary(obj: Any, name: str) -> str:
     if name == "__version__" or not (inspect.isclass(obj) or callable(obj)):
         return _data_summary(obj)
-    doc = inspect.getdoc(obj) or ""
-    first = doc.strip().split("\n\n")[0].replace("\n", " ").strip()
-    return first.replace("*", r"\*").replace("|", r"\|") or "\\-"
+    return _first_sentence(inspect.getdoc(obj) or "") or "\\-"
 
 
 def _write_if_changed(path: Path, text: str) -> None:
@@ -282,6 +294,40 @@ def escape_absolute_values(
             lines[i] = _ABS.sub(r"\\|\1\\|", line)
 
 
+_FIELD_SECTIONS = {"Parameters", "Other Parameters", "Attributes", "Keyword Arguments"}
+_PROSE_START = {"the", "a", "an", "its", "whether", "what", "which", "how", "one", "if", "where",
+                "when", "each", "every", "all", "of", "for", "from", "to", "in", "as"}  # fmt: skip
+_TYPE = re.compile(r"shape|array|optional|\{|None|\bof (str|float|int|bool)|\bor\b")
+_FIELD = re.compile(r"^(?P<name>[*\w][\w, *]*?) : (?P<rest>.+)$")
+
+
+def prose_types_to_descriptions(
+    app: Sphinx, what: str, name: str, obj: Any, options: Any, lines: list[str]
+) -> None:
+    """``name : the thing it is.`` is a description, not a type: numpydoc would render the
+    prose as the type (in italics). Rewrite it as ``name`` with the text indented below."""
+    section = None
+    out: list[str] = []
+    for i, line in enumerate(lines):
+        nxt = lines[i + 1] if i + 1 < len(lines) else ""
+        if line.strip() and set(nxt.strip()) == {"-"} and not line.startswith(" "):
+            section = line.strip()
+        m = _FIELD.match(line) if section in _FIELD_SECTIONS else None
+        if m:
+            rest = m["rest"].strip()
+            first = rest.split()[0].lower()
+            words = len(rest.split())
+            if (
+                rest.endswith(".")
+                or first in _PROSE_START
+                or (words >= 5 and not _TYPE.search(rest))
+            ):
+                out += [m["name"], "    " + rest]
+                continue
+        out.append(line)
+    lines[:] = out
+
+
 def drop_foreign_inherited_docs(
     app: Sphinx, what: str, name: str, obj: Any, options: Any, lines: list[str]
 ) -> None:
@@ -320,4 +366,5 @@ def setup(app: Sphinx) -> dict[str, Any]:
     app.connect("missing-reference", resolve_private)
     app.connect("autodoc-process-docstring", escape_absolute_values, priority=400)
     app.connect("autodoc-process-docstring", drop_foreign_inherited_docs, priority=300)
+    app.connect("autodoc-process-docstring", prose_types_to_descriptions, priority=450)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -76,6 +76,7 @@ def _table(rows: list[list[str]]) -> list[str]:
     lines = [
         ".. list-table::",
         "   :header-rows: 1",
+        "   :class: ridelab-table",
         "   :widths: 30 20 15 35",
         "",
         "   * - option",

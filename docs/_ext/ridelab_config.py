@@ -124,6 +124,7 @@ class ConfigDirective(GeneratedDirective):
                 "",
                 ".. list-table::",
                 "   :header-rows: 1",
+                "   :class: ridelab-table",
                 "   :widths: 18 14 10 16 42",
                 "",
                 "   * - key",

@@ -91,6 +91,7 @@ class ValidationDirective(GeneratedDirective):
             out += [
                 ".. list-table::",
                 "   :header-rows: 1",
+                "   :class: ridelab-table",
                 "   :widths: 36 30 10 10 8",
                 "",
                 "   * - check",
