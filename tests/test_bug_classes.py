@@ -59,7 +59,8 @@ def test_certification_refuses_gamma_below_the_true_norm(solved):
 
 
 def test_certification_refuses_a_violated_force_margin(solved):
-    request = dataclasses.replace(solved[0], force_limit=1.0)  # 1 N: far below |H x|
+    # 1 N: far below |H x|
+    request = dataclasses.replace(solved[0], options=solved[0].options.replace(force_limit=1.0))
     assert any("force constraint" in f for f in _failures(solved, request=request))
 
 

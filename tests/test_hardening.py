@@ -101,8 +101,11 @@ def test_issue15_item1_edited_cache_entry_is_refused_and_recomputed(
 
             record["checksum"] = entry_checksum(arrays, record)
             js.write_text(json.dumps(record))
+    elif edit == "gamma":
+        record["solution"]["gamma"] = 1.0
+        js.write_text(json.dumps(record))
     else:
-        record["design"][edit] = 1.0 if edit == "gamma" else 1e9
+        record["options"][edit] = 1e9
         js.write_text(json.dumps(record))
     with pytest.warns(UserWarning, match="design cache entry .* refused"):
         again = load_or_design(config, cache_dir=tmp_path)

@@ -28,6 +28,7 @@ from ridelab.synthesis import (
     JSON_CONTRACT_KEYS,
     Design,
     DesignCache,
+    DesignOptions,
     design_hinf,
     frequency_sweep_peak,
     hinf_norm,
@@ -446,7 +447,47 @@ def test_from_config_sentinel():
     config = load_config("sun2013-quarter", overrides={"controller.sigma": 2.0})
     r = make_request(config)
     assert r.sigma == 2.0 and r.y_max == 0.1 and r.force_limit == 2000.0
+    assert r.options == DesignOptions(
+        force_limit=2000.0, disturbance="lumped", sigma=2.0, y_max=0.1, control_penalty=None,
+        gamma_relax=0.0, solver="CLARABEL", scaling="model",
+    )  # fmt: skip
     assert make_request(config, y_max=None).y_max is None
+    assert make_request(config, DesignOptions(y_max=None)).y_max is None
+
+
+def test_design_is_its_request_solution_and_certificate(full_default):
+    d = full_default
+    # the flat attributes are the parts' own values, not copies
+    assert d.H is d.solution.H and d.P is d.solution.P and d.X is d.solution.X
+    assert d.gamma == d.solution.gamma and d.scaling is d.solution.scaling
+    assert d.lmi_residuals is d.certificate.lmi_residuals
+    assert d.certified is d.certificate.certified is True
+    assert d.certify_time_s == d.certificate.time_s > 0
+    assert d.key == d.request.key and d.model == d.request.model == "full"
+    assert d.options is d.request.options
+    for name in DesignOptions.names():  # every option reads through, resolved from the config
+        if name != "scaling":  # design.scaling is the Scaling record the solve used
+            assert getattr(d, name) == getattr(d.options, name), name
+    assert d.scaling.name == d.options.scaling
+    assert d.force_limit == 2000.0 and d.sigma == 1.0 and d.options.scaling == "model"
+    assert d.h_max == float(np.max(np.abs(d.H))) == d.certificate.h_max
+
+
+def test_one_options_object_or_its_keywords():
+    config = load_config("sun2013-quarter")
+    options = DesignOptions(force_limit=1500.0, gamma_relax=0.05)
+    a = design_hinf(config, options)
+    b = design_hinf(config, force_limit=1500.0, gamma_relax=0.05)
+    c = design_hinf(config, DesignOptions(force_limit=1500.0), gamma_relax=0.05)  # applied to it
+    assert a.key == b.key == c.key != design_hinf(config).key
+    assert np.array_equal(a.H, b.H) and np.array_equal(a.H, c.H)
+    assert a.options == DesignOptions(force_limit=1500.0, gamma_relax=0.05).resolve(config)
+    with pytest.raises(ConfigError, match="unknown design option 'forse_limit'; the options are"):
+        design_hinf(config, forse_limit=1500.0)
+    with pytest.raises(ConfigError, match="unknown design option"):
+        load_or_design(config, forse_limit=1500.0)
+    with pytest.raises(ConfigError, match="options must be a DesignOptions"):
+        design_hinf(config, 1500.0)  # type: ignore[arg-type]
 
 
 # -- the key -------------------------------------------------------------------------------------
@@ -574,6 +615,35 @@ def test_cached_uncertified_design_still_refused(tmp_path):
         load_or_design(config, cache_dir=tmp_path, force_limit=None)
     cached = load_or_design(config, cache_dir=tmp_path, force_limit=None, allow_uncertified=True)
     assert cached.from_cache and cached.certified is False and cached.failures == d.failures
+
+
+def test_cached_design_reads_back_part_for_part(tmp_path):
+    config = load_config("sun2013-quarter")
+    first = load_or_design(config, cache_dir=tmp_path)
+    DesignCache(tmp_path).paths(first.key)[1].touch()  # a new stamp: read the files again
+    second = load_or_design(config, cache_dir=tmp_path)
+    assert second.from_cache and second.request.key == first.request.key
+    assert second.certificate == first.certificate  # every check, exactly
+    for name in ("H", "P", "X", "gamma", "gamma_min", "status", "solve_time_s", "iterations"):
+        assert np.array_equal(getattr(second.solution, name), getattr(first.solution, name))
+    assert second.solution.scaling == first.solution.scaling
+
+
+def test_cache_entries_of_format_1_are_designed_again_never_read(tmp_path, monkeypatch):
+    """Version 2 stores the parts of a design; a version-1 entry (one flat "design" record)
+    is never read: its key was another (the format version is part of the key), and one found
+    under a current key is refused for its version."""
+    config = load_config("sun2013-quarter")
+    assert make_request(config).inputs()["format_version"] == request_module.FORMAT_VERSION == 2
+    d = load_or_design(config, cache_dir=tmp_path)
+    js = DesignCache(tmp_path).paths(d.key)[1]
+    flat = {name: d.to_json_dict()[name] for name in ("gamma", "force_limit", "status")}
+    js.write_text(json.dumps({"format_version": 1, "key": d.key, "design": flat}))
+    calls = _count_solves(monkeypatch)
+    with pytest.warns(UserWarning, match="wrong key or format version"):
+        again = load_or_design(config, cache_dir=tmp_path)
+    assert calls[0] == 1 and again.from_cache is False and np.array_equal(again.H, d.H)
+    assert json.loads(js.read_text())["format_version"] == 2  # rewritten in the new format
 
 
 def test_unwritable_cache_warns_but_returns_the_design(tmp_path):

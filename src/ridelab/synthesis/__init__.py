@@ -5,14 +5,16 @@ The virtual-force synthesis (spec Sec. 2, paper Lemma 1), certified.
 
 :func:`design_hinf` solves the linearised LMIs (5)-(6) with the actuator-force constraint that
 makes them well posed, in scaled coordinates, and checks the result by methods that do not use
-the LMI (:mod:`ridelab.synthesis._certify`). :func:`load_or_design` does the same through a disk
+the LMI (:mod:`ridelab.synthesis._certify`). The choices of a design are one
+:class:`DesignOptions`; the result, a :class:`Design`, is its request (:class:`DesignRequest`),
+its :class:`Solution` and its certificate. :func:`load_or_design` does the same through a disk
 cache (:class:`DesignCache`). cvxpy and scipy are imported only when a design is solved.
 """
 
 from ridelab.synthesis._api import design_hinf, load_or_design
 from ridelab.synthesis._cache import DesignCache, default_cache_dir
-from ridelab.synthesis._certify import frequency_sweep_peak, hinf_norm
-from ridelab.synthesis._design import JSON_CONTRACT_KEYS, Design
+from ridelab.synthesis._certify import Certificate, frequency_sweep_peak, hinf_norm
+from ridelab.synthesis._design import JSON_CONTRACT_KEYS, Design, Solution
 from ridelab.synthesis._output_feedback import (
     GeneralisedPlant,
     OutputFeedbackDesign,
@@ -20,17 +22,21 @@ from ridelab.synthesis._output_feedback import (
     hinf_output_feedback,
 )
 from ridelab.synthesis._output_feedback import closed_loop as output_feedback_closed_loop
-from ridelab.synthesis._request import FROM_CONFIG
+from ridelab.synthesis._request import FROM_CONFIG, DesignOptions, DesignRequest
 from ridelab.synthesis._scaling import Scaling
 
 __all__ = [
     "FROM_CONFIG",
     "JSON_CONTRACT_KEYS",
+    "Certificate",
     "Design",
     "DesignCache",
+    "DesignOptions",
+    "DesignRequest",
     "GeneralisedPlant",
     "OutputFeedbackDesign",
     "Scaling",
+    "Solution",
     "default_cache_dir",
     "design_hinf",
     "frequency_sweep_peak",

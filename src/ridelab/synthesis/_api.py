@@ -1,19 +1,24 @@
-"""The entry points: :func:`design_hinf` (solve and certify) and :func:`load_or_design` (cached)."""
+"""The entry points: :func:`design_hinf` (solve and certify) and :func:`load_or_design` (cached).
+
+Both take the design's choices as one :class:`~ridelab.synthesis.DesignOptions` (``options``)
+and/or as its field names as keywords (``force_limit=1500.0``), which are applied to it; a
+keyword that is no option is a ConfigError, never ignored.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import os
-import time
 import warnings
+from typing import Any
 
 from ridelab.config import Config
 from ridelab.errors import DesignError
 from ridelab.synthesis._cache import DesignCache
 from ridelab.synthesis._certify import certify
-from ridelab.synthesis._design import Design
-from ridelab.synthesis._lmi import LMI_MARGIN, solve_lmi
-from ridelab.synthesis._request import FROM_CONFIG, DesignRequest, FromConfig, make_request
+from ridelab.synthesis._design import Design, Solution
+from ridelab.synthesis._lmi import solve_lmi
+from ridelab.synthesis._request import DesignOptions, DesignRequest, make_request
 from ridelab.synthesis._scaling import make_scaling
 
 __all__ = ["design_hinf", "load_or_design"]
@@ -21,51 +26,48 @@ __all__ = ["design_hinf", "load_or_design"]
 
 def design_hinf(
     config: Config,
+    options: DesignOptions | None = None,
     *,
-    force_limit: float | FromConfig | None = FROM_CONFIG,
-    disturbance: str | FromConfig = FROM_CONFIG,
-    sigma: float | FromConfig = FROM_CONFIG,
-    y_max: float | FromConfig | None = FROM_CONFIG,
-    control_penalty: float | FromConfig | None = FROM_CONFIG,
-    gamma_relax: float | FromConfig = FROM_CONFIG,
-    solver: str = "CLARABEL",
-    scaling: str = "auto",
     allow_uncertified: bool = False,
+    **changes: Any,
 ) -> Design:
     """Solve the H-infinity virtual-force LMIs of spec Sec. 2 and certify the result.
-
-    Arguments left at :data:`FROM_CONFIG` come from ``config``; an explicit ``None`` switches a
-    constraint off.
 
     Parameters
     ----------
     config : Config
         Only ``vehicle`` (through its model matrices), ``controller.sigma`` and ``design`` are
         used.
-    force_limit : float or None
-        Actuator-force limit per actuator (N); default ``config.design.force_limit``. ``None``
-        solves the paper's unbounded problem, which is never certified without a control
-        penalty.
-    disturbance : {"lumped", "road"}
-        ``lumped``: identity input, the paper's choice; ``road``: input matrix Bw (per metre of
-        road). Default ``config.design.disturbance``.
-    sigma : float
-        Disturbance-energy level of the constraint LMIs (-); default ``config.controller.sigma``.
-    y_max : float or None
-        Suspension-space limit of the constraints (6) (m); default ``config.vehicle.y_max``;
-        ``None`` switches (6) off.
-    control_penalty : float or None
-        rho in the performance output z = [C1 x; rho F] (m/N); default
-        ``config.design.control_penalty``.
-    gamma_relax : float
-        delta >= 0: after min gamma, re-solve at gamma = (1 + delta) gamma_min minimising the
-        guaranteed peak force; 0 = off. Default ``config.design.gamma_relax``.
-    solver : str
-        ``"CLARABEL"`` (interior point, via cvxpy).
-    scaling : {"auto", "model", "balance", "none"}
-        Coordinates of the solve (:mod:`ridelab.synthesis._scaling`); the result is SI anyway.
+    options : DesignOptions, optional
+        The design's choices; default: every one from ``config``. An option left at
+        :data:`FROM_CONFIG` comes from ``config``; an explicit ``None`` switches a constraint
+        off.
     allow_uncertified : bool
         Return a design that failed certification (``certified=False``) instead of raising.
+    **changes
+        Options by name, applied to ``options`` (see :class:`DesignOptions` for each one's
+        meaning, unit and config default):
+
+        force_limit : float or None
+            Actuator-force limit per actuator (N); ``None`` solves the paper's unbounded
+            problem, which is never certified without a control penalty.
+        disturbance : {"lumped", "road"}
+            ``lumped``: identity input, the paper's choice; ``road``: input matrix Bw (per
+            metre of road).
+        sigma : float
+            Disturbance-energy level of the constraint LMIs (-).
+        y_max : float or None
+            Suspension-space limit of the constraints (6) (m); ``None`` switches (6) off.
+        control_penalty : float or None
+            rho in the performance output z = [C1 x; rho F] (m/N).
+        gamma_relax : float
+            delta >= 0: after min gamma, re-solve at gamma = (1 + delta) gamma_min
+            minimising the guaranteed peak force; 0 = off.
+        solver : str
+            ``"CLARABEL"`` (interior point, via cvxpy).
+        scaling : {"auto", "model", "balance", "none"}
+            Coordinates of the solve (:mod:`ridelab.synthesis._scaling`); the result is SI
+            anyway.
 
     Returns
     -------
@@ -74,7 +76,7 @@ def design_hinf(
     Raises
     ------
     ConfigError
-        Invalid argument (negative sigma, zero y_max, unknown disturbance, ...).
+        Invalid option (negative sigma, zero y_max, unknown disturbance, no such option ...).
     DesignError
         Infeasible problem (naming the constraint set), a model no gain can stabilise, a
         solver failure, or a design that is not certified (unless ``allow_uncertified``).
@@ -86,39 +88,23 @@ def design_hinf(
     >>> d.certified, d.H.shape, d.closed_loop_hinf <= d.gamma
     (True, (1, 4), True)
     """
-    request = make_request(
-        config,
-        force_limit=force_limit,
-        disturbance=disturbance,
-        sigma=sigma,
-        y_max=y_max,
-        control_penalty=control_penalty,
-        gamma_relax=gamma_relax,
-        solver=solver,
-        scaling=scaling,
-    )
-    return _enforce(_solve_and_certify(request), allow_uncertified)
+    request = make_request(config, options, **changes)
+    return _enforce(solve_and_certify(request), allow_uncertified)
 
 
 def load_or_design(
     config: Config,
+    options: DesignOptions | None = None,
     *,
     use_cache: bool = True,
     cache_dir: str | os.PathLike[str] | None = None,
-    force_limit: float | FromConfig | None = FROM_CONFIG,
-    disturbance: str | FromConfig = FROM_CONFIG,
-    sigma: float | FromConfig = FROM_CONFIG,
-    y_max: float | FromConfig | None = FROM_CONFIG,
-    control_penalty: float | FromConfig | None = FROM_CONFIG,
-    gamma_relax: float | FromConfig = FROM_CONFIG,
-    solver: str = "CLARABEL",
-    scaling: str = "auto",
     allow_uncertified: bool = False,
+    **changes: Any,
 ) -> Design:
     """:func:`design_hinf` through the disk cache.
 
-    The design arguments are those of :func:`design_hinf` (named explicitly, so a misspelt
-    one is an error rather than silently ignored).
+    ``options``, ``allow_uncertified`` and the option keywords (``**changes``) are those of
+    :func:`design_hinf`.
 
     Parameters
     ----------
@@ -134,30 +120,18 @@ def load_or_design(
         its certificate and original ``solve_time_s``; uncertified entries are subject to
         ``allow_uncertified`` exactly like fresh ones.
     """
+    options = DesignOptions.make(options, changes)
     cache = DesignCache(cache_dir)
-    memo_key = (
-        config, force_limit, disturbance, sigma, y_max, control_penalty, gamma_relax, solver,
-        scaling, str(cache.directory),
-    )  # fmt: skip
+    memo_key = (config, options, str(cache.directory))
     if use_cache and (hit := _recall(memo_key, cache)) is not None:
         return _enforce(hit, allow_uncertified)
-    request = make_request(
-        config,
-        force_limit=force_limit,
-        disturbance=disturbance,
-        sigma=sigma,
-        y_max=y_max,
-        control_penalty=control_penalty,
-        gamma_relax=gamma_relax,
-        solver=solver,
-        scaling=scaling,
-    )
+    request = make_request(config, options)
     if use_cache:
-        cached = cache.load(request.key, request.Ap, request.Bp)
+        cached = cache.load(request)
         if cached is not None:
             _remember(memo_key, cached, cache)
             return _enforce(cached, allow_uncertified)
-    design = _solve_and_certify(request)
+    design = solve_and_certify(request)
     try:
         cache.save(design)
     except OSError as exc:
@@ -209,11 +183,23 @@ def _recall(key: tuple, cache: DesignCache) -> Design | None:
     return design
 
 
-def _solve_and_certify(request: DesignRequest) -> Design:
+def solve_and_certify(request: DesignRequest) -> Design:
+    """The design ``request`` asks for: solved (:func:`~ridelab.synthesis._lmi.solve_lmi`)
+    and certified (:func:`~ridelab.synthesis._certify.certify`), whatever the verdict."""
     scaling = make_scaling(request)
     sol = solve_lmi(request, scaling)
-    t0 = time.perf_counter()
-    cert = certify(
+    solution = Solution(
+        H=sol.H,
+        P=sol.P,
+        X=sol.X,
+        gamma=sol.gamma,
+        gamma_min=sol.gamma_min,
+        status=sol.status,
+        solve_time_s=sol.solve_time_s,
+        iterations=sol.iterations,
+        scaling=scaling,
+    )
+    certificate = certify(
         request,
         scaling,
         X=sol.X,
@@ -224,41 +210,7 @@ def _solve_and_certify(request: DesignRequest) -> Design:
         gamma=sol.gamma,
         status=sol.status,
     )
-    certify_time = time.perf_counter() - t0
-    return Design(
-        H=sol.H,
-        P=sol.P,
-        X=sol.X,
-        gamma=sol.gamma,
-        gamma_min=sol.gamma_min,
-        closed_loop_hinf=cert.closed_loop_hinf,
-        hinf_method=cert.hinf_method,
-        hinf_peak_frequency=cert.hinf_peak_frequency,
-        max_real_eig=cert.max_real_eig,
-        status=sol.status,
-        certified=cert.certified,
-        failures=cert.failures,
-        solver=request.solver,
-        solve_time_s=sol.solve_time_s,
-        certify_time_s=certify_time,
-        force_limit=request.force_limit,
-        disturbance=request.disturbance,
-        sigma=request.sigma,
-        y_max=request.y_max,
-        control_penalty=request.control_penalty,
-        gamma_relax=request.gamma_relax,
-        scaling=scaling,
-        lmi_margin=LMI_MARGIN,
-        lmi_residuals=cert.lmi_residuals,
-        space_margins=cert.space_margins,
-        force_margins=cert.force_margins,
-        cond_X=cert.cond_X,
-        cond_X_scaled=cert.cond_X_scaled,
-        gain_norm=cert.gain_norm,
-        key=request.key,
-        model=request.model,
-        state_labels=request.state_labels,
-    )
+    return Design(request, solution, certificate)
 
 
 def _enforce(design: Design, allow_uncertified: bool) -> Design:

@@ -1,6 +1,11 @@
 """Disk cache of designs, keyed by :attr:`Design.key`: ``KEY.npz`` (arrays) + ``KEY.json``.
 
-No pickle: arrays go to ``.npz`` (loaded with ``allow_pickle=False``), everything else to JSON.
+No pickle: the solution's arrays go to ``.npz`` (loaded with ``allow_pickle=False``), the rest
+to JSON: the resolved options the design was asked with, the rest of the
+:class:`~ridelab.synthesis._design.Solution` and the whole
+:class:`~ridelab.synthesis._certify.Certificate`, each a record of its dataclass's fields (so
+a field added to either is stored without a change here, once ``FORMAT_VERSION`` is bumped).
+The request's matrices are not stored: the caller has them, and the key hashes them.
 Writes are atomic (a temporary file in the same directory, then :func:`os.replace`), the
 ``.json`` last, so a reader sees either a whole entry or none.
 
@@ -15,20 +20,25 @@ design is then solved again and the entry overwritten.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
+import math
 import os
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from types import MappingProxyType
+from typing import Any, TypeVar
 
 import numpy as np
 
 from ridelab._files import atomic_write_stream
-from ridelab.synthesis._design import Design
-from ridelab.synthesis._request import FORMAT_VERSION
+from ridelab.synthesis._certify import Certificate
+from ridelab.synthesis._design import Design, Solution
+from ridelab.synthesis._request import FORMAT_VERSION, DesignRequest
+from ridelab.synthesis._scaling import Scaling
 
 __all__ = ["ENV_VAR", "DesignCache", "default_cache_dir"]
 
@@ -50,7 +60,7 @@ class _Corrupt(Exception):
     """A cache entry that exists but must not be used."""
 
 
-_ARRAY_NAMES = ("H", "P", "X")
+_ARRAY_NAMES = Solution.ARRAYS
 
 
 def entry_checksum(arrays: Mapping[str, np.ndarray], record: Mapping[str, Any]) -> str:
@@ -97,29 +107,28 @@ class DesignCache:
             raise ValueError(f"a design key is a hex string, got {key!r}")
         return self._directory / f"{key}.npz", self._directory / f"{key}.json"
 
-    def load(self, key: str, Ap: np.ndarray, Bp: np.ndarray) -> Design | None:
-        """The cached design for ``key``, or None if absent or unusable.
+    def load(self, request: DesignRequest) -> Design | None:
+        """The cached design of ``request`` (under its key), or None if absent or unusable.
 
-        The entry's checksum (over its arrays and all its metadata) must match, and the
-        entry is re-certified cheaply (well under a millisecond) against the plant the
-        caller is designing for: shapes and finiteness; the eigenvalues of ``Ap + Bp H``
-        give the stored largest real part (1e-9 relative), which ties the entry to this
-        plant; ``P`` and ``X`` are symmetric, ``P`` positive definite and ``P X = I``; and
-        for a certified design ``Ap + Bp H`` is Hurwitz, ``P`` is a Lyapunov matrix of it
-        (``Acl' P + P Acl < 0``, which ties ``P``, the matrix the ARC law uses, to ``H``)
-        and the closed-loop norm is at most gamma. The full certificate (LMI residuals,
-        Hamiltonian norm) is trusted, as re-running it would cost more than a load may
-        take. An entry that exists but fails any of this is refused with a warning (the
-        caller then solves the design again and overwrites it).
+        The entry's checksum (over its arrays and all its metadata) must match, its options
+        must be the request's, and the entry is re-certified cheaply (well under a
+        millisecond) against the plant the caller is designing for: shapes and finiteness;
+        the eigenvalues of ``Ap + Bp H`` give the stored largest real part (1e-9 relative),
+        which ties the entry to this plant; ``P`` and ``X`` are symmetric, ``P`` positive
+        definite and ``P X = I``; and for a certified design ``Ap + Bp H`` is Hurwitz, ``P``
+        is a Lyapunov matrix of it (``Acl' P + P Acl < 0``, which ties ``P``, the matrix the
+        ARC law uses, to ``H``) and the closed-loop norm is at most gamma. The full
+        certificate (LMI residuals, Hamiltonian norm) is trusted, as re-running it would
+        cost more than a load may take. An entry that exists but fails any of this is
+        refused with a warning (the caller then solves the design again and overwrites it).
 
         Parameters
         ----------
-        key : str
-        Ap : ndarray (2n x 2n)
-            Plant matrix of the request.
-        Bp : ndarray (2n x m)
-            Actuator input matrix of the request (N).
+        request : DesignRequest
+            What is being designed: its key names the entry, its plant ``Ap``, ``Bp`` and
+            options are what the entry must fit, and it is the loaded design's request.
         """
+        key = request.key
         npz_path, json_path = self.paths(key)
         if not (npz_path.is_file() or json_path.is_file()):
             return None
@@ -140,8 +149,8 @@ class DesignCache:
                 raise _Corrupt("no checksum (written by an older ridelab)")
             if stored != entry_checksum(arrays, record):
                 raise _Corrupt("checksum mismatch: the entry was changed after it was written")
-            design = Design._from_storage(arrays, record["design"])
-            _recheck(design, key, Ap, Bp)
+            design = _from_record(request, arrays, record)
+            _recheck(design, key, request.Ap, request.Bp)
         except Exception as exc:  # any unreadable or inconsistent entry is a cache miss
             _log.info("ignoring cache entry %s: %s: %s", json_path, type(exc).__name__, exc)
             reason = str(exc) if isinstance(exc, _Corrupt) else f"{type(exc).__name__}: {exc}"
@@ -157,13 +166,18 @@ class DesignCache:
         """Write ``design`` atomically (npz first, json last). Raises OSError if it cannot."""
         npz_path, json_path = self.paths(design.key)
         self._directory.mkdir(parents=True, exist_ok=True)
-        arrays, meta = design._storage()
-        arrays = {name: np.ascontiguousarray(arrays[name], dtype=float) for name in _ARRAY_NAMES}
+        arrays = {
+            name: np.ascontiguousarray(getattr(design.solution, name), dtype=float)
+            for name in _ARRAY_NAMES
+        }
         record: dict[str, Any] = {
             "format_version": FORMAT_VERSION,
             "key": design.key,
-            "design": json.loads(json.dumps(meta)),  # as it will read back
+            "options": _encode(design.options.to_dict()),
+            "solution": _fields_record(design.solution, skip=_ARRAY_NAMES),
+            "certificate": _fields_record(design.certificate),
         }
+        record = json.loads(json.dumps(record))  # as it will read back
         record["checksum"] = entry_checksum(arrays, record)
         atomic_write_stream(
             npz_path, lambda fh: np.savez(fh, H=arrays["H"], P=arrays["P"], X=arrays["X"])
@@ -181,6 +195,71 @@ class DesignCache:
                 path.unlink()
                 removed += 1
         return removed
+
+
+# -- records: a dataclass's fields as JSON, and back ------------------------------------------
+_T = TypeVar("_T")
+
+
+def _encode(v: Any) -> Any:
+    """JSON-able form: floats JSON cannot hold exactly (inf, nan) as strings, a Scaling as its
+    dict, tuples and mappings element by element."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return repr(v)  # 'inf', '-inf', 'nan'
+    if isinstance(v, Scaling):
+        return v.to_dict()
+    if isinstance(v, Mapping):
+        return {str(k): _encode(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_encode(x) for x in v]
+    return v
+
+
+def _decode(v: Any) -> Any:
+    if isinstance(v, str) and v in ("inf", "-inf", "nan"):
+        return float(v)
+    return v
+
+
+def _fields_record(obj: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    return {
+        f.name: _encode(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name not in skip
+    }
+
+
+def _from_fields(cls: type[_T], record: Mapping[str, Any], **given: Any) -> _T:
+    """``cls`` from a record of :func:`_fields_record`, each value decoded by its field's
+    declared type (``tuple[...]``, ``Mapping[...]``, ``Scaling``, else a scalar)."""
+    if not isinstance(record, Mapping):
+        raise _Corrupt(f"the {cls.__name__} record is not an object")
+    kwargs = dict(given)
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.name in kwargs:
+            continue
+        if f.name not in record:
+            raise _Corrupt(f"the {cls.__name__} record has no {f.name!r}")
+        v, kind = record[f.name], str(f.type)
+        if kind.startswith("tuple"):
+            v = tuple(_decode(x) for x in v)
+        elif kind.startswith("Mapping"):
+            v = MappingProxyType({str(k): _decode(x) for k, x in v.items()})
+        elif kind == "Scaling":
+            v = Scaling.from_dict(v)
+        else:
+            v = _decode(v)
+        kwargs[f.name] = v
+    return cls(**kwargs)
+
+
+def _from_record(
+    request: DesignRequest, arrays: Mapping[str, np.ndarray], record: Mapping[str, Any]
+) -> Design:
+    """The design of ``request`` an entry holds; its options must be the request's."""
+    if record.get("options") != json.loads(json.dumps(_encode(request.options.to_dict()))):
+        raise _Corrupt("the entry's options are not the request's")
+    solution = _from_fields(Solution, record["solution"], **arrays)
+    certificate = _from_fields(Certificate, record["certificate"])
+    return Design(request, solution, certificate, from_cache=True)
 
 
 def _recheck(design: Design, key: str, Ap: np.ndarray, Bp: np.ndarray) -> None:

@@ -20,6 +20,7 @@ A design is certified only when all of these hold at the returned point (issue 3
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -268,6 +269,8 @@ class Certificate:
         Largest |H_ij| in SI.
     failures : tuple of str
         Why the design is not certified; empty when it is.
+    time_s : float
+        Wall time of the checks (s).
     """
 
     closed_loop_hinf: float
@@ -283,6 +286,7 @@ class Certificate:
     gain_norm: float
     h_max: float
     failures: tuple[str, ...]
+    time_s: float
 
     @property
     def certified(self) -> bool:
@@ -317,6 +321,7 @@ def certify(
     status : str
         The solver status.
     """
+    t0 = time.perf_counter()
     failures: list[str] = []
     if status != "optimal":
         failures.append(f"solver status is {status!r}, not 'optimal'")
@@ -393,6 +398,7 @@ def certify(
         gain_norm=float(np.linalg.norm(H, 2)) if finite else float("nan"),
         h_max=float(np.max(np.abs(H))) if finite else float("nan"),
         failures=tuple(failures),
+        time_s=time.perf_counter() - t0,
     )
 
 

@@ -1,18 +1,28 @@
-"""The result type of a synthesis: :class:`Design`, its JSON contract and its human summary."""
+"""The result type of a synthesis: :class:`Design`, its JSON contract and its human summary.
+
+A design is three records: its :class:`~ridelab.synthesis._request.DesignRequest` (what was
+asked: the model matrices and the resolved :class:`~ridelab.synthesis.DesignOptions`), its
+:class:`Solution` (what the solver found) and its
+:class:`~ridelab.synthesis._certify.Certificate` (the independent checks). The attributes
+people read (``design.H``, ``design.gamma``, ``design.certified``, ``design.force_limit``
+...) are read-only views of those parts; nothing is stored twice.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
-from types import MappingProxyType
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ridelab.synthesis._certify import Certificate
+from ridelab.synthesis._request import DesignOptions, DesignRequest
 from ridelab.synthesis._scaling import Scaling
+from ridelab.synthesis._views import View
 
-__all__ = ["JSON_CONTRACT_KEYS", "Design"]
+__all__ = ["JSON_CONTRACT_KEYS", "Design", "Solution"]
 
 JSON_CONTRACT_KEYS = (
     "status",
@@ -30,8 +40,6 @@ JSON_CONTRACT_KEYS = (
 """Keys that ``ridelab design --json`` promises (issue 3, item 7); :meth:`Design.to_json_dict`
 returns these and more."""
 
-_ARRAYS = ("H", "P", "X")
-
 
 def _json_float(v: float | None) -> float | None:
     """JSON has no inf/nan: they become null (the summary still shows them)."""
@@ -41,11 +49,9 @@ def _json_float(v: float | None) -> float | None:
 
 
 @dataclass(frozen=True, eq=False)
-class Design:
-    """A state-feedback virtual-force design ``Fa = H x`` with its certificate.
-
-    Arrays are read-only; all quantities SI (x as in
-    :attr:`ridelab.vehicles.Vehicle.state_labels`, forces in N).
+class Solution:
+    """What the solver found, in SI (x as in :attr:`ridelab.vehicles.Vehicle.state_labels`,
+    forces in N). Arrays are read-only.
 
     Attributes
     ----------
@@ -60,59 +66,14 @@ class Design:
         disturbance: per unit of state derivative; for ``road``: per metre of road).
     gamma_min : float
         The minimum gamma; differs from ``gamma`` only under a gamma relaxation.
-    closed_loop_hinf : float
-        The closed loop's H-infinity norm computed independently (``hinf_method``).
-    hinf_method : str
-    hinf_peak_frequency : float
-        Frequency (rad/s) of the peak closed-loop gain.
-    max_real_eig : float
-        Largest real part of the eigenvalues of Ap + Bp H (1/s); < 0 when Hurwitz.
     status : str
         Solver status of the (last) solve.
-    certified : bool
-        True only when every independent check passed (see ``failures``).
-    failures : tuple of str
-        Reasons the design is not certified; empty when certified.
-    solver : str
     solve_time_s : float
         Wall time of building and solving the LMI problem(s) (s).
-    certify_time_s : float
-        Wall time of the independent checks (s).
-    force_limit : float or None
-        Force limit per actuator (N); None: no force constraint.
-    disturbance : str
-        ``lumped`` or ``road``.
-    sigma : float
-        Disturbance-energy level of the constraints.
-    y_max : float or None
-        Suspension-space limit (m); None: constraints (6) off.
-    control_penalty : float or None
-        rho of z = [C1 x; rho F].
-    gamma_relax : float
-        delta of the gamma relaxation (0: off).
+    iterations : int
+        Interior-point iterations of all solves.
     scaling : Scaling
         The coordinate scaling the solve used.
-    lmi_margin : float
-        Margin eps of the strict LMIs (scaled units).
-    lmi_residuals : Mapping[str, float]
-        Largest eigenvalue of each LMI block of spec Sec. 2 at the returned point, after the
-        congruence with the recorded scaling (:func:`ridelab.synthesis._certify.lmi_blocks`):
-        all < 0 when certified; its magnitude is the block's margin.
-    space_margins : tuple of float
-        ``y_max - sqrt(sigma C2_i X C2_i')`` per suspension space (m).
-    force_margins : tuple of float
-        ``force_limit - sqrt(sigma H_i X H_i')`` per actuator (N).
-    cond_X, cond_X_scaled : float
-        Condition number of X in SI and in the scaled coordinates.
-    gain_norm : float
-        Spectral norm of H (SI, mixed units).
-    key : str
-        Hash of the design inputs (see :class:`ridelab.synthesis.DesignRequest`).
-    model : str
-        Vehicle model (``full``, ``half``, ``quarter``).
-    state_labels : tuple of str
-    from_cache : bool
-        True when loaded from the disk cache rather than solved now.
     """
 
     H: np.ndarray
@@ -120,41 +81,94 @@ class Design:
     X: np.ndarray
     gamma: float
     gamma_min: float
-    closed_loop_hinf: float
-    hinf_method: str
-    hinf_peak_frequency: float
-    max_real_eig: float
     status: str
-    certified: bool
-    failures: tuple[str, ...]
-    solver: str
     solve_time_s: float
-    certify_time_s: float
-    force_limit: float | None
-    disturbance: str
-    sigma: float
-    y_max: float | None
-    control_penalty: float | None
-    gamma_relax: float
+    iterations: int
     scaling: Scaling
-    lmi_margin: float
-    lmi_residuals: Mapping[str, float]
-    space_margins: tuple[float, ...]
-    force_margins: tuple[float, ...]
-    cond_X: float
-    cond_X_scaled: float
-    gain_norm: float
-    key: str
-    model: str
-    state_labels: tuple[str, ...]
-    from_cache: bool = False
+
+    ARRAYS = ("H", "P", "X")
 
     def __post_init__(self) -> None:
-        for name in _ARRAYS:
+        for name in self.ARRAYS:
             a = np.array(getattr(self, name), dtype=float)
             a.setflags(write=False)
             object.__setattr__(self, name, a)
-        object.__setattr__(self, "lmi_residuals", MappingProxyType(dict(self.lmi_residuals)))
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """A state-feedback virtual-force design ``Fa = H x``: its request, its solution and
+    its certificate.
+
+    Made by :func:`~ridelab.synthesis.design_hinf` / :func:`~ridelab.synthesis.load_or_design`
+    from one :class:`~ridelab.synthesis.DesignOptions`. All quantities SI.
+
+    Attributes
+    ----------
+    request : DesignRequest
+        What was asked: the model matrices and the resolved options (``design.options``).
+    solution : Solution
+        What the solver found.
+    certificate : Certificate
+        The independent checks; the design is ``certified`` when none failed.
+    from_cache : bool
+        True when loaded from the disk cache rather than solved now.
+
+    The flat attributes are views of the parts:
+
+    * of the request: ``key`` (hash of the design inputs), ``model``, ``state_labels``,
+      ``lmi_margin`` and the options ``force_limit`` (N or None), ``disturbance``, ``sigma``,
+      ``y_max`` (m or None), ``control_penalty``, ``gamma_relax``, ``solver``;
+    * of the solution: ``H``, ``P``, ``X``, ``gamma``, ``gamma_min``, ``status``,
+      ``solve_time_s``, ``scaling``;
+    * of the certificate: ``certified``, ``failures``, ``closed_loop_hinf`` (computed
+      independently, ``hinf_method``), ``hinf_peak_frequency`` (rad/s), ``max_real_eig``
+      (of Ap + Bp H, 1/s), ``lmi_residuals`` (largest eigenvalue of each congruence-scaled
+      LMI block: all < 0 when certified), ``space_margins`` (m), ``force_margins`` (N),
+      ``cond_X``, ``cond_X_scaled``, ``gain_norm`` and ``certify_time_s`` (its ``time_s``).
+    """
+
+    request: DesignRequest
+    solution: Solution
+    certificate: Certificate
+    from_cache: bool = False
+
+    # -- views of the request: what was asked ----------------------------------------------
+    options = View[DesignOptions]("request")
+    key = View[str]("request")
+    model = View[str]("request")
+    state_labels = View[tuple[str, ...]]("request")
+    lmi_margin = View[float]("request")
+    force_limit = View[float | None]("request")
+    disturbance = View[str]("request")
+    sigma = View[float]("request")
+    y_max = View[float | None]("request")
+    control_penalty = View[float | None]("request")
+    gamma_relax = View[float]("request")
+    solver = View[str]("request")
+    # -- of the solution: what was found ---------------------------------------------------
+    H = View[np.ndarray]("solution")
+    P = View[np.ndarray]("solution")
+    X = View[np.ndarray]("solution")
+    gamma = View[float]("solution")
+    gamma_min = View[float]("solution")
+    status = View[str]("solution")
+    solve_time_s = View[float]("solution")
+    scaling = View[Scaling]("solution")
+    # -- of the certificate: the independent checks ----------------------------------------
+    certified = View[bool]("certificate")
+    failures = View[tuple[str, ...]]("certificate")
+    closed_loop_hinf = View[float]("certificate")
+    hinf_method = View[str]("certificate")
+    hinf_peak_frequency = View[float]("certificate")
+    max_real_eig = View[float]("certificate")
+    lmi_residuals = View[Mapping[str, float]]("certificate")
+    space_margins = View[tuple[float, ...]]("certificate")
+    force_margins = View[tuple[float, ...]]("certificate")
+    cond_X = View[float]("certificate")
+    cond_X_scaled = View[float]("certificate")
+    gain_norm = View[float]("certificate")
+    certify_time_s = View[float]("certificate", "time_s")
 
     # -- derived ----------------------------------------------------------------------
     @property
@@ -268,59 +282,6 @@ class Design:
         lines += [f"  {label:<25} {value}" for label, value in rows]
         lines += [f"  failed: {reason}" for reason in self.failures]
         return "\n".join(lines)
-
-    # -- storage (used by the cache; no pickle) --------------------------------------------
-    def _storage(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """(arrays, JSON-able metadata) that :meth:`_from_storage` inverts exactly."""
-        arrays = {name: getattr(self, name) for name in _ARRAYS}
-        meta: dict[str, Any] = {}
-        for f in fields(self):
-            if f.name in _ARRAYS or f.name == "from_cache":
-                continue
-            v = getattr(self, f.name)
-            if isinstance(v, Scaling):
-                v = v.to_dict()
-            elif isinstance(v, Mapping):
-                v = {k: _encode(x) for k, x in v.items()}
-            elif isinstance(v, tuple):
-                v = [_encode(x) for x in v]
-            else:
-                v = _encode(v)
-            meta[f.name] = v
-        return arrays, meta
-
-    @classmethod
-    def _from_storage(cls, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Design:
-        kwargs: dict[str, Any] = {name: np.asarray(arrays[name], dtype=float) for name in _ARRAYS}
-        for f in fields(cls):
-            if f.name in _ARRAYS or f.name == "from_cache":
-                continue
-            v = meta[f.name]
-            if f.name == "scaling":
-                v = Scaling.from_dict(v)
-            elif f.name == "lmi_residuals":
-                v = {str(k): _decode(x) for k, x in v.items()}
-            elif f.name in ("failures", "state_labels"):
-                v = tuple(str(x) for x in v)
-            elif f.name in ("space_margins", "force_margins"):
-                v = tuple(_decode(x) for x in v)
-            else:
-                v = _decode(v)
-            kwargs[f.name] = v
-        return cls(**kwargs, from_cache=True)
-
-
-def _encode(v: Any) -> Any:
-    """Floats that JSON cannot hold exactly (inf, nan) as strings; everything else as is."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return repr(v)  # 'inf', '-inf', 'nan'
-    return v
-
-
-def _decode(v: Any) -> Any:
-    if isinstance(v, str) and v in ("inf", "-inf", "nan"):
-        return float(v)
-    return v
 
 
 def _margin_text(values: tuple[float, ...], unit: str, limit: float | None, label: str) -> str:

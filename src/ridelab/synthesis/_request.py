@@ -1,9 +1,14 @@
 """A design request: the validated, resolved inputs of one H-infinity design, and its key.
 
-Everything a design depends on is gathered here once — the model matrices, the constraint
-levels, the disturbance and performance channels, the solver options — so that the solve, the
-certification and the cache all read the same thing, and the cache key is a hash of exactly
-these inputs (spec Sec. 2; issue 3).
+Everything a design depends on is gathered here once — the model matrices and the
+:class:`DesignOptions` (constraint levels, disturbance and performance channels, solver and
+scaling) — so that the solve, the certification and the cache all read the same thing, and
+the cache key is a hash of exactly these inputs (spec Sec. 2; issue 3).
+
+:class:`DesignOptions` is the one place a design option is declared: its field (with the
+config key it defaults to), its check in :meth:`DesignOptions.resolve`, and from there it
+reaches :func:`~ridelab.synthesis.design_hinf`, :func:`~ridelab.synthesis.load_or_design`,
+the request, its key and the cache, and ``Design.options``.
 """
 
 from __future__ import annotations
@@ -11,14 +16,16 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 from typing import Any, Final, Literal, overload
 
 import numpy as np
 
 from ridelab.config import Config
-from ridelab.errors import ConfigError, DesignError
+from ridelab.errors import ConfigError, DesignError, InvariantError
+from ridelab.synthesis._views import View
 from ridelab.vehicles import build_vehicle
 
 __all__ = [
@@ -29,14 +36,20 @@ __all__ = [
     "SCALINGS",
     "SOLVERS",
     "SOLVER_OPTIONS",
+    "DesignOptions",
     "DesignRequest",
     "FromConfig",
     "make_request",
 ]
 
-FORMAT_VERSION: Final = 1
+FORMAT_VERSION: Final = 2
 """Version of the design formulation and of the cache format; part of every key. Bump it when
-the LMIs, margins, certification rules or stored fields change, so stale cache entries miss."""
+the LMIs, margins, certification rules or stored fields change, so stale cache entries miss.
+
+2: an entry holds the design's solution and certificate as their own records (the composed
+:class:`~ridelab.synthesis.Design`). Entries of version 1 have other keys, so they are never
+read: each design is solved again on first use and cached under its new key (the old files
+stay until ``DesignCache().clear()``)."""
 
 SOLVERS: Final = ("CLARABEL",)
 """Solvers accepted. Interior-point only: first-order solvers (SCS) at their default tolerances
@@ -84,9 +97,149 @@ FROM_CONFIG: Final = FromConfig()
 """Default of the :func:`~ridelab.synthesis.design_hinf` arguments that come from the config."""
 
 
+@dataclass(frozen=True)
+class DesignOptions:
+    """The choices of one design beyond the car: what :func:`~ridelab.synthesis.design_hinf`
+    and :func:`~ridelab.synthesis.load_or_design` take as keywords, as one object.
+
+    A field left at :data:`FROM_CONFIG` takes the config key named below (and in the field's
+    ``metadata["config"]``) when the options are resolved against a config (:meth:`resolve`);
+    an explicit ``None`` switches a constraint off. Units SI.
+
+    Attributes
+    ----------
+    force_limit : float or None
+        Actuator-force limit per actuator (N); ``design.force_limit``. None switches the force
+        LMIs off (the paper's ill-posed problem unless a control penalty bounds the gain).
+    disturbance : {"lumped", "road"}
+        ``design.disturbance``.
+    sigma : float
+        Disturbance-energy level sigma of the constraint LMIs (6) and the force LMI (-);
+        ``controller.sigma``.
+    y_max : float or None
+        Suspension-space limit (m); ``vehicle.y_max``. None switches the constraints (6) off.
+    control_penalty : float or None
+        rho in z = [C1 x; rho F] (m/N); ``design.control_penalty``.
+    gamma_relax : float
+        delta >= 0 of the gamma relaxation (0 = off); ``design.gamma_relax``.
+    solver : str
+        ``"CLARABEL"``.
+    scaling : {"auto", "model", "balance", "none"}
+        Coordinates of the solve; resolved, ``auto`` is ``model``.
+
+    Examples
+    --------
+    >>> DesignOptions().replace(force_limit=1500.0).force_limit
+    1500.0
+    """
+
+    force_limit: float | FromConfig | None = field(
+        default=FROM_CONFIG, metadata={"config": "design.force_limit"}
+    )
+    disturbance: str | FromConfig = field(
+        default=FROM_CONFIG, metadata={"config": "design.disturbance"}
+    )
+    sigma: float | FromConfig = field(default=FROM_CONFIG, metadata={"config": "controller.sigma"})
+    y_max: float | FromConfig | None = field(
+        default=FROM_CONFIG, metadata={"config": "vehicle.y_max"}
+    )
+    control_penalty: float | FromConfig | None = field(
+        default=FROM_CONFIG, metadata={"config": "design.control_penalty"}
+    )
+    gamma_relax: float | FromConfig = field(
+        default=FROM_CONFIG, metadata={"config": "design.gamma_relax"}
+    )
+    solver: str = "CLARABEL"
+    scaling: str = "auto"
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The option names, in declaration order."""
+        return tuple(f.name for f in fields(cls))
+
+    def replace(self, **changes: Any) -> DesignOptions:
+        """A copy with ``changes`` (option names as keywords); an unknown name is a
+        ConfigError naming the options, so a misspelt keyword is never ignored."""
+        unknown = sorted(set(changes) - set(self.names()))
+        if unknown:
+            raise ConfigError(
+                f"unknown design option {unknown[0]!r}; the options are {', '.join(self.names())}"
+            )
+        return replace(self, **changes) if changes else self
+
+    @classmethod
+    def make(cls, options: DesignOptions | None, changes: Mapping[str, Any]) -> DesignOptions:
+        """``options`` (default: all from the config) with keyword ``changes`` applied."""
+        if options is not None and not isinstance(options, DesignOptions):
+            raise ConfigError(f"options must be a DesignOptions, got {type(options).__name__}")
+        return (options or cls()).replace(**changes)
+
+    def resolve(self, config: Config) -> DesignOptions:
+        """Every option taken from ``config`` where it is :data:`FROM_CONFIG`, and checked.
+
+        Raises
+        ------
+        ConfigError
+            A wrong type or value (the message names the option and what is allowed).
+        """
+        values = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is FROM_CONFIG:
+                section, _, name = f.metadata["config"].partition(".")
+                v = getattr(getattr(config, section), name)
+            values[f.name] = v
+        sigma = _positive(
+            "sigma", values["sigma"], "-, disturbance-energy level of LMI (6)", optional=False
+        )
+        y_max = _positive("y_max", values["y_max"], "m, suspension-space limit", optional=True)
+        force = _positive("force_limit", values["force_limit"], "N, per actuator", optional=True)
+        rho = _positive(
+            "control_penalty",
+            values["control_penalty"],
+            "1/N, rho in z = [C1 x; rho F]",
+            optional=True,
+        )
+        gamma_relax = values["gamma_relax"]
+        if isinstance(gamma_relax, bool) or not isinstance(
+            gamma_relax, int | float | np.floating | np.integer
+        ):
+            raise ConfigError(f"gamma_relax must be a number >= 0 (-), got {gamma_relax!r}")
+        if not math.isfinite(float(gamma_relax)) or gamma_relax < 0:
+            raise ConfigError(
+                f"gamma_relax must be a finite number >= 0 (-, 0 = off), got {gamma_relax!r}"
+            )
+        disturbance = _choice("disturbance", values["disturbance"], DISTURBANCES)
+        solver = values["solver"]
+        if isinstance(solver, str) and solver.upper() == "SCS":
+            raise ConfigError(
+                "solver SCS is not accepted: at its default tolerances it reports gamma well "
+                f"below the true closed-loop norm; use one of {', '.join(SOLVERS)}"
+            )
+        solver = _choice("solver", solver, SOLVERS)
+        scaling = _choice("scaling", values["scaling"], SCALINGS)
+        return DesignOptions(
+            force_limit=force,
+            disturbance=disturbance,
+            sigma=sigma,
+            y_max=y_max,
+            control_penalty=rho,
+            gamma_relax=float(gamma_relax),
+            solver=solver,
+            scaling="model" if scaling == "auto" else scaling,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data of resolved options (what the key hashes and the cache records)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        if any(v is FROM_CONFIG for v in out.values()):
+            raise InvariantError("to_dict() is for resolved options (DesignOptions.resolve)")
+        return out
+
+
 @dataclass(frozen=True, eq=False)
 class DesignRequest:
-    """Validated inputs of one design, SI units throughout.
+    """What one design asks for: the model matrices and the resolved options, SI units.
 
     Attributes
     ----------
@@ -97,21 +250,9 @@ class DesignRequest:
     Ap, Bp, Bw, C1, C2 : ndarray
         Plant (2n x 2n), actuator input (2n x m, N), road input (2n x m, m), controlled output
         (p x 2n), suspension spaces (m x 2n), as built by :func:`ridelab.vehicles.build_vehicle`.
-    sigma : float
-        Disturbance-energy level sigma of the constraint LMIs (6) and the force LMI (-).
-    y_max : float or None
-        Suspension-space limit (m); None switches the constraints (6) off.
-    force_limit : float or None
-        Actuator-force limit per actuator (N); None switches the force LMIs off (the paper's
-        ill-posed problem unless a control penalty bounds the gain).
-    disturbance : {"lumped", "road"}
-    control_penalty : float or None
-        rho in z = [C1 x; rho F]; None: z = C1 x.
-    gamma_relax : float
-        delta >= 0 of the gamma relaxation (0 = off).
-    solver : str
-    scaling : {"model", "balance", "none"}
-        Resolved scaling name (``auto`` is stored as ``model``).
+    options : DesignOptions
+        Resolved (:meth:`DesignOptions.resolve`): no :data:`FROM_CONFIG` left, ``scaling``
+        not ``auto``.
     """
 
     model: str
@@ -121,14 +262,17 @@ class DesignRequest:
     Bw: np.ndarray
     C1: np.ndarray
     C2: np.ndarray
-    sigma: float
-    y_max: float | None
-    force_limit: float | None
-    disturbance: str
-    control_penalty: float | None
-    gamma_relax: float
-    solver: str
-    scaling: str
+    options: DesignOptions
+
+    # The resolved options, typed, as the solve and the checks read them.
+    force_limit = View[float | None]("options")
+    disturbance = View[str]("options")
+    sigma = View[float]("options")
+    y_max = View[float | None]("options")
+    control_penalty = View[float | None]("options")
+    gamma_relax = View[float]("options")
+    solver = View[str]("options")
+    scaling = View[str]("options")
 
     # -- sizes ------------------------------------------------------------------------
     @property
@@ -171,23 +315,22 @@ class DesignRequest:
         """Whether something bounds the gain: a force limit or a control penalty (spec Sec. 2)."""
         return self.force_limit is not None or self.control_penalty is not None
 
+    @property
+    def lmi_margin(self) -> float:
+        """Margin eps of the strict LMIs (scaled units): :data:`LMI_MARGIN`."""
+        return LMI_MARGIN
+
     # -- identity -----------------------------------------------------------------------
     def inputs(self) -> dict[str, Any]:
-        """The design inputs as plain data (what the key hashes, minus the matrices)."""
+        """The design inputs as plain data (what the key hashes, minus the matrices): every
+        option, the solver's settings, the LMI margin and the format version."""
         return {
             "format_version": FORMAT_VERSION,
             "model": self.model,
             "model_digest": _matrix_digest(self.Ap, self.Bp, self.Bw, self.C1, self.C2),
-            "sigma": self.sigma,
-            "y_max": self.y_max,
-            "force_limit": self.force_limit,
-            "disturbance": self.disturbance,
-            "control_penalty": self.control_penalty,
-            "gamma_relax": self.gamma_relax,
-            "solver": self.solver,
+            **self.options.to_dict(),
             "solver_options": SOLVER_OPTIONS[self.solver],
-            "lmi_margin": LMI_MARGIN,
-            "scaling": self.scaling,
+            "lmi_margin": self.lmi_margin,
         }
 
     @cached_property
@@ -247,23 +390,17 @@ def _choice(name: str, value: Any, options: tuple[str, ...]) -> str:
 
 
 def make_request(
-    config: Config,
-    *,
-    force_limit: float | FromConfig | None = FROM_CONFIG,
-    disturbance: str | FromConfig = FROM_CONFIG,
-    sigma: float | FromConfig = FROM_CONFIG,
-    y_max: float | FromConfig | None = FROM_CONFIG,
-    control_penalty: float | FromConfig | None = FROM_CONFIG,
-    gamma_relax: float | FromConfig = FROM_CONFIG,
-    solver: str = "CLARABEL",
-    scaling: str = "auto",
+    config: Config, options: DesignOptions | None = None, **changes: Any
 ) -> DesignRequest:
-    """Resolve :data:`FROM_CONFIG` arguments from ``config``, validate everything, build the model.
+    """The request of a design of ``config``'s car with ``options`` (default: all from the
+    config) and keyword ``changes`` of them (:class:`DesignOptions` names), resolved and
+    checked, with the model built.
 
     Raises
     ------
     ConfigError
-        An argument has a wrong type or value (the message names it and what is allowed).
+        An option has a wrong type or value, or is not an option (the message names it and
+        what is allowed).
     DesignError
         The model cannot be stabilised by its actuators (no design can exist).
     """
@@ -272,37 +409,7 @@ def make_request(
             f"design_hinf needs a ridelab Config (e.g. load_config('sun2013')), "
             f"got {type(config).__name__}"
         )
-    d = config.design
-    force_limit = d.force_limit if force_limit is FROM_CONFIG else force_limit
-    disturbance = d.disturbance if disturbance is FROM_CONFIG else disturbance
-    sigma = config.controller.sigma if sigma is FROM_CONFIG else sigma
-    y_max = config.vehicle.y_max if y_max is FROM_CONFIG else y_max
-    control_penalty = d.control_penalty if control_penalty is FROM_CONFIG else control_penalty
-    gamma_relax = d.gamma_relax if gamma_relax is FROM_CONFIG else gamma_relax
-
-    sigma_v = _positive("sigma", sigma, "-, disturbance-energy level of LMI (6)", optional=False)
-    y_max_v = _positive("y_max", y_max, "m, suspension-space limit", optional=True)
-    force_v = _positive("force_limit", force_limit, "N, per actuator", optional=True)
-    rho_v = _positive(
-        "control_penalty", control_penalty, "1/N, rho in z = [C1 x; rho F]", optional=True
-    )
-    if isinstance(gamma_relax, bool) or not isinstance(
-        gamma_relax, int | float | np.floating | np.integer
-    ):
-        raise ConfigError(f"gamma_relax must be a number >= 0 (-), got {gamma_relax!r}")
-    if not math.isfinite(float(gamma_relax)) or gamma_relax < 0:
-        raise ConfigError(
-            f"gamma_relax must be a finite number >= 0 (-, 0 = off), got {gamma_relax!r}"
-        )
-    disturbance = _choice("disturbance", disturbance, DISTURBANCES)
-    if isinstance(solver, str) and solver.upper() == "SCS":
-        raise ConfigError(
-            "solver SCS is not accepted: at its default tolerances it reports gamma well below "
-            f"the true closed-loop norm; use one of {', '.join(SOLVERS)}"
-        )
-    solver = _choice("solver", solver, SOLVERS)
-    scaling = _choice("scaling", scaling, SCALINGS)
-
+    resolved = DesignOptions.make(options, changes).resolve(config)
     car = build_vehicle(config)
     request = DesignRequest(
         model=config.vehicle.model,
@@ -312,14 +419,7 @@ def make_request(
         Bw=_frozen(car.Bw),
         C1=_frozen(car.C1),
         C2=_frozen(car.C2),
-        sigma=sigma_v,
-        y_max=y_max_v,
-        force_limit=force_v,
-        disturbance=disturbance,
-        control_penalty=rho_v,
-        gamma_relax=float(gamma_relax),
-        solver=solver,
-        scaling="model" if scaling == "auto" else scaling,
+        options=resolved,
     )
     check_stabilisable(request.Ap, request.Bp)
     return request

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ridelab.errors import InvariantError
 from ridelab.synthesis._request import DesignRequest
 
 __all__ = ["FORCE_UNIT", "LENGTH_UNIT_RANGE", "Scaling", "length_unit", "make_scaling"]
@@ -95,7 +96,7 @@ def make_scaling(request: DesignRequest) -> Scaling:
         return Scaling("balance", tuple(float(v) for v in scale), float(force))
     if request.scaling == "model":
         return _model_scaling(request)
-    raise AssertionError(f"unresolved scaling {request.scaling!r}")  # make_request validates
+    raise InvariantError(f"unresolved scaling {request.scaling!r}")  # make_request validates
 
 
 def length_unit(request: DesignRequest) -> float:
