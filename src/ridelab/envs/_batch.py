@@ -78,6 +78,11 @@ class EnvSpec:
 
         if not isinstance(self.config, Config):
             self.config = load_config(self.config)
+        if self.config.vehicle.nonlinear:
+            raise ConfigError(
+                "the suspension environments model the linear car only: set vehicle.tyre = "
+                "linear and no bump/rebound stops (ridelab.simulate runs those elements)"
+            )
         if self.actuation not in ACTUATIONS:
             raise ConfigError(f"actuation must be one of {', '.join(ACTUATIONS)}, got "
                               f"{self.actuation!r}")  # fmt: skip

@@ -153,7 +153,7 @@ class ForceLoopCar:
         out = np.empty((n_sub + 1, self.loop.n_states))
         out[0] = self.s
         out_th, out_u = np.empty(n_sub + 1), np.empty((n_sub + 1, self.m))
-        counters = np.zeros(1, dtype=np.int64)
+        counters = np.zeros(2, dtype=np.int64)
         k = 0
         # the first d_steps still track the previous action (the actuation delay)
         for stop, held in ((d_steps, old), (n_sub, self.hv)):
@@ -165,7 +165,7 @@ class ForceLoopCar:
                     self.s, self.th, k, stop, 1, k0 * spec.h, spec.h, d.PhiT, d.GT, d.Gn1T,
                     d.Gn2T, W, Wd, self.m, lp.n_read, self.KT, lp.prm, RELIN_TOL, out, out_th,
                     out_u, counters, lp.n_x, lp.v_off, self.KET, lp.law.n_road, d.GhT, held,
-                    n_sub,
+                    n_sub, *K.no_elements(lp.n_states, self.m),
                 )  # fmt: skip
                 if k < stop:  # theta_hat drifted: re-linearise and go on
                     self._form(float(self.th[0]))

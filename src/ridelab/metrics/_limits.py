@@ -33,9 +33,10 @@ def _first(mask: np.ndarray, t: np.ndarray) -> dict[str, Any]:
 def run_limits(result: Any) -> dict[str, dict[str, Any]]:
     """``travel`` (|T q| > y_max), ``force`` (|f| > Ps A), ``spool`` (|u| at the travel limit
     xv_max, where one is set), ``lift_off`` (a wheel's total load W + k_t (w - y) < 0: the
-    linear tyre pulls the wheel down) and ``valve_saturation`` (no pressure drop left in the
-    commanded direction, Ps - sgn(u) f / A <= 0), each with ``exceeded`` and ``first_time``
-    (s) and, where it is a bound, ``worst_ratio``."""
+    linear tyre pulls the wheel down; with unilateral tyres the wheel flies instead, which is
+    reported with its time fraction but is not exceeding a limit) and ``valve_saturation``
+    (no pressure drop left in the commanded direction, Ps - sgn(u) f / A <= 0), each with
+    ``exceeded`` and ``first_time`` (s) and, where it is a bound, ``worst_ratio``."""
     t = result.t
     car = result.vehicle
     act = result.config.actuator
@@ -54,8 +55,11 @@ def run_limits(result: Any) -> dict[str, dict[str, Any]]:
                         "limit": None}  # fmt: skip
     load = car.static_wheel_loads() + np.asarray(car.params.k_t) * (-result.tyre_deflection)
     lifted = load < 0.0
-    out["lift_off"] = {**_first(lifted, t),
+    out["lift_off"] = {**_first(lifted, t), "tyre": getattr(car.params, "tyre", "linear"),
                        "time_fraction": float(np.mean(np.any(lifted, axis=1)))}  # fmt: skip
+    if out["lift_off"]["tyre"] == "unilateral":
+        # flight is what a unilateral tyre models: reported, not a limit the run exceeded
+        out["lift_off"]["exceeded"] = False
     if valve:
         drop = act.Ps - np.sign(result.u) * result.f / act.A
         out["valve_saturation"] = _first((drop <= 0.0) & (result.u != 0.0), t)

@@ -24,9 +24,15 @@ G_STANDARD = 9.80665
 
 
 def dynamic_tyre_load(result: Any) -> np.ndarray:
-    """``ΔF = k_t (yo − y)`` (N), shape ``(N, m)``: positive = more load than static."""
+    """``ΔF = k_t (yo − y)`` (N), shape ``(N, m)``: positive = more load than static. With
+    unilateral tyres (``vehicle.tyre = "unilateral"``) the contact force cannot pull, so
+    ``ΔF = max(−W, k_t (yo − y))``: the load falls to zero while the wheel flies."""
     k_t = np.asarray(result.vehicle.params.k_t, dtype=float)
-    return -np.asarray(result.tyre_deflection) * k_t
+    dF = -np.asarray(result.tyre_deflection) * k_t
+    if getattr(result.vehicle.params, "tyre", "linear") == "unilateral":
+        W = np.asarray(result.vehicle.static_wheel_loads(G_STANDARD), dtype=float)
+        dF = np.maximum(dF, -W)
+    return dF
 
 
 def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
@@ -57,7 +63,9 @@ def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
     rms = np.sqrt(np.mean(dF * dF, axis=1))
     pk = np.max(np.abs(dF), axis=1)
     total = W[:, None] + dF
-    lifted = total < 0.0
+    # a unilateral tyre's load reaches exactly zero in flight; a linear one's goes negative
+    unilateral = getattr(result.vehicle.params, "tyre", "linear") == "unilateral"
+    lifted = total <= 0.0 if unilateral else total < 0.0
     return {
         "g": float(g),
         "static_load": W.tolist(),

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ridelab.errors import ConfigError
-from ridelab.vehicles import Vehicle
+from ridelab.vehicles import Vehicle, plant_elements
 
 __all__ = ["SensorSet", "available_sensors", "sensor_set"]
 
@@ -38,6 +38,9 @@ class SensorSet:
     DF : (p, m) map of the applied actuator forces (N); non-zero for accelerations and ``f*``.
     Dw : (p, m) map of the road displacements (m); non-zero for wheel accelerations and tyre
         deflections.
+    Dq : (p, 2m) map of the plant elements' residual forces ``[p_t; p_s]`` (N; see
+        :class:`ridelab.vehicles.PlantElements`): what accelerometers feel of tyre lift-off
+        and stop forces. Zero while the plant is the linear model (the residual is zero).
     units : (p,) SI unit of each signal.
     privileged : (p,) True where the signal cannot be measured on a real car.
     """
@@ -48,6 +51,7 @@ class SensorSet:
     Dw: np.ndarray
     units: tuple[str, ...]
     privileged: tuple[bool, ...]
+    Dq: np.ndarray
 
     @property
     def size(self) -> int:
@@ -62,17 +66,32 @@ class SensorSet:
     def uses_road(self) -> bool:
         return bool(np.any(self.Dw))
 
-    def measure(self, x: np.ndarray, F: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """``y = Cx x + DF F + Dw w`` for arrays with any leading batch axes."""
-        return np.asarray(x) @ self.Cx.T + np.asarray(F) @ self.DF.T + np.asarray(w) @ self.Dw.T
+    @property
+    def uses_residual(self) -> bool:
+        """Whether some signal feels the plant elements' forces (accelerations)."""
+        return bool(np.any(self.Dq))
+
+    def measure(
+        self, x: np.ndarray, F: np.ndarray, w: np.ndarray, p: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``y = Cx x + DF F + Dw w (+ Dq p)`` for arrays with any leading batch axes; ``p``
+        the plant elements' residual forces, where the plant has any."""
+        y = np.asarray(x) @ self.Cx.T + np.asarray(F) @ self.DF.T + np.asarray(w) @ self.Dw.T
+        if p is not None:
+            y = y + np.asarray(p) @ self.Dq.T
+        return y
 
 
-def _catalogue(car: Vehicle) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str, bool]]:
-    """Every single signal of ``car``: name -> (cx, dF, dw, unit, privileged)."""
+_Row = tuple[np.ndarray, np.ndarray, np.ndarray, str, bool, np.ndarray]
+
+
+def _catalogue(car: Vehicle) -> dict[str, _Row]:
+    """Every single signal of ``car``: name -> (cx, dF, dw, unit, privileged, dq)."""
     n, m, nb, ns = car.n_dof, car.n_corners, car.n_body, car.n_states
     acc_x, acc_F, acc_w = car.Ap[n:], car.Bp[n:], car.Bw[n:]
+    acc_q = plant_elements(car).Bq[n:]
     zero_m = np.zeros(m)
-    out: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str, bool]] = {}
+    out: dict[str, _Row] = {}
     q_units = [*("m", "rad", "rad")[:nb], *("m",) * m]
 
     def add(
@@ -82,9 +101,11 @@ def _catalogue(car: Vehicle) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarr
         dw: ArrayLike = zero_m,
         unit: str = "m",
         privileged: bool = True,
+        dq: ArrayLike | None = None,
     ) -> None:
+        dq_ = np.zeros(2 * m) if dq is None else np.asarray(dq, dtype=float)
         out[name] = (np.asarray(cx, dtype=float), np.asarray(dF, dtype=float),
-                     np.asarray(dw, dtype=float), unit, privileged)  # fmt: skip
+                     np.asarray(dw, dtype=float), unit, privileged, dq_)  # fmt: skip
 
     labels = car.state_labels
     for k, lab in enumerate(labels):  # z, theta, phi, y1..ym and their _dot
@@ -92,7 +113,7 @@ def _catalogue(car: Vehicle) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarr
         add(lab, np.eye(ns)[k], unit=unit)
     for k in range(n):  # accelerations of every coordinate (accelerometers)
         unit = q_units[k] + "/s^2"
-        add(f"{labels[k]}_acc", acc_x[k], acc_F[k], acc_w[k], unit, privileged=False)
+        add(f"{labels[k]}_acc", acc_x[k], acc_F[k], acc_w[k], unit, False, acc_q[k])
     T = car.T
     for i in range(m):
         c = i + 1
@@ -102,7 +123,7 @@ def _catalogue(car: Vehicle) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarr
         body[:nb] = car.L[i]
         add(f"zc{c}", np.concatenate([body, np.zeros(n)]), unit="m")
         add(f"zc{c}_dot", np.concatenate([np.zeros(n), body]), unit="m/s")
-        add(f"zc{c}_acc", body @ acc_x, body @ acc_F, body @ acc_w, "m/s^2", privileged=False)
+        add(f"zc{c}_acc", body @ acc_x, body @ acc_F, body @ acc_w, "m/s^2", False, body @ acc_q)
         tyre_w = np.zeros(m)
         tyre_w[i] = -1.0
         add(f"tyre{c}", np.eye(ns)[nb + i], dw=tyre_w, unit="m")
@@ -129,9 +150,7 @@ def available_sensors(car: Vehicle) -> tuple[str, ...]:
 
 
 @lru_cache(maxsize=64)
-def _catalogue_cached(
-    car: Vehicle,
-) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, str, bool]]:
+def _catalogue_cached(car: Vehicle) -> dict[str, _Row]:
     return _catalogue(car)
 
 
@@ -191,7 +210,8 @@ def _build_sensor_set(car: Vehicle, names: tuple) -> SensorSet:
         Dw=np.array([r[2] for r in rows]).reshape(len(rows), m),
         units=tuple(r[3] for r in rows),
         privileged=tuple(r[4] for r in rows),
+        Dq=np.array([r[5] for r in rows]).reshape(len(rows), 2 * m),
     )
-    for arr in (out.Cx, out.DF, out.Dw):
+    for arr in (out.Cx, out.DF, out.Dw, out.Dq):
         arr.setflags(write=False)  # shared between callers through the cache
     return out

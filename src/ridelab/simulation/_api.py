@@ -30,7 +30,7 @@ from ridelab.simulation._linear import valve_law_cancels
 from ridelab.simulation._result import SimResult
 from ridelab.simulation._setup import setup_loop
 from ridelab.simulation._stability import Stability, loop_stability, most_responsible
-from ridelab.vehicles import Vehicle
+from ridelab.vehicles import Vehicle, plant_elements
 
 __all__ = [
     "MAX_RUN_BYTES",
@@ -354,9 +354,10 @@ def simulate(
         Output grid spacing (s); the result holds ``t = 0, output_dt, ..., t_end``.
     dt
         Integration step (s) of the fast engine, dividing ``output_dt``; default
-        ``output_dt``, or ``output_dt / 10`` where the controller's valve model does not match
-        the plant's (other A, kv or Ps; spool lag; a travel limit), because the valve
-        nonlinearity is then integrated explicitly (see ``INEXACT_VALVE_SUBSTEPS``).
+        ``output_dt``, or ``output_dt / 10`` where the controller's valve model does not
+        match the plant's (other A, kv or Ps; spool lag; a travel limit) or the plant has
+        tyre contact or stops, because those nonlinearities are then integrated explicitly
+        (see ``INEXACT_VALVE_SUBSTEPS``).
     method
         ``"fast"`` (compiled exponential integrator) or ``"scipy"`` (LSODA reference).
     plant
@@ -400,7 +401,10 @@ def simulate(
     parts = setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
     design_cfg, plant_cfg = parts.design_config, parts.plant_config
     car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
-    exact = valve_law_cancels(hyd, ctrl)
+    # the fast engine's step: output_dt, but a tenth of it where part of the loop is an
+    # explicit residual with fast dynamics (a valve model unlike the controller's; tyre
+    # contact and stops, whose flight and stop stiffness ETD2 resolves to 1e-5 only there)
+    exact = valve_law_cancels(hyd, ctrl) and not car.params.nonlinear
     sampled = sampled_law_of(ctrl)
     if sampled is not None:
         h_s = _event_grid(output_dt, [sampled.period, sampled.delay], dt)
@@ -519,6 +523,9 @@ def assemble(
             raw.S, n_read, Wc, np.ascontiguousarray(LA), np.ascontiguousarray(car.Bw[rows]),
             H, x_dot, fa,
         )  # fmt: skip
+    pe = plant_elements(car)
+    if pe.active:  # the tyre's lift-off and the stops accelerate the car too
+        x_dot[:, n_dof:] += pe.residual(x, w) @ pe.Bq[n_dof:].T
     if raw.Fa is not None and ctrl.actuation != "none":
         fa = raw.Fa
     extra = _extra_columns(raw, ctrl)

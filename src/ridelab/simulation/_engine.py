@@ -28,7 +28,7 @@ from ridelab.roads import Road
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._linear import ClosedLoop, Discrete, closed_loop, discretise
-from ridelab.vehicles import Vehicle
+from ridelab.vehicles import Vehicle, plant_elements
 
 __all__ = ["Raw", "run_fast", "run_scipy", "stability_limit"]
 
@@ -66,6 +66,10 @@ SCIPY_EVALUATIONS_PER_RESTART = 100
 class _Budget(Exception):
     """Raised inside the scipy right-hand side when its evaluation budget is used up."""
 
+
+SWITCH_SUBSTEPS = 16
+"""Sub-steps into which the fast engine splits a step over which a plant element (tyre
+contact, a stop) switches; the kink then costs ``1 / 16^2`` of its error on a whole step."""
 
 RELIN_TOL = 1e-2
 """Relative drift of theta_hat from the linearisation point after which the fast engine
@@ -251,6 +255,7 @@ def run_fast(
         )
     disc = discretise(loop, h)
     s0 = np.concatenate([x0, f0 if loop.n_f else [], np.zeros(loop.n_c + loop.n_l + loop.n_v)])
+    pe = plant_elements(plant)
     law = sampled_law_of(controller)
     if law is not None and loop.n_l:
         # lagged sensors start settled on their initial signal
@@ -258,7 +263,7 @@ def run_fast(
             raise InvariantError("loop.Y is not None")
         sens = sensor_set(plant, law.sensors)
         F0 = f0 if valve else np.zeros(plant.n_corners)
-        y0 = sens.measure(x0, F0, W[0])
+        y0 = sens.measure(x0, F0, W[0], pe.residual(x0, W[0]) if loop.n_p else None)
         _, _, tau = law.noise.resolve(sens.names)
         s0[loop.n_read : loop.n_read + loop.n_l] = y0[tau > 0]
     out = np.empty((n_out, loop.n_states))
@@ -267,9 +272,25 @@ def run_fast(
         return _run_sampled(plant, controller, law, loop, disc, s0, theta, W, Wd, t_out,
                             n_steps, sub, h, seed, facts, actuator)  # fmt: skip
     if not valve:
-        K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
         Wo = W[::sub]
+        if loop.n_p:
+            counters = np.zeros(2, dtype=np.int64)
+            prm = np.zeros(K.N_PRM)
+            prm[[K.P_TH_REF, K.P_TH_MIN, K.P_TH_MAX]] = 1.0
+            out[0] = s0
+            e = np.zeros((0, 0))
+            K.run_force_loop(
+                s0.copy(), np.ones(1), 0, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T,
+                disc.Gn2T, W, Wd, 0, 0, e, prm, np.inf, out, np.empty(n_out),
+                np.zeros((n_out, 0)), counters, loop.n_x, loop.n_x, e, 0, disc.GhT,
+                np.zeros(0), n_steps, *_element_args(plant, loop, h),
+            )  # fmt: skip
+            facts["n_switch_steps"] = int(counters[1])
+        else:
+            K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
         F = _apply_maps(loop.F, out, Wo, None)
+        if loop.n_p and loop.Fq is not None and np.any(loop.Fq):
+            F = F + pe.residual(out[:, : loop.n_x], Wo) @ loop.Fq.T
         xc = out[:, loop.n_x : loop.n_x + loop.n_c]
         return Raw(t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts,
                    Wo, F=F, Fa=F, xc=xc)  # fmt: skip
@@ -277,7 +298,7 @@ def run_fast(
     out_u = np.empty((n_out, loop.n_f))
     out[0], out_th[0] = s0, theta
     s, th = s0.copy(), np.array([theta])
-    counters = np.zeros(1, dtype=np.int64)
+    counters = np.zeros(2, dtype=np.int64)
     k, n_relin = 0, 0
     while True:
         law_m = loop.law
@@ -288,6 +309,7 @@ def run_fast(
             s, th, k, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T, disc.Gn2T, W, Wd,
             loop.n_f, loop.n_read, KT, loop.prm, RELIN_TOL, out, out_th, out_u,
             counters, loop.n_x, loop.v_off, KET, law_m.n_road, disc.GhT, np.zeros(0), n_steps,
+            *_element_args(plant, loop, h),
         )  # fmt: skip
         if k >= n_steps:
             break
@@ -298,6 +320,8 @@ def run_fast(
     nx, m = loop.n_x, loop.n_f
     xv = out[:, loop.v_off :] if loop.n_v else None
     facts["n_relinearised"] = n_relin
+    if loop.n_p:
+        facts["n_switch_steps"] = int(counters[1])
     Wo = W[::sub]
     static_h = cast(ForceLoopCapable, controller).force_loop().H is not None
     Fa = None if static_h else _apply_maps(loop.Fa, out, Wo, None)
@@ -305,6 +329,21 @@ def run_fast(
         t_out, out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps,
         int(counters[0]), facts, Wo, F=out[:, nx : nx + m], Fa=Fa,
         xc=out[:, nx + m : loop.n_read],
+    )  # fmt: skip
+
+
+def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
+    """The trailing arguments of ``run_force_loop`` for the plant's elements: their table,
+    the deflection map, the residual offset and the sub-step matrices (``h /
+    SWITCH_SUBSTEPS``) of a step over which one switches."""
+    if not loop.n_p:
+        return K.no_elements(loop.n_states, plant.n_corners)
+    sub_disc = discretise(loop, h / SWITCH_SUBSTEPS)
+    pe = plant_elements(plant)
+    return (
+        np.ascontiguousarray(pe.table), np.ascontiguousarray(plant.T), plant.n_body,
+        loop.Bn.shape[1] - loop.n_p, SWITCH_SUBSTEPS, sub_disc.PhiT, sub_disc.GT,
+        sub_disc.Gn1T, sub_disc.Gn2T, sub_disc.GhT,
     )  # fmt: skip
 
 
@@ -386,11 +425,17 @@ def _run_sampled(
     hv, pending = np.zeros(m), np.zeros(m)
     y, ucmd = np.zeros(sens.size), np.zeros(m)
     ist = np.array([0, 0, -1, 0], dtype=np.int64)
-    counters = np.zeros(1, dtype=np.int64)
+    counters = np.zeros(2, dtype=np.int64)
     if loop.Y is None:
         raise InvariantError("a sampled law's ClosedLoop carries its sensor read-out")
     Ys, Yw, Yh = loop.Y
     YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
+    uses_fl = valve or loop.n_p > 0  # plant elements need run_force_loop's residual
+    YqT = (
+        np.ascontiguousarray(loop.Yq.T)
+        if loop.Yq is not None and np.any(loop.Yq)
+        else np.zeros((0, sens.size))
+    )
     n_relin = 0
     m3 = 3 * m
     while True:
@@ -400,13 +445,19 @@ def _run_sampled(
             KT, KET = _law_arrays(loop.law)
             n_road = loop.law.n_road
             prm = loop.prm
+        elif loop.n_p:  # no hydraulics: run_force_loop with m = 0 for the elements
+            KT, KET, n_road, prm = np.zeros((0, 0)), np.zeros((0, 0)), 0, np.zeros(K.N_PRM)
+            prm[[K.P_TH_REF, K.P_TH_MIN, K.P_TH_MAX]] = 1.0
+            th[0] = 1.0
         else:
             KT, KET, n_road, prm = np.zeros((0, m3)), np.zeros((0, m3)), 0, np.zeros(K.N_PRM)
         k = driver(
             step_fn, st, ist, s, th, n_steps, sub, sps, d_steps, 0.0, h, disc.PhiT, disc.GT,
             disc.GhT, disc.Gn1T, disc.Gn2T, W, Wd, YsT, YwT, YhT, bias, std, noise, hv,
-            pending, y, ucmd, out, out_h, out_st, valve, m, loop.n_read, KT, prm, RELIN_TOL,
-            out_th, out_u, counters, loop.n_x, loop.v_off, KET, n_road,
+            pending, y, ucmd, out, out_h, out_st, uses_fl, m if valve else 0,
+            loop.n_read if valve else 0, KT, prm, RELIN_TOL, out_th,
+            out_u if valve else np.zeros((n_out, 0)), counters, loop.n_x, loop.v_off, KET,
+            n_road, *_element_args(plant, loop, h), YqT, np.zeros(2 * m),
         )  # fmt: skip
         if k >= n_steps:
             break
@@ -414,6 +465,8 @@ def _run_sampled(
         disc = discretise(loop, h)
         n_relin += 1
     facts.update(n_samples=int(ist[3]), compiled_step=compiled is not None)
+    if loop.n_p:
+        facts["n_switch_steps"] = int(counters[1])
     Wo = W[::sub]
     nx = loop.n_x
     if valve:
@@ -427,10 +480,11 @@ def _run_sampled(
 
 
 ScipyLaw = Callable[
-    [float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    [float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None],
     tuple[np.ndarray, np.ndarray, np.ndarray],
 ]
-"""``law(t, x, f, cs, w, hv) -> (command, cs_dot, Fa)`` (see :func:`_scipy_law`)."""
+"""``law(t, x, f, cs, w, hv, p) -> (command, cs_dot, Fa)`` (see :func:`_scipy_law`); ``p``
+the plant elements' residual forces (None without elements), which accelerometers feel."""
 
 
 def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
@@ -443,7 +497,13 @@ def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
     if kind == "sampled":
 
         def sampled(
-            t: float, x: np.ndarray, f: np.ndarray, cs: np.ndarray, w: np.ndarray, hv: np.ndarray
+            t: float,
+            x: np.ndarray,
+            f: np.ndarray,
+            cs: np.ndarray,
+            w: np.ndarray,
+            hv: np.ndarray,
+            p: np.ndarray | None,
         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             return hv, cs[:0], hv
 
@@ -463,8 +523,9 @@ def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
                 cs: np.ndarray,
                 w: np.ndarray,
                 hv: np.ndarray,
+                p: np.ndarray | None,
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-                ys = sens.measure(x, f, w)
+                ys = sens.measure(x, f, w, p)
                 Fa, Fa_dot, xc_dot = fl.virtual_rate(x, f, ys, cs[1:])
                 th = cs[0]
                 eta, e1, phi = fl.eta_from(x, f, th, Fa, Fa_dot)
@@ -481,6 +542,7 @@ def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
                 cs: np.ndarray,
                 w: np.ndarray,
                 hv: np.ndarray,
+                p: np.ndarray | None,
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                 th = cs[0]
                 eta, e1, phi = fl.eta_from(x, f, th, hv, np.zeros(m))
@@ -494,11 +556,19 @@ def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
         algebraic = sens.uses_force and controller.actuation == "force"
 
         def linear(
-            t: float, x: np.ndarray, f: np.ndarray, cs: np.ndarray, w: np.ndarray, hv: np.ndarray
+            t: float,
+            x: np.ndarray,
+            f: np.ndarray,
+            cs: np.ndarray,
+            w: np.ndarray,
+            hv: np.ndarray,
+            p: np.ndarray | None,
         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             if controller.actuation == "none":
                 return np.zeros(m), cs[:0], np.zeros(m)
             y_no_force = x @ sens.Cx.T + w @ sens.Dw.T
+            if p is not None:
+                y_no_force = y_no_force + p @ sens.Dq.T
             if algebraic:  # u = C xc + D (y0 + DF u): solve the loop through the sensors
                 M = np.eye(m) - lin.D @ sens.DF
                 u = np.linalg.solve(M, lin.output(y_no_force, cs))
@@ -510,12 +580,101 @@ def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
         return linear
 
     def continuous(
-        t: float, x: np.ndarray, f: np.ndarray, cs: np.ndarray, w: np.ndarray, hv: np.ndarray
+        t: float,
+        x: np.ndarray,
+        f: np.ndarray,
+        cs: np.ndarray,
+        w: np.ndarray,
+        hv: np.ndarray,
+        p: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         cmd, cs_dot = controller.command(t, x, f, cs)
         return cmd, cs_dot, controller.virtual_force(x) if controller.actuation == "valve" else cmd
 
     return continuous
+
+
+def _solve_segment(
+    rhs: Callable[[float, np.ndarray], np.ndarray],
+    ta: float,
+    tb: float,
+    y: np.ndarray,
+    t_eval: np.ndarray,
+    rtol: float,
+    atol: np.ndarray,
+    diverged: Callable[[float, np.ndarray], float],
+    switching: Callable[[float, np.ndarray], np.ndarray] | None,
+) -> Any:
+    """LSODA over ``[ta, tb]``; with plant elements (``switching`` the functions whose zeros
+    are their switches), stopped at every switch and restarted there, so that no step
+    straddles a kink of the tyre or stop forces. Returns a solve_ivp-like result over all of
+    ``t_eval`` (``status`` 1 only for the divergence event)."""
+    from types import SimpleNamespace
+
+    from scipy.integrate import solve_ivp
+
+    if switching is None:
+        return solve_ivp(
+            rhs, (ta, tb), y, method="LSODA", t_eval=t_eval, rtol=rtol, atol=atol, events=diverged
+        )
+    memo: dict[str, Any] = {"key": None, "g": None}
+
+    def g_all(t: float, y_: np.ndarray) -> np.ndarray:
+        key = (t, y_.tobytes())
+        if memo["key"] != key:
+            memo["key"], memo["g"] = key, switching(t, y_)
+        return cast(np.ndarray, memo["g"])
+
+    n_g = len(switching(ta, y))
+    Y = np.empty((len(y), len(t_eval)))
+    t_cur, y_cur, nfev = ta, y, 0
+    masked: dict[int, float] = {}
+    while True:
+
+        def make(
+            j: int, start: float, after: dict[int, float]
+        ) -> Callable[[float, np.ndarray], float]:
+            def event(t: float, y_: np.ndarray) -> float:
+                if j in after and t <= start:
+                    return after[j]  # the switch just located: its sign after the kink
+                return float(g_all(t, y_)[j])
+
+            event.terminal = True  # type: ignore[attr-defined]  # the flag solve_ivp reads
+            return event
+
+        todo = np.nonzero(t_eval >= t_cur)[0]
+        sol = solve_ivp(
+            rhs, (t_cur, tb), y_cur, method="LSODA", t_eval=t_eval[todo], rtol=rtol, atol=atol,
+            events=[diverged, *(make(j, t_cur, masked) for j in range(n_g))],
+        )  # fmt: skip
+        nfev += sol.nfev
+        got = np.asarray(sol.y, dtype=float).reshape(len(y), -1)
+        Y[:, todo[: got.shape[1]]] = got
+        if sol.status != 1 or len(sol.t_events[0]):
+            sol.t, sol.y, sol.nfev = t_eval, Y, nfev
+            return sol
+        t_cur = min(float(te[0]) for te in sol.t_events[1:] if len(te))
+        j_hit = [
+            j for j in range(n_g) if len(sol.t_events[1 + j]) and sol.t_events[1 + j][0] == t_cur
+        ]
+        y_cur = sol.y_events[1 + j_hit[0]][0]
+        if t_cur >= tb:
+            break
+        # the sign of each switching function just before and after the kink, from short
+        # Euler probes: every function that changes sign here (several may at once, e.g. a
+        # stop's penetration and its clamp) starts the next segment on its new side
+        delta = 1e-9 * max(1.0, abs(t_cur))
+        slope = rhs(t_cur, y_cur)
+        g_before = np.sign(switching(t_cur - delta, y_cur - delta * slope))
+        g_after = np.sign(switching(t_cur + delta, y_cur + delta * slope))
+        masked = {
+            j: float(g_after[j] or 1.0)
+            for j in range(n_g)
+            if j in j_hit or g_after[j] != g_before[j]
+        }
+    sol_end = SimpleNamespace(t=t_eval, y=Y, status=0, success=True, nfev=nfev, message="")
+    Y[:, t_eval >= t_cur] = y_cur[:, None]
+    return sol_end
 
 
 def run_scipy(
@@ -539,8 +698,6 @@ def run_scipy(
     step straddles a kink. A controller whose class overrides the law its fast capability
     compiles runs its own ``command`` here (the fast path refuses it).
     """
-    from scipy.integrate import solve_ivp
-
     n_x, m = plant.n_states, plant.n_corners
     valve = controller.actuation == "valve"
     if valve:
@@ -566,6 +723,8 @@ def run_scipy(
         sens, lagged = None, np.zeros(0, dtype=int)
     n_l = len(lagged)
     Ap, Bp, Bw, C2dot = plant.Ap, plant.Bp, plant.Bw, plant.C2dot
+    pe = plant_elements(plant)
+    nl = pe.active
     d_amp = hyd.params.d_amp if valve else 0.0
     counts = {"saturated": 0, "evaluations": 0}
     budget = max(100_000, int(SCIPY_EVALUATIONS_PER_S * float(t_out[-1])))
@@ -581,9 +740,12 @@ def run_scipy(
         f = y[n_x : n_x + n_f] if valve else np.zeros(m)
         cs = y[o_c:]
         w = road(t)
-        cmd, cs_dot, _ = law(t, x, f, cs, w, held["hv"])
+        p = pe.residual(x, w) if nl else None
+        cmd, cs_dot, _ = law(t, x, f, cs, w, held["hv"], p)
         force = f if valve else cmd
         x_dot = Ap @ x + Bp @ force + Bw @ w
+        if p is not None:
+            x_dot = x_dot + pe.Bq @ p
         parts = [x_dot]
         if valve:
             d = disturbance(t, d_amp)
@@ -600,7 +762,7 @@ def run_scipy(
         if n_l:
             if sens is None:
                 raise InvariantError("lagged sensors are a sampled law's")
-            y_true = sens.measure(x, force, w)
+            y_true = sens.measure(x, force, w, p)
             parts.append((y_true[lagged] - y[o_l:o_c]) / tau[lagged])
         parts.append(cs_dot)
         return np.concatenate(parts)
@@ -618,7 +780,8 @@ def run_scipy(
         if sens is None:
             raise InvariantError("sens is not None")
         F0 = f0 if valve else np.zeros(m)
-        y0[o_l:o_c] = sens.measure(x0, F0, road(0.0))[lagged]
+        w0 = road(0.0)
+        y0[o_l:o_c] = sens.measure(x0, F0, w0, pe.residual(x0, w0) if nl else None)[lagged]
     scale = np.concatenate(
         [
             np.full(plant.n_dof, 1e-2),
@@ -669,7 +832,8 @@ def run_scipy(
             n = samples[round(ta, 12)]
             x = y[:n_x]
             F = y[n_x : n_x + m] if valve else held["hv"]
-            meas = sens.measure(x, F, road(ta))
+            w_a = road(ta)
+            meas = sens.measure(x, F, w_a, pe.residual(x, w_a) if nl else None)
             if n_l:
                 meas[lagged] = y[o_l:o_c]
             meas = meas + bias + std * noise[n]
@@ -682,9 +846,9 @@ def run_scipy(
         sel = (t_out >= ta) & ((t_out < tb) | (tb == t_end))
         t_eval = np.unique(np.concatenate([t_out[sel], [tb]]))
         try:
-            sol = solve_ivp(
-                rhs, (ta, tb), y, method="LSODA", t_eval=t_eval, rtol=rtol, atol=rtol * scale,
-                events=diverged,
+            sol = _solve_segment(
+                rhs, ta, tb, y, t_eval, rtol, rtol * scale, diverged,
+                (lambda t, y_: pe.switching(y_[:n_x], road(t))) if nl else None,
             )  # fmt: skip
         except _Budget:
             raise SimulationError(
@@ -709,7 +873,8 @@ def run_scipy(
     w_o = road.displacement(t_out)
     cmds, Fas = [], []
     for j in range(len(t_out)):
-        cmd, _, fa = law(t_out[j], x_o[j], f_o[j], ys[j, o_c:], w_o[j], hv_out[j])
+        p_j = pe.residual(x_o[j], w_o[j]) if nl else None
+        cmd, _, fa = law(t_out[j], x_o[j], f_o[j], ys[j, o_c:], w_o[j], hv_out[j], p_j)
         cmds.append(cmd)
         Fas.append(fa)
     cmd_o, Fa_o = np.array(cmds).reshape(-1, m), np.array(Fas).reshape(-1, m)

@@ -155,6 +155,114 @@ def _road_step(
             s_out[r] += GT[i, 0, r] * c0 + GT[i, 1, r] * c1 + GT[i, 2, r] * c2 + GT[i, 3, r] * c3
 
 
+# columns of the plant-element table (ridelab.vehicles._elements.PlantElements.table)
+E_KT, E_N0, E_BUMP, E_REB, E_K, E_K3, E_C, E_RAMP, E_TYRE = range(9)
+
+
+@njit(cache=True, nogil=True)
+def _stop(pen: float, pen_d: float, PE: np.ndarray, i: int) -> tuple[float, int]:
+    """Force (>= 0) of a stop at penetration ``pen`` > 0 and its regime (1 damping ramp,
+    2 full damping, 3 clamped at zero: the damping would pull)."""
+    ramp = pen / PE[i, E_RAMP]
+    regime = 1
+    if ramp >= 1.0:
+        ramp = 1.0
+        regime = 2
+    f = PE[i, E_K] * pen + PE[i, E_K3] * pen * pen * pen + PE[i, E_C] * ramp * pen_d
+    if f < 0.0:
+        return 0.0, 3
+    return f, regime
+
+
+@njit(cache=True, nogil=True)
+def plant_residual(
+    s: np.ndarray, w: np.ndarray, PE: np.ndarray, TT: np.ndarray, nb: int, nu: np.ndarray,
+    p_off: int,
+) -> int:  # fmt: skip
+    """The plant elements' residual forces (see ``ridelab.vehicles._elements``) written to
+    ``nu[p_off : p_off + 2m]``: the tyre corrections ``max(0, k_t (y - w) - N0)``, then the
+    stop forces in the actuator direction. ``TT`` (m x n) is the deflection map ``dy = T q``;
+    ``nb`` the number of body coordinates. Returns a code of every element's regime (in
+    contact or flying; each stop off, in its damping ramp, full, or clamped), which changes
+    exactly when an element switches."""
+    mc = PE.shape[0]
+    n = TT.shape[1]
+    code = 0
+    for i in range(mc):
+        pt = 0.0
+        reg_t = 0
+        if PE[i, E_TYRE] != 0.0:
+            z = PE[i, E_KT] * (s[nb + i] - w[i]) - PE[i, E_N0]
+            if z > 0.0:
+                pt = z
+                reg_t = 1
+        dy = 0.0
+        dyd = 0.0
+        for j in range(n):
+            dy += TT[i, j] * s[j]
+            dyd += TT[i, j] * s[n + j]
+        ps = 0.0
+        reg_b = 0
+        pen = -dy - PE[i, E_BUMP]
+        if pen > 0.0:
+            f, reg_b = _stop(pen, -dyd, PE, i)
+            ps += f
+        reg_r = 0
+        pen = dy - PE[i, E_REB]
+        if pen > 0.0:
+            f, reg_r = _stop(pen, dyd, PE, i)
+            ps -= f
+        nu[p_off + i] = pt
+        nu[p_off + mc + i] = ps
+        code = code * 32 + reg_t * 16 + reg_b * 4 + reg_r
+    return code
+
+
+@njit(cache=True, nogil=True)
+def _road_coeffs(k: int, h: float, W: np.ndarray, Wd: np.ndarray, C: np.ndarray) -> None:
+    """Coefficients ``C[i] = (c0, c1, c2, c3)`` of wheel i's road on step k,
+    ``w(t_k + h r) = c0 + c1 r + c2 r^2 + c3 r^3`` (as :func:`_road_step` builds them)."""
+    for i in range(W.shape[1]):
+        w0, w1 = W[k, i], W[k + 1, i]
+        C[i, 0] = w0
+        if Wd.shape[0] == 0:
+            C[i, 1] = w1 - w0
+            C[i, 2] = 0.0
+            C[i, 3] = 0.0
+        else:
+            v0, v1 = Wd[k, i], Wd[k + 1, i]
+            C[i, 1] = h * v0
+            C[i, 2] = 3.0 * (w1 - w0) - h * (2.0 * v0 + v1)
+            C[i, 3] = h * (v0 + v1) - 2.0 * (w1 - w0)
+
+
+@njit(cache=True, nogil=True)
+def _road_sub(C: np.ndarray, r0: float, dr: float, D: np.ndarray, w0: np.ndarray,
+              w1: np.ndarray) -> None:  # fmt: skip
+    """The same cubic on the sub-interval ``r in [r0, r0 + dr]`` re-parametrised over
+    ``[0, 1]`` (coefficients ``D``), and its values ``w0``, ``w1`` at the two ends."""
+    for i in range(C.shape[0]):
+        c0, c1, c2, c3 = C[i, 0], C[i, 1], C[i, 2], C[i, 3]
+        D[i, 0] = c0 + r0 * (c1 + r0 * (c2 + r0 * c3))
+        D[i, 1] = dr * (c1 + r0 * (2.0 * c2 + 3.0 * r0 * c3))
+        D[i, 2] = dr * dr * (c2 + 3.0 * r0 * c3)
+        D[i, 3] = dr * dr * dr * c3
+        w0[i] = D[i, 0]
+        w1[i] = D[i, 0] + D[i, 1] + D[i, 2] + D[i, 3]
+
+
+@njit(cache=True, nogil=True)
+def _road_poly(GT: np.ndarray, D: np.ndarray, s_out: np.ndarray) -> None:
+    """Add the exact response to the road polynomials ``D`` (m x 4) over one step."""
+    ns = s_out.shape[0]
+    for i in range(D.shape[0]):
+        d0, d1, d2, d3 = D[i, 0], D[i, 1], D[i, 2], D[i, 3]
+        if d0 == 0.0 and d1 == 0.0 and d2 == 0.0 and d3 == 0.0:
+            continue
+        for r in range(ns):
+            s_out[r] += GT[i, 0, r] * d0 + GT[i, 1, r] * d1 + GT[i, 2, r] * d2 + GT[i, 3, r] * d3
+
+
 @njit(cache=True, nogil=True)
 def run_lti(
     s0: np.ndarray, n_steps: int, sub: int, h: float, PhiT: np.ndarray, GT: np.ndarray,
@@ -236,6 +344,9 @@ def drive_sampled(
     out_h: np.ndarray, out_st: np.ndarray, valve: bool, m: int, nxf: int, KT: np.ndarray,
     prm: np.ndarray, relin_tol: float, out_th: np.ndarray, out_u: np.ndarray,
     counters: np.ndarray, f_off: int, v_off: int, KET: np.ndarray, n_road: int,
+    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n_sub: int, PhiT_s: np.ndarray,
+    GT_s: np.ndarray, Gn1T_s: np.ndarray, Gn2T_s: np.ndarray, GhT_s: np.ndarray,
+    YqT: np.ndarray, pq: np.ndarray,
 ) -> int:  # fmt: skip
     """Sampled law under zero-order hold, from step ``ist[0]`` to ``n_steps``.
 
@@ -247,7 +358,10 @@ def drive_sampled(
     resumable when the force loop returns early to be re-linearised; returns the step
     reached. ``out_st`` records the law's state ``st`` at the output rows, like ``out_h``.
     The same source runs compiled (``step_fn`` a numba function) or as plain
-    Python (``drive_sampled_py``: ``step_fn`` any Python callable).
+    Python (``drive_sampled_py``: ``step_fn`` any Python callable). With plant elements
+    (``PE``, see :func:`run_force_loop`; ``valve`` is then set, with ``m = 0`` for a law
+    without hydraulics), the sensors ``YqT`` (2m x p) feel their residual forces (``pq``:
+    scratch, 2m).
     """
     k, next_sample, next_apply, n = ist[0], ist[1], ist[2], ist[3]
     nxt = np.empty(s.shape[0])
@@ -259,6 +373,11 @@ def drive_sampled(
             next_apply = -1
         if k == next_sample:
             measure(s, W[k], hv, YsT, YwT, YhT, bias, std, noise[n], y)
+            if YqT.shape[0] > 0:
+                plant_residual(s, W[k], PE, TT, nb, pq, 0)
+                for c in range(YqT.shape[0]):
+                    for i in range(y.shape[0]):
+                        y[i] += YqT[c, i] * pq[c]
             step_fn(t0 + k * h, y, st, ucmd)
             n += 1
             if d_steps == 0:
@@ -278,7 +397,8 @@ def drive_sampled(
             k_new = run_force_loop(
                 s, th, k, k_stop, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
                 m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
-                f_off, v_off, KET, n_road, GhT, hv, n_steps,
+                f_off, v_off, KET, n_road, GhT, hv, n_steps, PE, TT, nb, p_off, n_sub,
+                PhiT_s, GT_s, Gn1T_s, Gn2T_s, GhT_s,
             )  # fmt: skip
         else:
             k_new = run_lti_held(s, k, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt, gh)
@@ -307,6 +427,8 @@ def run_force_loop(
     Wd: np.ndarray, m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, relin_tol: float,
     out: np.ndarray, out_th: np.ndarray, out_u: np.ndarray, counters: np.ndarray, f_off: int,
     v_off: int, KET: np.ndarray, n_road: int, GhT: np.ndarray, hv: np.ndarray, k_final: int,
+    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n_sub: int, PhiT_s: np.ndarray,
+    GT_s: np.ndarray, Gn1T_s: np.ndarray, Gn2T_s: np.ndarray, GhT_s: np.ndarray,
 ) -> int:  # fmt: skip
     """Valve-controlled closed loop from step ``k_start``; state ``s`` and the one-element
     ``th`` are advanced in place. Returns the step index reached: ``n_steps`` when done, or
@@ -318,11 +440,20 @@ def run_force_loop(
     General virtual forces: ``KET`` with ``n_road`` road rows then the rows of the held input
     ``hv`` (the force of a sampled virtual law), whose exact response is ``GhT`` (n_h x ns).
     The run stops at ``n_steps`` (a sample instant, say); ``k_final`` is the last step of the
-    whole run, where the command at the final state is stored."""
+    whole run, where the command at the final state is stored.
+
+    Plant elements (``PE`` with one row per corner, none: zero rows): their residual forces
+    (:func:`plant_residual`) are the residual channels from ``p_off`` on. A step over which
+    an element switches (its regime code differs between the two ETD2 stages) is redone as
+    ``n_sub`` sub-steps with the sub-step matrices ``*_s`` (step ``h / n_sub``), the road
+    re-parametrised on each; ``counters[1]`` counts such steps. With ``m = 0`` the loop has
+    no hydraulics (a linear law or passive car on a plant with elements).
+    """
     ns = s.shape[0]
     na = Gn1T.shape[0]
     ne = KET.shape[0]
     nh = GhT.shape[0]
+    npe = PE.shape[0]
     ev = np.zeros(ne)
     gh = np.zeros(ns)
     for c in range(ne - n_road):
@@ -336,6 +467,15 @@ def run_force_loop(
     acc = np.zeros(3 * m)
     a = np.empty(ns)
     corr = np.empty(ns)
+    # plant elements: the step's start (to redo it), road polynomials, sub-step input
+    s_save = np.empty(ns)
+    C = np.zeros((W.shape[1], 4))
+    D = np.zeros((W.shape[1], 4))
+    wa = np.zeros(W.shape[1])
+    wb = np.zeros(W.shape[1])
+    gh_s = np.zeros(ns)
+    if npe > 0 and nh > 0:
+        _matvec_t(GhT_s, hv, gh_s)
     lo, hi = prm[P_TH_MIN], prm[P_TH_MAX]
     th_ref = prm[P_TH_REF]
     theta = th[0]
@@ -348,6 +488,11 @@ def run_force_loop(
         rate0, sat0 = _residual(
             d, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev
         )
+        code0 = 0
+        if npe > 0:
+            code0 = plant_residual(s, W[k], PE, TT, nb, nu0, p_off)
+            for r in range(ns):
+                s_save[r] = s[r]
         if k % sub == 0:
             out_u[k // sub, :] = u
         _matvec_t(PhiT, s, a)
@@ -364,12 +509,54 @@ def run_force_loop(
         rate1, sat1 = _residual(
             d, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev
         )
-        for c in range(na):
-            dnu[c] = nu1[c] - nu0[c]
-        _matvec_t(Gn2T, dnu, corr)
-        for r in range(ns):
-            s[r] = a[r] + corr[r]
-        theta = _clip(theta + 0.5 * h * (rate0 + rate1), lo, hi)
+        code1 = code0
+        if npe > 0:
+            code1 = plant_residual(a, W[k + 1], PE, TT, nb, nu1, p_off)
+        if code1 == code0:
+            for c in range(na):
+                dnu[c] = nu1[c] - nu0[c]
+            _matvec_t(Gn2T, dnu, corr)
+            for r in range(ns):
+                s[r] = a[r] + corr[r]
+            theta = _clip(theta + 0.5 * h * (rate0 + rate1), lo, hi)
+        else:
+            # an element switches within the step: redo it in n_sub sub-steps, so the kink
+            # of its force costs (1 / n_sub)^2 of the error it would have cost
+            counters[1] += 1
+            for r in range(ns):
+                s[r] = s_save[r]
+            _road_coeffs(k, h, W, Wd, C)
+            hs = h / n_sub
+            dr = 1.0 / n_sub
+            for j in range(n_sub):
+                _road_sub(C, j * dr, dr, D, wa, wb)
+                ts = t + j * hs
+                ds = disturbance_mean_scalar(ts, ts + hs, prm[P_DAMP])
+                for c in range(n_road):
+                    ev[c] = wa[c]
+                rs0, sa = _residual(
+                    ds, s, theta, m, nxf, KT, prm, nu0, u, acc, False, f_off, v_off, KET, ev
+                )
+                plant_residual(s, wa, PE, TT, nb, nu0, p_off)
+                _matvec_t(PhiT_s, s, a)
+                _matvec_t(Gn1T_s, nu0, corr)
+                for r in range(ns):
+                    a[r] += corr[r] + gh_s[r]
+                _road_poly(GT_s, D, a)
+                th_s = _clip(theta + hs * rs0, lo, hi)
+                for c in range(n_road):
+                    ev[c] = wb[c]
+                rs1, sb = _residual(
+                    ds, a, th_s, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev
+                )
+                plant_residual(a, wb, PE, TT, nb, nu1, p_off)
+                for c in range(na):
+                    dnu[c] = nu1[c] - nu0[c]
+                _matvec_t(Gn2T_s, dnu, corr)
+                for r in range(ns):
+                    s[r] = a[r] + corr[r]
+                theta = _clip(theta + 0.5 * hs * (rs0 + rs1), lo, hi)
+                sat1 = sat1 or sa or sb
         if sat0 or sat1:
             counters[0] += 1
         k += 1
@@ -447,6 +634,28 @@ def output_products_applied(
             out_xdot[k, na + j] = acc
 
 
+ElementArgs = tuple[
+    np.ndarray,
+    np.ndarray,
+    int,
+    int,
+    int,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+]
+"""(PE, TT, nb, p_off, n_sub, PhiT_s, GT_s, Gn1T_s, Gn2T_s, GhT_s) of :func:`run_force_loop`."""
+
+
+def no_elements(ns: int, m: int) -> ElementArgs:
+    """The trailing arguments of :func:`run_force_loop` for a plant without elements."""
+    z = np.zeros((0, ns))
+    return (np.zeros((0, 9)), np.zeros((0, 1)), 0, 0, 1, np.zeros((ns, ns)),
+            np.zeros((m, 4, ns)), z, z, z)  # fmt: skip
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel once; returns the seconds it took."""
     import time
@@ -466,8 +675,8 @@ def warm_up() -> float:
     run_force_loop(
         np.zeros(ns), np.ones(1), 0, 2, 1, 0.0, 1e-3, PhiT, GT, GnT, GnT, W, W,
         m, ns, np.zeros((ns, 3 * m)), prm, 1e-2, out, np.zeros(3), np.zeros((3, m)),
-        np.zeros(1, dtype=np.int64), ns - m, ns, np.zeros((0, 3 * m)), 0, np.zeros((0, ns)),
-        np.zeros(0), 2,
+        np.zeros(2, dtype=np.int64), ns - m, ns, np.zeros((0, 3 * m)), 0, np.zeros((0, ns)),
+        np.zeros(0), 2, *no_elements(ns, m),
     )  # fmt: skip
     x = np.zeros((2, 2))
     output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, x, x)

@@ -3,6 +3,7 @@ integrates exactly, and its phi-function discretisation."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import cast
@@ -26,7 +27,7 @@ from ridelab.controllers import (
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation import _kernel as K
-from ridelab.vehicles import Vehicle
+from ridelab.vehicles import Vehicle, plant_elements
 
 __all__ = ["ClosedLoop", "closed_loop", "discretise"]
 
@@ -54,6 +55,11 @@ class ClosedLoop:
     Fa : (As, Aw, Ah) the virtual force a force loop tracks, or the law's own force.
     Y : (Ys, Yw, Yh) a sampled law's sensors before noise and bias (lagged ones read l).
     kind : controller kind (see :func:`ridelab.controllers.controller_kind`).
+    n_p : number of plant-element residual channels (2m with tyre contact or stops, else
+        0): the last ``n_p`` columns of ``Bn``, fed ``[p_t; p_s]``
+        (:class:`ridelab.vehicles.PlantElements`).
+    Fq, Yq : how the applied force and a sampled law's sensors depend on those residual
+        forces (m x n_p, p x n_p; None without elements).
     """
 
     L: np.ndarray
@@ -72,6 +78,9 @@ class ClosedLoop:
     Fa: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     Y: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     kind: str = "linear"
+    n_p: int = 0
+    Fq: np.ndarray | None = None
+    Yq: np.ndarray | None = None
 
     @property
     def n_states(self) -> int:
@@ -133,6 +142,75 @@ def closed_loop(
     plant: Vehicle, actuator: ElectroHydraulic | None, controller: Controller, theta_ref: float
 ) -> ClosedLoop:
     """Assemble the linear closed loop of ``controller`` on the plant (``plant``, ``actuator``).
+
+    With plant elements (unilateral tyres, stops), their residual forces are appended to the
+    residual channels (``n_p`` columns of ``Bn``, see :func:`_with_elements`); the linear
+    part is the model in contact and off the stops.
+    """
+    loop = _closed_loop(plant, actuator, controller, theta_ref)
+    if not plant_elements(plant).active:
+        return loop
+    return _with_elements(plant, controller, loop)
+
+
+def _with_elements(plant: Vehicle, controller: Controller, loop: ClosedLoop) -> ClosedLoop:
+    """``loop`` with the residual columns of the plant elements ``p = [p_t; p_s]``: they act
+    on the car through ``Bq``, and on whatever reads the accelerometers through ``Dq``
+    (a linear law's output and state, a sampled law's lagged sensors and read-out)."""
+    pe = plant_elements(plant)
+    n_x, m = plant.n_states, plant.n_corners
+    n_p = 2 * m
+    ns = loop.n_states
+    Bq = np.zeros((ns, n_p))
+    Bq[:n_x] = pe.Bq
+    Fq = np.zeros((m, n_p))
+    Yq = None
+    if loop.kind == "linear":
+        law = cast(LinearLawCapable, controller).linear_law()
+        sens = law.sensor_set(plant)
+        if controller.actuation != "none" and sens.uses_residual:
+            if sens.uses_force and controller.actuation == "force":
+                Ku_q = _solve_algebraic(law.D, sens.DF, controller.name) @ law.D @ sens.Dq
+            else:
+                Ku_q = law.D @ sens.Dq
+            Bq[:n_x] += plant.Bp @ Ku_q
+            if loop.n_c:
+                Bq[n_x:] = law.B @ (sens.Dq + sens.DF @ Ku_q)
+            Fq = Ku_q
+    else:
+        sampled_law = (
+            controller
+            if loop.kind == "sampled"
+            else cast(ForceLoopCapable, controller).force_loop().virtual
+        )
+        if controller_kind(sampled_law) == "sampled":
+            sl = cast(SampledCapable, sampled_law)
+            sens = sensor_set(plant, sl.sensors)
+            _, _, tau, lagged = _lag_layout(sl, sens)
+            l_off = loop.n_read if loop.kind == "force_loop" else n_x
+            for r, j in enumerate(lagged):
+                Bq[l_off + r] = sens.Dq[j] / tau[j]
+            Yq = sens.Dq.copy()
+            Yq[lagged] = 0.0
+        elif loop.kind == "force_loop":
+            virtual = cast(ForceLoopCapable, controller).force_loop().virtual
+            if (
+                isinstance(virtual, LinearController)
+                and sensor_set(plant, virtual.sensors).uses_residual
+            ):
+                raise SimulationError(
+                    f"controller {controller.name!r}: the fast engine cannot yet run a force "
+                    "loop whose linear virtual law reads accelerometers on a plant with tyre "
+                    "contact or stops (its tracking law would need their forces' rates); "
+                    "use method='scipy'"
+                )
+    return dataclasses.replace(loop, Bn=np.hstack([loop.Bn, Bq]), n_p=n_p, Fq=Fq, Yq=Yq)
+
+
+def _closed_loop(
+    plant: Vehicle, actuator: ElectroHydraulic | None, controller: Controller, theta_ref: float
+) -> ClosedLoop:
+    """The closed loop on the linear model (see :func:`closed_loop`).
 
     Dispatches on what the controller offers (:func:`ridelab.controllers.controller_kind`):
     a linear law is closed with the car exactly; a sampled law contributes a held input; a

@@ -1,0 +1,269 @@
+"""Plant elements beyond the linear model: unilateral tyres and bump/rebound stops.
+
+Each is checked against something the engine does not compute: a closed-form flight and
+landing written out here from the quarter car's equations, energy bookkeeping written from
+the physics, the stop's force curve evaluated by hand, and the scipy reference with every
+switch located as an event.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.optimize import brentq
+
+import ridelab
+from ridelab.config import load_config
+from ridelab.errors import ConfigError, SimulationError
+from ridelab.vehicles import plant_elements
+
+G = 9.80665
+FLAT = {"height_left": 0.0, "height_right": 0.0}
+
+
+def quarter(**over):
+    return load_config("sun2013-quarter", {f"vehicle.{k}": v for k, v in over.items()})
+
+
+# -- unilateral tyre ------------------------------------------------------------------------
+
+
+def _flight_then_landing(cfg, D, t):
+    """Closed form of a quarter car released at rest with body and wheel D above their
+    equilibrium on a flat road (suspension at its static length): the wheel flies (no tyre
+    force, so the wheel's static load N0 = (M + m) g is no longer carried) until the tyre
+    is compressed again (y = N0 / k_t), then the linear car in contact. Written from
+    ``M z'' = -k (z - y) - c (z' - y')``, ``m y'' = k (z - y) + c (z' - y') - k_t y + N``
+    with ``N = -N0 + k_t y`` in flight (the contact force is zero), ``0`` in contact."""
+    p = cfg.vehicle
+    M, m, k, c, kt = p.M, p.m_u[0], p.k_s[0], p.b_s[0], p.k_t[0]
+    N0 = (M + m) * G
+    # state [z, y, z', y', 1]: flight is affine, so one augmented exponential
+    A_fl = np.array(
+        [
+            [0, 0, 1, 0, 0],
+            [0, 0, 0, 1, 0],
+            [-k / M, k / M, -c / M, c / M, 0],
+            [k / m, -k / m, c / m, -c / m, -N0 / m],
+            [0, 0, 0, 0, 0],
+        ]
+    )
+    A_ct = np.array(
+        [
+            [0, 0, 1, 0],
+            [0, 0, 0, 1],
+            [-k / M, k / M, -c / M, c / M],
+            [k / m, -(k + kt) / m, c / m, -c / m],
+        ]
+    )
+    s0 = np.array([D, D, 0.0, 0.0, 1.0])
+
+    def fly(tt):
+        return scipy.linalg.expm(A_fl * tt) @ s0
+
+    t_land = brentq(lambda tt: fly(tt)[1] - N0 / kt, 1e-6, 0.5, xtol=1e-14)
+    s_land = fly(t_land)[:4]
+    out = np.array(
+        [
+            fly(tt)[:4] if tt <= t_land else scipy.linalg.expm(A_ct * (tt - t_land)) @ s_land
+            for tt in t
+        ]
+    )
+    return out, t_land
+
+
+@pytest.mark.parametrize("method", ["fast", "scipy"])
+def test_wheel_dropped_from_rest_flies_then_lands_as_the_closed_form(method, record_check):
+    cfg = quarter(tyre="unilateral")
+    D = 0.03  # > N0 / k_t = 12.8 mm: the wheel starts in the air
+    kw = {"dt": 1e-5} if method == "fast" else {"rtol": 1e-11}
+    res = ridelab.simulate(
+        cfg, "passive", "bump", road_options=FLAT, t_end=0.3, output_dt=1e-3, method=method,
+        x0=np.array([D, D, 0.0, 0.0]), **kw,
+    )  # fmt: skip
+    ref, t_land = _flight_then_landing(cfg, D, res.t)
+    # the car stays in contact after landing over this window (the closed form assumes it)
+    assert np.all(ref[res.t > t_land, 1] < (cfg.vehicle.M + cfg.vehicle.m_u[0]) * G / 250e3)
+    err = np.max(np.abs(res.x - ref), axis=0) / np.max(np.abs(ref), axis=0)
+    record_check(
+        float(err.max()), 1e-6,
+        quantity=f"unilateral tyre: free flight and landing, error / peak ({method})",
+        reference="matrix exponentials of the flight and contact phases, landing by brentq",
+    )  # fmt: skip
+    assert err.max() < 1e-6, err
+    # in flight the contact force is zero, never negative; after landing it is positive
+    load = plant_elements(res.vehicle).contact_force(res.x, res.road)[:, 0]
+    assert np.all(load >= 0.0)
+    assert np.all(load[res.t < t_land - 2e-3] == 0.0)
+    assert np.all(load[res.t > t_land + 2e-3][:20] > 0.0)
+
+
+def test_linear_tyre_pulls_where_the_unilateral_one_lets_go():
+    """The same drop with the paper's bilateral tyre is a different motion (the tyre pulls
+    the wheel down at once), and its flag says the model left its validity."""
+    x0 = np.array([0.03, 0.03, 0.0, 0.0])
+    lin = ridelab.simulate(quarter(), "passive", "bump", road_options=FLAT, t_end=0.1, x0=x0)
+    uni = ridelab.simulate(
+        quarter(tyre="unilateral"), "passive", "bump", road_options=FLAT, t_end=0.1, x0=x0
+    )
+    assert np.max(np.abs(lin.x[:, 1] - uni.x[:, 1])) > 5e-3
+    assert lin.metrics["sim"]["limits"]["lift_off"]["exceeded"]
+    assert not lin.metrics["sim"]["valid"]
+    flight = uni.metrics["sim"]["limits"]["lift_off"]
+    assert not flight["exceeded"] and flight["tyre"] == "unilateral"
+    assert flight["time_fraction"] > 0.1
+    assert uni.metrics["road_holding"]["min_load"][0] == 0.0
+
+
+ROUGH = {"vehicle.tyre": "unilateral", "vehicle.bump_stop": 0.03, "vehicle.rebound_stop": 0.03}
+
+
+@pytest.fixture(scope="module")
+def rough_pair():
+    cfg = load_config("sun2013", ROUGH)
+    car = ridelab.build_vehicle(cfg)
+    # one road object for both paths (1 ms nodes: LSODA restarts at each)
+    road = ridelab.make_road(
+        "random", car, t_end=0.6, dt=1e-3, road_class="D", method="harmonic", seed=3,
+        coherence="isotropic",
+    )  # fmt: skip
+    out = {}
+    for ctrl in ("passive", "arc"):
+        fast = ridelab.simulate(cfg, ctrl, road, t_end=0.6)
+        ref = ridelab.simulate(cfg, ctrl, road, t_end=0.6, method="scipy")
+        out[ctrl] = (fast, ref)
+    return out
+
+
+@pytest.mark.parametrize("ctrl", ["passive", "arc"])
+def test_rough_road_fast_equals_scipy_with_events(rough_pair, ctrl, record_check):
+    fast, ref = rough_pair[ctrl]
+    pe = plant_elements(fast.vehicle)
+    # the run exercises every element: flight, and both stops
+    lifted = pe.contact_force(ref.x, ref.road) == 0.0
+    assert 0.02 < np.mean(np.any(lifted, axis=1)) < 0.9
+    assert np.any(ref.deflection < -0.03) and np.any(ref.deflection > 0.03)
+    assert fast.info["n_switch_steps"] > 10
+    err = np.max(np.abs(fast.x - ref.x), axis=0) / np.max(np.abs(ref.x), axis=0)
+    record_check(
+        float(err.max()), 1e-5,
+        quantity=f"unilateral tyres and stops, class D road: fast vs scipy ({ctrl})",
+        reference="LSODA restarted at every located switch (events), rtol 1e-9",
+    )  # fmt: skip
+    assert err.max() < 1e-5, err
+    acc = np.max(np.abs(fast.x_dot - ref.x_dot), axis=0) / np.max(np.abs(ref.x_dot), axis=0)
+    assert acc.max() < 3e-5, acc
+    if ctrl == "arc":
+        ferr = np.max(np.abs(fast.f - ref.f)) / np.max(np.abs(ref.f))
+        assert ferr < 1e-5
+    load = pe.contact_force(fast.x, fast.road)
+    assert load.min() >= 0.0
+
+
+# -- stops ------------------------------------------------------------------------------------
+
+
+def _stop_energy(res, k, k3):
+    """Kinetic + spring + tyre + stop potential of a quarter car (linear tyre), written out."""
+    p = res.config.vehicle
+    z, y, zd, yd = res.x.T
+    s = z - y
+    kin = 0.5 * p.M * zd**2 + 0.5 * p.m_u[0] * yd**2
+    pot = 0.5 * p.k_s[0] * s**2 + 0.5 * p.k_t[0] * (y - res.road[:, 0]) ** 2
+    for pen in (-s - p.bump_stop, s - p.rebound_stop):
+        q = np.maximum(pen, 0.0)
+        pot = pot + 0.5 * k * q**2 + 0.25 * k3 * q**4
+    return kin + pot
+
+
+@pytest.mark.parametrize("method", ["fast", "scipy"])
+def test_undamped_stop_conserves_energy(method, record_check):
+    k, k3 = 5e4, 5e8
+    cfg = quarter(b_s=[1e-12], bump_stop=0.01, rebound_stop=0.01, stop_k=k, stop_k3=k3,
+                  stop_c=0.0)  # fmt: skip
+    x0 = np.array([-0.04, 0.0, 0.0, 0.0])  # body 30 mm into the bump stop
+    kw = {"dt": 2e-5} if method == "fast" else {"rtol": 1e-11}
+    res = ridelab.simulate(cfg, "passive", "bump", road_options=FLAT, t_end=2.0, x0=x0,
+                           method=method, **kw)  # fmt: skip
+    assert np.min(res.deflection) < -0.01 and np.max(res.deflection) > 0.01  # both stops hit
+    e = _stop_energy(res, k, k3)
+    drift = float(np.max(np.abs(e - e[0])) / e[0])
+    record_check(
+        drift,
+        1e-5,
+        quantity=f"undamped bump/rebound stops: energy drift over 2 s ({method})",
+        reference="kinetic + spring + tyre + stop potential written from the physics",
+    )
+    assert drift < 1e-5, drift
+    # and a damped stop dissipates
+    damped = ridelab.simulate(
+        quarter(b_s=[1e-12], bump_stop=0.01, rebound_stop=0.01, stop_c=2000.0), "passive",
+        "bump", road_options=FLAT, t_end=2.0, x0=x0, method=method, **kw,
+    )  # fmt: skip
+    assert _stop_energy(damped, k, k3)[-1] < 0.9 * e[0]
+
+
+def test_a_hit_beyond_the_stop_gives_the_force_of_its_curve():
+    """The stop force the engine applied, read from the body's acceleration, equals the
+    curve k p + k3 p^3 + c min(p / ramp, 1) p' evaluated by hand at every sample."""
+    k, k3, c, ramp = 4e4, 6e8, 1500.0, 0.004
+    cfg = quarter(bump_stop=0.02, rebound_stop=0.02, stop_k=k, stop_k3=k3, stop_c=c,
+                  stop_ramp=ramp)  # fmt: skip
+    p = cfg.vehicle
+    res = ridelab.simulate(cfg, "passive", "bump", road_options={"height_left": 0.12},
+                           t_end=2.0, dt=1e-5)  # fmt: skip
+    z, y, zd, yd = res.x.T
+    s, sd = z - y, zd - yd
+    # M z'' = -k_s s - b_s s' + F_stop, F_stop in the actuator direction (up on the body)
+    f_applied = p.M * res.x_dot[:, 2] + p.k_s[0] * s + p.b_s[0] * sd
+    f_curve = np.zeros_like(s)
+    for pen, pen_d, sign in ((-s - 0.02, -sd, 1.0), (s - 0.02, sd, -1.0)):
+        on = pen > 0
+        f = k * pen + k3 * pen**3 + c * np.minimum(pen / ramp, 1.0) * pen_d
+        f_curve += sign * np.where(on, np.maximum(f, 0.0), 0.0)
+    assert np.max(np.abs(f_curve)) > 500.0  # the bump drives the suspension into a stop
+    assert np.max(np.abs(f_applied - f_curve)) < 1e-6 * np.max(np.abs(f_curve))
+    # at 10 mm into the bump stop, at rest, the curve is k p + k3 p^3 (no damping)
+    x_in = np.array([-0.03, 0.0, 0.0, 0.0])
+    assert plant_elements(res.vehicle).stop_force(x_in)[0] == pytest.approx(
+        k * 0.01 + k3 * 0.01**3, rel=1e-12
+    )
+
+
+# -- guard rails --------------------------------------------------------------------------------
+
+
+def test_bad_stop_travel_and_tyre_are_one_line_errors():
+    with pytest.raises(ConfigError, match=r"vehicle\.bump_stop must be > 0"):
+        quarter(bump_stop=-0.01)
+    with pytest.raises(ConfigError, match=r"vehicle\.tyre must be one of linear, unilateral"):
+        quarter(tyre="rigid")
+
+
+def test_elements_off_is_the_linear_model():
+    pe = plant_elements(ridelab.build_vehicle(load_config("sun2013")))
+    assert not pe.active
+    x = np.random.default_rng(0).normal(size=(5, 14)) * 0.05
+    assert not np.any(pe.residual(x, np.zeros((5, 4))))
+
+
+def test_environments_refuse_a_plant_they_do_not_model():
+    pytest.importorskip("gymnasium")
+    from ridelab.envs import SuspensionEnv
+
+    with pytest.raises(ridelab.RidelabError, match="linear car only"):
+        SuspensionEnv(config=load_config("sun2013", ROUGH)).reset(seed=0)
+
+
+def test_force_loop_on_accelerometers_is_refused_fast_not_approximated():
+    from ridelab.controllers import LinearController
+
+    cfg = load_config("sun2013-quarter", {"vehicle.tyre": "unilateral"})
+    car = ridelab.build_vehicle(cfg)
+    e = np.zeros((0, 0))
+    virtual = LinearController(e, np.zeros((0, 1)), np.zeros((1, 0)), [[-100.0]], ["z_acc"])
+    arc = ridelab.make_controller("arc", cfg)
+    fl = type(arc)(car, arc.actuator, arc.gains, virtual)  # ARC tracking an accelerometer law
+    with pytest.raises(SimulationError, match="accelerometers on a plant with tyre contact"):
+        ridelab.simulate(cfg, fl, "bump", t_end=0.1)
