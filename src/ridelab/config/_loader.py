@@ -56,7 +56,7 @@ _SECTION_TYPES: dict[str, type] = {
     "arc_robust": ArcRobustParams,
 }
 
-PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter")
+PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter", "sun2013-real")
 """Names of the presets shipped inside the package (``ridelab/config/presets/NAME.toml``)."""
 
 
