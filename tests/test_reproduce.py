@@ -128,6 +128,10 @@ def test_reproduce_runs_for_smaller_cars(preset, tmp_path):
     write_reproduction(rep, tmp_path)
     for name in OUTPUT_FILES:
         assert (tmp_path / name).is_file(), name
+    # the actuator comparison needs the full car: said, not left out silently
+    assert rep.real is None
+    assert "not made" in (tmp_path / "real_actuator.csv").read_text()
+    assert "A car that could exist" in (tmp_path / "report.md").read_text()
     from ridelab.reporting.sun2013_figures import _body_panels
 
     # one panel per body coordinate the car has (a quarter car: heave only)
@@ -171,3 +175,90 @@ def test_robustness_section_shows_margins_and_the_small_ram_failure(rep, written
         assert row["stable"] is False
     md = (written / "report.md").read_text()
     assert "Robustness — stability margins" in md and "The ram 8 % smaller" in md
+
+
+def test_stationary_table_is_table1_on_the_iso_road_over_seeds(rep, written):
+    """Table I's systems on ISO 8608 class C, band-limited, isotropic coherence, every seed:
+    one row re-run here from a road built by hand says the table is what it claims."""
+    from ridelab import simulate
+    from ridelab.roads import make_road
+    from ridelab.vehicles import build_vehicle
+
+    table = rep.stationary
+    assert set(table["status"]) == {"ok"}
+    for seed, rows in table.groupby("seed"):
+        assert list(rows["system"]) == list(SYSTEMS), seed
+    assert set(table["seed"]) == set(SHORT.seeds)
+    cfg = load_config("sun2013")
+    road = make_road("random", build_vehicle(cfg), t_end=SHORT.t_random, dt=1e-3,
+                     seed=SHORT.seeds[1], method="filtered", road_class="C",
+                     coherence="isotropic")  # fmt: skip
+    res = simulate(cfg, "passive", road, t_end=SHORT.t_random)
+    row = table[(table["seed"] == SHORT.seeds[1]) & (table["system"] == "passive")].iloc[0]
+    # the same road and run: the same numbers, exactly
+    assert row["a_w_cg"] == res.metrics["comfort"]["seats"]["cg"]["a_w"]
+    assert row["max_tyre_load_rms_ratio"] == res.metrics["road_holding"]["max_rms_ratio"]
+    # the baseline comparison's stationary road is the first seed's
+    base = rep.baselines[rep.baselines["road"].str.contains("stationary")].set_index("system")
+    first = table[table["seed"] == SHORT.seeds[0]].set_index("system")
+    for name in SYSTEMS:
+        assert base.loc[name, "a_w_cg"] == first.loc[name, "a_w_cg"], name
+    md = (written / "report.md").read_text()
+    section = md.split("### Table I on a stationary road")[1].split("\n## ")[0]
+    assert "random walk" in section and "√T" in section
+    # led by ISO 2631 comfort and tyre load: the first rows of its table
+    lines = [ln for ln in section.splitlines() if ln.startswith("| ")]
+    assert lines[1].startswith("| a_w CG") and "tyre load" in lines[4]
+    csv = pd.read_csv(written / "stationary.csv")
+    assert len(csv) == len(SYSTEMS) * 2  # --quick: two seeds
+
+
+def test_random_walk_growth_matches_the_white_velocity_road():
+    """The report's mean-square growth 2 pi^2 n0^2 G0 V T is the paper road's: its step
+    increments are independent, so E[yo(T)^2] = T Var(dyo)/dt, estimated here on 2 x 1e5
+    steps (relative standard error 0.3 %)."""
+    from ridelab.reporting.sun2013_report import random_walk_ms
+    from ridelab.roads import PAPER_G0, make_road
+    from ridelab.vehicles import build_vehicle
+
+    car = build_vehicle(load_config("sun2013"))
+    dt, T = 1e-3, 100.0
+    road = make_road("random", car, t_end=T, dt=dt, seed=3, method="white-velocity")
+    steps = np.diff(road.profiles, axis=1)
+    estimate = float(np.mean(steps**2)) / dt * T
+    assert estimate == pytest.approx(random_walk_ms(PAPER_G0, car.params.V, T), rel=0.02)
+
+
+def test_real_actuator_comparison(rep, written):
+    """The paper's actuator against sun2013-real: every run made, the paper's ARC opens its
+    spool by centimetres as the issue measured, the real one stays inside its 1 mm travel
+    with a small fraction of the flow, and the passive car (no actuator) differs only where
+    the real car's contact and stops act (not on the bump)."""
+    t = rep.real
+    assert rep.real_config is not None and rep.real_config.name == "sun2013-real"
+    assert set(t["status"]) == {"ok"}
+    assert set(t["config"]) == {"sun2013", "sun2013-real"}
+    assert set(t["road"]) == {"bump", "ISO 8608 class C", "ISO 8608 class D"}
+    by = t.set_index(["config", "road", "system"])
+    paper, real = by.loc["sun2013"], by.loc["sun2013-real"]
+    assert paper.loc[("bump", "arc"), "peak_valve"] > 0.01  # 12-16 mm on the bump (issue 14)
+    assert paper.loc[("bump", "arc"), "peak_pressure_ratio"] < 0.02
+    arc_real = real.xs("arc", level="system")
+    assert np.all(arc_real["peak_valve_ratio"] < 1.0)
+    assert np.all(arc_real["peak_flow"] < 0.1 * paper.xs("arc", level="system")["peak_flow"])
+    assert np.all(arc_real["peak_force_ratio"] < 1.0)
+    for key in ("a_w_cg", "max_tyre_load_rms_ratio"):
+        # 1e-6: the real car runs the engine's path for contact and stops (held to the
+        # scipy reference at 1e-6 of peak), the same motion when neither engages
+        assert real.loc[("bump", "passive"), key] == pytest.approx(
+            paper.loc[("bump", "passive"), key], rel=1e-6
+        )
+    # ... and not the same on class D, where the linear tyre would pull wheels down
+    d = ("ISO 8608 class D", "passive")
+    assert paper.loc[d, "valid"] != "ok" and real.loc[d, "valid"] == "ok"
+    assert real.loc[d, "max_tyre_load_rms_ratio"] < paper.loc[d, "max_tyre_load_rms_ratio"]
+    md = (written / "report.md").read_text()
+    section = md.split("## A car that could exist")[1].split("\n## ")[0]
+    assert "What changes." in section and "sun2013-real" in section
+    csv = pd.read_csv(written / "real_actuator.csv")
+    assert len(csv) == 2 * 3 * len(SYSTEMS)

@@ -60,7 +60,14 @@ class Scenario:
     theta1 : true theta1 values of the mismatch study (N/m^5); default 9 points spanning
         [theta_min, theta_max] of the config.
     road_method : generator of the random road (the paper's: white-velocity).
-    baseline_road_class : ISO 8608 class of the stationary road of the baseline comparison.
+    baseline_road_class : ISO 8608 class of the stationary road: Table I over seeds on it and
+        the baseline comparison.
+    stationary_method : generator of the stationary road (band-limited: ``filtered`` or
+        ``harmonic``); its left and right tracks have the isotropic-surface coherence.
+    real_preset : the preset whose realistically sized actuator is compared with the
+        config's (``sun2013-real``); None: no comparison. Made only for a full car.
+    real_road_classes : ISO 8608 classes of the stationary roads of that comparison (besides
+        the bump), at the first seed.
     """
 
     t_bump: float = 5.0
@@ -71,11 +78,20 @@ class Scenario:
     road_method: str = "white-velocity"
     n_theta: int = 9
     baseline_road_class: str = "C"
+    stationary_method: str = "filtered"
+    real_preset: str | None = "sun2013-real"
+    real_road_classes: tuple[str, ...] = ("C", "D")
 
 
 @dataclass
 class Reproduction:
-    """Everything ``reproduce`` computed: runs by name, tables (pandas), design facts."""
+    """Everything ``reproduce`` computed: runs by name, tables (pandas), design facts.
+
+    ``stationary`` is Table I's systems on the stationary road (one row per seed and
+    system, :func:`baseline_comparison`'s columns); ``real`` the paper's systems with the
+    config's actuator and with ``real_config``'s (:func:`actuator_comparison`), or None
+    where the scenario makes no such comparison.
+    """
 
     config: Config
     scenario: Scenario
@@ -90,6 +106,9 @@ class Reproduction:
     comfort: Any = None
     baselines: Any = None
     robustness: Any = None
+    stationary: Any = None
+    real: Any = None
+    real_config: Config | None = None
     timings: dict[str, float] = field(default_factory=dict)
     n_runs: int = 0
 
@@ -154,9 +173,12 @@ def reproduce_sun2013(
         + 1  # normalised adaptation
         + len(SYSTEMS) * len(scenario.seeds)  # Table I over seeds
         + 2 * len(thetas)  # mismatch study
+        + len(SYSTEMS) * len(scenario.seeds)  # Table I over seeds on the stationary road
         + 2 * len(BASELINES)  # baseline comparison on two roads
         + 1  # robustness margins
-    )
+        + (2 * len(SYSTEMS) * (1 + len(scenario.real_road_classes))  # paper vs real actuator
+           if _compares_real(config, scenario) else 0)
+    )  # fmt: skip
     done = 0
 
     def tick(label: str) -> None:
@@ -228,10 +250,20 @@ def reproduce_sun2013(
             except SimulationError as exc:  # e.g. unstable for this mismatch: say so
                 rows.append({"theta1": theta, "system": name, "status": f"failed: {exc}"})
             tick(f"theta1 = {theta:.3g}: {name}")
-    iso_road = make_road(
-        "random", car, t_end=scenario.t_random, dt=1e-3, seed=scenario.seeds[0],
-        method="filtered", road_class=scenario.baseline_road_class,
-    )  # fmt: skip
+    stationary_roads = {
+        seed: stationary_road(car, scenario, seed, scenario.baseline_road_class)
+        for seed in scenario.seeds
+    }
+    per_seed = []
+    for seed, road in stationary_roads.items():
+        table = baseline_comparison(
+            config, {f"seed {seed}": road}, t_end=scenario.t_random, design=design,
+            controllers=SYSTEMS, tick=tick, use_cache=use_cache,
+        )  # fmt: skip
+        table.insert(0, "seed", seed)
+        per_seed.append(table)
+    stationary = pd.concat(per_seed, ignore_index=True)
+    iso_road = stationary_roads[scenario.seeds[0]]
     baselines = baseline_comparison(
         config, {"paper random road": rand_road, f"ISO 8608 class {scenario.baseline_road_class} "
                  "(stationary)": iso_road}, t_end=scenario.t_random, design=design, tick=tick,
@@ -239,6 +271,20 @@ def reproduce_sun2013(
     )  # fmt: skip
     robustness = robustness_study(config, design=design, use_cache=use_cache)
     tick("robustness margins")
+    real_config, real = None, None
+    if _compares_real(config, scenario):
+        from ridelab.config import load_config
+
+        real_config = load_config(str(scenario.real_preset))
+        roads_real: dict[str, tuple[Any, float]] = {"bump": ("bump", scenario.t_bump)}
+        for cls in scenario.real_road_classes:
+            road = iso_road if cls == scenario.baseline_road_class else stationary_road(
+                car, scenario, scenario.seeds[0], cls)  # fmt: skip
+            roads_real[f"ISO 8608 class {cls}"] = (road, scenario.t_random)
+        real = actuator_comparison(
+            {config.name: config, real_config.name: real_config}, roads_real, tick=tick,
+            use_cache=use_cache,
+        )  # fmt: skip
     timings["runs_s"] = time.perf_counter() - t1
     return Reproduction(
         config=config,
@@ -253,22 +299,119 @@ def reproduce_sun2013(
         mismatch=pd.DataFrame(rows),
         baselines=baselines,
         robustness=robustness,
+        stationary=stationary,
+        real=real,
+        real_config=real_config,
         timings=timings,
         n_runs=done,
     )
 
 
+_VS_PASSIVE = ("rms_z_acc", "a_w_cg", "a_w_pitch", "a_w_roll", "max_tyre_load_rms_ratio")
+"""Columns of :func:`baseline_comparison` that also get a ``*_vs_passive_pct``."""
+
+
 def _validity(res: SimResult) -> str:
-    """What makes a run not a result a car could give: '' when nothing does."""
+    """What makes a run not a result a car could give: '' when nothing does. A wheel that
+    flies on a unilateral tyre, or a suspension on its stops, is what such a car does and is
+    not flagged; a linear tyre that pulls the wheel down, or travel beyond y_max with no stop
+    to hold it, is."""
     m = res.metrics
+    p = res.config.vehicle
     flags = []
-    if m["suspension"]["max_ratio"] > 1.0:
+    if m["suspension"]["max_ratio"] > 1.0 and not p.has_stops:
         flags.append(f"travel {m['suspension']['max_ratio']:.2f} x y_max")
-    if m["road_holding"]["lift_off_any"]:
+    if m["road_holding"]["lift_off_any"] and p.tyre == "linear":
         flags.append("wheel lift-off (linear tyre pulls)")
     if m["actuator"]["flow_saturated"]:
         flags.append("valve saturated")
+    limits = m["sim"]["limits"]
+    if limits["spool"]["exceeded"]:
+        flags.append("spool at its travel limit")
+    if limits["force"]["exceeded"]:
+        flags.append("force beyond Ps A")
     return "; ".join(flags)
+
+
+def _comparison_row(res: SimResult) -> dict[str, Any]:
+    """The numbers a comparison table reads off one run (SI; NaN where a quantity does not
+    apply: rotations of a car without them, the spool ratio without a travel limit)."""
+    m = res.metrics
+    rot = m["comfort"].get("rotation", {})
+    eff = m["effort"]
+    xv_max = res.config.actuator.xv_max
+    valve_peak = float(np.max(eff["valve_peak"]))
+    nan = float("nan")
+    return {
+        "a_w_cg": m["comfort"]["seats"]["cg"]["a_w"],
+        "a_w_pitch": rot["pitch"]["a_w"] if "pitch" in rot else nan,
+        "a_w_roll": rot["roll"]["a_w"] if "roll" in rot else nan,
+        "max_tyre_load_rms_ratio": m["road_holding"]["max_rms_ratio"],
+        **{f"rms_{key}": m["rms"][key] for key in TABLE_KEYS},
+        "max_travel_ratio": m["suspension"]["max_ratio"],
+        "peak_force": float(np.max(m["actuator"]["peak_force"])),
+        "peak_force_ratio": float(np.max(eff["force_peak"])) / res.config.actuator.max_force,
+        "peak_valve": valve_peak,
+        "peak_valve_ratio": valve_peak / xv_max if xv_max is not None else nan,
+        "peak_flow": float(np.max(eff["flow_peak"])),
+        "peak_supply_power": eff["supply_power_peak"],
+        "peak_pressure_ratio": float(np.max(eff["pressure_ratio_peak"])),
+        "rms_e1": float(np.sqrt(np.mean(res.e1**2))),
+        "valid": _validity(res) or "ok",
+        "status": "ok",
+    }
+
+
+def stationary_road(car: Any, scenario: Scenario, seed: int, road_class: str) -> Any:
+    """The stationary road of the reproduction: ISO 8608 ``road_class`` from the band-limited
+    ``scenario.stationary_method`` generator, left and right tracks with the isotropic-surface
+    coherence, ``scenario.t_random`` long on the 1 ms grid, for ``car``."""
+    return make_road(
+        "random", car, t_end=scenario.t_random, dt=1e-3, seed=seed,
+        method=scenario.stationary_method, road_class=road_class, coherence="isotropic",
+    )  # fmt: skip
+
+
+def _compares_real(config: Config, scenario: Scenario) -> bool:
+    """Whether the reproduction compares the config's actuator with ``scenario.real_preset``:
+    only for a full car (the preset is one), and not of the preset with itself."""
+    return (
+        scenario.real_preset is not None
+        and config.vehicle.model == "full"
+        and config.name != scenario.real_preset
+    )
+
+
+def actuator_comparison(
+    configs: dict[str, Config],
+    roads: dict[str, tuple[Any, float]],
+    *,
+    controllers: Sequence[str] = SYSTEMS,
+    tick: Callable[[str], None] | None = None,
+    use_cache: bool = True,
+) -> pd.DataFrame:
+    """The same controllers on the same roads with each config's car and actuator (each
+    designed for its own config): :func:`baseline_comparison`'s rows with a ``config``
+    column. ``roads`` maps a label to ``(road, t_end)`` (a name or a built road, s).
+
+    The peak valve flow, spool opening, supply power and load pressure columns are what
+    distinguishes an actuator that could be built from one that could not.
+    """
+    import pandas as pd
+
+    from ridelab.synthesis import load_or_design
+
+    tables = []
+    for label, cfg in configs.items():
+        design = load_or_design(cfg, use_cache=use_cache)
+        for road_label, (road, t_end) in roads.items():
+            table = baseline_comparison(
+                cfg, {road_label: road}, t_end=t_end, design=design, controllers=controllers,
+                tick=tick, use_cache=use_cache,
+            )  # fmt: skip
+            table.insert(0, "config", label)
+            tables.append(table)
+    return pd.concat(tables, ignore_index=True)
 
 
 def baseline_comparison(
@@ -281,8 +424,10 @@ def baseline_comparison(
     tick: Callable[[str], None] | None = None,
     use_cache: bool = True,
 ) -> pd.DataFrame:
-    """Every controller of ``controllers`` on every road: RMS body motion and acceleration,
-    ISO 2631-1 a_w at the CG, suspension use, dynamic tyre load and peak force, with a
+    """Every controller of ``controllers`` on every road: ISO 2631-1 a_w at the CG and in
+    pitch and roll, dynamic tyre load, RMS body motion and acceleration, suspension use,
+    actuator effort (peak force and its ratio to Ps A, spool opening and its ratio to
+    xv_max, valve flow, supply power, load pressure / Ps, RMS force-tracking error), with a
     ``valid`` column that names what makes a run physically doubtful (travel beyond y_max,
     lift-off, saturated valves) and ``status`` for runs that could not be made.
 
@@ -305,22 +450,11 @@ def baseline_comparison(
                 if tick is not None:
                     tick(f"{road_name}: {name}")
                 continue
-            m = res.metrics
-            row.update({
-                "rms_z_acc": m["rms"]["z_acc"],
-                "rms_theta_acc": m["rms"]["theta_acc"],
-                "rms_phi_acc": m["rms"]["phi_acc"],
-                "a_w_cg": m["comfort"]["seats"]["cg"]["a_w"],
-                "max_travel_ratio": m["suspension"]["max_ratio"],
-                "max_tyre_load_rms_ratio": m["road_holding"]["max_rms_ratio"],
-                "peak_force": float(np.max(m["actuator"]["peak_force"])),
-                "valid": _validity(res) or "ok",
-                "status": "ok",
-            })  # fmt: skip
+            row.update(_comparison_row(res))
             if name == "passive":
                 passive = row
             elif passive is not None:
-                for key in ("rms_z_acc", "a_w_cg", "max_tyre_load_rms_ratio"):
+                for key in _VS_PASSIVE:
                     row[f"{key}_vs_passive_pct"] = _improvement(row[key], passive[key])
             rows.append(row)
             if tick is not None:
@@ -383,9 +517,13 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
 
 
 def seed_summary(
-    table1_seeds: pd.DataFrame, keys: Sequence[str] = TABLE_KEYS
+    table1_seeds: pd.DataFrame,
+    keys: Sequence[str] = TABLE_KEYS,
+    *,
+    columns: Sequence[str] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Mean and standard deviation over seeds of each RMS value, per system."""
-    cols = [f"rms_{k}" for k in keys]
+    """Mean and standard deviation over seeds of each RMS value (``rms_{key}``), or of the
+    given ``columns``, per system (in the order the systems first appear)."""
+    cols = list(columns) if columns is not None else [f"rms_{k}" for k in keys]
     grouped = table1_seeds.groupby("system", sort=False)[cols]
     return grouped.mean(), grouped.std(ddof=1)

@@ -36,6 +36,8 @@ OUTPUT_FILES = (
     "comfort.csv",
     "baselines.csv",
     "baselines.md",
+    "stationary.csv",
+    "real_actuator.csv",
     "robustness.csv",
     "robustness_map.png",
     "frequency_response.png",
@@ -140,6 +142,207 @@ def baseline_rows(table: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
         cells += [_fmt(r["max_travel_ratio"], 3), _fmt(r["peak_force"]), str(r["valid"])]
         rows.append(cells)
     return header, rows
+
+
+_STATIONARY_ROWS = (
+    ("a_w_cg", "a_w CG, vertical (m/s²)"),
+    ("a_w_pitch", "a_w pitch (rad/s²)"),
+    ("a_w_roll", "a_w roll (rad/s²)"),
+    ("max_tyre_load_rms_ratio", "tyre load RMS / static, worst wheel"),
+    *((f"rms_{key}", f"RMS {label}") for key, label in _LABELS.items()),
+)
+"""Rows of Table I on the stationary road: ISO 2631-1 comfort and tyre load first."""
+
+
+def random_walk_ms(G0: float, V: float, T: float, n0: float = 0.1) -> float:
+    """Mean square elevation (m²) after T seconds of the white-velocity road: the velocity's
+    one-sided PSD 4 pi² n0² G0 V (m²/s²/Hz) integrated as a random walk, S T / 2."""
+    return 2.0 * np.pi**2 * n0**2 * G0 * V * T
+
+
+def stationary_rows(table: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    """Table I on the stationary road: mean ± std over seeds per system, the change of the
+    mean against passive in brackets, and how often each system was best."""
+    from ridelab.experiments import seed_summary
+
+    cols = [key for key, _ in _STATIONARY_ROWS]
+    ok = table[table["status"] == "ok"]
+    mean, std = seed_summary(ok, columns=cols)
+    systems = mean.index.tolist()
+    header = [f"mean ± std over {ok['seed'].nunique()} seeds", *systems]
+    rows = []
+    for key, label in _STATIONARY_ROWS:
+        if not np.all(np.isfinite(mean[key])):
+            continue  # a car without that rotation
+        ref = mean.loc["passive", key] if "passive" in systems else float("nan")
+        cells = [label]
+        for name in systems:
+            cell = f"{mean.loc[name, key]:.4g} ± {std.loc[name, key]:.2g}"
+            if name != "passive" and np.isfinite(ref) and ref:
+                cell += f" ({100.0 * (1.0 - mean.loc[name, key] / ref):+.1f} %)"
+            cells.append(cell)
+        rows.append(cells)
+    ranking = []
+    for key in ("a_w_cg", "max_tyre_load_rms_ratio"):
+        best = ok.pivot(index="seed", columns="system", values=key).idxmin(axis=1)
+        label = dict(_STATIONARY_ROWS)[key]
+        ranking.append([label, ", ".join(f"{s}: {int((best == s).sum())}" for s in systems)])
+    return header, [*rows, ["**best in how many seeds**", ""], *ranking]
+
+
+_REAL_COLS = (
+    ("peak_valve", "peak spool (mm)"),
+    ("peak_flow", "peak flow (L/min)"),
+    ("peak_supply_power", "peak supply power, 4 valves (kW)"),
+    ("peak_pressure_ratio", "peak P_L / Ps"),
+    ("peak_force", "peak force (N)"),
+    ("rms_e1", "RMS force error (N)"),
+    ("a_w_cg", "a_w CG (m/s²)"),
+    ("max_tyre_load_rms_ratio", "tyre load RMS / static"),
+)
+
+
+def real_rows(table: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    """The actuator comparison as header + rows: one row per (road, system, config)."""
+    header = ["road", "system", "config", *(label for _, label in _REAL_COLS), "valid"]
+    rows = []
+    records = table.to_dict("records")
+    # grouped by road, then system, the configs side by side (each in its first-seen order)
+    rank = {k: {v: i for i, v in enumerate(dict.fromkeys(table[k]))}
+            for k in ("road", "system", "config")}  # fmt: skip
+    records.sort(key=lambda r: tuple(rank[k][r[k]] for k in ("road", "system", "config")))
+    for r in records:
+        if r.get("status") != "ok":
+            rows.append([r["road"], r["system"], r["config"], *["—"] * len(_REAL_COLS),
+                         str(r["status"])])  # fmt: skip
+            continue
+        cells = [r["road"], r["system"], r["config"]]
+        hydraulic = r["peak_valve"] > 0.0
+        for key, _ in _REAL_COLS:
+            v = r[key]
+            if key == "peak_valve":
+                cell = "—" if not hydraulic else _fmt(v * 1e3, 3) + (
+                    f" ({r['peak_valve_ratio']:.0%} of x_v,max)"
+                    if np.isfinite(r["peak_valve_ratio"]) else " (no limit)")  # fmt: skip
+            elif key in ("peak_flow", "peak_supply_power", "peak_pressure_ratio", "rms_e1",
+                         "peak_force"):  # fmt: skip
+                scale = {"peak_flow": 6e4, "peak_supply_power": 1e-3}.get(key, 1.0)
+                cell = "—" if not hydraulic else _fmt(v * scale, 3)
+            else:
+                pct = r.get(f"{key}_vs_passive_pct")
+                ok = pct is not None and np.isfinite(pct)
+                cell = _fmt(v) + (f" ({pct:+.1f} %)" if ok else "")
+            cells.append(cell)
+        cells.append(str(r["valid"]))
+        rows.append(cells)
+    return header, rows
+
+
+def _stationary_blocks(rep: Reproduction) -> list[tuple]:
+    sc, v = rep.scenario, rep.config.vehicle
+    if rep.stationary is None:
+        return []
+    from ridelab.roads import PAPER_G0
+
+    T = sc.t_random
+    ms = random_walk_ms(PAPER_G0, v.V, T)
+    text = (
+        f"The same systems on a stationary road: ISO 8608 class {sc.baseline_road_class} from "
+        f"the band-limited `{sc.stationary_method}` generator, left and right tracks with the "
+        f"isotropic-surface coherence, {rep.stationary['seed'].nunique()} seeds × {T:g} s; "
+        "mean ± standard deviation over seeds, in brackets the change of the mean against "
+        "passive (positive = better), led by what a passenger and the road holding feel "
+        "(ISO 2631-1 a_w, dynamic tyre load). Displacement RMS on the paper's road is not "
+        "stationary because its white-velocity elevation is a random walk: the mean square "
+        f"road level grows in proportion to the time driven (2π² n0² G0 V T = {ms:.3g} m² "
+        f"after T = {T:g} s, {4 * ms:.3g} m² after {4 * T:g} s), so the RMS displacement of a "
+        "car that follows it grows like √T while its accelerations do not."
+    )
+    return [
+        ("h3", f"Table I on a stationary road (ISO 8608 class {sc.baseline_road_class})"),
+        ("p", text),
+        ("table", *stationary_rows(rep.stationary)),
+    ]
+
+
+def _pct(table: pd.DataFrame, config: str, road: str, system: str, key: str) -> float:
+    sel = table[(table["config"] == config) & (table["road"] == road)
+                & (table["system"] == system)]  # fmt: skip
+    return float(sel[key].iloc[0]) if len(sel) and key in sel else float("nan")
+
+
+def _real_blocks(rep: Reproduction) -> list[tuple]:
+    b: list[tuple] = [("h2", "A car that could exist: the paper's actuator against "
+                             f"{rep.scenario.real_preset}")]  # fmt: skip
+    if rep.real is None or rep.real_config is None:
+        b.append(("p", "Not made: the comparison needs the full car and a scenario with "
+                       "`real_preset` set (the reproduced config is "
+                       f"`{rep.config.name}`, a {rep.config.vehicle.model} car)."))  # fmt: skip
+        return b
+    t, paper, real = rep.real, rep.config, rep.real_config
+    pa, ra = paper.actuator, real.actuator
+    xv = "no limit" if ra.xv_max is None else f"x_v,max = {ra.xv_max * 1e3:g} mm"
+    bw = "no lag" if ra.spool_tau == 0 else f"{1.0 / (2 * np.pi * ra.spool_tau):.3g} Hz"
+    q_open = ra.kv * (ra.xv_max or 0.0) * np.sqrt(ra.Ps) * 6e4
+    rv = real.vehicle
+    stops = ", ".join(f"{k} stop at {getattr(rv, k + '_stop')} m" for k in ("bump", "rebound")
+                      if getattr(rv, k + "_stop") is not None) or "no stops"  # fmt: skip
+    b.append(("p", (
+        f"The paper's actuator (`{paper.name}`: A = {pa.A * 1e4:.3g} cm², Ps = "
+        f"{pa.Ps / 1e6:.3g} MPa, Ps·A = {pa.max_force / 1e3:.3g} kN, no spool limit or lag) "
+        f"against `{real.name}`, the same car with an actuator sized for it "
+        f"(docs/actuator-sizing.md): A = {ra.A * 1e4:.3g} cm², Ps = {ra.Ps / 1e6:.3g} MPa, "
+        f"Ps·A = {ra.max_force / 1e3:.3g} kN, {xv}, spool bandwidth {bw}, "
+        f"{q_open:.3g} L/min at full opening and no load; its car has {rv.tyre} tyres and "
+        f"{stops}. Each config's ARC and backstepping are its own (θ bounds from its V_t, the "
+        "same H∞ gain). The passive rows have no actuator: what differs between their two "
+        "configs is the plant's contact and stops alone. Flow and power are the valve's "
+        "(Q = kv x_v √(Ps − sgn(x_v) P_L), supply Ps·Σ|Q|)."
+    )))  # fmt: skip
+    b.append(("table", *real_rows(t)))
+    roads = list(dict.fromkeys(t["road"]))
+    random_roads = [r for r in roads if r != "bump"]
+
+    def peak(cfg: str, key: str, system: str = "arc") -> float:
+        sel = t[(t["config"] == cfg) & (t["system"] == system) & (t["status"] == "ok")]
+        return float(sel[key].max()) if len(sel) else float("nan")
+
+    def change(cfg: str, system: str, key: str) -> str:
+        vals = [_pct(t, cfg, r, system, f"{key}_vs_passive_pct") for r in random_roads]
+        return " / ".join(f"{v:+.1f} %" for v in vals)
+
+    on = " / ".join(r.removeprefix("ISO 8608 ") for r in random_roads)
+    key = "max_tyre_load_rms_ratio"
+    ratios = [_pct(t, real.name, r, "passive", key) / _pct(t, paper.name, r, "passive", key)
+              for r in random_roads]  # fmt: skip
+    passive_change = " / ".join(f"{100 * (1 - q):+.1f} %" for q in ratios)
+
+    b.append(("p", (
+        "What changes. (1) Effort: over these roads the paper's ARC opens its spool up to "
+        f"{peak(paper.name, 'peak_valve') * 1e3:.3g} mm and passes up to "
+        f"{peak(paper.name, 'peak_flow') * 6e4:.3g} L/min per valve, "
+        f"{peak(paper.name, 'peak_supply_power') / 1e3:.3g} kW of supply power for the four, "
+        f"with load pressures of at most {peak(paper.name, 'peak_pressure_ratio'):.1%} of Ps; "
+        f"on `{real.name}` it uses at most {peak(real.name, 'peak_valve_ratio'):.0%} of its "
+        f"spool travel, {peak(real.name, 'peak_flow') * 6e4:.3g} L/min and "
+        f"{peak(real.name, 'peak_supply_power') / 1e3:.3g} kW, with P_L up to "
+        f"{peak(real.name, 'peak_pressure_ratio'):.0%} of Ps. (2) Comfort, a_w at the CG "
+        f"against passive on {on} (positive = better): ARC "
+        f"{change(paper.name, 'arc', 'a_w_cg')} with the paper's actuator, "
+        f"{change(real.name, 'arc', 'a_w_cg')} on `{real.name}`; backstepping "
+        f"{change(paper.name, 'backstepping', 'a_w_cg')} and "
+        f"{change(real.name, 'backstepping', 'a_w_cg')}. With a spool that lags, the force "
+        "loop no longer cancels the ram's flow A·Δẏ at once: the RMS force error of "
+        f"backstepping (no robust term) grows to {peak(real.name, 'rms_e1', 'backstepping'):.3g}"
+        f" N, ARC's to {peak(real.name, 'rms_e1'):.3g} N (paper's actuator: "
+        f"{peak(paper.name, 'rms_e1', 'backstepping'):.3g} and {peak(paper.name, 'rms_e1'):.3g}"
+        f" N). (3) Tyre load, worst wheel's RMS / static against passive on {on}: ARC "
+        f"{change(paper.name, 'arc', 'max_tyre_load_rms_ratio')} with the paper's actuator, "
+        f"{change(real.name, 'arc', 'max_tyre_load_rms_ratio')} on `{real.name}`; the "
+        f"passive car alone changes by {passive_change} with the real car's contact and "
+        "stops."
+    )))  # fmt: skip
+    return b
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
@@ -343,12 +546,14 @@ def _blocks(rep: Reproduction, figures: dict[str, list[Path]], extras: list[tupl
     b.append(("p", "Is the ranking robust to the road realisation? Mean ± standard deviation over "
               f"{len(sc.seeds)} seeds, and how often each system was best."))  # fmt: skip
     b.append(("table", *_seed_rows(rep)))
+    b += _stationary_blocks(rep)
     if rep.robustness is not None:
         b += _robustness_blocks(rep, figures)
     if rep.baselines is not None:
         b.append(("h2", "Baselines — every controller on the Table I road and a stationary road"))
         b.append(("p", _BASELINES_TEXT))
         b.append(("table", *baseline_rows(rep.baselines)))
+    b += _real_blocks(rep)
     for block in extras:
         b.append(block)
     b.append(("h2", "Figures"))
@@ -488,6 +693,12 @@ def _write_reproduction_files(
                      ("theta1_mismatch", rep.mismatch)):  # fmt: skip
         written.append(atomic_write_text(out / f"{name}.csv", df.to_csv(index=False)))
     written.append(atomic_write_text(out / "table1.md", table_text + "\n"))
+    for name, df, why in (
+        ("stationary", rep.stationary, "no stationary-road runs in this reproduction"),
+        ("real_actuator", rep.real, "not made: the comparison needs the full car"),
+    ):
+        text = df.to_csv(index=False) if df is not None else f"status\n{why}\n"
+        written.append(atomic_write_text(out / f"{name}.csv", text))
     if rep.baselines is not None:
         written.append(atomic_write_text(out / "baselines.csv", rep.baselines.to_csv(index=False)))
         written.append(
