@@ -91,7 +91,6 @@ sphinx_gallery_conf = {
     "only_warn_on_example_error": False,
     "download_all_examples": False,
     "remove_config_comments": True,
-    "plot_gallery": "True",
     "reset_modules": ("matplotlib",),
     "show_memory": False,
     "min_reported_time": 1,

@@ -105,8 +105,7 @@ class CliDirective(GeneratedDirective):
             out += [escape(parser.description), ""]
         out += _table(_option_rows(parser))
         if parser.epilog:
-            out += [".. code-block:: text", ""]
-            out += [f"   {line}" for line in parser.epilog.strip().splitlines()] + [""]
+            out += [escape(parser.epilog), ""]
         for name, help_text, sub in _subcommands(parser):
             title = f"ridelab {name}"
             out += [f".. _cli-{name}:", "", title, "-" * len(title), ""]

@@ -37,6 +37,9 @@ AREAS = {
 
 
 def run_checks(app: Sphinx) -> None:
+    if app.builder.name == "linkcheck":  # checks links only: nothing to measure
+        app.env.ridelab_validation = []  # type: ignore[attr-defined]
+        return
     given = os.environ.get("RIDELAB_VALIDATION_JSON")
     if given and Path(given).is_file():
         path = Path(given)

@@ -75,6 +75,8 @@ def _with_cli(pages: dict[str, Path], out: Path) -> list[Path] | None:
         cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", size,
                f"--screenshot={path}", uri]  # fmt: skip
         subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+        if not path.is_file():
+            raise RuntimeError(f"{exe} wrote no screenshot for {html}")
         written.append(path)
     return written
 
