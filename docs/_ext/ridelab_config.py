@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from _rst import GeneratedDirective, escape, literal
+from ridelab_api import _ABS
 from sphinx.application import Sphinx
 
 CHECKS = {"positive": "> 0", "nonneg": ">= 0", "any": "any number"}
@@ -92,14 +93,17 @@ def section_rows(cls: type, section: str, comments: dict[str, str]) -> list[list
         meta = dict(f.metadata)
         unit = meta.get("unit", "")
         key = f"{section}.{f.name}"
-        meaning = docs.get(f.name) or _meaning(comments.get(key, ""), unit)
+        if f.name in docs:  # reST already: keep its markup, on one line
+            meaning = _ABS.sub(r"\\|\1\\|", " ".join(docs[f.name].split()))
+        else:  # a TOML comment: plain text
+            meaning = escape(_meaning(comments.get(key, ""), unit)) or "\\-"
         rows.append(
             [
                 literal(key),
                 literal(_default(f)),
                 literal(unit) if unit and unit != "-" else ("\\-" if unit == "-" else ""),
                 _constraint(meta),
-                escape(meaning),
+                meaning,
             ]
         )
     return rows
