@@ -255,6 +255,11 @@ class DesignParams:
     disturbance: str = field(default="lumped", metadata=_choice("lumped", "road"))
     control_penalty: float | None = field(default=None, metadata=_num("m/N", optional=True))
     gamma_relax: float = field(default=0.0, metadata=_num("-", "nonneg"))
+    source: str = field(default="own", metadata=_choice("own", "full-car"))
+    """``own``: the LMIs are solved on this model. ``full-car`` (a half car only): solved on
+    the full car whose pitch-plane projection the half car is (each axle split into two
+    equal corners at -c and +d, half the force limit each), and H, P projected onto the
+    half car (:func:`ridelab.synthesis.project_to_half_car`)."""
 
     def __post_init__(self) -> None:
         _validate(self, "design")

@@ -22,6 +22,7 @@ from ridelab.synthesis._output_feedback import (
     hinf_output_feedback,
 )
 from ridelab.synthesis._output_feedback import closed_loop as output_feedback_closed_loop
+from ridelab.synthesis._projection import project_to_half_car, unfold_half_car
 from ridelab.synthesis._request import FROM_CONFIG, DesignOptions, DesignRequest
 from ridelab.synthesis._scaling import Scaling
 
@@ -45,4 +46,6 @@ __all__ = [
     "hinf_output_feedback",
     "load_or_design",
     "output_feedback_closed_loop",
+    "project_to_half_car",
+    "unfold_half_car",
 ]

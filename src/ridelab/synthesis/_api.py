@@ -113,6 +113,10 @@ def load_or_design(
     cache_dir : path-like, optional
         Cache directory; default ``$RIDELAB_CACHE_DIR`` or ``~/.cache/ridelab/designs``.
 
+    With ``config.design.source = "full-car"`` (a half car) the design is solved (or loaded)
+    on the full car the half car projects and projected onto it
+    (:func:`ridelab.synthesis.project_to_half_car`; a ``force_limit`` given here is per axle).
+
     Returns
     -------
     Design
@@ -121,6 +125,22 @@ def load_or_design(
         ``allow_uncertified`` exactly like fresh ones.
     """
     options = DesignOptions.make(options, changes)
+    if config.design.source == "full-car":
+        # designed on the full car the half car projects; its own call caches that design
+        from ridelab.synthesis._projection import (
+            half_force_limit,
+            project_to_half_car,
+            unfold_half_car,
+        )
+
+        full = load_or_design(
+            unfold_half_car(config),
+            options.replace(force_limit=half_force_limit(options.force_limit)),
+            use_cache=use_cache,
+            cache_dir=cache_dir,
+            allow_uncertified=True,
+        )
+        return _enforce(project_to_half_car(full, config), allow_uncertified)
     cache = DesignCache(cache_dir)
     memo_key = (config, options, str(cache.directory))
     if use_cache and (hit := _recall(memo_key, cache)) is not None:
