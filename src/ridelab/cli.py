@@ -174,6 +174,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             dt=args.dt, method=args.method, plant=plant, use_cache=not args.no_cache,
             seed=args.seed, allow_unstable=args.allow_unstable,
         )  # fmt: skip
+        result = result.in_axes(args.axes)
         written = write_run(result, args.out) if args.out is not None else []
     _warn_validity(result.metrics["sim"])
     if args.json:
@@ -476,6 +477,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="write timeseries.csv, metrics.json and manifest.json here",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print metrics.json to stdout")
+    p.add_argument(
+        "--axes", default="ridelab", choices=("ridelab", "iso8855"),
+        help="sign convention of pitch and roll in the output (default ridelab: pitch nose "
+        "up, roll left side down; iso8855: both reversed, columns named theta_iso8855 ...)",
+    )  # fmt: skip
     p.add_argument(
         "--allow-unstable", action="store_true",
         help="run a closed loop that is unstable on this plant (flagged) instead of refusing it",

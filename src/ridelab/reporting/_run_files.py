@@ -42,17 +42,27 @@ def run_hash(result: Any) -> str:
         **{key: info.get(key) for key in _RUN_FACTS},
         "n_rows": len(result.t),
     }
+    axes = getattr(result, "axes", "ridelab")
+    if axes != "ridelab":  # the same run in other signs is other files (ridelab's hash as before)
+        data["axes"] = axes
     return config_hash(data)
 
 
-def write_run(result: Any, out_dir: str | Path) -> list[Path]:
+def write_run(result: Any, out_dir: str | Path, *, axes: str | None = None) -> list[Path]:
     """Write ``timeseries.csv`` and ``metrics.json`` of a run into ``out_dir``.
+
+    ``axes`` (``"ridelab"`` or ``"iso8855"``; default the result's own, ridelab's unless it
+    was converted) is the sign convention of the body angles in both files: the run is
+    written as ``result.in_axes(axes)``, whose angle columns are named ``theta_iso8855``
+    etc. and whose ``metrics.json`` records the convention under ``"axes"``.
 
     Everything is computed before anything is written; both files are written to temporary
     files and renamed together, with ``manifest.json`` naming them last, so they appear
     together or not at all (a full disk at ``metrics.json`` leaves neither). The directory is
     locked while it is written: a concurrent writer fails with an OutputError.
     """
+    if axes is not None:
+        result = result.in_axes(axes)
     csv_text = timeseries_csv(result)
     metrics = result.metrics
     metrics_text = json.dumps(metrics, indent=2, allow_nan=True) + "\n"

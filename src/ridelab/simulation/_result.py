@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
@@ -9,13 +10,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ridelab.config import Config
-from ridelab.errors import InvariantError
+from ridelab.errors import ConfigError, InvariantError
 from ridelab.vehicles import Vehicle
+from ridelab.vehicles._model import AXES
 
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["CSV_COLUMNS", "SimResult"]
+__all__ = ["AXES", "AXIS_COLUMNS", "CSV_COLUMNS", "SimResult", "csv_columns"]
 
 CSV_COLUMNS = (
     "t",
@@ -38,6 +40,30 @@ CSV_COLUMNS = (
 )
 """Columns of ``timeseries.csv`` (contract). Columns that do not apply to a run are 0."""
 
+AXIS_COLUMNS = ("theta", "phi", "theta_dot", "phi_dot", "theta_acc", "phi_acc")
+"""The columns whose sign depends on the axes: the body angles, their rates and
+accelerations. Outside ridelab's axes they are named ``<name>_<axes>``
+(``theta_iso8855``, ...) so that a file says which convention it holds."""
+
+_AXES_WORDS = {
+    "ridelab": {"theta": "pitch, positive nose up", "phi": "roll, positive left side down"},
+    "iso8855": {"theta": "pitch, positive nose down", "phi": "roll, positive right side down"},
+}
+
+
+def csv_columns(axes: str = "ridelab") -> tuple[str, ...]:
+    """The contract columns in the sign convention ``axes`` (``"ridelab"``, ``"iso8855"``):
+    ``CSV_COLUMNS`` for ridelab's, else the angle columns renamed ``<name>_<axes>``."""
+    _check_axes(axes)
+    if axes == "ridelab":
+        return CSV_COLUMNS
+    return tuple(f"{c}_{axes}" if c in AXIS_COLUMNS else c for c in CSV_COLUMNS)
+
+
+def _check_axes(axes: Any) -> None:
+    if axes not in AXES:
+        raise ConfigError(f"axes must be one of {', '.join(AXES)}, got {axes!r}")
+
 
 @dataclass(frozen=True, eq=False)
 class SimResult:
@@ -59,6 +85,7 @@ class SimResult:
     config : the plant configuration.
     controller : controller name.
     info : run facts: method, dt, n_steps, wall_s, compile_s, flow_saturated, n_saturated ...
+        (``axes`` after :meth:`in_axes`).
     extra : (N,) columns the controller declared (``LinearController(extra_outputs=...)``,
         ``SampledController.state_names``), written after the contract columns.
     """
@@ -76,6 +103,48 @@ class SimResult:
     controller: str
     info: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    # -- axes ----------------------------------------------------------------------
+    @property
+    def axes(self) -> str:
+        """Sign convention of theta, phi and their rates in ``x``, ``x_dot`` and the columns
+        (``"ridelab"`` or ``"iso8855"``); the vehicle's: ``ridelab`` unless made by
+        :meth:`in_axes`."""
+        return self.vehicle.axes
+
+    def in_axes(self, axes: str) -> SimResult:
+        """The same run with its body angles in the sign convention ``axes`` (``"iso8855"``
+        or ``"ridelab"``).
+
+        ``"iso8855"``: theta (pitch) and phi (roll), their rates and accelerations change sign
+        in ``x`` and ``x_dot`` (positive pitch nose down, positive roll right side down); the
+        vehicle is the same car in those axes (``vehicle.axes``), so deflections and tyre
+        deflections are unchanged; ``columns`` name the angle columns ``theta_iso8855`` etc.;
+        ``info["axes"]`` records the convention. ``metrics`` are magnitudes, the same in both
+        conventions, plus an ``"axes"`` key. ``in_axes("ridelab")`` converts back exactly.
+
+        Examples
+        --------
+        >>> import ridelab
+        >>> r = ridelab.simulate("sun2013-quarter", "passive", "bump", t_end=0.01)
+        >>> r.in_axes("iso8855").axes, "z" in r.in_axes("iso8855").columns
+        ('iso8855', True)
+        """
+        _check_axes(axes)
+        if axes == self.axes:
+            return self
+        car = self.vehicle.in_axes(axes)
+        # ridelab -> iso8855 and back are the same flip
+        flip = np.ones(car.n_dof)
+        flip[: car.n_body] = car.axis_signs * self.vehicle.axis_signs
+        flip2 = np.concatenate([flip, flip])
+        return dataclasses.replace(
+            self,
+            x=self.x * flip2,
+            x_dot=self.x_dot * flip2,
+            vehicle=car,
+            info={**self.info, "axes": axes},
+        )
 
     # -- views ---------------------------------------------------------------------
     @property
@@ -122,7 +191,8 @@ class SimResult:
     # -- contract outputs -------------------------------------------------------------
     @cached_property
     def columns(self) -> dict[str, np.ndarray]:
-        """The CSV columns of the contract, in order; absent ones are zeros."""
+        """The CSV columns of the contract, in order; absent ones are zeros. Outside ridelab's
+        axes the angle columns are named ``<name>_<axes>`` (``theta_iso8855``, ...)."""
         n = len(self.t)
         zero = np.zeros(n)
         car = self.vehicle
@@ -144,6 +214,8 @@ class SimResult:
         cols["theta_hat"] = self.theta_hat
         if not (tuple(cols) == CSV_COLUMNS):
             raise InvariantError("tuple(cols) == CSV_COLUMNS")
+        if self.axes != "ridelab":
+            cols = dict(zip(csv_columns(self.axes), cols.values(), strict=True))
         return cols
 
     @property
@@ -159,7 +231,12 @@ class SimResult:
 
     @cached_property
     def metrics(self) -> dict[str, Any]:
-        """The ``metrics.json`` contract (plus extension keys), computed on first access."""
+        """The ``metrics.json`` contract (plus extension keys), computed on first access, and
+        ``"axes"``: the sign convention of the run (``convention``) and what theta and phi
+        mean in it. The metrics are magnitudes; outside ridelab's axes they are computed on
+        :meth:`in_axes` ``("ridelab")``, where the metrics module's geometry is written."""
         from ridelab.metrics import run_metrics
 
-        return run_metrics(self)
+        out = run_metrics(self) if self.axes == "ridelab" else dict(self.in_axes("ridelab").metrics)
+        out["axes"] = {"convention": self.axes, **_AXES_WORDS[self.axes]}
+        return out

@@ -13,8 +13,14 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from ridelab.config import Config, VehicleParams
+from ridelab.errors import ConfigError
 
-__all__ = ["Vehicle", "build_vehicle"]
+__all__ = ["AXES", "Vehicle", "build_vehicle"]
+
+AXES = ("ridelab", "iso8855")
+"""Sign conventions of the body angles (docs/decisions.md, "Axes"). ``ridelab`` (the
+default, the paper's): pitch theta positive nose up, roll phi positive left side down.
+``iso8855`` (ISO 8855 right-hand rotations, x forward, y left, z up): both reversed."""
 
 _BODY_LABELS = ("z", "theta", "phi")
 _CORNER_NAMES = {4: ("FL", "FR", "RL", "RR"), 2: ("F", "R"), 1: ("C",)}
@@ -37,6 +43,29 @@ class Vehicle:
     """
 
     params: VehicleParams
+    axes: str = "ridelab"
+    """Sign convention of the body angles, ``"ridelab"`` or ``"iso8855"``: the same car, with
+    theta and phi (and their rates) counted the other way in ``iso8855``."""
+
+    def __post_init__(self) -> None:
+        if self.axes not in AXES:
+            raise ConfigError(f"axes must be one of {', '.join(AXES)}, got {self.axes!r}")
+
+    def in_axes(self, axes: str) -> Vehicle:
+        """The same car with its body angles in the sign convention ``axes``, ``"ridelab"`` or
+        ``"iso8855"``."""
+        if axes not in AXES:
+            raise ConfigError(f"axes must be one of {', '.join(AXES)}, got {axes!r}")
+        return _vehicle(self.params, axes)
+
+    @cached_property
+    def axis_signs(self) -> np.ndarray:
+        """(n_body,) sign of each body coordinate against ridelab's: 1, or -1 for theta and
+        phi in ``iso8855``. A coordinate of this car is ``axis_signs`` times ridelab's."""
+        signs = np.ones(self.n_body)
+        if self.axes == "iso8855":
+            signs[1:] = -1.0
+        return signs
 
     # -- sizes and labels --------------------------------------------------------------
     @property
@@ -75,22 +104,26 @@ class Vehicle:
     # -- geometry --------------------------------------------------------------------
     @cached_property
     def L(self) -> np.ndarray:
-        """Corner geometry (m x n_body): body displacement at corner i is ``L[i] @ q_body``."""
+        """Corner geometry (m x n_body): body displacement at corner i is ``L[i] @ q_body``.
+
+        In ridelab's axes the rows are ``[1, x_i, -y_i]`` (x forward, y left of the CG):
+        positive theta raises the front, positive phi lowers the left side. In ``iso8855``
+        the angle columns change sign (``[1, -x_i, y_i]``).
+        """
         p = self.params
         if self.n_corners == 4:
-            return np.array(
-                [[1.0, p.a, -p.c], [1.0, p.a, p.d], [1.0, -p.b, -p.c], [1.0, -p.b, p.d]]
-            )
-        if self.n_corners == 2:
-            return np.array([[1.0, p.a], [1.0, -p.b]])
-        return np.ones((1, 1))
+            L = np.array([[1.0, p.a, -p.c], [1.0, p.a, p.d], [1.0, -p.b, -p.c], [1.0, -p.b, p.d]])
+        elif self.n_corners == 2:
+            L = np.array([[1.0, p.a], [1.0, -p.b]])
+        else:
+            L = np.ones((1, 1))
+        return L * self.axis_signs
 
     @cached_property
     def corner_x(self) -> np.ndarray:
         """Longitudinal position of each corner ahead of the CG (m): +a front, -b rear."""
-        if self.n_corners == 1:
-            return np.zeros(1)
-        return self.L[:, 1].copy()
+        p = self.params
+        return np.array({4: [p.a, p.a, -p.b, -p.b], 2: [p.a, -p.b], 1: [0.0]}[self.n_corners])
 
     @cached_property
     def corner_track(self) -> np.ndarray:
@@ -231,7 +264,7 @@ class Vehicle:
 
 
 def build_vehicle(config: Config | VehicleParams) -> Vehicle:
-    """The :class:`Vehicle` of a config (or of its ``vehicle`` section).
+    """The :class:`Vehicle` of a config (or of its ``vehicle`` section), in ridelab's axes.
 
     Vehicles are immutable, so one instance (with its derived matrices) is shared per
     distinct parameter set.
@@ -241,5 +274,5 @@ def build_vehicle(config: Config | VehicleParams) -> Vehicle:
 
 
 @lru_cache(maxsize=256)
-def _vehicle(params: VehicleParams) -> Vehicle:
-    return Vehicle(params)
+def _vehicle(params: VehicleParams, axes: str = "ridelab") -> Vehicle:
+    return Vehicle(params, axes)
