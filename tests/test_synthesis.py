@@ -536,7 +536,7 @@ def _count_solves(monkeypatch) -> list[int]:
 
 def test_cache_second_call_loads_without_solving(tmp_path, monkeypatch):
     calls = _count_solves(monkeypatch)
-    config = load_config("sun2013-half")
+    config = load_config("sun2013-quarter")
     first = load_or_design(config, cache_dir=tmp_path)
     assert calls[0] == 1 and first.from_cache is False
     names = sorted(p.name for p in tmp_path.iterdir())
