@@ -257,8 +257,20 @@ def test_real_actuator_comparison(rep, written):
     d = ("ISO 8608 class D", "passive")
     assert paper.loc[d, "valid"] != "ok" and real.loc[d, "valid"] == "ok"
     assert real.loc[d, "max_tyre_load_rms_ratio"] < paper.loc[d, "max_tyre_load_rms_ratio"]
+    # valve tolerances: the paper's ram loses stability within a few per cent of ram area,
+    # the real one's ARC nowhere in [0.5, 1.5]; the same bisection as the robustness section
+    margins = rep.real_margins
+    paper_arc_A = margins["sun2013"]["arc"]["actuator.A"]
+    assert paper_arc_A[0] == pytest.approx(
+        rep.robustness["margins"]["arc"].param("actuator.A").lower, abs=1e-3
+    )
+    assert paper_arc_A[0] > 0.9
+    real_arc = margins["sun2013-real"]["arc"]
+    assert set(real_arc) == {"actuator.Ps", "actuator.A", "actuator.kv"}
+    assert all(real_arc[k] == (0.5, 1.5) for k in real_arc)
     md = (written / "report.md").read_text()
     section = md.split("## A car that could exist")[1].split("\n## ")[0]
     assert "What changes." in section and "sun2013-real" in section
+    assert "(4) Valve tolerances" in section
     csv = pd.read_csv(written / "real_actuator.csv")
     assert len(csv) == 2 * 3 * len(SYSTEMS)

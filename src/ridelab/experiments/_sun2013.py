@@ -89,7 +89,8 @@ class Reproduction:
 
     ``stationary`` is Table I's systems on the stationary road (one row per seed and
     system, :func:`baseline_comparison`'s columns); ``real`` the paper's systems with the
-    config's actuator and with ``real_config``'s (:func:`actuator_comparison`), or None
+    config's actuator and with ``real_config``'s (:func:`actuator_comparison`) and
+    ``real_margins`` their force loops' :func:`valve_margins` by config name, or None
     where the scenario makes no such comparison.
     """
 
@@ -109,6 +110,7 @@ class Reproduction:
     stationary: Any = None
     real: Any = None
     real_config: Config | None = None
+    real_margins: dict[str, dict[str, Any]] | None = None
     timings: dict[str, float] = field(default_factory=dict)
     n_runs: int = 0
 
@@ -271,7 +273,7 @@ def reproduce_sun2013(
     )  # fmt: skip
     robustness = robustness_study(config, design=design, use_cache=use_cache)
     tick("robustness margins")
-    real_config, real = None, None
+    real_config, real, real_margins = None, None, None
     if _compares_real(config, scenario):
         from ridelab.config import load_config
 
@@ -285,6 +287,9 @@ def reproduce_sun2013(
             {config.name: config, real_config.name: real_config}, roads_real, tick=tick,
             use_cache=use_cache,
         )  # fmt: skip
+        real_margins = {
+            cfg.name: valve_margins(cfg, use_cache=use_cache) for cfg in (config, real_config)
+        }
     timings["runs_s"] = time.perf_counter() - t1
     return Reproduction(
         config=config,
@@ -302,6 +307,7 @@ def reproduce_sun2013(
         stationary=stationary,
         real=real,
         real_config=real_config,
+        real_margins=real_margins,
         timings=timings,
         n_runs=done,
     )
@@ -412,6 +418,30 @@ def actuator_comparison(
             table.insert(0, "config", label)
             tables.append(table)
     return pd.concat(tables, ignore_index=True)
+
+
+VALVE_PARAMS = ("actuator.Ps", "actuator.A", "actuator.kv")
+"""The valve-gain parameters of :func:`valve_margins`."""
+
+
+def valve_margins(
+    config: Config, systems: Sequence[str] = ("backstepping", "arc"), *, use_cache: bool = True
+) -> dict[str, Any]:
+    """Stability interval (ratios to nominal, searched within [0.5, 1.5]) of each force
+    loop of ``systems`` in each of :data:`VALVE_PARAMS`: ``{system: {param: (lower,
+    upper)}}``, or ``{system: "failed: ..."}``. Cheap (the linearised loop's eigenvalues)."""
+    from ridelab.analysis import stability_margins
+
+    out: dict[str, Any] = {}
+    for name in systems:
+        try:
+            ctrl = make_controller(name, config, use_cache=use_cache)
+            m = stability_margins(config, ctrl, VALVE_PARAMS)
+        except RidelabError as exc:
+            out[name] = f"failed: {exc}"
+            continue
+        out[name] = {key: (m.param(key).lower, m.param(key).upper) for key in VALVE_PARAMS}
+    return out
 
 
 def baseline_comparison(

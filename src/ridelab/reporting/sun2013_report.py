@@ -339,9 +339,27 @@ def _real_blocks(rep: Reproduction) -> list[tuple]:
         f" N). (3) Tyre load, worst wheel's RMS / static against passive on {on}: ARC "
         f"{change(paper.name, 'arc', 'max_tyre_load_rms_ratio')} with the paper's actuator, "
         f"{change(real.name, 'arc', 'max_tyre_load_rms_ratio')} on `{real.name}`; the "
-        f"passive car alone changes by {passive_change} with the real car's contact and "
-        "stops."
+        f"passive car alone: {passive_change} (positive = smaller) with the real car's "
+        "contact and stops."
     )))  # fmt: skip
+    if rep.real_margins:
+        found = [m for per in rep.real_margins.values() for m in per.values()]
+        params = list(dict.fromkeys(k for m in found if isinstance(m, dict) for k in m))
+        rows = []
+        for cfg_name, per in rep.real_margins.items():
+            for system, m in per.items():
+                cells = ([m] * len(params) if isinstance(m, str) else
+                         [f"[{m[k][0]:.3g}, {m[k][1]:.3g}]" for k in params])  # fmt: skip
+                rows.append([system, cfg_name, *cells])
+        b.append(("p", (
+            "(4) Valve tolerances: the interval of each valve-gain parameter (ratio to the "
+            "value the controller believes, searched within [0.5, 1.5]) over which the "
+            "linearised loop stays stable. The force loop cancels the ram's hydraulic "
+            "stiffness α A² through the valve; a valve-gain error leaves a fraction of it as "
+            f"a negative spring: {pa.alpha * pa.A**2 / 1e6:.3g} MN/m per corner with the "
+            f"paper's actuator, {ra.alpha * ra.A**2 / 1e6:.3g} MN/m on `{real.name}`."
+        )))  # fmt: skip
+        b.append(("table", ["system", "config", *params], rows))
     return b
 
 
