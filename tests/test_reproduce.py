@@ -129,9 +129,10 @@ def test_reproduce_runs_for_smaller_cars(preset, tmp_path):
     for name in OUTPUT_FILES:
         assert (tmp_path / name).is_file(), name
     # the actuator comparison needs the full car: said, not left out silently
-    assert rep.real is None
+    assert rep.real is None and "is a full car" in rep.real_skipped
     assert "not made" in (tmp_path / "real_actuator.csv").read_text()
-    assert "A car that could exist" in (tmp_path / "report.md").read_text()
+    md = (tmp_path / "report.md").read_text()
+    assert "A car that could exist" in md and rep.real_skipped in md
     from ridelab.reporting.sun2013_figures import _body_panels
 
     # one panel per body coordinate the car has (a quarter car: heave only)

@@ -91,7 +91,7 @@ class Reproduction:
     system, :func:`baseline_comparison`'s columns); ``real`` the paper's systems with the
     config's actuator and with ``real_config``'s (:func:`actuator_comparison`) and
     ``real_margins`` their force loops' :func:`valve_margins` by config name, or None
-    where the scenario makes no such comparison.
+    where the reproduction makes no such comparison (``real_skipped`` says why).
     """
 
     config: Config
@@ -111,6 +111,7 @@ class Reproduction:
     real: Any = None
     real_config: Config | None = None
     real_margins: dict[str, dict[str, Any]] | None = None
+    real_skipped: str = ""
     timings: dict[str, float] = field(default_factory=dict)
     n_runs: int = 0
 
@@ -308,6 +309,7 @@ def reproduce_sun2013(
         real=real,
         real_config=real_config,
         real_margins=real_margins,
+        real_skipped=_real_skipped(config, scenario),
         timings=timings,
         n_runs=done,
     )
@@ -378,14 +380,22 @@ def stationary_road(car: Any, scenario: Scenario, seed: int, road_class: str) ->
     )  # fmt: skip
 
 
+def _real_skipped(config: Config, scenario: Scenario) -> str:
+    """Why the reproduction does not compare the config's actuator with
+    ``scenario.real_preset`` ('' when it does): the preset is a full car, and comparing it
+    with itself says nothing."""
+    if scenario.real_preset is None:
+        return "the scenario names no real_preset"
+    if config.vehicle.model != "full":
+        model = config.vehicle.model
+        return f"`{scenario.real_preset}` is a full car and `{config.name}` a {model} car"
+    if config.name == scenario.real_preset:
+        return f"the reproduced config is `{config.name}` itself"
+    return ""
+
+
 def _compares_real(config: Config, scenario: Scenario) -> bool:
-    """Whether the reproduction compares the config's actuator with ``scenario.real_preset``:
-    only for a full car (the preset is one), and not of the preset with itself."""
-    return (
-        scenario.real_preset is not None
-        and config.vehicle.model == "full"
-        and config.name != scenario.real_preset
-    )
+    return not _real_skipped(config, scenario)
 
 
 def actuator_comparison(

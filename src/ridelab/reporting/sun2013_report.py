@@ -275,9 +275,7 @@ def _real_blocks(rep: Reproduction) -> list[tuple]:
     b: list[tuple] = [("h2", "A car that could exist: the paper's actuator against "
                              f"{rep.scenario.real_preset}")]  # fmt: skip
     if rep.real is None or rep.real_config is None:
-        b.append(("p", "Not made: the comparison needs the full car and a scenario with "
-                       "`real_preset` set (the reproduced config is "
-                       f"`{rep.config.name}`, a {rep.config.vehicle.model} car)."))  # fmt: skip
+        b.append(("p", f"Not made: {rep.real_skipped or 'no comparison in this run'}."))
         return b
     t, paper, real = rep.real, rep.config, rep.real_config
     pa, ra = paper.actuator, real.actuator
@@ -713,7 +711,7 @@ def _write_reproduction_files(
     written.append(atomic_write_text(out / "table1.md", table_text + "\n"))
     for name, df, why in (
         ("stationary", rep.stationary, "no stationary-road runs in this reproduction"),
-        ("real_actuator", rep.real, "not made: the comparison needs the full car"),
+        ("real_actuator", rep.real, f"not made: {rep.real_skipped}"),
     ):
         text = df.to_csv(index=False) if df is not None else f"status\n{why}\n"
         written.append(atomic_write_text(out / f"{name}.csv", text))
