@@ -267,3 +267,18 @@ def test_force_loop_on_accelerometers_is_refused_fast_not_approximated():
     fl = type(arc)(car, arc.actuator, arc.gains, virtual)  # ARC tracking an accelerometer law
     with pytest.raises(SimulationError, match="accelerometers on a plant with tyre contact"):
         ridelab.simulate(cfg, fl, "bump", t_end=0.1)
+
+
+def test_compiled_residual_equals_the_numpy_reference():
+    """The kernel's residual (also used for the outputs) against the readable numpy one the
+    scipy path integrates, on states that put every element in every regime."""
+    from ridelab.simulation._engine import element_forces
+
+    cfg = load_config("sun2013", ROUGH)
+    car = ridelab.build_vehicle(cfg)
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(4000, car.n_states)) * np.r_[np.full(7, 0.03), np.full(7, 0.5)]
+    w = rng.normal(size=(4000, 4)) * 0.02
+    ref = plant_elements(car).residual(x, w)
+    assert np.mean(ref[:, :4] > 0) > 0.1 and np.mean(ref[:, 4:] != 0) > 0.1
+    np.testing.assert_allclose(element_forces(car, x, w), ref, rtol=1e-12, atol=1e-9)

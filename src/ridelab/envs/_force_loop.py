@@ -153,7 +153,7 @@ class ForceLoopCar:
         out = np.empty((n_sub + 1, self.loop.n_states))
         out[0] = self.s
         out_th, out_u = np.empty(n_sub + 1), np.empty((n_sub + 1, self.m))
-        counters = np.zeros(2, dtype=np.int64)
+        counters = np.zeros(3, dtype=np.int64)
         k = 0
         # the first d_steps still track the previous action (the actuation delay)
         for stop, held in ((d_steps, old), (n_sub, self.hv)):

@@ -22,6 +22,7 @@ from ridelab.simulation._engine import (
     Raw,
     compile_seconds,
     divergence_message,
+    element_forces,
     run_fast,
     run_scipy,
     sampled_law_of,
@@ -30,7 +31,7 @@ from ridelab.simulation._linear import valve_law_cancels
 from ridelab.simulation._result import SimResult
 from ridelab.simulation._setup import setup_loop
 from ridelab.simulation._stability import Stability, loop_stability, most_responsible
-from ridelab.vehicles import Vehicle, plant_elements
+from ridelab.vehicles import Vehicle
 
 __all__ = [
     "MAX_RUN_BYTES",
@@ -355,9 +356,10 @@ def simulate(
     dt
         Integration step (s) of the fast engine, dividing ``output_dt``; default
         ``output_dt``, or ``output_dt / 10`` where the controller's valve model does not
-        match the plant's (other A, kv or Ps; spool lag; a travel limit) or the plant has
-        tyre contact or stops, because those nonlinearities are then integrated explicitly
-        (see ``INEXACT_VALVE_SUBSTEPS``).
+        match the plant's (other A, kv or Ps; spool lag; a travel limit), because the valve
+        nonlinearity is then integrated explicitly (see ``INEXACT_VALVE_SUBSTEPS``). With
+        tyre contact or stops, the steps on which one is active are split further
+        (``simulation._engine.ELEMENT_SUBSTEPS``).
     method
         ``"fast"`` (compiled exponential integrator) or ``"scipy"`` (LSODA reference).
     plant
@@ -401,10 +403,7 @@ def simulate(
     parts = setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
     design_cfg, plant_cfg = parts.design_config, parts.plant_config
     car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
-    # the fast engine's step: output_dt, but a tenth of it where part of the loop is an
-    # explicit residual with fast dynamics (a valve model unlike the controller's; tyre
-    # contact and stops, whose flight and stop stiffness ETD2 resolves to 1e-5 only there)
-    exact = valve_law_cancels(hyd, ctrl) and not car.params.nonlinear
+    exact = valve_law_cancels(hyd, ctrl)
     sampled = sampled_law_of(ctrl)
     if sampled is not None:
         h_s = _event_grid(output_dt, [sampled.period, sampled.delay], dt)
@@ -523,9 +522,8 @@ def assemble(
             raw.S, n_read, Wc, np.ascontiguousarray(LA), np.ascontiguousarray(car.Bw[rows]),
             H, x_dot, fa,
         )  # fmt: skip
-    pe = plant_elements(car)
-    if pe.active:  # the tyre's lift-off and the stops accelerate the car too
-        x_dot[:, n_dof:] += pe.residual(x, w) @ pe.Bq[n_dof:].T
+    if car.params.nonlinear:  # the tyre's lift-off and the stops accelerate the car too
+        element_forces(car, x, Wc, x_dot)
     if raw.Fa is not None and ctrl.actuation != "none":
         fa = raw.Fa
     extra = _extra_columns(raw, ctrl)

@@ -67,9 +67,14 @@ class _Budget(Exception):
     """Raised inside the scipy right-hand side when its evaluation budget is used up."""
 
 
+ELEMENT_SUBSTEPS = 10
+"""Sub-steps into which the fast engine splits a step on which a plant element (a flying
+wheel, an engaged stop) is active: its force is an explicit residual there, resolved to
+1e-5 of the peak at a tenth of the default step."""
+
 SWITCH_SUBSTEPS = 16
-"""Sub-steps into which the fast engine splits a step over which a plant element (tyre
-contact, a stop) switches; the kink then costs ``1 / 16^2`` of its error on a whole step."""
+"""Finer sub-steps into which such a sub-step is split where an element switches over it
+(lift-off, landing, a stop's contact): the kink then costs ``1 / 16^2`` of its error."""
 
 RELIN_TOL = 1e-2
 """Relative drift of theta_hat from the linearisation point after which the fast engine
@@ -274,7 +279,7 @@ def run_fast(
     if not valve:
         Wo = W[::sub]
         if loop.n_p:
-            counters = np.zeros(2, dtype=np.int64)
+            counters = np.zeros(3, dtype=np.int64)
             prm = np.zeros(K.N_PRM)
             prm[[K.P_TH_REF, K.P_TH_MIN, K.P_TH_MAX]] = 1.0
             out[0] = s0
@@ -285,12 +290,13 @@ def run_fast(
                 np.zeros((n_out, 0)), counters, loop.n_x, loop.n_x, e, 0, disc.GhT,
                 np.zeros(0), n_steps, *_element_args(plant, loop, h),
             )  # fmt: skip
-            facts["n_switch_steps"] = int(counters[1])
+            facts["n_element_steps"] = int(counters[1])
+            facts["n_switch_steps"] = int(counters[2])
         else:
             K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
         F = _apply_maps(loop.F, out, Wo, None)
         if loop.n_p and loop.Fq is not None and np.any(loop.Fq):
-            F = F + pe.residual(out[:, : loop.n_x], Wo) @ loop.Fq.T
+            F = F + element_forces(plant, out[:, : loop.n_x], Wo) @ loop.Fq.T
         xc = out[:, loop.n_x : loop.n_x + loop.n_c]
         return Raw(t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts,
                    Wo, F=F, Fa=F, xc=xc)  # fmt: skip
@@ -298,7 +304,7 @@ def run_fast(
     out_u = np.empty((n_out, loop.n_f))
     out[0], out_th[0] = s0, theta
     s, th = s0.copy(), np.array([theta])
-    counters = np.zeros(2, dtype=np.int64)
+    counters = np.zeros(3, dtype=np.int64)
     k, n_relin = 0, 0
     while True:
         law_m = loop.law
@@ -321,7 +327,8 @@ def run_fast(
     xv = out[:, loop.v_off :] if loop.n_v else None
     facts["n_relinearised"] = n_relin
     if loop.n_p:
-        facts["n_switch_steps"] = int(counters[1])
+        facts["n_element_steps"] = int(counters[1])
+        facts["n_switch_steps"] = int(counters[2])
     Wo = W[::sub]
     static_h = cast(ForceLoopCapable, controller).force_loop().H is not None
     Fa = None if static_h else _apply_maps(loop.Fa, out, Wo, None)
@@ -334,17 +341,39 @@ def run_fast(
 
 def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
     """The trailing arguments of ``run_force_loop`` for the plant's elements: their table,
-    the deflection map, the residual offset and the sub-step matrices (``h /
-    SWITCH_SUBSTEPS``) of a step over which one switches."""
+    the deflection map, the residual offset and the matrices of the two sub-step levels
+    (``h / ELEMENT_SUBSTEPS`` while an element is active, a further ``/ SWITCH_SUBSTEPS``
+    where one switches)."""
     if not loop.n_p:
         return K.no_elements(loop.n_states, plant.n_corners)
-    sub_disc = discretise(loop, h / SWITCH_SUBSTEPS)
+    h1 = h / ELEMENT_SUBSTEPS
+    d1, d2 = discretise(loop, h1), discretise(loop, h1 / SWITCH_SUBSTEPS)
     pe = plant_elements(plant)
     return (
         np.ascontiguousarray(pe.table), np.ascontiguousarray(plant.T), plant.n_body,
-        loop.Bn.shape[1] - loop.n_p, SWITCH_SUBSTEPS, sub_disc.PhiT, sub_disc.GT,
-        sub_disc.Gn1T, sub_disc.Gn2T, sub_disc.GhT,
+        loop.Bn.shape[1] - loop.n_p,
+        ELEMENT_SUBSTEPS, d1.PhiT, d1.GT, d1.Gn1T, d1.Gn2T, d1.GhT,
+        SWITCH_SUBSTEPS, d2.PhiT, d2.GT, d2.Gn1T, d2.Gn2T, d2.GhT,
     )  # fmt: skip
+
+
+def element_forces(
+    car: Vehicle, x: np.ndarray, w: np.ndarray, x_dot: np.ndarray | None = None
+) -> np.ndarray:
+    """The plant elements' residual forces ``[p_t; p_s]`` (N, 2m) at states ``x`` (N, 2n)
+    and roads ``w`` (N, m), compiled, row by row, as the fast engine evaluates them (the
+    numpy reference :meth:`ridelab.vehicles.PlantElements.residual` is held to it by a
+    test); with ``x_dot``, their accelerations are added to its lower half in place."""
+    pe = plant_elements(car)
+    out = np.empty((x.shape[0], 2 * car.n_corners))
+    n = car.n_dof
+    BqA = np.ascontiguousarray(pe.Bq[n:]) if x_dot is not None else np.zeros((0, out.shape[1]))
+    K.plant_residual_rows(
+        np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(w, dtype=float),
+        np.ascontiguousarray(pe.table), np.ascontiguousarray(car.T), car.n_body, out, BqA,
+        x_dot if x_dot is not None else np.zeros((0, 0)),
+    )  # fmt: skip
+    return out
 
 
 def _law_arrays(law: LawMatrices | None) -> tuple[np.ndarray, np.ndarray]:
@@ -425,7 +454,7 @@ def _run_sampled(
     hv, pending = np.zeros(m), np.zeros(m)
     y, ucmd = np.zeros(sens.size), np.zeros(m)
     ist = np.array([0, 0, -1, 0], dtype=np.int64)
-    counters = np.zeros(2, dtype=np.int64)
+    counters = np.zeros(3, dtype=np.int64)
     if loop.Y is None:
         raise InvariantError("a sampled law's ClosedLoop carries its sensor read-out")
     Ys, Yw, Yh = loop.Y
@@ -466,7 +495,8 @@ def _run_sampled(
         n_relin += 1
     facts.update(n_samples=int(ist[3]), compiled_step=compiled is not None)
     if loop.n_p:
-        facts["n_switch_steps"] = int(counters[1])
+        facts["n_element_steps"] = int(counters[1])
+        facts["n_switch_steps"] = int(counters[2])
     Wo = W[::sub]
     nx = loop.n_x
     if valve:

@@ -174,12 +174,13 @@ def _stop(pen: float, pen_d: float, PE: np.ndarray, i: int) -> tuple[float, int]
     return f, regime
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def plant_residual(
-    s: np.ndarray, w: np.ndarray, PE: np.ndarray, TT: np.ndarray, nb: int, nu: np.ndarray,
-    p_off: int,
+    s: np.ndarray, W: np.ndarray, row: int, PE: np.ndarray, TT: np.ndarray, nb: int,
+    nu: np.ndarray, p_off: int,
 ) -> int:  # fmt: skip
-    """The plant elements' residual forces (see ``ridelab.vehicles._elements``) written to
+    """The plant elements' residual forces (see ``ridelab.vehicles._elements``) at state
+    ``s`` and road ``W[row]``, written to
     ``nu[p_off : p_off + 2m]``: the tyre corrections ``max(0, k_t (y - w) - N0)``, then the
     stop forces in the actuator direction. ``TT`` (m x n) is the deflection map ``dy = T q``;
     ``nb`` the number of body coordinates. Returns a code of every element's regime (in
@@ -192,7 +193,7 @@ def plant_residual(
         pt = 0.0
         reg_t = 0
         if PE[i, E_TYRE] != 0.0:
-            z = PE[i, E_KT] * (s[nb + i] - w[i]) - PE[i, E_N0]
+            z = PE[i, E_KT] * (s[nb + i] - W[row, i]) - PE[i, E_N0]
             if z > 0.0:
                 pt = z
                 reg_t = 1
@@ -219,6 +220,26 @@ def plant_residual(
 
 
 @njit(cache=True, nogil=True)
+def plant_residual_rows(
+    X: np.ndarray, W: np.ndarray, PE: np.ndarray, TT: np.ndarray, nb: int, out: np.ndarray,
+    BqA: np.ndarray, x_dot: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`plant_residual` of every row: ``out[k]`` (2m) at state ``X[k]``, road
+    ``W[k]``; and, where ``BqA`` (n x 2m, the acceleration rows of ``Bq``) has rows, their
+    accelerations added to the lower half of ``x_dot[k]`` (a plain loop: these products are
+    small, where a threaded BLAS wakes its threads for nothing)."""
+    na, nq = BqA.shape
+    for k in range(X.shape[0]):
+        p = out[k]
+        plant_residual(X[k], W, k, PE, TT, nb, p, 0)
+        for j in range(na):
+            acc = 0.0
+            for c in range(nq):
+                acc += BqA[j, c] * p[c]
+            x_dot[k, na + j] += acc
+
+
+@njit(cache=True, nogil=True)
 def _road_coeffs(k: int, h: float, W: np.ndarray, Wd: np.ndarray, C: np.ndarray) -> None:
     """Coefficients ``C[i] = (c0, c1, c2, c3)`` of wheel i's road on step k,
     ``w(t_k + h r) = c0 + c1 r + c2 r^2 + c3 r^3`` (as :func:`_road_step` builds them)."""
@@ -237,18 +258,17 @@ def _road_coeffs(k: int, h: float, W: np.ndarray, Wd: np.ndarray, C: np.ndarray)
 
 
 @njit(cache=True, nogil=True)
-def _road_sub(C: np.ndarray, r0: float, dr: float, D: np.ndarray, w0: np.ndarray,
-              w1: np.ndarray) -> None:  # fmt: skip
+def _road_sub(C: np.ndarray, r0: float, dr: float, D: np.ndarray, wab: np.ndarray) -> None:
     """The same cubic on the sub-interval ``r in [r0, r0 + dr]`` re-parametrised over
-    ``[0, 1]`` (coefficients ``D``), and its values ``w0``, ``w1`` at the two ends."""
+    ``[0, 1]`` (coefficients ``D``), and its values at the two ends (``wab``, 2 x m)."""
     for i in range(C.shape[0]):
         c0, c1, c2, c3 = C[i, 0], C[i, 1], C[i, 2], C[i, 3]
         D[i, 0] = c0 + r0 * (c1 + r0 * (c2 + r0 * c3))
         D[i, 1] = dr * (c1 + r0 * (2.0 * c2 + 3.0 * r0 * c3))
         D[i, 2] = dr * dr * (c2 + 3.0 * r0 * c3)
         D[i, 3] = dr * dr * dr * c3
-        w0[i] = D[i, 0]
-        w1[i] = D[i, 0] + D[i, 1] + D[i, 2] + D[i, 3]
+        wab[0, i] = D[i, 0]
+        wab[1, i] = D[i, 0] + D[i, 1] + D[i, 2] + D[i, 3]
 
 
 @njit(cache=True, nogil=True)
@@ -282,7 +302,7 @@ def run_lti(
     return n_steps
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def run_lti_held(
     s: np.ndarray, k_start: int, k_stop: int, sub: int, h: float, PhiT: np.ndarray,
     GT: np.ndarray, GhT: np.ndarray, W: np.ndarray, Wd: np.ndarray, hv: np.ndarray,
@@ -303,7 +323,7 @@ def run_lti_held(
     return k_stop
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def measure(
     s: np.ndarray, w: np.ndarray, hv: np.ndarray, YsT: np.ndarray, YwT: np.ndarray,
     YhT: np.ndarray, bias: np.ndarray, std: np.ndarray, noise: np.ndarray, y: np.ndarray,
@@ -324,7 +344,7 @@ def measure(
             y[i] += YhT[c, i] * hv[c]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _record(
     out_h: np.ndarray, out_st: np.ndarray, row: int, hv: np.ndarray, st: np.ndarray
 ) -> None:
@@ -344,8 +364,9 @@ def drive_sampled(
     out_h: np.ndarray, out_st: np.ndarray, valve: bool, m: int, nxf: int, KT: np.ndarray,
     prm: np.ndarray, relin_tol: float, out_th: np.ndarray, out_u: np.ndarray,
     counters: np.ndarray, f_off: int, v_off: int, KET: np.ndarray, n_road: int,
-    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n_sub: int, PhiT_s: np.ndarray,
-    GT_s: np.ndarray, Gn1T_s: np.ndarray, Gn2T_s: np.ndarray, GhT_s: np.ndarray,
+    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n1: int, PhiT1: np.ndarray,
+    GT1: np.ndarray, Gn1T1: np.ndarray, Gn2T1: np.ndarray, GhT1: np.ndarray, n2: int,
+    PhiT2: np.ndarray, GT2: np.ndarray, Gn1T2: np.ndarray, Gn2T2: np.ndarray, GhT2: np.ndarray,
     YqT: np.ndarray, pq: np.ndarray,
 ) -> int:  # fmt: skip
     """Sampled law under zero-order hold, from step ``ist[0]`` to ``n_steps``.
@@ -374,7 +395,7 @@ def drive_sampled(
         if k == next_sample:
             measure(s, W[k], hv, YsT, YwT, YhT, bias, std, noise[n], y)
             if YqT.shape[0] > 0:
-                plant_residual(s, W[k], PE, TT, nb, pq, 0)
+                plant_residual(s, W, k, PE, TT, nb, pq, 0)
                 for c in range(YqT.shape[0]):
                     for i in range(y.shape[0]):
                         y[i] += YqT[c, i] * pq[c]
@@ -397,8 +418,8 @@ def drive_sampled(
             k_new = run_force_loop(
                 s, th, k, k_stop, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
                 m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
-                f_off, v_off, KET, n_road, GhT, hv, n_steps, PE, TT, nb, p_off, n_sub,
-                PhiT_s, GT_s, Gn1T_s, Gn2T_s, GhT_s,
+                f_off, v_off, KET, n_road, GhT, hv, n_steps, PE, TT, nb, p_off, n1, PhiT1,
+                GT1, Gn1T1, Gn2T1, GhT1, n2, PhiT2, GT2, Gn1T2, Gn2T2, GhT2,
             )  # fmt: skip
         else:
             k_new = run_lti_held(s, k, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt, gh)
@@ -421,14 +442,53 @@ drive_sampled = njit(nogil=True)(drive_sampled)
 
 
 @njit(cache=True, nogil=True)
+def _etd2(
+    s: np.ndarray, theta: float, hs: float, ds: float, PhiT: np.ndarray, GT: np.ndarray,
+    Gn1T: np.ndarray, Gn2T: np.ndarray, gh: np.ndarray, D: np.ndarray, wab: np.ndarray,
+    m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, f_off: int, v_off: int,
+    KET: np.ndarray, ev: np.ndarray, n_road: int, PE: np.ndarray, TT: np.ndarray, nb: int,
+    p_off: int, nu0: np.ndarray, nu1: np.ndarray, dnu: np.ndarray, u: np.ndarray,
+    acc: np.ndarray, want_u: bool, a: np.ndarray, corr: np.ndarray,
+) -> tuple[float, int, int, bool]:  # fmt: skip
+    """One ETD2RK step of length ``hs`` from ``s`` into ``a`` (``s`` unchanged), with the
+    road polynomial ``D`` (values ``wab`` at the ends), the held input's response
+    ``gh`` and the actuator and plant-element residuals. Returns (theta_hat after the step,
+    the elements' regime codes at both stages, saturated)."""
+    ns = s.shape[0]
+    na = Gn1T.shape[0]
+    lo, hi = prm[P_TH_MIN], prm[P_TH_MAX]
+    for c in range(n_road):
+        ev[c] = wab[0, c]
+    r0, sa = _residual(ds, s, theta, m, nxf, KT, prm, nu0, u, acc, want_u, f_off, v_off, KET, ev)
+    code0 = plant_residual(s, wab, 0, PE, TT, nb, nu0, p_off)
+    _matvec_t(PhiT, s, a)
+    _matvec_t(Gn1T, nu0, corr)
+    for r in range(ns):
+        a[r] += corr[r] + gh[r]
+    _road_poly(GT, D, a)
+    th_a = _clip(theta + hs * r0, lo, hi)
+    for c in range(n_road):
+        ev[c] = wab[1, c]
+    r1, sb = _residual(ds, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev)
+    code1 = plant_residual(a, wab, 1, PE, TT, nb, nu1, p_off)
+    for c in range(na):
+        dnu[c] = nu1[c] - nu0[c]
+    _matvec_t(Gn2T, dnu, corr)
+    for r in range(ns):
+        a[r] += corr[r]
+    return _clip(theta + 0.5 * hs * (r0 + r1), lo, hi), code0, code1, sa or sb
+
+
+@njit(cache=True, nogil=True)
 def run_force_loop(
     s: np.ndarray, th: np.ndarray, k_start: int, n_steps: int, sub: int, t0: float, h: float,
     PhiT: np.ndarray, GT: np.ndarray, Gn1T: np.ndarray, Gn2T: np.ndarray, W: np.ndarray,
     Wd: np.ndarray, m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, relin_tol: float,
     out: np.ndarray, out_th: np.ndarray, out_u: np.ndarray, counters: np.ndarray, f_off: int,
     v_off: int, KET: np.ndarray, n_road: int, GhT: np.ndarray, hv: np.ndarray, k_final: int,
-    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n_sub: int, PhiT_s: np.ndarray,
-    GT_s: np.ndarray, Gn1T_s: np.ndarray, Gn2T_s: np.ndarray, GhT_s: np.ndarray,
+    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n1: int, PhiT1: np.ndarray,
+    GT1: np.ndarray, Gn1T1: np.ndarray, Gn2T1: np.ndarray, GhT1: np.ndarray, n2: int,
+    PhiT2: np.ndarray, GT2: np.ndarray, Gn1T2: np.ndarray, Gn2T2: np.ndarray, GhT2: np.ndarray,
 ) -> int:  # fmt: skip
     """Valve-controlled closed loop from step ``k_start``; state ``s`` and the one-element
     ``th`` are advanced in place. Returns the step index reached: ``n_steps`` when done, or
@@ -442,12 +502,14 @@ def run_force_loop(
     The run stops at ``n_steps`` (a sample instant, say); ``k_final`` is the last step of the
     whole run, where the command at the final state is stored.
 
-    Plant elements (``PE`` with one row per corner, none: zero rows): their residual forces
-    (:func:`plant_residual`) are the residual channels from ``p_off`` on. A step over which
-    an element switches (its regime code differs between the two ETD2 stages) is redone as
-    ``n_sub`` sub-steps with the sub-step matrices ``*_s`` (step ``h / n_sub``), the road
-    re-parametrised on each; ``counters[1]`` counts such steps. With ``m = 0`` the loop has
-    no hydraulics (a linear law or passive car on a plant with elements).
+    Plant elements (``PE`` with one row per corner; none: zero rows): their residual forces
+    (:func:`plant_residual`) are the residual channels from ``p_off`` on. While every tyre
+    touches the road and no stop is engaged that residual is zero and the step is the exact
+    linear one. A step on which an element is active or switches (a non-zero regime code at
+    either ETD2 stage) is redone as ``n1`` sub-steps (matrices ``*1``, step ``h / n1``), and
+    a sub-step over which an element switches (codes differ) as ``n2`` finer ones (``*2``),
+    the road re-parametrised on each; ``counters[1]`` and ``counters[2]`` count them. With
+    ``m = 0`` the loop has no hydraulics (a linear law or passive car with elements).
     """
     ns = s.shape[0]
     na = Gn1T.shape[0]
@@ -467,18 +529,19 @@ def run_force_loop(
     acc = np.zeros(3 * m)
     a = np.empty(ns)
     corr = np.empty(ns)
-    # plant elements: the step's start (to redo it), road polynomials, sub-step input
-    s_save = np.empty(ns)
-    C = np.zeros((W.shape[1], 4))
-    D = np.zeros((W.shape[1], 4))
-    wa = np.zeros(W.shape[1])
-    wb = np.zeros(W.shape[1])
-    gh_s = np.zeros(ns)
-    if npe > 0 and nh > 0:
-        _matvec_t(GhT_s, hv, gh_s)
     lo, hi = prm[P_TH_MIN], prm[P_TH_MAX]
     th_ref = prm[P_TH_REF]
     theta = th[0]
+    # plant elements: road polynomials and the held input's response per sub-step level
+    mw = W.shape[1]
+    C = np.zeros((mw, 4))
+    D = np.zeros((mw, 4))
+    wab = np.zeros((2, mw))
+    gh1 = np.zeros(ns)
+    gh2 = np.zeros(ns)
+    if npe > 0 and nh > 0:
+        _matvec_t(GhT1, hv, gh1)
+        _matvec_t(GhT2, hv, gh2)
     k = k_start
     while k < n_steps:
         t = t0 + k * h
@@ -488,11 +551,9 @@ def run_force_loop(
         rate0, sat0 = _residual(
             d, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev
         )
-        code0 = 0
+        code = 0
         if npe > 0:
-            code0 = plant_residual(s, W[k], PE, TT, nb, nu0, p_off)
-            for r in range(ns):
-                s_save[r] = s[r]
+            code = plant_residual(s, W, k, PE, TT, nb, nu0, p_off)
         if k % sub == 0:
             out_u[k // sub, :] = u
         _matvec_t(PhiT, s, a)
@@ -509,10 +570,9 @@ def run_force_loop(
         rate1, sat1 = _residual(
             d, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev
         )
-        code1 = code0
         if npe > 0:
-            code1 = plant_residual(a, W[k + 1], PE, TT, nb, nu1, p_off)
-        if code1 == code0:
+            code += plant_residual(a, W, k + 1, PE, TT, nb, nu1, p_off)
+        if code == 0:
             for c in range(na):
                 dnu[c] = nu1[c] - nu0[c]
             _matvec_t(Gn2T, dnu, corr)
@@ -520,43 +580,15 @@ def run_force_loop(
                 s[r] = a[r] + corr[r]
             theta = _clip(theta + 0.5 * h * (rate0 + rate1), lo, hi)
         else:
-            # an element switches within the step: redo it in n_sub sub-steps, so the kink
-            # of its force costs (1 / n_sub)^2 of the error it would have cost
-            counters[1] += 1
-            for r in range(ns):
-                s[r] = s_save[r]
+            # an element is active or switches over the step (the residual is non-zero
+            # at a stage): redo it from s in sub-steps
             _road_coeffs(k, h, W, Wd, C)
-            hs = h / n_sub
-            dr = 1.0 / n_sub
-            for j in range(n_sub):
-                _road_sub(C, j * dr, dr, D, wa, wb)
-                ts = t + j * hs
-                ds = disturbance_mean_scalar(ts, ts + hs, prm[P_DAMP])
-                for c in range(n_road):
-                    ev[c] = wa[c]
-                rs0, sa = _residual(
-                    ds, s, theta, m, nxf, KT, prm, nu0, u, acc, False, f_off, v_off, KET, ev
-                )
-                plant_residual(s, wa, PE, TT, nb, nu0, p_off)
-                _matvec_t(PhiT_s, s, a)
-                _matvec_t(Gn1T_s, nu0, corr)
-                for r in range(ns):
-                    a[r] += corr[r] + gh_s[r]
-                _road_poly(GT_s, D, a)
-                th_s = _clip(theta + hs * rs0, lo, hi)
-                for c in range(n_road):
-                    ev[c] = wb[c]
-                rs1, sb = _residual(
-                    ds, a, th_s, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev
-                )
-                plant_residual(a, wb, PE, TT, nb, nu1, p_off)
-                for c in range(na):
-                    dnu[c] = nu1[c] - nu0[c]
-                _matvec_t(Gn2T_s, dnu, corr)
-                for r in range(ns):
-                    s[r] = a[r] + corr[r]
-                theta = _clip(theta + 0.5 * hs * (rs0 + rs1), lo, hi)
-                sat1 = sat1 or sa or sb
+            sat1 = _element_step(
+                s, theta, t, h, C, D, wab, prm, n1, PhiT1, GT1, Gn1T1, Gn2T1, gh1, n2,
+                PhiT2, GT2, Gn1T2, Gn2T2, gh2, m, nxf, KT, f_off, v_off, KET, ev, n_road,
+                PE, TT, nb, p_off, nu0, nu1, dnu, u, acc, a, corr, th, counters,
+            ) or sat1  # fmt: skip
+            theta = th[0]
         if sat0 or sat1:
             counters[0] += 1
         k += 1
@@ -572,6 +604,59 @@ def run_force_loop(
         _residual(0.0, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev)
         out_u[k // sub, :] = u
     return k
+
+
+@njit(cache=True, nogil=True)
+def _element_step(
+    s: np.ndarray, theta: float, t: float, h: float, C: np.ndarray, D: np.ndarray,
+    wab: np.ndarray, prm: np.ndarray, n1: int, PhiT1: np.ndarray, GT1: np.ndarray,
+    Gn1T1: np.ndarray, Gn2T1: np.ndarray, gh1: np.ndarray, n2: int, PhiT2: np.ndarray,
+    GT2: np.ndarray, Gn1T2: np.ndarray, Gn2T2: np.ndarray, gh2: np.ndarray, m: int, nxf: int,
+    KT: np.ndarray, f_off: int, v_off: int, KET: np.ndarray, ev: np.ndarray, n_road: int,
+    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, nu0: np.ndarray, nu1: np.ndarray,
+    dnu: np.ndarray, u: np.ndarray, acc: np.ndarray, a: np.ndarray, corr: np.ndarray,
+    th: np.ndarray, counters: np.ndarray,
+) -> bool:  # fmt: skip
+    """A step of :func:`run_force_loop` on which a plant element is active, as ``n1``
+    sub-steps, each split into ``n2`` where an element switches over it (road polynomial
+    ``C`` of the step). ``s`` is advanced in place and theta_hat written to ``th[0]``;
+    returns whether the valve saturated."""
+    ns = s.shape[0]
+    damp = prm[P_DAMP]
+    sat = False
+    counters[1] += 1
+    h1, dr1 = h / n1, 1.0 / n1
+    for j in range(n1):
+        r0 = j * dr1
+        _road_sub(C, r0, dr1, D, wab)
+        t1 = t + j * h1
+        d = disturbance_mean_scalar(t1, t1 + h1, damp)
+        th_new, c0, c1, sat1 = _etd2(
+            s, theta, h1, d, PhiT1, GT1, Gn1T1, Gn2T1, gh1, D, wab, m, nxf, KT, prm, f_off,
+            v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu, u, acc, False, a, corr,
+        )  # fmt: skip
+        if c0 == c1:
+            for r in range(ns):
+                s[r] = a[r]
+            theta = th_new
+            sat = sat or sat1
+            continue
+        counters[2] += 1
+        h2, dr2 = h1 / n2, dr1 / n2
+        for i in range(n2):
+            _road_sub(C, r0 + i * dr2, dr2, D, wab)
+            t2 = t1 + i * h2
+            d = disturbance_mean_scalar(t2, t2 + h2, damp)
+            theta, c0, c1, sat2 = _etd2(
+                s, theta, h2, d, PhiT2, GT2, Gn1T2, Gn2T2, gh2, D, wab, m, nxf, KT, prm,
+                f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu, u, acc, False,
+                a, corr,
+            )  # fmt: skip
+            for r in range(ns):
+                s[r] = a[r]
+            sat = sat or sat2
+    th[0] = theta
+    return sat
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
@@ -635,25 +720,19 @@ def output_products_applied(
 
 
 ElementArgs = tuple[
-    np.ndarray,
-    np.ndarray,
-    int,
-    int,
-    int,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-]
-"""(PE, TT, nb, p_off, n_sub, PhiT_s, GT_s, Gn1T_s, Gn2T_s, GhT_s) of :func:`run_force_loop`."""
+    np.ndarray, np.ndarray, int, int,
+    int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+]  # fmt: skip
+"""(PE, TT, nb, p_off, n1, PhiT1, GT1, Gn1T1, Gn2T1, GhT1, n2, PhiT2, GT2, Gn1T2, Gn2T2,
+GhT2) of :func:`run_force_loop`."""
 
 
 def no_elements(ns: int, m: int) -> ElementArgs:
     """The trailing arguments of :func:`run_force_loop` for a plant without elements."""
     z = np.zeros((0, ns))
-    return (np.zeros((0, 9)), np.zeros((0, 1)), 0, 0, 1, np.zeros((ns, ns)),
-            np.zeros((m, 4, ns)), z, z, z)  # fmt: skip
+    eye, g = np.zeros((ns, ns)), np.zeros((m, 4, ns))
+    return (np.zeros((0, 9)), np.zeros((0, 1)), 0, 0, 1, eye, g, z, z, z, 1, eye, g, z, z, z)
 
 
 def warm_up() -> float:
@@ -675,7 +754,7 @@ def warm_up() -> float:
     run_force_loop(
         np.zeros(ns), np.ones(1), 0, 2, 1, 0.0, 1e-3, PhiT, GT, GnT, GnT, W, W,
         m, ns, np.zeros((ns, 3 * m)), prm, 1e-2, out, np.zeros(3), np.zeros((3, m)),
-        np.zeros(2, dtype=np.int64), ns - m, ns, np.zeros((0, 3 * m)), 0, np.zeros((0, ns)),
+        np.zeros(3, dtype=np.int64), ns - m, ns, np.zeros((0, 3 * m)), 0, np.zeros((0, ns)),
         np.zeros(0), 2, *no_elements(ns, m),
     )  # fmt: skip
     x = np.zeros((2, 2))
