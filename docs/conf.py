@@ -4,10 +4,12 @@ Build (warnings are errors; tutorials and the validation checks run during the b
 
     sphinx-build -W --keep-going -b html docs docs/_build/html
 
-The generated parts (API pages from ``__all__``, the CLI page from the argparse parser, the
-config tables from the schema, the validation page from the tests' recorded numbers) are
-written by the extensions in ``docs/_ext`` into ``docs/api/generated`` and
-``docs/validation/generated`` (both ignored by git).
+The generated parts come from the code, never from hand lists: the API pages from
+``__all__`` (``_ext/ridelab_api.py``, written to ``api/generated/``), the CLI page from the
+argparse parser (``_ext/ridelab_cli.py``), the config tables from the schema
+(``_ext/ridelab_config.py``) and the validation page from the numbers the tests record
+(``_ext/ridelab_validation.py``, which runs them; ``validation.json`` beside the output).
+The executed tutorials go to ``generated/tutorials/``. Both folders are ignored by git.
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ release = version = ridelab.__version__
 
 extensions = [
     "sphinx.ext.autodoc",
-    "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
     "numpydoc",
     "myst_parser",
@@ -48,7 +49,6 @@ extensions = [
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
 exclude_patterns = ["_build", "**/README.md", "tutorials/README.txt", "Thumbs.db", ".DS_Store"]
-templates_path = ["_templates"]
 html_static_path = ["_static"]
 
 # -- warnings: every cross-reference to ridelab must resolve ------------------------------
@@ -66,12 +66,10 @@ nitpick_ignore = [
     ("py:func", "ridelab.synthesis._certify.lmi_blocks"),
     ("py:class", "ridelab.synthesis.DesignRequest"),
 ]
-suppress_warnings: list[str] = []
 
 # -- autodoc / numpydoc -------------------------------------------------------------------
 autodoc_typehints = "none"  # numpydoc renders the docstrings' own types and units
 autodoc_member_order = "bysource"
-autosummary_generate = False
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
