@@ -282,3 +282,14 @@ def test_compiled_residual_equals_the_numpy_reference():
     ref = plant_elements(car).residual(x, w)
     assert np.mean(ref[:, :4] > 0) > 0.1 and np.mean(ref[:, 4:] != 0) > 0.1
     np.testing.assert_allclose(element_forces(car, x, w), ref, rtol=1e-12, atol=1e-9)
+
+
+def test_a_seed_gives_one_road_whatever_the_step():
+    """A random road is built on the output grid, so the paper's car (1 ms step) and a car
+    whose controller needs 0.1 ms steps meet the same road for the same seed."""
+    opts = {"road_class": "D", "method": "harmonic", "seed": 5, "coherence": "isotropic"}
+    a = ridelab.simulate("sun2013", "passive", "random", road_options=opts, t_end=1.0)
+    b = ridelab.simulate("sun2013", "passive", "random", road_options=opts, t_end=1.0, dt=1e-4)
+    assert a.info["dt"] == 1e-3 and b.info["dt"] == 1e-4
+    np.testing.assert_array_equal(a.road, b.road)
+    assert np.max(np.abs(a.x - b.x)) < 1e-6 * np.max(np.abs(a.x))

@@ -415,12 +415,14 @@ def simulate(
     stored = getattr(road, "profiles", None)
     if isinstance(road, str):
         sampled_road = road in ("random", "file")
-        nodes = (n_out - 1) * sub * (2 if car.n_corners == 4 else 1) if sampled_road else 0
+        nodes = (n_out - 1) * (2 if car.n_corners == 4 else 1) if sampled_road else 0
     else:
         nodes = int(stored.size) if isinstance(stored, np.ndarray) else 0
     check_run_memory(n_out, sub, car, t_end=t_end, output_dt=output_dt, road_nodes=nodes)
     if isinstance(road, str):
-        road_obj = make_road(road, car, t_end=t_end, dt=h, **dict(road_options or {}))
+        # on the output grid, not the integration step: the road is the scenario's, so a
+        # seed gives the same road whatever step a controller needs (a spool lag's 0.1 ms)
+        road_obj = make_road(road, car, t_end=t_end, dt=output_dt, **dict(road_options or {}))
     else:
         road_obj = road
     if road_obj.n_wheels != car.n_corners:

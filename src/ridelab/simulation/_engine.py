@@ -5,6 +5,7 @@ integrate."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -341,20 +342,44 @@ def run_fast(
 
 def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
     """The trailing arguments of ``run_force_loop`` for the plant's elements: their table,
-    the deflection map, the residual offset and the matrices of the two sub-step levels
-    (``h / ELEMENT_SUBSTEPS`` while an element is active, a further ``/ SWITCH_SUBSTEPS``
-    where one switches)."""
+    the deflection map, the residual offset, and the matrices of every flight pattern
+    (:func:`flight_loop`) at the three step levels (``h``; ``h / ELEMENT_SUBSTEPS`` where a
+    stop is engaged or an element switches; a further ``/ SWITCH_SUBSTEPS`` over a switch)."""
     if not loop.n_p:
         return K.no_elements(loop.n_states, plant.n_corners)
-    h1 = h / ELEMENT_SUBSTEPS
-    d1, d2 = discretise(loop, h1), discretise(loop, h1 / SWITCH_SUBSTEPS)
     pe = plant_elements(plant)
+    m = plant.n_corners
+    n_pat = 2**m if pe.tyre else 1
+    steps = (h, h / ELEMENT_SUBSTEPS, h / (ELEMENT_SUBSTEPS * SWITCH_SUBSTEPS))
+    discs = [[discretise(flight_loop(plant, loop, P), hl) for P in range(n_pat)] for hl in steps]
+
+    def stack(name: str) -> np.ndarray:
+        return np.ascontiguousarray(np.array([[getattr(d, name) for d in lv] for lv in discs]))
+
     return (
         np.ascontiguousarray(pe.table), np.ascontiguousarray(plant.T), plant.n_body,
-        loop.Bn.shape[1] - loop.n_p,
-        ELEMENT_SUBSTEPS, d1.PhiT, d1.GT, d1.Gn1T, d1.Gn2T, d1.GhT,
-        SWITCH_SUBSTEPS, d2.PhiT, d2.GT, d2.Gn1T, d2.Gn2T, d2.GhT,
+        loop.Bn.shape[1] - loop.n_p, stack("PhiT"), stack("GT"), stack("Gn1T"), stack("Gn2T"),
+        stack("GhT"), ELEMENT_SUBSTEPS, SWITCH_SUBSTEPS,
     )  # fmt: skip
+
+
+def flight_loop(plant: Vehicle, loop: ClosedLoop, P: int) -> ClosedLoop:
+    """``loop`` with the wheels of flight pattern ``P`` (bit i: wheel i flies) off the road:
+    their tyre's ``k_t (y_i - w_i)``, which the tyre correction cancels in flight, moved from
+    the residual into the linear part (state and road columns), so that only the constant
+    ``-N0_i`` is left in the residual while they fly. ``P = 0`` is ``loop`` itself."""
+    if P == 0:
+        return loop
+    pe = plant_elements(plant)
+    L, Bw = loop.L.copy(), loop.Bw.copy()
+    p_off = loop.Bn.shape[1] - loop.n_p
+    kt = np.asarray(plant.params.k_t, dtype=float)
+    for i in range(plant.n_corners):
+        if (P >> i) & 1 and pe.tyre:
+            b = loop.Bn[:, p_off + i]
+            L[:, plant.n_body + i] += kt[i] * b
+            Bw[:, i] -= kt[i] * b
+    return dataclasses.replace(loop, L=L, Bw=Bw)
 
 
 def element_forces(

@@ -177,18 +177,22 @@ def _stop(pen: float, pen_d: float, PE: np.ndarray, i: int) -> tuple[float, int]
 @njit(cache=True, nogil=True, inline="always")
 def plant_residual(
     s: np.ndarray, W: np.ndarray, row: int, PE: np.ndarray, TT: np.ndarray, nb: int,
-    nu: np.ndarray, p_off: int,
-) -> int:  # fmt: skip
+    nu: np.ndarray, p_off: int, P: int,
+) -> tuple[int, bool]:  # fmt: skip
     """The plant elements' residual forces (see ``ridelab.vehicles._elements``) at state
     ``s`` and road ``W[row]``, written to
     ``nu[p_off : p_off + 2m]``: the tyre corrections ``max(0, k_t (y - w) - N0)``, then the
     stop forces in the actuator direction. ``TT`` (m x n) is the deflection map ``dy = T q``;
-    ``nb`` the number of body coordinates. Returns a code of every element's regime (in
-    contact or flying; each stop off, in its damping ramp, full, or clamped), which changes
-    exactly when an element switches."""
+    ``nb`` the number of body coordinates. ``P`` is the flight pattern whose matrices the
+    caller integrates with (bit i: wheel i flies; see :func:`flight_mask`): there the flying
+    wheel's ``k_t (y - w)`` is in the linear part, so its residual is what remains, ``-N0``
+    while it flies (``P = 0``: the whole correction). Returns a code of every element's
+    regime (in contact or flying; each stop off, in its damping ramp, full, or clamped),
+    which changes exactly when an element switches, and whether a stop is engaged."""
     mc = PE.shape[0]
     n = TT.shape[1]
     code = 0
+    stop_on = False
     for i in range(mc):
         pt = 0.0
         reg_t = 0
@@ -197,6 +201,8 @@ def plant_residual(
             if z > 0.0:
                 pt = z
                 reg_t = 1
+            if (P >> i) & 1:
+                pt -= z + PE[i, E_N0]
         dy = 0.0
         dyd = 0.0
         for j in range(n):
@@ -216,7 +222,20 @@ def plant_residual(
         nu[p_off + i] = pt
         nu[p_off + mc + i] = ps
         code = code * 32 + reg_t * 16 + reg_b * 4 + reg_r
-    return code
+        stop_on = stop_on or reg_b != 0 or reg_r != 0
+    return code, stop_on
+
+
+@njit(cache=True, nogil=True, inline="always")
+def flight_mask(s: np.ndarray, W: np.ndarray, row: int, PE: np.ndarray, nb: int) -> int:
+    """Flight pattern at state ``s`` and road ``W[row]``: bit i set where wheel i's
+    unilateral tyre is off the road, ``k_t (y - w) > N0``."""
+    P = 0
+    for i in range(PE.shape[0]):
+        if PE[i, E_TYRE] != 0.0:
+            if PE[i, E_KT] * (s[nb + i] - W[row, i]) - PE[i, E_N0] > 0.0:
+                P |= 1 << i
+    return P
 
 
 @njit(cache=True, nogil=True)
@@ -231,7 +250,7 @@ def plant_residual_rows(
     na, nq = BqA.shape
     for k in range(X.shape[0]):
         p = out[k]
-        plant_residual(X[k], W, k, PE, TT, nb, p, 0)
+        plant_residual(X[k], W, k, PE, TT, nb, p, 0, 0)
         for j in range(na):
             acc = 0.0
             for c in range(nq):
@@ -364,10 +383,9 @@ def drive_sampled(
     out_h: np.ndarray, out_st: np.ndarray, valve: bool, m: int, nxf: int, KT: np.ndarray,
     prm: np.ndarray, relin_tol: float, out_th: np.ndarray, out_u: np.ndarray,
     counters: np.ndarray, f_off: int, v_off: int, KET: np.ndarray, n_road: int,
-    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n1: int, PhiT1: np.ndarray,
-    GT1: np.ndarray, Gn1T1: np.ndarray, Gn2T1: np.ndarray, GhT1: np.ndarray, n2: int,
-    PhiT2: np.ndarray, GT2: np.ndarray, Gn1T2: np.ndarray, Gn2T2: np.ndarray, GhT2: np.ndarray,
-    YqT: np.ndarray, pq: np.ndarray,
+    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, PhiA: np.ndarray, GA: np.ndarray,
+    Gn1A: np.ndarray, Gn2A: np.ndarray, GhA: np.ndarray, n1: int, n2: int, YqT: np.ndarray,
+    pq: np.ndarray,
 ) -> int:  # fmt: skip
     """Sampled law under zero-order hold, from step ``ist[0]`` to ``n_steps``.
 
@@ -395,7 +413,7 @@ def drive_sampled(
         if k == next_sample:
             measure(s, W[k], hv, YsT, YwT, YhT, bias, std, noise[n], y)
             if YqT.shape[0] > 0:
-                plant_residual(s, W, k, PE, TT, nb, pq, 0)
+                plant_residual(s, W, k, PE, TT, nb, pq, 0, 0)
                 for c in range(YqT.shape[0]):
                     for i in range(y.shape[0]):
                         y[i] += YqT[c, i] * pq[c]
@@ -418,8 +436,8 @@ def drive_sampled(
             k_new = run_force_loop(
                 s, th, k, k_stop, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
                 m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
-                f_off, v_off, KET, n_road, GhT, hv, n_steps, PE, TT, nb, p_off, n1, PhiT1,
-                GT1, Gn1T1, Gn2T1, GhT1, n2, PhiT2, GT2, Gn1T2, Gn2T2, GhT2,
+                f_off, v_off, KET, n_road, GhT, hv, n_steps, PE, TT, nb, p_off, PhiA, GA,
+                Gn1A, Gn2A, GhA, n1, n2,
             )  # fmt: skip
         else:
             k_new = run_lti_held(s, k, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt, gh)
@@ -448,11 +466,12 @@ def _etd2(
     m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, f_off: int, v_off: int,
     KET: np.ndarray, ev: np.ndarray, n_road: int, PE: np.ndarray, TT: np.ndarray, nb: int,
     p_off: int, nu0: np.ndarray, nu1: np.ndarray, dnu: np.ndarray, u: np.ndarray,
-    acc: np.ndarray, want_u: bool, a: np.ndarray, corr: np.ndarray,
+    acc: np.ndarray, want_u: bool, a: np.ndarray, corr: np.ndarray, P: int,
 ) -> tuple[float, int, int, bool]:  # fmt: skip
     """One ETD2RK step of length ``hs`` from ``s`` into ``a`` (``s`` unchanged), with the
     road polynomial ``D`` (values ``wab`` at the ends), the held input's response
-    ``gh`` and the actuator and plant-element residuals. Returns (theta_hat after the step,
+    ``gh`` and the actuator and plant-element residuals (matrices of flight pattern ``P``).
+    Returns (theta_hat after the step,
     the elements' regime codes at both stages, saturated)."""
     ns = s.shape[0]
     na = Gn1T.shape[0]
@@ -460,7 +479,7 @@ def _etd2(
     for c in range(n_road):
         ev[c] = wab[0, c]
     r0, sa = _residual(ds, s, theta, m, nxf, KT, prm, nu0, u, acc, want_u, f_off, v_off, KET, ev)
-    code0 = plant_residual(s, wab, 0, PE, TT, nb, nu0, p_off)
+    code0, _ = plant_residual(s, wab, 0, PE, TT, nb, nu0, p_off, P)
     _matvec_t(PhiT, s, a)
     _matvec_t(Gn1T, nu0, corr)
     for r in range(ns):
@@ -470,7 +489,7 @@ def _etd2(
     for c in range(n_road):
         ev[c] = wab[1, c]
     r1, sb = _residual(ds, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev)
-    code1 = plant_residual(a, wab, 1, PE, TT, nb, nu1, p_off)
+    code1, _ = plant_residual(a, wab, 1, PE, TT, nb, nu1, p_off, P)
     for c in range(na):
         dnu[c] = nu1[c] - nu0[c]
     _matvec_t(Gn2T, dnu, corr)
@@ -486,9 +505,8 @@ def run_force_loop(
     Wd: np.ndarray, m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, relin_tol: float,
     out: np.ndarray, out_th: np.ndarray, out_u: np.ndarray, counters: np.ndarray, f_off: int,
     v_off: int, KET: np.ndarray, n_road: int, GhT: np.ndarray, hv: np.ndarray, k_final: int,
-    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, n1: int, PhiT1: np.ndarray,
-    GT1: np.ndarray, Gn1T1: np.ndarray, Gn2T1: np.ndarray, GhT1: np.ndarray, n2: int,
-    PhiT2: np.ndarray, GT2: np.ndarray, Gn1T2: np.ndarray, Gn2T2: np.ndarray, GhT2: np.ndarray,
+    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, PhiA: np.ndarray, GA: np.ndarray,
+    Gn1A: np.ndarray, Gn2A: np.ndarray, GhA: np.ndarray, n1: int, n2: int,
 ) -> int:  # fmt: skip
     """Valve-controlled closed loop from step ``k_start``; state ``s`` and the one-element
     ``th`` are advanced in place. Returns the step index reached: ``n_steps`` when done, or
@@ -503,13 +521,16 @@ def run_force_loop(
     whole run, where the command at the final state is stored.
 
     Plant elements (``PE`` with one row per corner; none: zero rows): their residual forces
-    (:func:`plant_residual`) are the residual channels from ``p_off`` on. While every tyre
-    touches the road and no stop is engaged that residual is zero and the step is the exact
-    linear one. A step on which an element is active or switches (a non-zero regime code at
-    either ETD2 stage) is redone as ``n1`` sub-steps (matrices ``*1``, step ``h / n1``), and
-    a sub-step over which an element switches (codes differ) as ``n2`` finer ones (``*2``),
-    the road re-parametrised on each; ``counters[1]`` and ``counters[2]`` count them. With
-    ``m = 0`` the loop has no hydraulics (a linear law or passive car with elements).
+    (:func:`plant_residual`) are the residual channels from ``p_off`` on. Each step uses the
+    matrices of its flight pattern (the wheels off the road at its start): ``PhiA[l, P]``,
+    ``GA``, ``Gn1A``, ``Gn2A``, ``GhA`` for level l = 0 (step ``h``), 1 (``h / n1``), 2
+    (``h / (n1 n2)``), in which a flying wheel's tyre is removed exactly, so the residual is
+    zero (in contact, off the stops) or constant (``-N0`` of a flying wheel) and the step
+    exact. A step over which an element switches, or on which a stop is engaged (an
+    explicit residual), is redone as ``n1`` sub-steps, and a sub-step over which one
+    switches as ``n2`` finer ones, the road re-parametrised on each; ``counters[1]`` and
+    ``counters[2]`` count them. With ``m = 0`` the loop has no hydraulics (a linear law or
+    a passive car with elements).
     """
     ns = s.shape[0]
     na = Gn1T.shape[0]
@@ -532,38 +553,45 @@ def run_force_loop(
     lo, hi = prm[P_TH_MIN], prm[P_TH_MAX]
     th_ref = prm[P_TH_REF]
     theta = th[0]
-    # plant elements: road polynomials and the held input's response per sub-step level
+    # plant elements: road polynomials, the held input's response per level and pattern
     mw = W.shape[1]
     C = np.zeros((mw, 4))
     D = np.zeros((mw, 4))
     wab = np.zeros((2, mw))
-    gh1 = np.zeros(ns)
-    gh2 = np.zeros(ns)
+    n_pat = PhiA.shape[1]
+    ghA = np.zeros((3, n_pat, ns))
     if npe > 0 and nh > 0:
-        _matvec_t(GhT1, hv, gh1)
-        _matvec_t(GhT2, hv, gh2)
+        for lv in range(3):
+            for q in range(n_pat):
+                _matvec_t(GhA[lv, q], hv, ghA[lv, q])
     k = k_start
     while k < n_steps:
         t = t0 + k * h
+        Phi_u, GT_u, Gn1_u, Gn2_u, gh_u = PhiT, GT, Gn1T, Gn2T, gh
+        P = 0
+        if npe > 0:
+            P = flight_mask(s, W, k, PE, nb)
+            Phi_u, GT_u, Gn1_u, Gn2_u = PhiA[0, P], GA[0, P], Gn1A[0, P], Gn2A[0, P]
+            gh_u = ghA[0, P]
         d = disturbance_mean_scalar(t, t + h, prm[P_DAMP])
         for c in range(n_road):
             ev[c] = W[k, c]
         rate0, sat0 = _residual(
             d, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev
         )
-        code = 0
+        code0, stop0, code1, stop1 = 0, False, 0, False
         if npe > 0:
-            code = plant_residual(s, W, k, PE, TT, nb, nu0, p_off)
+            code0, stop0 = plant_residual(s, W, k, PE, TT, nb, nu0, p_off, P)
         if k % sub == 0:
             out_u[k // sub, :] = u
-        _matvec_t(PhiT, s, a)
-        _matvec_t(Gn1T, nu0, corr)
+        _matvec_t(Phi_u, s, a)
+        _matvec_t(Gn1_u, nu0, corr)
         for r in range(ns):
             a[r] += corr[r]
-        _road_step(k, h, W, Wd, GT, a)
+        _road_step(k, h, W, Wd, GT_u, a)
         if nh > 0:
             for r in range(ns):
-                a[r] += gh[r]
+                a[r] += gh_u[r]
         th_a = _clip(theta + h * rate0, lo, hi)
         for c in range(n_road):
             ev[c] = W[k + 1, c]
@@ -571,22 +599,22 @@ def run_force_loop(
             d, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev
         )
         if npe > 0:
-            code += plant_residual(a, W, k + 1, PE, TT, nb, nu1, p_off)
-        if code == 0:
+            code1, stop1 = plant_residual(a, W, k + 1, PE, TT, nb, nu1, p_off, P)
+        if code0 == code1 and not (stop0 or stop1):
             for c in range(na):
                 dnu[c] = nu1[c] - nu0[c]
-            _matvec_t(Gn2T, dnu, corr)
+            _matvec_t(Gn2_u, dnu, corr)
             for r in range(ns):
                 s[r] = a[r] + corr[r]
             theta = _clip(theta + 0.5 * h * (rate0 + rate1), lo, hi)
         else:
-            # an element is active or switches over the step (the residual is non-zero
-            # at a stage): redo it from s in sub-steps
+            # an element switches over the step, or a stop is engaged (its force is an
+            # explicit residual): redo the step from s in sub-steps
             _road_coeffs(k, h, W, Wd, C)
             sat1 = _element_step(
-                s, theta, t, h, C, D, wab, prm, n1, PhiT1, GT1, Gn1T1, Gn2T1, gh1, n2,
-                PhiT2, GT2, Gn1T2, Gn2T2, gh2, m, nxf, KT, f_off, v_off, KET, ev, n_road,
-                PE, TT, nb, p_off, nu0, nu1, dnu, u, acc, a, corr, th, counters,
+                s, theta, t, h, C, D, wab, prm, n1, n2, PhiA, GA, Gn1A, Gn2A, ghA, m, nxf,
+                KT, f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu, u, acc,
+                a, corr, th, counters,
             ) or sat1  # fmt: skip
             theta = th[0]
         if sat0 or sat1:
@@ -609,18 +637,18 @@ def run_force_loop(
 @njit(cache=True, nogil=True)
 def _element_step(
     s: np.ndarray, theta: float, t: float, h: float, C: np.ndarray, D: np.ndarray,
-    wab: np.ndarray, prm: np.ndarray, n1: int, PhiT1: np.ndarray, GT1: np.ndarray,
-    Gn1T1: np.ndarray, Gn2T1: np.ndarray, gh1: np.ndarray, n2: int, PhiT2: np.ndarray,
-    GT2: np.ndarray, Gn1T2: np.ndarray, Gn2T2: np.ndarray, gh2: np.ndarray, m: int, nxf: int,
-    KT: np.ndarray, f_off: int, v_off: int, KET: np.ndarray, ev: np.ndarray, n_road: int,
-    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, nu0: np.ndarray, nu1: np.ndarray,
-    dnu: np.ndarray, u: np.ndarray, acc: np.ndarray, a: np.ndarray, corr: np.ndarray,
-    th: np.ndarray, counters: np.ndarray,
+    wab: np.ndarray, prm: np.ndarray, n1: int, n2: int, PhiA: np.ndarray, GA: np.ndarray,
+    Gn1A: np.ndarray, Gn2A: np.ndarray, ghA: np.ndarray, m: int, nxf: int, KT: np.ndarray,
+    f_off: int, v_off: int, KET: np.ndarray, ev: np.ndarray, n_road: int, PE: np.ndarray,
+    TT: np.ndarray, nb: int, p_off: int, nu0: np.ndarray, nu1: np.ndarray, dnu: np.ndarray,
+    u: np.ndarray, acc: np.ndarray, a: np.ndarray, corr: np.ndarray, th: np.ndarray,
+    counters: np.ndarray,
 ) -> bool:  # fmt: skip
-    """A step of :func:`run_force_loop` on which a plant element is active, as ``n1``
-    sub-steps, each split into ``n2`` where an element switches over it (road polynomial
-    ``C`` of the step). ``s`` is advanced in place and theta_hat written to ``th[0]``;
-    returns whether the valve saturated."""
+    """A step of :func:`run_force_loop` over which a plant element switches or a stop is
+    engaged, as ``n1`` sub-steps (level 1), each split into ``n2`` (level 2) where an element
+    switches over it; every sub-step with the matrices of its own flight pattern (road
+    polynomial ``C`` of the step). ``s`` is advanced in place and theta_hat written to
+    ``th[0]``; returns whether the valve saturated."""
     ns = s.shape[0]
     damp = prm[P_DAMP]
     sat = False
@@ -631,9 +659,11 @@ def _element_step(
         _road_sub(C, r0, dr1, D, wab)
         t1 = t + j * h1
         d = disturbance_mean_scalar(t1, t1 + h1, damp)
+        P = flight_mask(s, wab, 0, PE, nb)
         th_new, c0, c1, sat1 = _etd2(
-            s, theta, h1, d, PhiT1, GT1, Gn1T1, Gn2T1, gh1, D, wab, m, nxf, KT, prm, f_off,
-            v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu, u, acc, False, a, corr,
+            s, theta, h1, d, PhiA[1, P], GA[1, P], Gn1A[1, P], Gn2A[1, P], ghA[1, P], D, wab,
+            m, nxf, KT, prm, f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu,
+            u, acc, False, a, corr, P,
         )  # fmt: skip
         if c0 == c1:
             for r in range(ns):
@@ -647,10 +677,11 @@ def _element_step(
             _road_sub(C, r0 + i * dr2, dr2, D, wab)
             t2 = t1 + i * h2
             d = disturbance_mean_scalar(t2, t2 + h2, damp)
+            P = flight_mask(s, wab, 0, PE, nb)
             theta, c0, c1, sat2 = _etd2(
-                s, theta, h2, d, PhiT2, GT2, Gn1T2, Gn2T2, gh2, D, wab, m, nxf, KT, prm,
-                f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu, u, acc, False,
-                a, corr,
+                s, theta, h2, d, PhiA[2, P], GA[2, P], Gn1A[2, P], Gn2A[2, P], ghA[2, P], D,
+                wab, m, nxf, KT, prm, f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0,
+                nu1, dnu, u, acc, False, a, corr, P,
             )  # fmt: skip
             for r in range(ns):
                 s[r] = a[r]
@@ -720,19 +751,27 @@ def output_products_applied(
 
 
 ElementArgs = tuple[
-    np.ndarray, np.ndarray, int, int,
-    int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-    int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-]  # fmt: skip
-"""(PE, TT, nb, p_off, n1, PhiT1, GT1, Gn1T1, Gn2T1, GhT1, n2, PhiT2, GT2, Gn1T2, Gn2T2,
-GhT2) of :func:`run_force_loop`."""
+    np.ndarray,
+    np.ndarray,
+    int,
+    int,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    int,
+    int,
+]
+"""(PE, TT, nb, p_off, PhiA, GA, Gn1A, Gn2A, GhA, n1, n2) of :func:`run_force_loop`: the
+matrices per level (3) and flight pattern (``2^m`` with unilateral tyres, else 1)."""
 
 
 def no_elements(ns: int, m: int) -> ElementArgs:
     """The trailing arguments of :func:`run_force_loop` for a plant without elements."""
-    z = np.zeros((0, ns))
-    eye, g = np.zeros((ns, ns)), np.zeros((m, 4, ns))
-    return (np.zeros((0, 9)), np.zeros((0, 1)), 0, 0, 1, eye, g, z, z, z, 1, eye, g, z, z, z)
+    z = np.zeros((3, 1, 0, ns))
+    return (np.zeros((0, 9)), np.zeros((0, 1)), 0, 0, np.zeros((3, 1, ns, ns)),
+            np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1)  # fmt: skip
 
 
 def warm_up() -> float:

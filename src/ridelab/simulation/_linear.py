@@ -467,7 +467,7 @@ class Discrete:
 
 
 _DISCRETE_CACHE: dict[bytes, Discrete] = {}
-_DISCRETE_CACHE_SIZE = 64
+_DISCRETE_CACHE_SIZE = 256  # a plant with tyre contact has 3 x 2^m (48) per loop
 
 
 def discretise(loop: ClosedLoop, h: float) -> Discrete:
