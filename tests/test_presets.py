@@ -134,3 +134,17 @@ def test_quarter_car_is_a_quarter_of_the_body_on_the_front_left_corner():
     assert quarter.actuator == full.actuator
     assert quarter.controller == full.controller
     assert quarter.design == full.design
+
+
+def test_a_projected_half_car_design_has_its_own_key():
+    """The half car's projected design is not its own LMI design: their keys differ (and the
+    own design's key is what it was before projections existed)."""
+    from ridelab.synthesis import load_or_design
+
+    half = load_config("sun2013-half")
+    own = load_config("sun2013-half", {"design.source": "own"})
+    projected, solved = load_or_design(half), load_or_design(own)
+    assert projected.key != solved.key
+    assert projected.request.projected_from == load_or_design(load_config("sun2013")).key
+    assert solved.request.projected_from is None
+    assert "projected_from" not in solved.request.inputs()

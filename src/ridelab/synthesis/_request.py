@@ -263,6 +263,9 @@ class DesignRequest:
     C1: np.ndarray
     C2: np.ndarray
     options: DesignOptions
+    projected_from: str | None = None
+    """Key of the full-car design this request's design is the pitch-plane projection of
+    (``design.source = "full-car"``); None for a design solved for this model itself."""
 
     # The resolved options, typed, as the solve and the checks read them.
     force_limit = View[float | None]("options")
@@ -331,6 +334,8 @@ class DesignRequest:
             **self.options.to_dict(),
             "solver_options": SOLVER_OPTIONS[self.solver],
             "lmi_margin": self.lmi_margin,
+            # a projected design is another design of the same model: its own key
+            **({"projected_from": self.projected_from} if self.projected_from else {}),
         }
 
     @cached_property
