@@ -114,4 +114,31 @@ DECISIONS = (
         "'harmonic' generators are offered.",
         "road method",
     ),
+    Decision(
+        "tyre",
+        "Tyre contact",
+        "a linear tyre spring k_t (y − w), bilateral: it pulls the wheel down when the dynamic "
+        "load exceeds the static load.",
+        "the replication default, with every such instant flagged as lift-off (the run is then "
+        "not valid); a unilateral tyre (no tension: the wheel flies and lands, located as "
+        "events) as an option, on in sun2013-real.",
+        "vehicle.tyre",
+    ),
+    Decision(
+        "stops",
+        "Suspension stops",
+        "none: suspension travel is unlimited (y_max only enters the LMIs).",
+        "none by default, travel beyond y_max flagged; progressive bump and rebound stops "
+        "(k p + k3 p³ + ramped damping, never pulling) as options, on in sun2013-real.",
+        "vehicle.bump_stop, rebound_stop, stop_k, stop_k3, stop_c, stop_ramp",
+    ),
+    Decision(
+        "static_loads",
+        "Static wheel loads",
+        "not stated (the model is written about static equilibrium).",
+        "the model's own gravity equilibrium G1 q = weight (a lever rule is 0.7 % off on the "
+        "full car); the lqr/lqg/hinf-of weights keep the lever-rule loads as a fixed scale, so "
+        "their designs are unchanged.",
+        "—",
+    ),
 )
