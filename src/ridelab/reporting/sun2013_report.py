@@ -510,6 +510,22 @@ def _decision_effects(rep: Reproduction) -> dict[str, str]:
         f"{max(rep.bump['arc'].metrics['actuator']['peak_valve']) * 1e3:.3g} mm on the bump.",
         "white_noise": f"Table I uses the {rep.scenario.road_method} road, "
         f"{rep.scenario.t_random:g} s, seeds {list(rep.scenario.seeds)}.",
+        "tyre": f"vehicle.tyre = {c.vehicle.tyre!r} here; lift-off on the bump: "
+        + ", ".join(
+            f"{k}: {v.metrics['sim']['limits']['lift_off']['exceeded']}"
+            for k, v in rep.bump.items()
+        )
+        + ".",
+        "stops": "bump/rebound stops at "
+        f"{c.vehicle.bump_stop} / {c.vehicle.rebound_stop} m here; peak suspension travel on "
+        "the bump "
+        + ", ".join(
+            f"{k}: {max(v.metrics['suspension']['peak']) * 1e3:.3g} mm" for k, v in rep.bump.items()
+        )
+        + f" (y_max = {c.vehicle.y_max * 1e3:g} mm).",
+        "static_loads": "static wheel loads "
+        + ", ".join(f"{w:.1f}" for w in rep.bump["passive"].vehicle.static_wheel_loads())
+        + " N (corner order).",
         "_mismatch": "Across the true θ1 (the controllers keep θ0): " + "; ".join(summary),
     }
 
