@@ -15,27 +15,84 @@ __all__ = [
 
 
 class RidelabError(Exception):
-    """Base of every error caused by user input; its message says what was wrong."""
+    """Base of every error caused by user input; its message says what was wrong.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> try:
+    ...     ridelab.load_config("sun2031")
+    ... except ridelab.RidelabError as exc:
+    ...     print(type(exc).__name__, "-", exc)
+    ConfigError - unknown preset 'sun2031' (and no such file); presets: sun2013, ...
+    """
 
 
 class ConfigError(RidelabError, ValueError):
-    """A parameter, preset or override is invalid."""
+    """A parameter, preset or override is invalid.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> ridelab.load_config("sun2013", {"vehicle.M": -5.0})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: vehicle.M must be > 0 (kg), got -5.0
+    """
 
 
 class DesignError(RidelabError):
-    """An H-infinity design is infeasible, uncertified or was asked for wrongly."""
+    """An H-infinity design is infeasible, uncertified or was asked for wrongly.
+
+    Examples
+    --------
+    >>> from ridelab.synthesis import GeneralisedPlant
+    >>> GeneralisedPlant(A=[[1.0, 0.0]], B1=[[1.0]], B2=[[1.0]], C1=[[1.0]], C2=[[1.0]],
+    ...                  D11=[[0.0]], D12=[[0.0]], D21=[[0.0]], D22=[[0.0]])
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.DesignError: plant matrix A must be square and non-empty, got (1, 2)
+    """
 
 
 class RoadError(RidelabError, ValueError):
-    """A road description or road file is invalid."""
+    """A road description or road file is invalid.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> car = ridelab.build_vehicle(ridelab.load_config("sun2013"))
+    >>> ridelab.make_road("cobbles", car)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.RoadError: unknown road 'cobbles'; known roads: bump, file, pothole, random
+    """
 
 
 class SimulationError(RidelabError):
-    """A simulation was asked for with invalid settings or failed numerically."""
+    """A simulation was asked for with invalid settings or failed numerically.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> ridelab.simulate("sun2013", "passive", "bump", t_end=-1.0)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.SimulationError: t_end must be a finite number > 0 s, got -1.0
+    """
 
 
 class StudyError(RidelabError, ValueError):
-    """A study (sweep / Monte Carlo) file is invalid."""
+    """A study (sweep / Monte Carlo) file is invalid.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> ridelab.load_study({"controllers": ["passive"], "grdi": {"vehicle.M": [1100.0]}})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.StudyError: unknown study key 'grdi'; known keys: name, description, ...
+    """
 
 
 class OutputError(RidelabError, OSError):
@@ -44,9 +101,28 @@ class OutputError(RidelabError, OSError):
 
     Also an :class:`OSError`, so code that tolerates failed writes (the design cache) keeps
     doing so.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import ridelab
+    >>> from ridelab.reporting import write_run
+    >>> res = ridelab.simulate("sun2013-quarter", "passive", "bump", t_end=0.01)
+    >>> not_a_dir = os.path.join(tempfile.mkdtemp(), "file")
+    >>> open(not_a_dir, "w").close()
+    >>> write_run(res, not_a_dir)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.OutputError: output path '...file' exists and is not a directory
     """
 
 
 class InvariantError(RidelabError):
     """An internal invariant did not hold: a bug in ridelab (please report it). Raised
-    instead of a bare ``assert``, which ``python -O`` would remove."""
+    instead of a bare ``assert``, which ``python -O`` would remove.
+
+    Examples
+    --------
+    >>> issubclass(InvariantError, RidelabError)       # the CLI reports it in one line too
+    True
+    """

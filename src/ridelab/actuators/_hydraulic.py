@@ -37,7 +37,19 @@ G_MIN_REL = 1e-9
 
 @njit(cache=True)
 def valve_flow_scalar(u: float, f: float, A: float, kv: float, Ps: float) -> tuple[float, bool]:
-    """eta = A kv u sqrt(Ps - sgn(u) f/A) and whether the pressure drop was <= 0 (no flow)."""
+    """eta = A kv u sqrt(Ps - sgn(u) f/A) and whether the pressure drop was <= 0 (no flow).
+
+    ``u`` spool opening (m), ``f`` actuator force (N), ``A`` ram area (m^2), ``kv`` valve
+    constant (m^3/(s m sqrt(Pa))), ``Ps`` supply pressure (Pa); eta in m^5/s.
+
+    Examples
+    --------
+    >>> eta, no_flow = valve_flow_scalar(1e-3, 0.0, 0.006, 1e-4, 5e6)
+    >>> round(eta, 10), no_flow
+    (1.3416e-06, False)
+    >>> valve_flow_scalar(1e-3, 4e4, 0.006, 1e-4, 5e6)     # f/A > Ps: no flow
+    (0.0, True)
+    """
     if u == 0.0:
         return 0.0, False
     g = Ps - f / A if u > 0.0 else Ps + f / A
@@ -55,6 +67,17 @@ def valve_command_scalar(
     Where the pressure drop in the direction of ``eta`` is (nearly) gone no opening delivers
     it; the command then goes to the travel limit in that direction (or to the opening that
     would deliver eta at a drop of 1e-9 Ps when there is no limit) and is flagged.
+
+    Units as :func:`valve_flow_scalar`; ``xv_max`` the spool travel limit (m).
+
+    Examples
+    --------
+    The inverse of :func:`valve_flow_scalar`:
+
+    >>> eta, _ = valve_flow_scalar(1e-3, 500.0, 0.006, 1e-4, 5e6)
+    >>> u, saturated = valve_command_scalar(eta, 500.0, 0.006, 1e-4, 5e6, math.inf)
+    >>> round(u, 12), saturated      # m
+    (0.001, False)
     """
     if eta == 0.0:
         return 0.0, False
@@ -72,14 +95,32 @@ def valve_command_scalar(
 
 @njit(cache=True)
 def disturbance_scalar(t: float, d_amp: float) -> float:
-    """d(t) = d_amp (-1)^round(t), rounding halves up (switches at t = 0.5, 1.5, ...)."""
+    """d(t) = d_amp (-1)^round(t), rounding halves up (switches at t = 0.5, 1.5, ...).
+
+    ``t`` in s, ``d_amp`` and the result in N/s.
+
+    Examples
+    --------
+    >>> disturbance_scalar(0.4, 1.0), disturbance_scalar(0.5, 1.0)
+    (1.0, -1.0)
+    """
     k = math.floor(t + 0.5)
     return d_amp if k % 2 == 0 else -d_amp
 
 
 @njit(cache=True)
 def disturbance_mean_scalar(t0: float, t1: float, d_amp: float) -> float:
-    """Mean of d over [t0, t1] (N/s), exact across the sign switches at k + 1/2."""
+    """Mean of d over [t0, t1] (N/s), exact across the sign switches at k + 1/2.
+
+    Examples
+    --------
+    >>> disturbance_mean_scalar(0.0, 1.0, 1.0)      # +1 for 0.5 s, then -1 for 0.5 s
+    0.0
+    >>> disturbance_mean_scalar(0.25, 0.75, 2.0)
+    0.0
+    >>> disturbance_mean_scalar(0.0, 0.5, 2.0)
+    2.0
+    """
     if t1 <= t0:
         return disturbance_scalar(t0, d_amp)
     total = 0.0
@@ -94,7 +135,13 @@ def disturbance_mean_scalar(t0: float, t1: float, d_amp: float) -> float:
 
 
 def disturbance(t: np.ndarray | float, d_amp: float) -> np.ndarray:
-    """Vectorised :func:`disturbance_scalar` (N/s)."""
+    """Vectorised :func:`disturbance_scalar` (N/s) at times ``t`` (s), any shape.
+
+    Examples
+    --------
+    >>> disturbance(np.array([0.0, 0.6, 1.6]), 1.0).tolist()
+    [1.0, -1.0, 1.0]
+    """
     k = np.floor(np.asarray(t, dtype=float) + 0.5)
     return np.where(np.mod(k, 2.0) == 0.0, d_amp, -d_amp)
 
@@ -108,6 +155,16 @@ class ElectroHydraulic:
     params
         Ram area A (m^2), leakage Ctp (m^5/(N s)), supply Ps (Pa), mu, true theta1 = alpha
         (N/m^5), disturbance amplitude d_amp (N/s), optional spool limit and lag.
+
+    Examples
+    --------
+    >>> from ridelab.config import ActuatorParams
+    >>> act = ElectroHydraulic(ActuatorParams())
+    >>> eta, no_flow = act.flow(np.array([1e-3, -1e-3]), np.array([0.0, 0.0]))   # m, N
+    >>> (eta / act.params.A).round(6).tolist(), no_flow.tolist()       # flow Q, m³/s
+    ([0.000226, -0.000226], [False, False])
+    >>> act.valve_command(eta, np.zeros(2))[0].round(6).tolist()       # back to u, m
+    [0.001, -0.001]
     """
 
     params: ActuatorParams
@@ -166,7 +223,14 @@ class ElectroHydraulic:
 
 @dataclass(frozen=True)
 class IdealForce:
-    """An ideal force source: the commanded force is applied at once."""
+    """An ideal force source: the commanded force is applied at once.
+
+    Examples
+    --------
+    >>> from ridelab.config import ActuatorParams
+    >>> IdealForce(ActuatorParams(kind="ideal")).is_ideal
+    True
+    """
 
     params: ActuatorParams
 
@@ -176,7 +240,17 @@ class IdealForce:
 
 
 def build_actuator(config: Config | ActuatorParams) -> ElectroHydraulic | IdealForce:
-    """The actuator model of a config (``actuator.kind``)."""
+    """The actuator model of a config (``actuator.kind``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> cfg = load_config("sun2013")
+    >>> type(build_actuator(cfg)).__name__
+    'ElectroHydraulic'
+    >>> type(build_actuator(load_config("sun2013", {"actuator.kind": "ideal"}))).__name__
+    'IdealForce'
+    """
     params = config.actuator if isinstance(config, Config) else config
     return IdealForce(params) if params.kind == "ideal" else ElectroHydraulic(params)
 

@@ -114,6 +114,23 @@ def config_from_dict(data: Mapping[str, Any], name: str = "custom") -> Config:
 
     Missing keys take the dataclass defaults (which are the ``sun2013`` values); unknown
     sections or keys are errors, so a typo never passes silently.
+
+    Parameters
+    ----------
+    data
+        ``{section: {key: value}}`` in SI units (kg, m, N/m, N s/m, Pa ...), as in a preset.
+    name
+        The config's name, unless ``data`` has a ``"name"``.
+
+    Examples
+    --------
+    >>> cfg = config_from_dict({"vehicle": {"M": 1100.0}}, name="light")
+    >>> cfg.name, cfg.vehicle.M, cfg.vehicle.Ix      # kg, kg m² (the default)
+    ('light', 1100.0, 550.0)
+    >>> config_from_dict({"vehicle": {"M": -5.0}})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: vehicle.M must be > 0 (kg), got -5.0
     """
     if not isinstance(data, Mapping):
         raise ConfigError(f"a configuration must be a table of sections, got {type(data).__name__}")
@@ -147,6 +164,15 @@ def config_to_dict(config: Config) -> dict[str, dict[str, Any]]:
     """The nested plain-data form of a config (lists for tuples, ``"none"`` for None).
 
     ``config_from_dict(config_to_dict(c)) == c`` for every valid config.
+
+    Examples
+    --------
+    >>> cfg = load_config("sun2013")
+    >>> d = config_to_dict(cfg)
+    >>> d["vehicle"]["M"], d["vehicle"]["m_u"]          # kg
+    (1200.0, [25.0, 25.0, 45.0, 45.0])
+    >>> config_from_dict(d) == cfg
+    True
     """
     out: dict[str, Any] = {"name": config.name}
     for section in _SECTION_TYPES:
@@ -204,7 +230,13 @@ def _exists(path: str) -> bool:
 
 def parse_value(text: str) -> Any:
     """Parse a command-line value as a TOML value (``"20"`` is 20, ``"[1, 2]"`` a list); a
-    bare word that is not TOML (``"filtered"``) stays a string."""
+    bare word that is not TOML (``"filtered"``) stays a string.
+
+    Examples
+    --------
+    >>> parse_value("20"), parse_value("[1, 2]"), parse_value("filtered")
+    (20, [1, 2], 'filtered')
+    """
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -212,7 +244,17 @@ def parse_value(text: str) -> Any:
 
 
 def parse_override(item: str) -> tuple[str, Any]:
-    """Split ``"vehicle.M=1100"`` into ``("vehicle.M", 1100)``; values are TOML values."""
+    """Split ``"vehicle.M=1100"`` into ``("vehicle.M", 1100)``; values are TOML values.
+
+    Examples
+    --------
+    >>> parse_override("vehicle.M=1100")
+    ('vehicle.M', 1100)
+    >>> parse_override("vehicle.M")
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: an override must look like SECTION.KEY=VALUE, got 'vehicle.M'
+    """
     if "=" not in item:
         raise ConfigError(f"an override must look like SECTION.KEY=VALUE, got {item!r}")
     key, _, value = item.partition("=")
@@ -225,13 +267,39 @@ def theta1_overrides(config: Config, theta1: float) -> dict[str, float]:
     The valve constant kv = mu / alpha does not depend on the bulk modulus, so mu scales with
     alpha: ``{"actuator.alpha": theta1, "actuator.mu": theta1 * kv}`` with ``config``'s kv
     (exact, or within one rounding of mu, 1e-16 relative).
+
+    Examples
+    --------
+    >>> cfg = load_config("sun2013")
+    >>> stiff = apply_overrides(cfg, theta1_overrides(cfg, 5e12))
+    >>> stiff.actuator.theta1, stiff.actuator.kv == cfg.actuator.kv     # N/m^5; valve kept
+    (5000000000000.0, True)
     """
     theta1 = float(theta1)
     return {"actuator.alpha": theta1, "actuator.mu": theta1 * config.actuator.kv}
 
 
 def apply_overrides(config: Config, overrides: Mapping[str, Any]) -> Config:
-    """Return a new config with dotted-key overrides applied and everything re-validated."""
+    """Return a new config with dotted-key overrides applied and everything re-validated.
+
+    Parameters
+    ----------
+    config
+        The config to start from (unchanged: configs are frozen).
+    overrides
+        ``{"section.key": value}`` in the key's SI unit; a string is parsed as a TOML value.
+
+    Examples
+    --------
+    >>> cfg = load_config("sun2013")
+    >>> heavy = apply_overrides(cfg, {"vehicle.M": "1300"})      # as from the CLI
+    >>> heavy.vehicle.M, cfg.vehicle.M                           # kg
+    (1300.0, 1200.0)
+    >>> apply_overrides(cfg, {"vehicle.MM": 1300.0})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: unknown key vehicle.MM; known keys of [vehicle]: model, M, ...
+    """
     if not overrides:
         return config
     data = config_to_dict(config)

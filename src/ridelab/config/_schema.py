@@ -101,9 +101,23 @@ def _validate(obj: Any, section: str, n_corners: int | None = None) -> None:
 @dataclass(frozen=True)
 class VehicleParams:
     """Body, wheels, suspension and geometry. Per-corner lists are in the order FL FR RL RR
-    (full car), front rear (half car) or one corner (quarter car)."""
+    (full car), front rear (half car) or one corner (quarter car).
+
+    Examples
+    --------
+    >>> v = VehicleParams()                    # the sun2013 car
+    >>> v.M, v.n_corners, round(v.wheelbase_delay, 3)     # kg, -, s: (a + b) / V
+    (1200.0, 4, 0.13)
+    >>> VehicleParams(M=-5.0)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: vehicle.M must be > 0 (kg), got -5.0
+    """
 
     model: str = field(default="full", metadata=_choice(*VEHICLE_MODELS))
+    """Which car: ``full`` (7 DOF: heave, pitch, roll and four wheels FL FR RL RR), ``half``
+    (4 DOF, the pitch plane: heave, pitch, front and rear wheel) or ``quarter`` (2 DOF: one
+    corner's body mass and wheel). It fixes the length of the per-corner lists."""
     M: float = field(default=1200.0, metadata=_num("kg"))
     Ix: float = field(default=550.0, metadata=_num("kg m^2"))
     Iy: float = field(default=1848.0, metadata=_num("kg m^2"))
@@ -174,9 +188,21 @@ class VehicleParams:
 
 @dataclass(frozen=True)
 class ActuatorParams:
-    """Electrohydraulic actuator (paper eqs. 1-2), one per corner, or an ideal force source."""
+    """Electrohydraulic actuator (paper eqs. 1-2), one per corner, or an ideal force source.
+
+    Examples
+    --------
+    >>> act = ActuatorParams()                 # the paper's actuator
+    >>> act.max_force, act.theta1              # N (Ps A), N/m^5
+    (30000.0, 2300000000000.0)
+    >>> ActuatorParams(kind="ideal").kind
+    'ideal'
+    """
 
     kind: str = field(default="electrohydraulic", metadata=_choice("electrohydraulic", "ideal"))
+    """``electrohydraulic``: the paper's valve-controlled cylinder (the force is a state,
+    driven by the spool opening; ``arc`` and ``backstepping`` need it). ``ideal``: a force
+    source that applies the commanded force at once (no valve, no force dynamics)."""
     A: float = field(default=0.006, metadata=_num("m^2"))
     Ctp: float = field(default=4e-13, metadata=_num("m^5/(N s)", "nonneg"))
     Ps: float = field(default=5e6, metadata=_num("Pa"))
@@ -207,7 +233,18 @@ class ActuatorParams:
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """Force-loop (ARC / backstepping) gains and the adaptation bounds (paper Sec. IV)."""
+    """Force-loop (ARC / backstepping) gains and the adaptation bounds (paper Sec. IV).
+
+    Examples
+    --------
+    >>> gains = ControllerParams()
+    >>> gains.theta0, gains.adaptation_gain        # N/m^5, m^-10 (paper: r as given)
+    (1675000000000.0, 10.0)
+    >>> ControllerParams(theta0=1e13)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: controller.theta0 must lie in [theta_min, theta_max] = ...
+    """
 
     r: float = field(default=10.0, metadata=_num("m^-10"))
     sigma: float = field(default=1.0, metadata=_num("-"))
@@ -249,7 +286,13 @@ class ControllerParams:
 
 @dataclass(frozen=True)
 class DesignParams:
-    """Options of the H-infinity virtual-force synthesis (spec Sec. 2)."""
+    """Options of the H-infinity virtual-force synthesis (spec Sec. 2).
+
+    Examples
+    --------
+    >>> DesignParams().force_limit, DesignParams().disturbance      # N
+    (2000.0, 'lumped')
+    """
 
     force_limit: float | None = field(default=2000.0, metadata=_num("N", optional=True))
     disturbance: str = field(default="lumped", metadata=_choice("lumped", "road"))
@@ -272,7 +315,14 @@ class DesignParams:
 
 @dataclass(frozen=True)
 class SkyhookParams:
-    """Active skyhook damper ``u_i = -c_sky zc_i'`` (Karnopp, Crosby & Harwood 1974)."""
+    """Active skyhook damper ``u_i = -c_sky zc_i'`` (Karnopp, Crosby & Harwood 1974).
+
+    Examples
+    --------
+    >>> from ridelab.config import apply_overrides, load_config
+    >>> apply_overrides(load_config("sun2013"), {"skyhook.c_sky": 2000.0}).skyhook
+    SkyhookParams(c_sky=2000.0)
+    """
 
     c_sky: float = field(default=3000.0, metadata=_num("N s/m", "nonneg"))
     """Damper to the sky at each corner; 3000 N s/m is 0.7 of critical damping of a 300 kg
@@ -284,7 +334,13 @@ class SkyhookParams:
 
 @dataclass(frozen=True)
 class GroundhookParams:
-    """Active groundhook damper ``u_i = +c_ground y_i'`` (Valasek et al. 1997)."""
+    """Active groundhook damper ``u_i = +c_ground y_i'`` (Valasek et al. 1997).
+
+    Examples
+    --------
+    >>> GroundhookParams().c_ground          # N s/m
+    1500.0
+    """
 
     c_ground: float = field(default=1500.0, metadata=_num("N s/m", "nonneg"))
     """Damper from each wheel to the ground; 1500 N s/m is 0.3 of critical damping of a
@@ -297,7 +353,17 @@ class GroundhookParams:
 @dataclass(frozen=True)
 class HybridParams:
     """Hybrid skyhook-groundhook ``u_i = -alpha c_sky zc_i' + (1 - alpha) c_ground y_i'``
-    (Ahmadian & Pare 2000; Goncalves & Ahmadian 2003)."""
+    (Ahmadian & Pare 2000; Goncalves & Ahmadian 2003).
+
+    Examples
+    --------
+    >>> HybridParams(alpha=1.0)              # pure skyhook; c in N s/m
+    HybridParams(c_sky=3000.0, c_ground=1500.0, alpha=1.0)
+    >>> HybridParams(alpha=1.5)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: hybrid.alpha must lie in [0, 1] (-), got 1.5
+    """
 
     c_sky: float = field(default=3000.0, metadata=_num("N s/m", "nonneg"))
     c_ground: float = field(default=1500.0, metadata=_num("N s/m", "nonneg"))
@@ -315,7 +381,13 @@ class LQRParams:
     """Weights of the LQR cost ``J = integral of |z|^2 dt`` with
     ``z = [sqrt(q_comfort) body accelerations; sqrt(q_travel) s / y_max;
     sqrt(q_tyre) k_t y_i / static wheel load; sqrt(r_force) F]`` (also the regulator of
-    ``lqg``)."""
+    ``lqg``).
+
+    Examples
+    --------
+    >>> LQRParams(q_comfort=10.0).q_comfort, LQRParams().r_force     # s^4/m^2, 1/N^2
+    (10.0, 1e-07)
+    """
 
     q_comfort: float = field(default=1.0, metadata=_num("s^4/m^2", "nonneg"))
     """Weight of the body accelerations z'', theta'', phi'' (m/s^2, rad/s^2) squared."""
@@ -335,7 +407,14 @@ class LQGParams:
     """Kalman filter of ``lqg`` (regulator weights from ``[lqr]``): the road velocity is
     white noise of intensity ``2 pi^2 n0^2 road_G0 V`` (an ISO 8608 road, ``n0 = 0.1``/m),
     the sensors (deflections, corner accelerometers, forces) have white noise of the given
-    standard deviation over ``bandwidth``."""
+    standard deviation over ``bandwidth``.
+
+    Examples
+    --------
+    >>> kf = LQGParams()
+    >>> kf.road_G0, kf.acc_std, kf.bandwidth     # m^3, m/s^2, Hz
+    (0.000256, 0.1, 500.0)
+    """
 
     road_G0: float = field(default=256e-6, metadata=_num("m^3"))
     """Road roughness Gd(n0) the filter is designed for: 256e-6 m^3, ISO 8608 class C (the
@@ -356,7 +435,14 @@ class LQGParams:
 @dataclass(frozen=True)
 class HinfOFParams:
     """Weights of ``hinf-of``, the dynamic output-feedback H-infinity design on suspension
-    deflections and corner accelerometers (see :mod:`ridelab.controllers._hinf_of`)."""
+    deflections and corner accelerometers (see :mod:`ridelab.controllers._hinf_of`).
+
+    Examples
+    --------
+    >>> w = HinfOFParams()
+    >>> w.road_scale, w.noise_accel, w.force_ref     # m, m/s^2, N
+    (0.01, 0.05, 1000.0)
+    """
 
     road_scale: float = field(default=0.01, metadata=_num("m"))
     """Road displacement per unit of the exogenous road input."""
@@ -385,7 +471,18 @@ class ArcRobustParams:
     :mod:`ridelab.controllers._robust`): the loop is certified stable, with damping ratio at
     least ``zeta_min``, for every plant with Ps, kv = mu/alpha and A within the given
     relative half-widths of the design values, true theta1 in [controller.theta_min,
-    controller.theta_max] and the estimate anywhere in the same interval."""
+    controller.theta_max] and the estimate anywhere in the same interval.
+
+    Examples
+    --------
+    >>> box = ArcRobustParams(Ps_tol=0.1)
+    >>> box.Ps_tol, box.kv_tol, box.A_tol        # relative half-widths (-)
+    (0.1, 0.1, 0.05)
+    >>> ArcRobustParams(Ps_tol=1.0)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: arc_robust.Ps_tol must be < 1 (a relative half-width), got 1.0
+    """
 
     Ps_tol: float = field(default=0.2, metadata=_num("-", "nonneg"))
     """Relative half-width of the supply pressure Ps (0.2: +-20 %)."""
@@ -426,7 +523,20 @@ class ArcRobustParams:
 @dataclass(frozen=True)
 class Config:
     """A whole parameter set: vehicle, actuator, controller gains and design options, and
-    the parameters of the classical baselines (skyhook, groundhook, hybrid, lqr, lqg)."""
+    the parameters of the classical baselines (skyhook, groundhook, hybrid, lqr, lqg).
+
+    Frozen: vary one with :func:`~ridelab.config.apply_overrides` (dotted keys, re-validated)
+    rather than by mutation.
+
+    Examples
+    --------
+    >>> cfg = Config(vehicle=VehicleParams(M=1100.0), name="light")
+    >>> cfg.vehicle.M, cfg.actuator.kind, cfg.name
+    (1100.0, 'electrohydraulic', 'light')
+    >>> from ridelab.config import load_config
+    >>> load_config("sun2013") == Config(name="sun2013")     # the defaults are the paper's
+    True
+    """
 
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     actuator: ActuatorParams = field(default_factory=ActuatorParams)

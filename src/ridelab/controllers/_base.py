@@ -64,6 +64,20 @@ class Controller(ABC):
         opening, m, of the electrohydraulic actuator).
     law_methods : names of the methods whose behaviour the class's fast capability compiles;
         overriding one of them below the capability makes the fast path refuse the object.
+
+    Examples
+    --------
+    A full-information law in plain numpy (runs on ``method="scipy"``):
+
+    >>> import numpy as np
+    >>> class Hold(Controller):
+    ...     name = "hold"
+    ...     n_corners = 1
+    ...     def command(self, t, x, f, state):
+    ...         return np.array([-1000.0 * x[2]]), state     # N, from body velocity (m/s)
+    >>> u, _ = Hold().command(0.0, np.array([0.0, 0.0, 0.1, 0.0]), np.zeros(1), np.zeros(0))
+    >>> u.tolist(), controller_kind(Hold())
+    ([-100.0], 'continuous')
     """
 
     name: str
@@ -107,7 +121,15 @@ class Controller(ABC):
 
 @runtime_checkable
 class LinearLawCapable(Protocol):
-    """A controller whose law is continuous linear output feedback (``kind == "linear"``)."""
+    """A controller whose law is continuous linear output feedback (``kind == "linear"``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> isinstance(make_controller("skyhook", load_config("sun2013")), LinearLawCapable)
+    True
+    """
 
     def linear_law(self) -> LinearController:
         """The law's matrices and sensors (a :class:`LinearController`)."""
@@ -117,7 +139,18 @@ class LinearLawCapable(Protocol):
 @runtime_checkable
 class SampledCapable(Protocol):
     """A controller with a sampled law under zero-order hold (``kind == "sampled"``): what
-    the engine reads of a :class:`~ridelab.controllers.SampledController`."""
+    the engine reads of a :class:`~ridelab.controllers.SampledController`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ridelab.controllers import SampledController
+    >>> class Zero(SampledController):
+    ...     def step(self, t, y, state):
+    ...         return np.zeros(self.n_corners), state
+    >>> isinstance(Zero(rate=500.0, sensors=["z_acc"], n_corners=4), SampledCapable)
+    True
+    """
 
     compiled_step: ClassVar[Any]
     """A numba ``@njit`` in-place law, or None (then :meth:`step` is called)."""
@@ -168,7 +201,16 @@ class SampledCapable(Protocol):
 
 @runtime_checkable
 class ForceLoopCapable(Protocol):
-    """A controller that is a hydraulic force loop (``kind == "force_loop"``)."""
+    """A controller that is a hydraulic force loop (``kind == "force_loop"``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> arc = make_controller("arc", load_config("sun2013"))
+    >>> isinstance(arc, ForceLoopCapable), arc.force_loop().virtual.name
+    (True, 'ideal')
+    """
 
     def force_loop(self) -> ForceLoop:
         """The loop: its virtual controller, gains and design actuator."""
@@ -178,7 +220,18 @@ class ForceLoopCapable(Protocol):
 @runtime_checkable
 class ValveDriven(Protocol):
     """A controller with ``actuation == "valve"``: it carries the design actuator whose
-    valve law it inverts."""
+    valve law it inverts.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> cfg = load_config("sun2013")
+    >>> isinstance(make_controller("arc", cfg), ValveDriven)
+    True
+    >>> isinstance(make_controller("passive", cfg), ValveDriven)
+    False
+    """
 
     @property
     def actuator(self) -> ElectroHydraulic:
@@ -195,7 +248,16 @@ def _owner(cls: type, attr: str) -> type | None:
 
 def controller_kind(ctrl: Any) -> str:
     """``"force_loop" | "linear" | "sampled" | "continuous"``: the capability the engine uses
-    (the first offered, in that order); ``"continuous"`` means only ``command``."""
+    (the first offered, in that order); ``"continuous"`` means only ``command``.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> cfg = load_config("sun2013")
+    >>> [controller_kind(make_controller(n, cfg)) for n in ("passive", "arc")]
+    ['linear', 'force_loop']
+    """
     if callable(getattr(ctrl, "force_loop", None)):
         return "force_loop"
     if callable(getattr(ctrl, "linear_law", None)):
@@ -215,6 +277,20 @@ def fast_refusal(ctrl: Any) -> str | None:
     The fast path runs a capability; it refuses an object with none, and an object whose
     class overrides a method of ``law_methods`` below the class that defined the
     capability (it would silently run the inherited law instead of the overriding one).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> fast_refusal(make_controller("passive", load_config("sun2013"))) is None
+    True
+    >>> class Bare(Controller):
+    ...     name, n_corners = "bare", 1
+    ...     def command(self, t, x, f, state):
+    ...         return np.zeros(1), state
+    >>> fast_refusal(Bare())
+    "controller 'bare' (Bare) offers none of linear_law() ... use method='scipy' or ..."
     """
     kind = controller_kind(ctrl)
     cls = type(ctrl)

@@ -35,6 +35,14 @@ class LawMatrices:
     theta_hat``; the regressor term ``phi = -Ctp f - A^2 T q' + eta = (K1 s + K1e e) /
     theta_hat + Ks s + Kse e``; the tracking error ``e1 = E1 s + E1e e``; ``tau = e1 . phi``.
     The ``*e`` blocks have 0 columns for the paper's ``Fa = H x``.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> law = make_controller("arc", load_config("sun2013-quarter")).law_matrices()
+    >>> law.K0.shape, law.E1.shape, law.n_e     # s = [x (4); f (1)]
+    ((1, 5), (1, 5), 0)
     """
 
     K0: np.ndarray
@@ -77,6 +85,37 @@ class ForceLoop(Controller):
     are unknown to the controller, as ``H Bw w`` is in the paper), and 0 between the samples
     of a sampled one. The cross term ``2 Bp' P x`` belongs to an H-infinity design with
     Lyapunov matrix ``P``; with ``P = None`` it is left out.
+
+    Parameters
+    ----------
+    vehicle
+        The design car.
+    actuator
+        The design electrohydraulic actuator (its valve law is inverted, eq. 12).
+    gains
+        The loop's gains and the bounds and initial value of theta1 (N/m^5)
+        (:class:`~ridelab.config.ControllerParams`).
+    virtual
+        The controller whose force (N) the loop tracks, of ``actuation == "force"``.
+    P
+        The H-infinity Lyapunov matrix (2n, 2n) of the cross term, or None.
+
+    Examples
+    --------
+    ARC around a skyhook damper (N per m/s of body velocity) instead of ``H x``:
+
+    >>> import numpy as np
+    >>> import ridelab
+    >>> from ridelab.actuators import build_actuator
+    >>> from ridelab.controllers import ARC, LinearController
+    >>> cfg = ridelab.load_config("sun2013-quarter")
+    >>> sky = LinearController([], np.zeros((0, 1)), np.zeros((1, 0)), [[-2000.0]],
+    ...                        ["zc1_dot"], name="sky")
+    >>> loop = ARC(ridelab.build_vehicle(cfg), build_actuator(cfg), cfg.controller, sky)
+    >>> loop.name, loop.actuation, loop.init_state().tolist()    # theta_hat(0) = theta0
+    ('arc[sky]', 'valve', [1675000000000.0])
+    >>> float(ridelab.simulate(cfg, loop, "bump", t_end=0.2).t[-1])    # s
+    0.2
     """
 
     vehicle: Vehicle
@@ -306,7 +345,16 @@ class ForceLoop(Controller):
 class Backstepping(ForceLoop):
     """The paper's comparison baseline as decided in spec Sec. 3: the same two-step design
     with exact-model backstepping in step 2 — ``eta = eta_a`` with theta_hat frozen at
-    ``controller.theta0``, no adaptation and no robust term."""
+    ``controller.theta0``, no adaptation and no robust term.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> bs = make_controller("backstepping", load_config("sun2013"))
+    >>> bs.name, bs.adaptive, bs.robust
+    ('backstepping', False, False)
+    """
 
     loop_name: ClassVar[str] = "backstepping"
     robust: ClassVar[bool] = False
@@ -315,6 +363,15 @@ class Backstepping(ForceLoop):
 
 @dataclass(frozen=True, eq=False)
 class ARC(ForceLoop):
-    """Adaptive robust control (paper eqs. 8-12) with projection adaptation of theta1."""
+    """Adaptive robust control (paper eqs. 8-12) with projection adaptation of theta1.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> arc = make_controller("arc", load_config("sun2013"))
+    >>> arc.name, arc.adaptive, arc.robust, arc.H.shape
+    ('arc', True, True, (4, 14))
+    """
 
     loop_name: ClassVar[str] = "arc"

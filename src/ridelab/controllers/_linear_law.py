@@ -191,7 +191,16 @@ class LinearController(Controller):
 
 
 class Passive(LinearController):
-    """No actuator force: the passive car (springs and dampers only); the empty controller."""
+    """No actuator force: the passive car (springs and dampers only); the empty controller.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> p = Passive(build_vehicle(load_config("sun2013")))
+    >>> p.name, p.actuation, p.n_corners, p.n_states
+    ('passive', 'none', 4, 0)
+    """
 
     def __init__(self, vehicle: Vehicle) -> None:
         m = vehicle.n_corners
@@ -204,7 +213,24 @@ class Passive(LinearController):
 
 class Ideal(LinearController):
     """The H-infinity virtual force ``Fa = H x`` applied by an ideal force actuator: the
-    static case ``D = H`` on the full state."""
+    static case ``D = H`` on the full state.
+
+    Parameters
+    ----------
+    vehicle
+        The car; the state ``x`` (2n,) is its state.
+    H
+        The gain (m, 2n), N per unit of each state (m, rad, m/s, rad/s).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> car = build_vehicle(load_config("sun2013-quarter"))
+    >>> ideal = Ideal(car, np.array([[0.0, 0.0, -2000.0, 0.0]]))     # skyhook on zc'
+    >>> ideal.virtual_force(np.array([0.0, 0.0, 0.1, 0.0])).tolist()  # N
+    [-200.0]
+    """
 
     def __init__(self, vehicle: Vehicle, H: np.ndarray) -> None:
         m = vehicle.n_corners

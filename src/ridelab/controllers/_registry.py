@@ -44,7 +44,14 @@ ENTRY_POINT_GROUP = "ridelab.controllers"
 @dataclass(frozen=True)
 class ControllerEntry:
     """A registered controller: its factory, whether it needs the H-infinity design, and a
-    one-line description."""
+    one-line description.
+
+    Examples
+    --------
+    >>> entry = CONTROLLERS["arc"]
+    >>> entry.needs_design, entry.description
+    (True, 'H x tracked by adaptive robust control')
+    """
 
     factory: Callable[..., Controller]
     needs_design: bool
@@ -125,7 +132,35 @@ def register_controller(
     name: str, factory: Callable[..., Controller], *, needs_design: bool = False,
     description: str = "",
 ) -> None:  # fmt: skip
-    """Register ``factory`` under ``name`` (an existing name is an error)."""
+    """Register ``factory`` under ``name`` (an existing name is an error).
+
+    Parameters
+    ----------
+    name
+        The name :func:`make_controller`, ``simulate`` and studies will know it by.
+    factory
+        ``factory(config, *, design=None, use_cache=True) -> Controller``; the keywords are
+        passed only if it accepts them.
+    needs_design
+        Whether the factory needs the H-infinity design (studies solve it first).
+    description
+        One line for ``ridelab controllers`` and :func:`available_controllers`.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import Passive
+    >>> from ridelab.vehicles import build_vehicle
+    >>> register_controller("doc-passive", lambda cfg: Passive(build_vehicle(cfg)),
+    ...                     description="the passive car, registered again")
+    >>> make_controller("doc-passive", load_config("sun2013-quarter")).n_corners
+    1
+    >>> register_controller("passive", lambda cfg: None)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: a controller named 'passive' is already registered
+    >>> del CONTROLLERS["doc-passive"]     # leave the registry as it was
+    """
     if name in CONTROLLERS:
         raise ConfigError(f"a controller named {name!r} is already registered")
     CONTROLLERS[name] = ControllerEntry(factory, needs_design, description)
@@ -138,7 +173,16 @@ def _entry_points() -> dict[str, Any]:
 
 
 def available_controllers() -> dict[str, str]:
-    """Every name usable as a controller (registered, then plugins) -> description."""
+    """Every name usable as a controller (registered, then plugins) -> description.
+
+    Examples
+    --------
+    >>> names = available_controllers()
+    >>> "passive" in names and "arc" in names
+    True
+    >>> names["passive"]
+    'no actuator force (springs and dampers)'
+    """
     out = {name: e.description for name, e in CONTROLLERS.items()}
     for name, ep in _entry_points().items():
         out.setdefault(name, f"plugin {ep.value}")
@@ -185,7 +229,13 @@ def _resolve(name: str) -> ControllerEntry:
 
 
 def needs_design(name: str) -> bool:
-    """Whether controller ``name`` needs the H-infinity design (so studies solve it first)."""
+    """Whether controller ``name`` needs the H-infinity design (so studies solve it first).
+
+    Examples
+    --------
+    >>> needs_design("passive"), needs_design("arc")
+    (False, True)
+    """
     return _resolve(name).needs_design
 
 
@@ -237,6 +287,22 @@ def make_controller(
         controller needs one, it is computed (or loaded from the design cache).
     use_cache
         Whether a design computed here may come from / go to the on-disk cache.
+
+    Returns
+    -------
+    Controller
+        Immutable; its capability (``controller_kind``) decides how the engine runs it.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import controller_kind
+    >>> cfg = load_config("sun2013")
+    >>> ctrl = make_controller("arc", cfg)     # solves (or loads) the H-infinity design
+    >>> ctrl.name, ctrl.actuation, ctrl.n_corners, controller_kind(ctrl)
+    ('arc', 'valve', 4, 'force_loop')
+    >>> make_controller("passive", cfg).actuation
+    'none'
     """
     entry = _resolve(name)
     ctrl = _call(entry.factory, config, design, use_cache)

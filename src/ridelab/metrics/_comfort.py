@@ -43,6 +43,13 @@ def corner_positions(vehicle: Any) -> np.ndarray:
 
     ``x = L[:, 1]`` (forward of the CG) and ``y = −L[:, 2]`` (left positive); half and
     quarter cars have ``y = 0`` (and the quarter car ``x = 0``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> corner_positions(build_vehicle(load_config("sun2013"))).tolist()   # FL FR RL RR
+    [[1.2, 0.7], [1.2, -0.8], [-1.4, 0.7], [-1.4, -0.8]]
     """
     L = np.asarray(vehicle.L, dtype=float)
     xy = np.zeros((L.shape[0], 2))
@@ -55,7 +62,15 @@ def corner_positions(vehicle: Any) -> np.ndarray:
 
 def default_seats(vehicle: Any) -> dict[str, tuple[float, float]]:
     """The default evaluation points: ``"cg"`` and one above each corner (names as
-    ``vehicle.corner_names``), ``{name: (x, y)}`` in m."""
+    ``vehicle.corner_names``), ``{name: (x, y)}`` in m.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> default_seats(build_vehicle(load_config("sun2013-quarter")))
+    {'cg': (0.0, 0.0), 'C': (0.0, 0.0)}
+    """
     seats = {"cg": (0.0, 0.0)}
     for name, (x, y) in zip(vehicle.corner_names, corner_positions(vehicle), strict=True):
         seats[name] = (float(x), float(y))
@@ -74,7 +89,19 @@ def point_acceleration(
     result: Any, points: Mapping[str, tuple[float, float]] | None = None
 ) -> np.ndarray:
     """Vertical body acceleration at seat points (m/s²), shape ``(N, n_points)``:
-    ``z̈ + x θ̈ − y φ̈`` for each ``(x, y)`` of ``points`` (default :func:`default_seats`)."""
+    ``z̈ + x θ̈ − y φ̈`` for each ``(x, y)`` of ``points`` (default :func:`default_seats`).
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "passive", "bump", t_end=1.0,
+    ...                        road_options={"start": 0.2})
+    >>> point_acceleration(res).shape                            # cg + 4 corners
+    (1001, 5)
+    >>> a = point_acceleration(res, {"cg": (0.0, 0.0)})[:, 0]    # m/s²
+    >>> bool(np.allclose(a, res.columns["z_acc"]))
+    True
+    """
     car = result.vehicle
     points = default_seats(car) if points is None else points
     return np.asarray(result.body_acc) @ point_rows(car, points).T
@@ -138,6 +165,17 @@ def comfort_metrics(
         ``reaction``; ``fs`` (Hz), the realised filters' largest error up to 80 Hz
         (``filter_error_db``: ``{"Wk": dB, "We": dB}``) and the frequency up to which they
         stay within ±1 dB (``filter_valid_to_hz``; 80 Hz at fs >= 500 Hz).
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "passive", "bump", t_end=1.0,
+    ...                        road_options={"start": 0.2})
+    >>> c = comfort_metrics(res)
+    >>> c["standard"], c["fs"], list(c["seats"])
+    ('ISO 2631-1:1997', 1000.0, ['cg', 'FL', 'FR', 'RL', 'RR'])
+    >>> round(c["a_v"], 2), c["a_v_reaction"]           # m/s²
+    (0.46, 'a little uncomfortable')
     """
     car = result.vehicle
     seats = default_seats(car) if seats is None else dict(seats)

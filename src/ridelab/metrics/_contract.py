@@ -18,7 +18,13 @@ _BODY_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
 
 
 def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Root mean square over ``axis`` (same unit as ``a``)."""
+    """Root mean square over ``axis`` (same unit as ``a``).
+
+    Examples
+    --------
+    >>> rms(np.array([[3.0, 1.0], [-3.0, 1.0]])).tolist()
+    [3.0, 1.0]
+    """
     # reduce along the last, contiguous axis: numpy reduces narrow (N, 4) arrays along
     # axis 0 about ten times slower than their (4, N) transposed copies
     a = np.ascontiguousarray(np.moveaxis(np.asarray(a, dtype=float), axis, -1))
@@ -26,7 +32,15 @@ def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
 
 
 def peak(a: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Largest magnitude over ``axis``."""
+    """Largest magnitude over ``axis`` (same unit as ``a``).
+
+    Examples
+    --------
+    >>> peak(np.array([[3.0, 1.0], [-4.0, 2.0]])).tolist()
+    [4.0, 2.0]
+    >>> peak(np.array([[3.0, 1.0], [-4.0, 2.0]]), axis=1).tolist()
+    [3.0, 4.0]
+    """
     a = np.ascontiguousarray(np.moveaxis(np.asarray(a, dtype=float), axis, -1))
     return np.max(np.abs(a), axis=-1)
 
@@ -41,6 +55,17 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     "valid"}}``: ``stable`` is the linearised loop's verdict (None where there is no
     continuous linear loop), ``limits`` the physical limits of :func:`run_limits`, ``valid``
     False when the run was unstable or exceeded any of them.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "passive", "bump", t_end=1.0,
+    ...                        road_options={"start": 0.2})
+    >>> m = contract_metrics(res)
+    >>> round(m["peak"]["z"], 4), round(m["rms"]["z"], 4)      # m
+    (0.0221, 0.0105)
+    >>> m["suspension"]["max_ratio"] < 1, m["sim"]["valid"]     # within the travel limit
+    (True, True)
     """
     cols = result.columns
     body = np.column_stack([cols[k] for k in _BODY_KEYS])

@@ -35,7 +35,16 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> float:
 
 
 def valve_flow(result: Any) -> np.ndarray:
-    """Valve flow ``Q`` (m³/s), shape ``(N, m)``, of the plant actuator; zeros without valves."""
+    """Valve flow ``Q`` (m³/s), shape ``(N, m)``, of the plant actuator; zeros without valves.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "arc", "bump", t_end=1.0, road_options={"start": 0.2})
+    >>> Q = valve_flow(res)
+    >>> Q.shape, bool(abs(Q).max() > 0)
+    ((1001, 4), True)
+    """
     from ridelab.actuators import ElectroHydraulic
 
     f = np.asarray(result.f, dtype=float)
@@ -77,6 +86,16 @@ def effort_metrics(result: Any) -> dict[str, Any]:
         car, what a non-regenerative actuator must supply), ``supply_power_mean``,
         ``supply_power_peak`` (W), ``supply_energy`` (J). Also ``supply_pressure`` Ps (Pa),
         ``ram_area`` A (m²) and ``hydraulic`` (whether valves were modelled).
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "arc", "bump", t_end=1.0, road_options={"start": 0.2})
+    >>> e = effort_metrics(res)
+    >>> e["hydraulic"], len(e["force_peak"]), e["supply_pressure"]     # Pa
+    (True, 4, 5000000.0)
+    >>> bool(e["supply_energy"] > 0 and max(e["pressure_ratio_peak"]) < 1)
+    True
     """
     t = np.asarray(result.t, dtype=float)
     params = result.config.actuator

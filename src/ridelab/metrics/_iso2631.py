@@ -82,7 +82,13 @@ class Weighting:
     """Parameters of one ISO 2631-1 frequency weighting (Annex A, Table A.2); Hz.
 
     ``f5``/``f6`` None: no upward step. ``f3`` None: no a-v zero (a pure second-order
-    low-pass at ``f4``).
+    low-pass at ``f4``). ``Q4``, ``Q5``, ``Q6`` are quality factors (dimensionless).
+
+    Examples
+    --------
+    >>> wk = WEIGHTINGS["Wk"]
+    >>> wk.f1, wk.f2, wk.f4, wk.Q4        # Hz, Hz, Hz, -
+    (0.4, 100.0, 12.5, 0.63)
     """
 
     name: str
@@ -145,6 +151,13 @@ def weighting_sections(name: str) -> list[tuple[np.ndarray, np.ndarray, float]]:
         Numerator and denominator coefficients in descending powers of ``s`` (rad/s), each
         of length 3, and the section's characteristic frequency ``f_c`` (Hz) used to prewarp
         its digital realisation.
+
+    Examples
+    --------
+    >>> [round(fc, 2) for _, _, fc in weighting_sections("Wk")]     # Hz
+    [0.4, 100.0, 12.5, 2.82]
+    >>> len(weighting_sections("We"))          # no upward step
+    3
     """
     w = _get(name)
     w1, w2, w4 = _TWO_PI * w.f1, _TWO_PI * w.f2, _TWO_PI * w.f4
@@ -173,7 +186,13 @@ def weighting_sections(name: str) -> list[tuple[np.ndarray, np.ndarray, float]]:
 
 
 def weighting_response(name: str, freqs: np.ndarray) -> np.ndarray:
-    """Complex response of the analogue weighting ``name`` at ``freqs`` (Hz), same shape."""
+    """Complex response of the analogue weighting ``name`` at ``freqs`` (Hz), same shape.
+
+    Examples
+    --------
+    >>> np.abs(weighting_response("Wk", [1.0, 5.0, 16.0])).round(3).tolist()
+    [0.482, 1.039, 0.769]
+    """
     s = 1j * _TWO_PI * np.asarray(freqs, dtype=float)
     h = np.ones_like(s)
     for b, a, _ in weighting_sections(name):
@@ -219,6 +238,12 @@ def weighting_sos(name: str, fs: float) -> np.ndarray:
     numpy.ndarray
         Shape ``(n_sections, 6)``, rows ``[b0, b1, b2, 1, a1, a2]`` as
         :func:`scipy.signal.sosfilt` takes them.
+
+    Examples
+    --------
+    >>> sos = weighting_sos("Wk", 1000.0)
+    >>> sos.shape, sos[:, 3].tolist()
+    ((4, 6), [1.0, 1.0, 1.0, 1.0])
     """
     return _sos(name, _fs_key(fs)).copy()
 
@@ -242,6 +267,11 @@ def weighting_error_db(name: str, fs: float, f_max: float = 80.0, f_min: float =
 
     Over ``f_min .. min(f_max, 0.45 fs)`` Hz (above 0.45 fs the digital filter cannot follow
     the analogue one at all). 0.13 dB for Wk and We at 1 kHz up to 80 Hz.
+
+    Examples
+    --------
+    >>> bool(weighting_error_db("Wk", 1000.0) < 0.15)      # dB
+    True
     """
     fs = _fs_key(fs)
     return _error_db(name, fs, float(f_min), float(min(f_max, 0.45 * fs)))
@@ -253,6 +283,11 @@ def weighting_valid_to_hz(name: str, fs: float, tol_db: float = 1.0, f_max: floa
 
     80 Hz at fs >= 500 Hz for Wk and We; on coarser grids, where the 100 Hz band limit lies
     beyond Nyquist, less (38 Hz for Wk at fs = 200 Hz).
+
+    Examples
+    --------
+    >>> weighting_valid_to_hz("Wk", 1000.0), round(weighting_valid_to_hz("Wk", 200.0))   # Hz
+    (80.0, 38)
     """
     fs = _fs_key(fs)
     f, err = _error_curve(name, fs, 0.1, float(min(f_max, 0.45 * fs)))
@@ -277,6 +312,16 @@ def weight(a: np.ndarray, fs: float, name: str = "Wk", axis: int = 0) -> np.ndar
     numpy.ndarray
         Same shape and unit as ``a``; the filter starts at rest (zero initial state), which
         is consistent with a run that starts at rest.
+
+    Examples
+    --------
+    Wk passes 5 Hz almost unchanged (gain 1.04):
+
+    >>> t = np.arange(0, 10.0, 1e-3)                 # s, at 1 kHz
+    >>> a = np.sin(2 * np.pi * 5 * t)               # m/s², 5 Hz
+    >>> aw = weight(a, 1000.0, "Wk")
+    >>> aw.shape, round(float(a_w(aw)), 2)           # m/s²; 0.71 unweighted
+    ((10000,), 0.73)
     """
     from scipy.signal import sosfilt
 
@@ -292,6 +337,13 @@ def a_w(aw: np.ndarray, axis: int = 0) -> np.ndarray:
 
     The mean of the samples' squares (rectangle rule), which for a uniformly sampled record
     is the definition's discrete form.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10.0, 1e-3)                 # s, at 1 kHz
+    >>> a = np.sin(2 * np.pi * 5 * t)               # m/s², 5 Hz
+    >>> round(float(a_w(a)), 4)                 # A / sqrt(2)
+    0.7071
     """
     aw = np.asarray(aw, dtype=float)
     return np.sqrt(np.mean(aw * aw, axis=axis))
@@ -317,7 +369,18 @@ def vdv(aw: np.ndarray, fs: float, axis: int = 0) -> np.ndarray:
 
 
 def crest_factor(aw: np.ndarray, axis: int = 0) -> np.ndarray:
-    """``max|a_w(t)| / a_w`` (dimensionless); 0 for an all-zero signal."""
+    """``max|a_w(t)| / a_w`` (dimensionless); 0 for an all-zero signal.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10.0, 1e-3)                 # s, at 1 kHz
+    >>> a = np.sin(2 * np.pi * 5 * t)               # m/s², 5 Hz
+    >>> round(float(crest_factor(a)), 4)           # sqrt(2) for a sinusoid
+    1.4142
+    >>> a[5000] = 10.0                              # one shock
+    >>> round(float(crest_factor(a)), 1)
+    14.0
+    """
     aw = np.asarray(aw, dtype=float)
     rms = a_w(aw, axis=axis)
     pk = np.max(np.abs(aw), axis=axis)
@@ -329,6 +392,16 @@ def mtvv(aw: np.ndarray, fs: float, tau: float = 1.0, axis: int = 0) -> np.ndarr
 
     Linear (rectangular-window) integration, ISO 2631-1 eq. (3); records shorter than
     ``tau`` give their overall RMS.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10.0, 1e-3)                 # s, at 1 kHz
+    >>> a = np.sin(2 * np.pi * 5 * t)               # m/s², 5 Hz
+    >>> round(float(mtvv(a, 1000.0)), 4)            # steady: MTVV = a_w
+    0.7071
+    >>> a[5000] = 10.0
+    >>> round(float(mtvv(a, 1000.0, tau=1.0)), 3)   # the 1 s window with the shock
+    0.775
     """
     aw = np.moveaxis(np.asarray(aw, dtype=float), axis, 0)
     n = aw.shape[0]
@@ -370,6 +443,14 @@ def vibration_summary(aw: np.ndarray, fs: float) -> dict[str, float]:
         ``a_w`` (RMS), ``vdv``, ``mtvv``, ``crest_factor``, ``mtvv_ratio`` (MTVV/a_w),
         ``vdv_ratio`` (VDV/(a_w T^¼)) and ``basic_method_ok`` (crest ≤ 9, MTVV ratio ≤ 1.5,
         VDV ratio ≤ 1.75: the RMS alone describes the signal, ISO 2631-1 clause 6.3.3).
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10.0, 1e-3)                 # s, at 1 kHz
+    >>> a = np.sin(2 * np.pi * 5 * t)               # m/s², 5 Hz
+    >>> s = vibration_summary(a, 1000.0)
+    >>> round(s["a_w"], 4), round(s["crest_factor"], 4), s["basic_method_ok"]
+    (0.7071, 1.4142, True)
     """
     aw = np.asarray(aw, dtype=float)
     rms = float(a_w(aw))

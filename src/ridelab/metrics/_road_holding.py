@@ -26,7 +26,19 @@ G_STANDARD = 9.80665
 def dynamic_tyre_load(result: Any) -> np.ndarray:
     """``ΔF = k_t (yo − y)`` (N), shape ``(N, m)``: positive = more load than static. With
     unilateral tyres (``vehicle.tyre = "unilateral"``) the contact force cannot pull, so
-    ``ΔF = max(−W, k_t (yo − y))``: the load falls to zero while the wheel flies."""
+    ``ΔF = max(−W, k_t (yo − y))``: the load falls to zero while the wheel flies.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "passive", "bump", t_end=1.0,
+    ...                        road_options={"start": 0.2})
+    >>> dF = dynamic_tyre_load(res)
+    >>> dF.shape                                  # (samples, wheels)
+    (1001, 4)
+    >>> bool(abs(dF).max() < min(res.vehicle.static_wheel_loads(G_STANDARD)))   # no lift-off
+    True
+    """
     k_t = np.asarray(result.vehicle.params.k_t, dtype=float)
     dF = -np.asarray(result.tyre_deflection) * k_t
     if getattr(result.vehicle.params, "tyre", "linear") == "unilateral":
@@ -54,6 +66,17 @@ def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
         (dimensionless), ``min_load`` = min(W + ΔF) (N), ``lift_off`` (bool: W + ΔF < 0 at
         some sample) and ``lift_off_time`` (s spent with W + ΔF < 0); over all wheels
         ``max_rms_ratio``, ``max_peak_ratio`` and ``lift_off_any``.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "passive", "bump", t_end=1.0,
+    ...                        road_options={"start": 0.2})
+    >>> rh = road_holding_metrics(res)
+    >>> [round(w) for w in rh["static_load"]]     # N, FL FR RL RR
+    [3598, 3229, 3365, 2949]
+    >>> round(rh["max_peak_ratio"], 2), rh["lift_off_any"]
+    (0.39, False)
     """
     W = np.asarray(result.vehicle.static_wheel_loads(g), dtype=float)
     # (m, N) contiguous: numpy reduces a narrow (N, m) array along axis 0 ~10x slower.

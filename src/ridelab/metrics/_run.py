@@ -40,6 +40,16 @@ def run_metrics(
         (:func:`~ridelab.metrics.effort_metrics`). For a 10 s run at 1 kHz the three
         extension keys cost about 3 ms on top of the contract's 1.5 ms
         (``benchmarks/bench_metrics.py``).
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "arc", "bump", t_end=1.0, road_options={"start": 0.2})
+    >>> m = run_metrics(res, seats={"driver": (0.5, 0.4)})
+    >>> list(m)[-3:]          # after the contract keys
+    ['comfort', 'road_holding', 'effort']
+    >>> list(m["comfort"]["seats"]), m["road_holding"]["lift_off_any"]
+    (['driver'], False)
     """
     out = contract_metrics(result)
     out["comfort"] = comfort_metrics(result, seats)

@@ -23,6 +23,20 @@ class Road(ABC):
         Number of wheels (columns of :meth:`displacement`), in the vehicle's corner order.
     name : str
         Registry name (``"bump"``, ``"random"``, ``"file"`` ...).
+
+    Examples
+    --------
+    A ramp on every wheel of a quarter car, with its exact velocity:
+
+    >>> class Ramp(Road):
+    ...     name = "ramp"
+    ...     def displacement(self, t):
+    ...         return np.repeat(0.01 * np.asarray(t)[:, None], self.n_wheels, axis=1)  # m
+    ...     def velocity(self, t):
+    ...         return np.full((len(t), self.n_wheels), 0.01)                          # m/s
+    >>> ramp = Ramp(n_wheels=1)
+    >>> ramp(2.0).tolist(), ramp.describe()
+    ([0.02], {'name': 'ramp', 'n_wheels': 1})
     """
 
     name: str = "road"

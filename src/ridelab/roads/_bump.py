@@ -141,6 +141,15 @@ class PotholeRoad(BumpRoad):
         Time the front wheels reach it (s).
     side
         ``"both"`` (default), ``"left"`` or ``"right"``: which track has the pothole.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> car = build_vehicle(load_config("sun2013"))           # V = 20 m/s
+    >>> hole = PotholeRoad(car, depth=0.05, length=0.5, start=1.0, side="left")
+    >>> hole(1.0125).round(4).tolist()     # front-left wheel at the bottom (m)
+    [-0.05, 0.0, 0.0, 0.0]
     """
 
     name = "pothole"

@@ -75,6 +75,11 @@ def class_limits(name: str) -> tuple[float, float]:
 
     ISO 8608 leaves class A open below and H open above; the factor-2 limits are returned
     for them too, which is what plots and :func:`classify_G0` use.
+
+    Examples
+    --------
+    >>> class_limits("C")      # m³
+    (0.000128, 0.000512)
     """
     g = class_G0(name)
     return g / 2.0, g * 2.0
@@ -95,7 +100,22 @@ def classify_G0(G0: float) -> str:
 
 
 def iso8608_psd(n: ArrayLike, G0: float, waviness: float = 2.0) -> np.ndarray:
-    """ISO 8608 displacement PSD ``Gd(n) = G0 (n / n0)^-w`` (m³, one-sided) at n (m⁻¹)."""
+    """ISO 8608 displacement PSD ``Gd(n) = G0 (n / n0)^-w`` (m³, one-sided) at n (m⁻¹).
+
+    Parameters
+    ----------
+    n
+        Spatial frequencies (m⁻¹), any shape, ``> 0``.
+    G0
+        Level ``Gd(n0)`` at ``n0 = 0.1 m⁻¹`` (m³).
+    waviness
+        Exponent ``w`` (dimensionless); ISO 8608 uses 2.
+
+    Examples
+    --------
+    >>> iso8608_psd([0.1, 1.0], class_G0("C")).tolist()     # m³: a decade down, 100x less
+    [0.000256, 2.56e-06]
+    """
     return G0 * (np.asarray(n, dtype=float) / N0) ** (-waviness)
 
 
@@ -131,6 +151,11 @@ def isotropic_coherence(n: np.ndarray, track_width: float) -> np.ndarray:
     -------
     numpy.ndarray
         ``rho(n)``, same shape as ``n``, in ``(0, 1]``.
+
+    Examples
+    --------
+    >>> isotropic_coherence(np.array([0.0, 0.2 / 1.5]), track_width=1.5).round(2).tolist()
+    [1.0, 0.5]
     """
     from scipy.special import k1
 
@@ -164,6 +189,17 @@ def profile_psd(
     -------
     n, Gd
         Spatial frequencies (m⁻¹) and PSD (m³), both shape ``(nperseg // 2 + 1,)``.
+
+    Examples
+    --------
+    A class C profile, 3.3 km sampled every 5 cm, measured back:
+
+    >>> from ridelab.roads import generate_tracks
+    >>> z = generate_tracks("harmonic", 2**16, 0.05, G0=class_G0("C"), n_tracks=1,
+    ...                     rng=np.random.default_rng(1))[0]
+    >>> n, G = profile_psd(z, dx=0.05)
+    >>> n.shape, classify_G0(fit_psd(n, G, (0.05, 2.0))[1])
+    ((4097,), 'C')
     """
     from scipy.signal import welch
 
@@ -190,6 +226,13 @@ def fit_psd(
         Fitted log-log slope (``-waviness``); ISO 8608 roads have -2.
     G0
         Fitted level at ``n0 = 0.1 m⁻¹`` (m³), extrapolated if ``n0`` is outside ``band``.
+
+    Examples
+    --------
+    >>> n = np.linspace(0.01, 3.0, 300)
+    >>> slope, G0 = fit_psd(n, iso8608_psd(n, 1e-3), (0.05, 2.0))
+    >>> round(slope, 1), round(G0 / 1e-3, 1)     # band averaging biases them by a few %
+    (-2.0, 1.0)
     """
     centres, levels = log_band_average(n, G, band, per_decade=per_decade)
     slope, intercept = np.polyfit(np.log10(centres / N0), np.log10(levels), 1)

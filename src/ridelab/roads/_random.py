@@ -194,6 +194,17 @@ def generate_tracks(
     -------
     numpy.ndarray
         Profiles, raw (the first sample is not moved to zero).
+
+    Examples
+    --------
+    >>> z = generate_tracks("white-velocity", 1000, 0.02, G0=256e-6,
+    ...                     rng=np.random.default_rng(0), coherence="isotropic")
+    >>> z.shape                 # (left, right) x samples, m
+    (2, 1000)
+    >>> same = generate_tracks("white-velocity", 1000, 0.02, G0=256e-6,
+    ...                        rng=np.random.default_rng(0), coherence="isotropic")
+    >>> bool(np.array_equal(z, same))     # the seed decides the road
+    True
     """
     if method == "white-velocity":
         # Random-walk increments v_k dt with var(v_k) = (2 pi n0)² G0 V / (2 dt), i.e. a step

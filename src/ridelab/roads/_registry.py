@@ -91,7 +91,33 @@ def make_road(
         Length (s) and sample interval (s) of the run; sampled roads are generated to cover
         ``[0, t_end]`` on (at least) this grid.
     **options
-        The road's own keywords (e.g. ``height_left`` for the bump).
+        The road's own keywords (e.g. ``height_left`` for the bump, m).
+
+    Returns
+    -------
+    Road
+        Called with a time ``t`` (s) it gives the profile under each wheel (m, ``(n_wheels,)``).
+
+    Raises
+    ------
+    RoadError
+        An unknown road or option, or a bad value.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> car = build_vehicle(load_config("sun2013"))
+    >>> make_road("bump", car)(1.125).round(4).tolist()      # m, at t = 1.125 s
+    [0.04, 0.03, 0.0, 0.0]
+    >>> road = make_road("random", car, t_end=1.0, road_class="C", seed=1)
+    >>> road.displacement(np.array([0.0, 0.5])).shape        # (times, wheels)
+    (2, 4)
+    >>> make_road("bump", car, depht=0.1)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.RoadError: road 'bump' has no option 'depht'; its options: height_left, ...
     """
     if not isinstance(name, str):
         raise RoadError(f"a road name is a string ({', '.join(sorted(ROADS))}), got {name!r}")
@@ -214,6 +240,16 @@ def road_from_options(
     ------
     RoadError
         Unknown road, an option that does not apply to the chosen road, or a bad value.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> car = build_vehicle(load_config("sun2013"))
+    >>> road = road_from_options(car, road="random", t_end=1.0, dt=1e-3, road_class="D",
+    ...                          road_method=None, seed=None, road_file=None)
+    >>> type(road).__name__, road.n_wheels
+    ('RandomRoad', 4)
     """
     if road not in ROADS:
         raise RoadError(f"unknown road {road!r}; known roads: {', '.join(sorted(ROADS))}")

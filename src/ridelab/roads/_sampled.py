@@ -67,6 +67,15 @@ class SampledRoad(Road):
         the front axle (s, shape ``(n_wheels,)``).
     t_end
         Run length (s) the road was built for; it can be read on ``[0, t_end]``.
+
+    Examples
+    --------
+    One track read by a front wheel and, 0.1 s later, by the rear one:
+
+    >>> road = SampledRoad(2, profiles=[[0.0, 0.0, 0.01, 0.02, 0.03]], dt=0.1, i0=1,
+    ...                    rows=[0, 0], delays=[0.0, 0.1], t_end=0.3)
+    >>> road.displacement(np.array([0.1, 0.25])).round(4).tolist()    # m
+    [[0.01, 0.0], [0.025, 0.015]]
     """
 
     def __init__(

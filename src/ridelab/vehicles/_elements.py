@@ -45,7 +45,19 @@ N_E = 9
 
 @dataclass(frozen=True, eq=False)
 class PlantElements:
-    """The nonlinear elements of a vehicle's plant (tyre contact, stops) and their forces."""
+    """The nonlinear elements of a vehicle's plant (tyre contact, stops) and their forces.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> cfg = load_config("sun2013", {"vehicle.tyre": "unilateral", "vehicle.bump_stop": 0.08})
+    >>> el = PlantElements(build_vehicle(cfg))
+    >>> el.active, el.tyre, el.table.shape       # one row per corner
+    (True, True, (4, 9))
+    >>> el.static_loads.round().tolist()        # N
+    [3598.0, 3229.0, 3365.0, 2949.0]
+    """
 
     car: Vehicle
 
@@ -153,7 +165,18 @@ class PlantElements:
 
 
 def plant_elements(car: Vehicle) -> PlantElements:
-    """The :class:`PlantElements` of ``car`` (shared per vehicle)."""
+    """The :class:`PlantElements` of ``car`` (shared per vehicle).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> car = build_vehicle(load_config("sun2013"))
+    >>> plant_elements(car).active             # the paper's linear car
+    False
+    >>> plant_elements(car) is plant_elements(car)
+    True
+    """
     return _elements(car)
 
 

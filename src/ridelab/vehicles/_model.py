@@ -268,6 +268,23 @@ def build_vehicle(config: Config | VehicleParams) -> Vehicle:
 
     Vehicles are immutable, so one instance (with its derived matrices) is shared per
     distinct parameter set.
+
+    Parameters
+    ----------
+    config
+        A :class:`~ridelab.config.Config` or its :class:`~ridelab.config.VehicleParams`
+        (SI units: kg, kg m², N/m, N s/m, m, m/s).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> car = build_vehicle(load_config("sun2013"))
+    >>> car.n_states, car.corner_names
+    (14, ('FL', 'FR', 'RL', 'RR'))
+    >>> car.modal_frequencies().round(2).tolist()        # Hz: body modes, then wheel hop
+    [1.02, 1.17, 1.21, 11.78, 11.86, 15.45, 15.53]
+    >>> build_vehicle(load_config("sun2013")) is car     # shared per parameter set
+    True
     """
     params = config.vehicle if isinstance(config, Config) else config
     return _vehicle(params)
