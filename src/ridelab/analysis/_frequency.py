@@ -86,6 +86,13 @@ class RoadPattern:
     amplitude : tuple of float, one per wheel (m per m of input).
     delay : tuple of float, one per wheel (s).
     description : what the pattern represents.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rear_late = RoadPattern((1.0, 1.0), (0.0, 0.13), "one track, rear 0.13 s later")
+    >>> rear_late.vector(np.array([1.0 / 0.26])).real.round(6).tolist()   # half a period late
+    [[1.0, -1.0]]
     """
 
     amplitude: tuple[float, ...]
@@ -101,7 +108,18 @@ class RoadPattern:
 
 
 def road_patterns(vehicle: Any) -> dict[str, RoadPattern]:
-    """The named road patterns for ``vehicle`` (see the module docstring), in order."""
+    """The named road patterns for ``vehicle`` (see the module docstring), in order.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> pats = road_patterns(build_vehicle(load_config("sun2013")))
+    >>> list(pats)[4:]                   # after wheel1 ... wheel4
+    ['heave', 'pitch', 'roll', 'warp', 'in-phase', 'anti-phase']
+    >>> [round(d, 2) for d in pats["in-phase"].delay]        # s: the rear wheels follow
+    [0.0, 0.0, 0.13, 0.13]
+    """
     m = vehicle.n_corners
     tau = tuple(float(v) for v in vehicle.corner_delay)
     zero = (0.0,) * m
@@ -130,6 +148,14 @@ class LinearLoop:
 
     ``s' = L s + Bw w``; outputs ``y = C s + D w``. Shapes: ``L`` (ns, ns), ``Bw`` (ns, m),
     ``C`` (ny, ns), ``D`` (ny, m).
+
+    Examples
+    --------
+    >>> loop = linear_loop("sun2013-quarter", "passive")
+    >>> loop.outputs, loop.L.shape
+    (('heave_acc', 'heave', 'deflection1', 'tyre_load1', 'force1'), (4, 4))
+    >>> (loop.poles.imag / (2 * np.pi)).round(2).tolist()       # Hz: wheel hop, body
+    [15.44, -15.44, 1.05, -1.05]
     """
 
     L: np.ndarray
@@ -181,6 +207,14 @@ def linear_loop(
         controller's initial estimate (where backstepping stays and ARC starts).
     use_cache
         Whether the design may come from the on-disk cache.
+
+    Examples
+    --------
+    >>> loop = linear_loop("sun2013", "arc")       # linearised at theta_hat = theta0
+    >>> loop.controller, loop.theta_hat, loop.L.shape     # 14 car states + 4 forces
+    ('arc', 1675000000000.0, (18, 18))
+    >>> bool((loop.poles.real < 0).all())
+    True
     """
     from ridelab.simulation._linear import closed_loop
     from ridelab.simulation._setup import setup_loop
@@ -272,6 +306,13 @@ def wheel_response(loop: LinearLoop, freqs: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray
         Complex, shape ``(nf, n_outputs, m)``.
+
+    Examples
+    --------
+    >>> loop = linear_loop("sun2013-quarter", "passive")
+    >>> G = wheel_response(loop, np.array([1.0, 10.0]))
+    >>> G.shape, np.abs(G[:, loop.outputs.index("heave"), 0]).round(2).tolist()   # m/m
+    ((2, 5, 1), [1.91, 0.11])
     """
     f = np.asarray(freqs, dtype=float).reshape(-1)
     ns = loop.L.shape[0]
@@ -303,6 +344,14 @@ class FrequencyResponse:
     controller : controller name; ``config`` the design config's name.
     theta_hat : the estimate the valve loop was linearised at (N/m^5), None otherwise.
     poles : closed-loop eigenvalues (1/s).
+
+    Examples
+    --------
+    >>> fr = frequency_response("sun2013-quarter", "passive", freqs=[1.0, 10.0])
+    >>> fr.inputs, fr.data.shape, fr.stable
+    (('wheel1', 'heave'), (2, 5, 2), True)
+    >>> fr.magnitude("heave", "heave").round(2).tolist(), fr.units["heave"]
+    ([1.91, 0.11], 'm/m')
     """
 
     freqs: np.ndarray

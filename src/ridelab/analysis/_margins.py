@@ -102,6 +102,16 @@ class Crossing:
     frequency_hz : |imag| / 2 pi (Hz); 0 for a real (static) mode.
     states : the three states that dominate it.
     theta_hat : the estimate at which it is the worst (N/m^5), None for linear laws.
+
+    Examples
+    --------
+    >>> from ridelab.analysis import stability_margins
+    >>> m = stability_margins("sun2013", "arc", ["actuator.Ps", "vehicle.M"])
+    >>> c = m.param("actuator.Ps").upper_crossing     # ARC's loop at a higher supply
+    >>> round(c.frequency_hz), c.theta_hat            # Hz, N/m^5 (the largest estimate)
+    (16, 2680000000000.0)
+    >>> c.describe()
+    '16.3 Hz mode (y1_dot, y2_dot, f1) at theta_hat 2.68e+12'
     """
 
     ratio: float
@@ -131,6 +141,14 @@ class Confirmation:
     ``simulate`` and flagged stable; outside refused by ``simulate`` (which checks the loop
     at theta0 only) and, run with ``allow_unstable=True``, flagged unstable or diverging
     (``simulate`` raises); ``message`` keeps the errors.
+
+    Examples
+    --------
+    >>> from ridelab.analysis import stability_margins
+    >>> m = stability_margins("sun2013", "arc", ["actuator.Ps"], confirm=True)
+    >>> [(c.side, c.inside_accepted, c.outside_refused, c.agrees)
+    ...  for c in m.param("actuator.Ps").confirmations]
+    [('upper', True, True, True)]
     """
 
     side: str
@@ -177,6 +195,16 @@ class ParamMargin:
     confirmations : time-domain checks of the finite boundaries (``confirm=True``).
     note : e.g. that the parameter does not enter the loop (an actuator key of a controller
         on an ideal force actuator: its interval is the whole range).
+
+    Examples
+    --------
+    >>> from ridelab.analysis import stability_margins
+    >>> m = stability_margins("sun2013", "arc", ["actuator.Ps", "vehicle.M"])
+    >>> ps = m.param("actuator.Ps")
+    >>> ps.nominal, [round(r, 2) for r in ps.interval], ps.upper_bound     # Pa; ratios
+    (5000000.0, [0.5, 1.04], 'instability')
+    >>> m.param("vehicle.M").interval, m.param("vehicle.M").lower_bound    # stable over all
+    ((0.5, 1.5), 'range')
     """
 
     key: str
@@ -240,6 +268,14 @@ class BoxResult:
     vertices : (point, max Re) of every vertex.
     n_evaluated : distinct points evaluated.
     seed : of the Latin hypercube.
+
+    Examples
+    --------
+    >>> from ridelab.analysis import stability_margins
+    >>> m = stability_margins("sun2013", "passive", [],
+    ...                       box={"vehicle.M": (0.8, 1.2), "vehicle.k_s": (0.8, 1.2)})
+    >>> m.box.stable, len(m.box.vertices), sorted(m.box.worst_point)    # 2^2 vertices
+    (True, 4, ['vehicle.M', 'vehicle.k_s'])
     """
 
     box: dict[str, tuple[float, float]]
@@ -267,7 +303,18 @@ class BoxResult:
 @dataclass(frozen=True)
 class StabilityMap:
     """Largest max Re eig over a grid of two parameter ratios: ``max_real[i, j]`` at
-    ``(ratios_x[j], ratios_y[i])``."""
+    ``(ratios_x[j], ratios_y[i])``.
+
+    Examples
+    --------
+    >>> from ridelab.analysis import stability_margins
+    >>> m = stability_margins("sun2013", "arc", ["actuator.Ps"],
+    ...                       map_params=["actuator.Ps", "vehicle.M"], map_points=5)
+    >>> m.map.ratios_x, m.map.max_real.shape                   # 0.5 ... 1.5 of nominal
+    ((0.5, 0.75, 1.0, 1.25, 1.5), (5, 5))
+    >>> bool((m.map.max_real[:, 2] < 0).all())                # nominal Ps: stable at any M
+    True
+    """
 
     param_x: str
     param_y: str
@@ -307,6 +354,15 @@ class StabilityMargins:
         ``ratio``, ``distance``), None if every interval reaches the ratio range.
     map : a two-parameter :class:`StabilityMap` if one was asked for.
     elapsed_s : wall time of the analysis (s), confirmation runs included.
+
+    Examples
+    --------
+    >>> from ridelab.analysis import stability_margins
+    >>> m = stability_margins("sun2013", "arc", ["actuator.Ps", "vehicle.M"])
+    >>> m.nominal_stable, m.theta_hats               # N/m^5: theta_min, theta0, theta_max
+    (True, (670000000000.0, 1675000000000.0, 2680000000000.0))
+    >>> m.closest["key"], m.closest["side"], round(m.closest["ratio"], 2)
+    ('actuator.Ps', 'upper', 1.04)
     """
 
     controller: str
@@ -932,6 +988,16 @@ def stability_margins(
     Returns
     -------
     StabilityMargins
+
+    Examples
+    --------
+    ARC (designed at the nominal car) stays stable down to half the supply pressure but
+    only 4 % above it; the body mass may vary by 50 % either way:
+
+    >>> from ridelab.analysis import stability_margins
+    >>> m = stability_margins("sun2013", "arc", ["actuator.Ps", "vehicle.M"])
+    >>> [(p.key, [round(r, 2) for r in p.interval]) for p in m.params]
+    [('actuator.Ps', [0.5, 1.04]), ('vehicle.M', [0.5, 1.5])]
     """
     t0 = time.perf_counter()
     lo_hi = _check_range(ratio_range)
@@ -1002,6 +1068,14 @@ def stability_map(
     """``(X, Y, Z)``: meshgrids of the two ratios and the largest max Re eig (1/s, over the
     estimates, as in :func:`stability_margins`) at each, ``Z[i, j]`` at
     ``(ratios_x[j], ratios_y[i])``; stable where ``Z <= 0`` (up to 1e-9 of the spectral
-    radius)."""
+    radius).
+
+    Examples
+    --------
+    >>> X, Y, Z = stability_map("sun2013", "arc", "actuator.Ps", "vehicle.M",
+    ...                         ratios_x=[0.5, 1.0, 1.5], ratios_y=[0.8, 1.2])
+    >>> X.shape, (Z <= 0).tolist()            # unstable at 1.5 x Ps whatever the mass
+    ((2, 3), [[True, True, False], [True, True, False]])
+    """
     ev = _evaluator(config, controller, plant, design, theta_points, use_cache)
     return _map(ev, param_x, param_y, ratios_x, ratios_y).grids()

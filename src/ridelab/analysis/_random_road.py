@@ -90,6 +90,14 @@ def random_road_rms(
     -------
     dict
         ``{output: rms}``.
+
+    Examples
+    --------
+    The passive car on the paper's random road (ISO 8608 class C, 20 m/s):
+
+    >>> rms = random_road_rms("sun2013", "passive", outputs=["heave_acc", "deflection1"])
+    >>> round(rms["heave_acc"], 2), round(rms["deflection1"] * 1000, 1)    # m/s², mm
+    (0.8, ...)
     """
     from ridelab.roads import N0, PAPER_G0, class_G0, isotropic_coherence
 

@@ -1,7 +1,8 @@
 """Figures, tables and reports: the only part of ridelab that imports matplotlib.
 
-Each figure lives in its own module (e.g. :mod:`ridelab.reporting.road_psd`) and imports
-matplotlib inside its function, so importing ridelab stays fast.
+Each figure lives in its own module (the road PSD check in ``reporting/road_psd.py``, for
+one) and imports matplotlib inside its function, so importing ridelab stays fast. The
+public names below write a run's or a road's files.
 """
 
 from ridelab.reporting._run_files import timeseries_csv, write_run

@@ -21,7 +21,16 @@ _RUN_FACTS = ("controller", "road", "design_config", "method", "dt", "output_dt"
 
 def timeseries_csv(result: Any) -> str:
     """The contract CSV (header + one row per output time) as text; full float precision.
-    A controller's extra columns follow the contract ones."""
+    A controller's extra columns follow the contract ones.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "passive", "bump", t_end=0.01)
+    >>> lines = timeseries_csv(res).splitlines()
+    >>> len(lines), lines[0][:24]          # header + t = 0, 1 ms, ..., 10 ms
+    (12, 't,z,theta,phi,y1,y2,y3,y')
+    """
     cols = getattr(result, "all_columns", result.columns)
     data = np.column_stack(list(cols.values()))
     buf = io.StringIO()
@@ -60,6 +69,17 @@ def write_run(result: Any, out_dir: str | Path, *, axes: str | None = None) -> l
     files and renamed together, with ``manifest.json`` naming them last, so they appear
     together or not at all (a full disk at ``metrics.json`` leaves neither). The directory is
     locked while it is written: a concurrent writer fails with an OutputError.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013", "passive", "bump", t_end=0.01)
+    >>> paths = write_run(res, tempfile.mkdtemp(), axes="iso8855")
+    >>> [p.name for p in paths]
+    ['timeseries.csv', 'metrics.json']
+    >>> json.loads(paths[1].read_text())["axes"]["convention"]
+    'iso8855'
     """
     if axes is not None:
         result = result.in_axes(axes)

@@ -45,7 +45,8 @@ def write_road(road: Road, out_dir: str | Path, *, t_end: float, dt: float) -> l
         the same numbers bit for bit.
     ``road_psd.png``
         Displacement PSD of the front wheel(s) against the ISO 8608 class bands and, for a
-        random road, its target line (:func:`ridelab.reporting.road_psd.plot_road_psd`).
+        random road, its target line (drawn by ``plot_road_psd`` of the reporting module
+        ``road_psd``).
 
     Parameters
     ----------
@@ -69,6 +70,18 @@ def write_road(road: Road, out_dir: str | Path, *, t_end: float, dt: float) -> l
     RoadError
         Bad ``t_end`` / ``dt``, a road that does not cover ``t_end``, non-finite values, or
         ``out_dir`` not a folder. Nothing is written then.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import ridelab
+    >>> car = ridelab.build_vehicle(ridelab.load_config("sun2013"))
+    >>> road = ridelab.make_road("random", car, t_end=1.0, seed=1)
+    >>> paths = write_road(road, tempfile.mkdtemp(), t_end=1.0, dt=1e-3)
+    >>> [p.name for p in paths]
+    ['road.csv', 'road_psd.png']
+    >>> paths[0].read_text().splitlines()[0]          # then t (s) and one column (m) per wheel
+    't,road1,road2,road3,road4'
     """
     t_end, dt = float(t_end), float(dt)
     if not (math.isfinite(t_end) and t_end > 0):

@@ -43,6 +43,16 @@ class SensorSet:
         and stop forces. Zero while the plant is the linear model (the residual is zero).
     units : (p,) SI unit of each signal.
     privileged : (p,) True where the signal cannot be measured on a real car.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> s = sensor_set(build_vehicle(load_config("sun2013-quarter")), ["s1", "zc1_dot"])
+    >>> s.names, s.units, s.privileged          # a deflection and the body velocity
+    (('s1', 'zc1_dot'), ('m', 'm/s'), (False, True))
+    >>> s.size, s.Cx.shape, s.DF.shape
+    (2, (2, 4), (2, 1))
     """
 
     names: tuple[str, ...]
@@ -145,7 +155,15 @@ def _expand(car: Vehicle, names: tuple[str, ...]) -> list[str]:
 
 
 def available_sensors(car: Vehicle) -> tuple[str, ...]:
-    """Names of every single signal of ``car`` (plus the group ``"x"``)."""
+    """Names of every single signal of ``car`` (plus the group ``"x"``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.vehicles import build_vehicle
+    >>> available_sensors(build_vehicle(load_config("sun2013-quarter")))
+    ('z', 'y1', 'z_dot', 'y1_dot', 'z_acc', 'y1_acc', 's1', 's1_dot', 'zc1', 'zc1_dot', ...)
+    """
     return (*_catalogue_cached(car), *GROUPS)
 
 

@@ -39,6 +39,15 @@ class ControllerCheck:
     worst_column : the column where it occurs.
     problems : what failed (empty when the controller passed).
     notes : what was checked and skipped.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> from ridelab.simulation import check_controller
+    >>> chk = check_controller(make_controller("skyhook", load_config("sun2013")), "sun2013")
+    >>> chk.kind, chk.fast, chk.passed, chk.problems
+    ('linear', True, True, [])
     """
 
     kind: str

@@ -141,6 +141,19 @@ def stability_limit(
     an explicit second-order stage is stable for h |lambda| < 2. The limit is therefore
     ``2 / max |lambda(L)|``. Without hydraulics (passive, ideal) the step is limited only by
     how finely the output is wanted, so the limit is infinite.
+
+    Examples
+    --------
+    >>> from ridelab.actuators import build_actuator
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> from ridelab.vehicles import build_vehicle
+    >>> cfg = load_config("sun2013")
+    >>> car, act = build_vehicle(cfg), build_actuator(cfg)
+    >>> round(stability_limit(car, act, make_controller("arc", cfg)), 4)     # s: 1 ms is safe
+    0.002
+    >>> stability_limit(car, act, make_controller("passive", cfg))
+    inf
     """
     if controller_kind(controller) != "force_loop":
         return np.inf

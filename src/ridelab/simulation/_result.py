@@ -88,6 +88,18 @@ class SimResult:
         (``axes`` after :meth:`in_axes`).
     extra : (N,) columns the controller declared (``LinearController(extra_outputs=...)``,
         ``SampledController.state_names``), written after the contract columns.
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> res = ridelab.simulate("sun2013-quarter", "arc", "bump", t_end=0.5,
+    ...                        road_options={"start": 0.1})
+    >>> res.t.shape, res.x.shape, res.f.shape         # 1 ms grid; [zc, y1, zc', y1']; N
+    ((501,), (501, 4), (501, 1))
+    >>> res.controller, res.info["method"], float(res.theta_hat[0])    # theta_hat(0), N/m^5
+    ('arc', 'fast', 1675000000000.0)
+    >>> list(res.columns)[:4], res.metrics["sim"]["valid"]
+    (['t', 'z', 'theta', 'phi'], True)
     """
 
     t: np.ndarray

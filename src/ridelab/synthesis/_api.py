@@ -123,6 +123,19 @@ def load_or_design(
         With ``from_cache=True`` when it was loaded rather than solved. A cached entry keeps
         its certificate and original ``solve_time_s``; uncertified entries are subject to
         ``allow_uncertified`` exactly like fresh ones.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> cfg = load_config("sun2013")
+    >>> d = load_or_design(cfg)                  # solved once (about 1 s), then cached
+    >>> d.certified, d.H.shape, d.force_limit    # force limit in N
+    (True, (4, 14), 2000.0)
+    >>> again = load_or_design(cfg)
+    >>> again.from_cache, bool((again.H == d.H).all())
+    (True, True)
+    >>> load_or_design(cfg, force_limit=1500.0).force_limit     # another design, another key
+    1500.0
     """
     options = DesignOptions.make(options, changes)
     if config.design.source == "full-car":

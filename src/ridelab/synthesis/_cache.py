@@ -49,7 +49,15 @@ _log = logging.getLogger("ridelab.synthesis")
 
 
 def default_cache_dir() -> Path:
-    """``$RIDELAB_CACHE_DIR`` if set, else ``~/.cache/ridelab/designs``."""
+    """``$RIDELAB_CACHE_DIR`` if set, else ``~/.cache/ridelab/designs``.
+
+    Examples
+    --------
+    >>> import os
+    >>> default_cache_dir() == (Path(os.environ[ENV_VAR]).expanduser() if ENV_VAR in os.environ
+    ...                         else Path.home() / ".cache" / "ridelab" / "designs")
+    True
+    """
     env = os.environ.get(ENV_VAR)
     if env:
         return Path(env).expanduser()

@@ -163,6 +163,17 @@ def frequency_sweep_peak(
 
     The grid spans 1e-2 x the slowest to 1e2 x the fastest pole magnitude, plus each pole's
     magnitude and imaginary part. Returns ``(peak gain, frequency in rad/s)``.
+
+    Examples
+    --------
+    A resonance of damping ratio 0.1 (norm 5.025 at 0.99 rad/s, :func:`hinf_norm`):
+
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 1.0], [-1.0, -0.2]]); B = np.array([[0.0], [1.0]])
+    >>> C = np.array([[1.0, 0.0]])
+    >>> peak, w = frequency_sweep_peak(A, B, C)
+    >>> round(peak, 2), round(w, 2), peak <= hinf_norm(A, B, C)[0]
+    (5.02, 0.99, True)
     """
     mags = np.abs(np.linalg.eigvals(A))
     mags = mags[mags > 0]
@@ -271,6 +282,17 @@ class Certificate:
         Why the design is not certified; empty when it is.
     time_s : float
         Wall time of the checks (s).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.synthesis import load_or_design
+    >>> design = load_or_design(load_config("sun2013"))
+    >>> cert = design.certificate
+    >>> cert.certified, cert.failures, cert.max_real_eig < 0
+    (True, (), True)
+    >>> all(r < 0 for r in cert.lmi_residuals.values())     # every LMI block negative definite
+    True
     """
 
     closed_loop_hinf: float

@@ -74,6 +74,15 @@ class Solution:
         Interior-point iterations of all solves.
     scaling : Scaling
         The coordinate scaling the solve used.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.synthesis import load_or_design
+    >>> design = load_or_design(load_config("sun2013"))
+    >>> sol = design.solution
+    >>> sol.status, sol.H.shape, sol.P.shape, sol.H.flags.writeable
+    ('optimal', (4, 14), (14, 14), False)
     """
 
     H: np.ndarray
@@ -126,6 +135,18 @@ class Design:
       (of Ap + Bp H, 1/s), ``lmi_residuals`` (largest eigenvalue of each congruence-scaled
       LMI block: all < 0 when certified), ``space_margins`` (m), ``force_margins`` (N),
       ``cond_X``, ``cond_X_scaled``, ``gain_norm`` and ``certify_time_s`` (its ``time_s``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.synthesis import load_or_design
+    >>> design = load_or_design(load_config("sun2013"))
+    >>> design.certified, design.model, design.n_actuators, design.n_states
+    (True, 'full', 4, 14)
+    >>> design.H is design.solution.H, design.force_limit     # views of the parts; N
+    (True, 2000.0)
+    >>> bool(design.closed_loop_hinf <= design.gamma)        # the LMI bound holds
+    True
     """
 
     request: DesignRequest

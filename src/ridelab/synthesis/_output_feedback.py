@@ -125,6 +125,19 @@ class GeneralisedPlant:
     ------
     DesignError
         A matrix is not 2-D, not finite, or has a shape that does not fit the others.
+
+    Examples
+    --------
+    The unstable first-order plant x' = x + w1 + u, z = [x; u], y = x + w2:
+
+    >>> import numpy as np
+    >>> P = GeneralisedPlant(A=[[1.0]], B1=[[1.0, 0.0]], B2=[[1.0]], C1=[[1.0], [0.0]],
+    ...                      C2=[[1.0]], D11=np.zeros((2, 2)), D12=[[0.0], [1.0]],
+    ...                      D21=[[0.0, 1.0]], D22=[[0.0]])
+    >>> P.n_states, P.n_w, P.n_u, P.n_z, P.n_y
+    (1, 2, 1, 2, 1)
+    >>> P.A.flags.writeable
+    False
     """
 
     A: np.ndarray
@@ -315,6 +328,19 @@ def closed_loop(
     ------
     DesignError
         Shapes do not fit, or the loop is ill-posed (I - Dk D22 singular).
+
+    Examples
+    --------
+    A static gain u = -2 y (nk = 0) on the plant of :class:`GeneralisedPlant`:
+
+    >>> import numpy as np
+    >>> P = GeneralisedPlant(A=[[1.0]], B1=[[1.0, 0.0]], B2=[[1.0]], C1=[[1.0], [0.0]],
+    ...                      C2=[[1.0]], D11=np.zeros((2, 2)), D12=[[0.0], [1.0]],
+    ...                      D21=[[0.0, 1.0]], D22=[[0.0]])
+    >>> Acl, Bcl, Ccl, Dcl = closed_loop(P, np.zeros((0, 0)), np.zeros((0, 1)),
+    ...                                  np.zeros((1, 0)), [[-2.0]])
+    >>> Acl.tolist(), Bcl.tolist(), Dcl.tolist()          # x' = -x + w1 - 2 w2: stable
+    ([[-1.0]], [[1.0, -2.0]], [[0.0, 0.0], [0.0, -2.0]])
     """
     Ak, Bk, Ck, Dk = (np.asarray(M, dtype=float) for M in (Ak, Bk, Ck, Dk))
     n, nu, ny = plant.n_states, plant.n_u, plant.n_y
@@ -511,6 +537,18 @@ class OutputFeedbackDesign:
     cond_I_minus_XY : float
         Condition number of I - X Y in the scaled coordinates (the reconstruction divides by
         it; large values mean a badly conditioned controller).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> P = GeneralisedPlant(A=[[1.0]], B1=[[1.0, 0.0]], B2=[[1.0]], C1=[[1.0], [0.0]],
+    ...                      C2=[[1.0]], D11=np.zeros((2, 2)), D12=[[0.0], [1.0]],
+    ...                      D21=[[0.0, 1.0]], D22=[[0.0]])
+    >>> d = hinf_output_feedback(P, 1, 1)
+    >>> d.Ak.shape, d.certified, round(d.closed_loop_hinf, 4)     # gamma_opt = 1 + sqrt(3)
+    ((1, 1), True, 2.7321)
+    >>> bool(d.closed_loop_poles_max_real < 0)
+    True
     """
 
     Ak: np.ndarray

@@ -47,6 +47,16 @@ def unfold_half_car(config: Config) -> Config:
     ------
     ConfigError
         ``config`` is not a half car.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> half = load_config("sun2013-half")
+    >>> full = unfold_half_car(half)
+    >>> full.vehicle.model, full.vehicle.n_corners
+    ('full', 4)
+    >>> full.actuator.A == half.actuator.A / 2, full.vehicle.M == half.vehicle.M     # m², kg
+    (True, True)
     """
     v = config.vehicle
     if v.model != "half":
@@ -112,6 +122,15 @@ def project_to_half_car(full: Design, half: Vehicle | Config) -> Design:
     car's certificate (on the full car); the space margins are the smaller of an axle's two
     corners and the force margins their sum (an axle's force bound is the sum of its
     corners').
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.synthesis import load_or_design
+    >>> half = load_config("sun2013-half")
+    >>> d = project_to_half_car(load_or_design(unfold_half_car(half)), half)
+    >>> d.H.shape, d.certified, d.max_real_eig < 0
+    ((2, 8), True, True)
     """
     car = half if isinstance(half, Vehicle) else build_vehicle(half)
     S, Sigma = pitch_plane_maps(car)

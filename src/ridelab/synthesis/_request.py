@@ -253,6 +253,16 @@ class DesignRequest:
     options : DesignOptions
         Resolved (:meth:`DesignOptions.resolve`): no :data:`FROM_CONFIG` left, ``scaling``
         not ``auto``.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.synthesis import load_or_design
+    >>> req = load_or_design(load_config("sun2013")).request
+    >>> req.model, req.n_states, req.n_inputs, req.Ap.shape
+    ('full', 14, 4, (14, 14))
+    >>> req.force_limit, req.disturbance, req.projected_from        # N
+    (2000.0, 'lumped', None)
     """
 
     model: str

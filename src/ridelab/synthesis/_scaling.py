@@ -60,6 +60,14 @@ class Scaling:
         SI size of one scaled unit of each state (m, rad, m/s, rad/s), length 2n.
     force : float
         SI size of one scaled force unit (N).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.synthesis import load_or_design
+    >>> sc = load_or_design(load_config("sun2013")).scaling
+    >>> sc.name, len(sc.state), sc.force, sc.S.shape
+    ('model', 14, 1000.0, (14, 14))
     """
 
     name: str
