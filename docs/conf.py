@@ -60,12 +60,7 @@ nitpick_ignore_regex = [
 ]
 # Docstrings that point at names outside the public API (a private helper, a module not in
 # its package's __all__). Each one is a docstring to fix in the package, not a page to add.
-nitpick_ignore = [
-    ("py:mod", "ridelab.reporting.road_psd"),
-    ("py:func", "ridelab.reporting.road_psd.plot_road_psd"),
-    ("py:func", "ridelab.synthesis._certify.lmi_blocks"),
-    ("py:class", "ridelab.synthesis.DesignRequest"),
-]
+nitpick_ignore: list[tuple[str, str]] = []
 
 # -- autodoc / numpydoc -------------------------------------------------------------------
 autodoc_typehints = "none"  # numpydoc renders the docstrings' own types and units

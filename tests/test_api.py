@@ -41,60 +41,114 @@ def test_readme_python_example_runs(capsys):
     assert "CERTIFIED" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize(
-    "module",
-    [
-        "ridelab",
-        "ridelab.errors",
-        "ridelab.config._loader",
-        "ridelab.config._schema",
-        "ridelab.vehicles._model",
-        "ridelab.vehicles._elements",
-        "ridelab.actuators._hydraulic",
-        "ridelab.roads._base",
-        "ridelab.roads._bump",
-        "ridelab.roads._iso8608",
-        "ridelab.roads._random",
-        "ridelab.roads._registry",
-        "ridelab.roads._sampled",
-        "ridelab.controllers._base",
-        "ridelab.controllers._laws",
-        "ridelab.controllers._linear_law",
-        "ridelab.controllers._registry",
-        "ridelab.controllers._sampled",
-        "ridelab.simulation._api",
-        "ridelab.simulation._check",
-        "ridelab.simulation._engine",
-        "ridelab.simulation._result",
-        "ridelab.sensors._signals",
-        "ridelab.sensors._noise",
-        "ridelab.synthesis._api",
-        "ridelab.synthesis._cache",
-        "ridelab.synthesis._certify",
-        "ridelab.synthesis._design",
-        "ridelab.synthesis._output_feedback",
-        "ridelab.synthesis._projection",
-        "ridelab.synthesis._request",
-        "ridelab.synthesis._scaling",
-        "ridelab.analysis._frequency",
-        "ridelab.analysis._margins",
-        "ridelab.analysis._random_road",
-        "ridelab.metrics._comfort",
-        "ridelab.metrics._contract",
-        "ridelab.metrics._effort",
-        "ridelab.metrics._iso2631",
-        "ridelab.metrics._road_holding",
-        "ridelab.metrics._run",
-        "ridelab.reporting._run_files",
-        "ridelab.reporting.road_files",
-    ],
-)
+# Every module whose docstrings hold examples (test_public_api_has_examples checks that
+# the home module of each public function and class is one of them).
+DOCTEST_MODULES = [
+    "ridelab",
+    "ridelab.errors",
+    "ridelab.config._loader",
+    "ridelab.config._schema",
+    "ridelab.vehicles._model",
+    "ridelab.vehicles._elements",
+    "ridelab.actuators._hydraulic",
+    "ridelab.roads._base",
+    "ridelab.roads._bump",
+    "ridelab.roads._file",
+    "ridelab.roads._iso8608",
+    "ridelab.roads._random",
+    "ridelab.roads._registry",
+    "ridelab.roads._sampled",
+    "ridelab.controllers._base",
+    "ridelab.controllers._laws",
+    "ridelab.controllers._linear_law",
+    "ridelab.controllers._registry",
+    "ridelab.controllers._sampled",
+    "ridelab.simulation._api",
+    "ridelab.simulation._check",
+    "ridelab.simulation._engine",
+    "ridelab.simulation._result",
+    "ridelab.sensors._signals",
+    "ridelab.sensors._noise",
+    "ridelab.synthesis._api",
+    "ridelab.synthesis._cache",
+    "ridelab.synthesis._certify",
+    "ridelab.synthesis._design",
+    "ridelab.synthesis._output_feedback",
+    "ridelab.synthesis._projection",
+    "ridelab.synthesis._request",
+    "ridelab.synthesis._scaling",
+    "ridelab.analysis._frequency",
+    "ridelab.analysis._margins",
+    "ridelab.analysis._random_road",
+    "ridelab.metrics._comfort",
+    "ridelab.metrics._compare",
+    "ridelab.metrics._contract",
+    "ridelab.metrics._effort",
+    "ridelab.metrics._iso2631",
+    "ridelab.metrics._road_holding",
+    "ridelab.metrics._run",
+    "ridelab.reporting._run_files",
+    "ridelab.reporting.road_files",
+    "ridelab.reporting.study_summary",
+    "ridelab.studies",
+    "ridelab.studies._expand",
+    "ridelab.studies._parse",
+    "ridelab.studies._runner",
+    "ridelab.studies._schema",
+    "ridelab.studies._spec",
+    "ridelab.envs",
+    "ridelab.envs._batch",
+    "ridelab.envs._env",
+    "ridelab.envs._evaluate",
+    "ridelab.experiments._decisions",
+    "ridelab.experiments._sun2013",
+    "ridelab.cli",
+]
+
+
+@pytest.mark.parametrize("module", DOCTEST_MODULES)
 def test_docstring_examples_run(module):
     import importlib
 
     mod = importlib.import_module(module)
     failures, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
     assert failures == 0
+
+
+def _public_callables():
+    """(dotted public name, object) of every function and class in ``ridelab.__all__`` and
+    in the ``__all__`` of each public subpackage (what the API reference documents)."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    modules = [ridelab]
+    for info in pkgutil.iter_modules(ridelab.__path__):
+        if not info.name.startswith("_"):
+            module = importlib.import_module(f"ridelab.{info.name}")
+            if hasattr(module, "__all__"):
+                modules.append(module)
+    for module in modules:
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if inspect.isclass(obj) or callable(obj):
+                yield f"{module.__name__}.{name}", obj
+
+
+def test_public_api_has_examples():
+    """Issue 17: every public function and class has a numpydoc Examples section, and its
+    module is one whose examples test_docstring_examples_run runs."""
+    import inspect
+
+    no_example, not_run = [], []
+    for qualname, obj in _public_callables():
+        doc = inspect.getdoc(obj) or ""
+        if "Examples\n--------\n" not in doc or ">>>" not in doc:
+            no_example.append(qualname)
+        if inspect.unwrap(obj).__module__ not in DOCTEST_MODULES:
+            not_run.append(f"{qualname} ({inspect.unwrap(obj).__module__})")
+    assert no_example == [], f"public names without an Examples section: {no_example}"
+    assert not_run == [], f"examples no doctest runs (add the module): {not_run}"
 
 
 def test_no_bare_assert_in_the_package():

@@ -624,7 +624,20 @@ def _raise_terminated(signum: int, frame: Any) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ridelab`` console script; returns the exit code."""
+    """Entry point of the ``ridelab`` console script; returns the exit code.
+
+    ``argv`` are the arguments after the program name (default ``sys.argv[1:]``). A
+    :class:`~ridelab.errors.RidelabError` becomes one line on stderr and exit code 2.
+
+    Examples
+    --------
+    >>> main(["controllers"])
+    passive       no actuator force (springs and dampers)
+    ...
+    0
+    >>> main(["simulate", "--config", "sun2031"])     # the error line goes to stderr
+    2
+    """
     import signal
     import threading
     import warnings

@@ -47,7 +47,16 @@ ENV_IDS = {
 
 
 def register_envs() -> None:
-    """Register :data:`ENV_IDS` with Gymnasium (idempotent)."""
+    """Register :data:`ENV_IDS` with Gymnasium (idempotent).
+
+    Examples
+    --------
+    >>> import gymnasium as gym
+    >>> register_envs()                       # again: importing ridelab.envs already did
+    >>> env = gym.make("ridelab/QuarterCar-v0", episode_s=1.0)
+    >>> type(env.unwrapped).__name__, env.action_space.shape
+    ('SuspensionEnv', (1,))
+    """
     from gymnasium.envs.registration import register, registry
 
     for env_id, preset in ENV_IDS.items():

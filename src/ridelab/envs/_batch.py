@@ -28,7 +28,17 @@ class RewardWeights:
     control period (and over the corners): ``a_wk`` the ISO 2631-1 Wk-weighted vertical
     acceleration at the CG (m/s^2, a causal filter carried in the env), ``s`` suspension
     deflections, ``dF/W`` dynamic over static tyre load, ``P = sum |F_i s_i'|`` the
-    actuators' mechanical power (W), ``du`` the change of the scaled action."""
+    actuators' mechanical power (W), ``du`` the change of the scaled action.
+
+    Examples
+    --------
+    >>> RewardWeights(power=0.5)         # all dimensionless
+    RewardWeights(comfort=1.0, travel=1.0, tyre=1.0, power=0.5, rate=0.1)
+    >>> RewardWeights(comfort=-1.0)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: reward weight comfort must be a finite number >= 0, got -1.0
+    """
 
     comfort: float = 1.0
     travel: float = 1.0
@@ -54,7 +64,21 @@ class _Policy(SampledController):
 
 @dataclass
 class EnvSpec:
-    """Everything that defines an environment (validated once)."""
+    """Everything that defines an environment (validated once).
+
+    The fields are the keywords of :class:`~ridelab.envs.SuspensionEnv` (units there:
+    rates in Hz, times in s, forces in N).
+
+    Examples
+    --------
+    >>> spec = EnvSpec("sun2013-quarter", control_rate=50.0)
+    >>> spec.config.vehicle.model, spec.control_rate, spec.physics_rate, spec.sensors
+    ('quarter', 50.0, 1000.0, ('x',))
+    >>> EnvSpec("sun2013", control_rate=300.0)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: physics_rate (1000.0 Hz) must be a whole multiple of ...
+    """
 
     config: Config
     actuation: str = "force"

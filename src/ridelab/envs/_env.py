@@ -55,6 +55,21 @@ class SuspensionEnv(gym.Env):
         ``design.force_limit``), ``reward``, ``randomize``, ``terminate_on_travel``,
         ``delay`` (s: the action is applied this long after the control instant, a whole
         number of physics steps up to one control period; the previous force is held).
+
+    Examples
+    --------
+    One 1 s episode of the passive quarter car (zero force), 100 control steps:
+
+    >>> env = SuspensionEnv("sun2013-quarter", episode_s=1.0)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, obs.dtype, env.action_space.shape      # the full state x; one force
+    ((4,), dtype('float32'), (1,))
+    >>> steps, done = 0, False
+    >>> while not done:
+    ...     obs, reward, terminated, truncated, info = env.step(np.zeros(1, np.float32))
+    ...     steps, done = steps + 1, terminated or truncated
+    >>> steps, terminated, truncated
+    (100, False, True)
     """
 
     # gymnasium declares metadata as a plain (not ClassVar) attribute of Env: override in kind
@@ -110,6 +125,16 @@ class SuspensionVectorEnv(VectorEnv):
     ``reset(seed=s)`` is seeded with ``s + i``, and an episode that ends is reset on the
     next ``step`` (Gymnasium's next-step autoreset: that step ignores the sub-env's action
     and returns its first observation, reward 0).
+
+    Examples
+    --------
+    >>> envs = SuspensionVectorEnv(4, "sun2013-quarter", episode_s=1.0)
+    >>> obs, _ = envs.reset(seed=0)          # sub-env i seeded with 0 + i
+    >>> obs.shape, envs.action_space.shape
+    ((4, 4), (4, 1))
+    >>> obs, reward, terminated, truncated, info = envs.step(np.zeros((4, 1), np.float32))
+    >>> reward.shape, terminated.tolist()
+    ((4,), [False, False, False, False])
     """
 
     # as SuspensionEnv.metadata: VectorEnv declares it as a plain attribute

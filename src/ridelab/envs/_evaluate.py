@@ -93,6 +93,14 @@ def evaluate(
 
     Returns a pandas DataFrame (columns ``episode, seed, return, length, a_w_env`` and the
     flattened metrics).
+
+    Examples
+    --------
+    >>> df = evaluate("passive", "ridelab/QuarterCar-v0", episodes=2, episode_s=1.0)
+    >>> df[["episode", "seed", "length"]].values.tolist()     # length in control steps
+    [[0, 0, 100], [1, 1, 100]]
+    >>> df["sim.valid"].tolist(), "rms.z" in df                # the simulate metrics
+    ([True, True], True)
     """
     import gymnasium as gym
     import pandas as pd

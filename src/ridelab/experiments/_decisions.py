@@ -10,6 +10,18 @@ __all__ = ["DECISIONS", "Decision"]
 
 @dataclass(frozen=True)
 class Decision:
+    """One departure from the paper: what the paper does, what ridelab does instead, and the
+    config key (or other place) that controls it.
+
+    Examples
+    --------
+    >>> d = DECISIONS[0]
+    >>> d.key, d.parameter
+    ('force_limit', 'design.force_limit')
+    >>> d.title
+    'Actuator-force constraint in the H∞ LMIs'
+    """
+
     key: str
     title: str
     paper: str

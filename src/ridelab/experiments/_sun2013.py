@@ -68,6 +68,12 @@ class Scenario:
         config's (``sun2013-real``); None: no comparison. Made only for a full car.
     real_road_classes : ISO 8608 classes of the stationary roads of that comparison (besides
         the bump), at the first seed.
+
+    Examples
+    --------
+    >>> short = Scenario(t_bump=0.5, t_random=0.5, seeds=(1,), masses=(250.0,), n_theta=2)
+    >>> short.t_bump, short.seeds, short.baseline_road_class       # s, -, ISO 8608 class
+    (0.5, (1,), 'C')
     """
 
     t_bump: float = 5.0
@@ -92,6 +98,19 @@ class Reproduction:
     config's actuator and with ``real_config``'s (:func:`actuator_comparison`) and
     ``real_margins`` their force loops' :func:`valve_margins` by config name, or None
     where the reproduction makes no such comparison (``real_skipped`` says why).
+
+    Examples
+    --------
+    A very short reproduction on the quarter car (the full one takes minutes):
+
+    >>> from ridelab.config import load_config
+    >>> rep = reproduce_sun2013(load_config("sun2013-quarter"),
+    ...                         Scenario(t_bump=0.5, t_random=0.5, seeds=(1,), masses=(250.0,),
+    ...                                  n_theta=2, real_preset=None))
+    >>> list(rep.bump), rep.design.certified
+    (['passive', 'backstepping', 'arc'], True)
+    >>> rep.table1["system"].tolist(), rep.real is None
+    (['passive', 'backstepping', 'arc'], True)
     """
 
     config: Config
@@ -156,6 +175,21 @@ def reproduce_sun2013(
         Called as ``progress(done, total, label)`` after each run (the CLI draws a bar).
     use_cache
         Whether the H-infinity design may come from the disk cache.
+
+    Returns
+    -------
+    Reproduction
+
+    Examples
+    --------
+    A very short reproduction on the quarter car (the full one takes minutes):
+
+    >>> from ridelab.config import load_config
+    >>> rep = reproduce_sun2013(load_config("sun2013-quarter"),
+    ...                         Scenario(t_bump=0.5, t_random=0.5, seeds=(1,), masses=(250.0,),
+    ...                                  n_theta=2, real_preset=None))
+    >>> rep.n_runs, sorted(rep.timings)            # simulations; wall times (s)
+    (36, ['design_s', 'runs_s'])
     """
     import pandas as pd
 
@@ -473,6 +507,21 @@ def baseline_comparison(
 
     Returns a pandas DataFrame, one row per (road, controller), with ``*_vs_passive_pct``
     improvements (positive = better than passive on that road).
+
+    ``roads`` maps a label to a :class:`~ridelab.roads.Road` built for the config's car;
+    ``t_end`` is the length of every run (s).
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> cfg = ridelab.load_config("sun2013")
+    >>> bump = ridelab.make_road("bump", ridelab.build_vehicle(cfg), start=0.1)
+    >>> df = baseline_comparison(cfg, {"bump": bump}, t_end=0.5,
+    ...                          controllers=("passive", "skyhook", "arc"))
+    >>> df[["road", "system", "valid"]].values.tolist()
+    [['bump', 'passive', 'ok'], ['bump', 'skyhook', 'ok'], ['bump', 'arc', 'ok']]
+    >>> "a_w_cg_vs_passive_pct" in df
+    True
     """
     import pandas as pd
 
@@ -519,6 +568,16 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
 
     Returns ``{"margins": {name: StabilityMargins}, "map": StabilityMap, "small_ram":
     {name: {"refused": message or None, "stable", "limits_exceeded", "peak_travel_ratio"}}}``.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> study = robustness_study(load_config("sun2013-quarter"))
+    >>> list(study["margins"]), study["map"].max_real.shape
+    (['backstepping', 'arc', 'arc-robust'], (25, 25))
+    >>> small = study["small_ram"]["arc"]          # 8 % less ram area than designed for
+    >>> small["refused"] is not None, small["stable"]
+    (True, False)
     """
     from ridelab.analysis import stability_margins
 
@@ -563,7 +622,17 @@ def seed_summary(
     columns: Sequence[str] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Mean and standard deviation over seeds of each RMS value (``rms_{key}``), or of the
-    given ``columns``, per system (in the order the systems first appear)."""
+    given ``columns``, per system (in the order the systems first appear).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> seeds = pd.DataFrame({"system": ["passive", "passive", "arc", "arc"],
+    ...                       "rms_z": [0.010, 0.014, 0.006, 0.008]})       # m
+    >>> mean, std = seed_summary(seeds, ["z"])
+    >>> mean["rms_z"].round(4).to_dict(), std["rms_z"].round(4).to_dict()
+    ({'passive': 0.012, 'arc': 0.007}, {'passive': 0.0028, 'arc': 0.0014})
+    """
     cols = list(columns) if columns is not None else [f"rms_{k}" for k in keys]
     grouped = table1_seeds.groupby("system", sort=False)[cols]
     return grouped.mean(), grouped.std(ddof=1)

@@ -416,6 +416,8 @@ def comfort_reaction(value: float) -> str:
 
     Where the standard's ranges overlap both labels are given, joined by " / ".
 
+    Examples
+    --------
     >>> comfort_reaction(0.2), comfort_reaction(0.55)
     ('not uncomfortable', 'a little uncomfortable / fairly uncomfortable')
     """

@@ -202,6 +202,17 @@ def sweep(
     -------
     pandas.DataFrame
         One row per run (see :func:`ridelab.studies.sweep`).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> out = tempfile.mkdtemp()
+    >>> df = sweep({"controllers": ["passive"], "road": {"name": "bump", "start": 0.1},
+    ...             "grid": {"vehicle.M": [1100.0, 1300.0]}, "t_end": 0.5}, out=out, workers=1)
+    >>> len(df), df["status"].tolist()
+    (2, ['ok', 'ok'])
+    >>> sorted(f for f in os.listdir(out) if f.endswith((".md", ".png", ".csv")))
+    ['results.csv', 'summary.md', 'vs_vehicle_M.png']
     """
     study = study if isinstance(study, Study) else load_study(study)
     df = run_study(study, out=out, **options)

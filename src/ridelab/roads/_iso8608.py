@@ -59,6 +59,8 @@ the paper's label "grade D" is a mislabel (see the module docstring)."""
 def class_G0(name: str) -> float:
     """Geometric-mean ``Gd(n0)`` (m³) of ISO 8608 class ``name`` ("A" … "H", any case).
 
+    Examples
+    --------
     >>> class_G0("C")
     0.000256
     """
@@ -90,6 +92,8 @@ def classify_G0(G0: float) -> str:
 
     Values below A's band are reported as "A" and above H's as "H" (ISO 8608's open ends).
 
+    Examples
+    --------
     >>> classify_G0(256e-6), classify_G0(1024e-6)
     ('C', 'D')
     """

@@ -37,6 +37,20 @@ class Run:
     controller : controller name.
     road : road label.
     values : ``(key, value)`` of every swept key, in the study's column order.
+
+    Examples
+    --------
+    >>> from ridelab.studies import load_study
+    >>> study = load_study({"controllers": ["passive", "arc"],
+    ...                     "roads": {"bump": {"name": "bump"},
+    ...                               "rough": {"name": "random", "road_class": "C"}},
+    ...                     "random": {"n": 3, "vehicle.M": {"uniform": [1100.0, 1300.0]}},
+    ...                     "t_end": 1.0, "seed": 7})
+    >>> run = next(iter(study.runs()))
+    >>> run.run_id, run.sample, run.controller, run.road, run.values[0][0]
+    (0, 0, 'passive', 'bump', 'vehicle.M')
+    >>> 1100.0 <= run.values[0][1] <= 1300.0            # kg, drawn with the study's seed
+    True
     """
 
     run_id: int

@@ -257,9 +257,12 @@ def sweep(
 
     Examples
     --------
-    >>> df = sweep({"controllers": ["passive"], "grid": {"vehicle.M": [1100.0, 1300.0]},
-    ...             "t_end": 2.0}, workers=1)                                # doctest: +SKIP
-    >>> df[["vehicle.M", "status", "rms.z"]]                                # doctest: +SKIP
+    >>> df = sweep({"controllers": ["passive"], "road": {"name": "bump", "start": 0.1},
+    ...             "grid": {"vehicle.M": [1100.0, 1300.0]}, "t_end": 0.5}, workers=1)
+    >>> df[["vehicle.M", "status", "rms.z"]].round(4)       # kg, -, m
+       vehicle.M status   rms.z
+    0     1100.0     ok  0.0131
+    1     1300.0     ok  0.0125
     """
     if not isinstance(study, Study):
         study = load_study(study)

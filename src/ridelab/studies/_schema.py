@@ -244,7 +244,22 @@ def keep_metric(name: str, patterns: tuple[str, ...]) -> bool:
 # -- the value types of the sections ------------------------------------------------------
 @dataclass(frozen=True)
 class Distribution:
-    """A distribution of one ``[random]`` parameter (see :data:`DISTRIBUTIONS`)."""
+    """A distribution of one ``[random]`` parameter (see :data:`DISTRIBUTIONS`).
+
+    ``params`` are in the parameter's own unit (kg for ``vehicle.M``).
+
+    Examples
+    --------
+    >>> d = Distribution.parse("random.vehicle.M", {"uniform": [1100.0, 1300.0]})
+    >>> d, d.describe()
+    (Distribution(kind='uniform', params=(1100.0, 1300.0)), 'uniform [1100, 1300]')
+    >>> 1100.0 <= d.draw(np.random.default_rng(0)) <= 1300.0
+    True
+    >>> Distribution.parse("random.vehicle.M", {"uniform": [1300.0, 1100.0]})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.StudyError: random.vehicle.M: uniform needs low < high, got [1300.0, 1100.0]
+    """
 
     kind: str
     params: tuple[Any, ...]
@@ -316,7 +331,14 @@ class Distribution:
 
 @dataclass(frozen=True)
 class RoadSpec:
-    """One road of a study: a label (the ``road`` column), a registry name and its options."""
+    """One road of a study: a label (the ``road`` column), a registry name and its options.
+
+    Examples
+    --------
+    >>> rough = RoadSpec("rough", "random", (("road_class", "C"),))
+    >>> rough.to_data(), rough.takes_seed
+    ({'name': 'random', 'road_class': 'C'}, True)
+    """
 
     label: str
     name: str

@@ -67,6 +67,21 @@ class Study:
         Patterns of the metric columns kept (``fnmatch``; a group name keeps its members).
     summary_metrics : tuple of str
         Metrics of ``summary.md`` and the plots.
+
+    Examples
+    --------
+    >>> from ridelab.studies import load_study
+    >>> study = load_study({"controllers": ["passive", "arc"],
+    ...                     "roads": {"bump": {"name": "bump"},
+    ...                               "rough": {"name": "random", "road_class": "C"}},
+    ...                     "random": {"n": 3, "vehicle.M": {"uniform": [1100.0, 1300.0]}},
+    ...                     "t_end": 1.0, "seed": 7})
+    >>> study.n_runs               # 2 controllers x 2 roads x 3 draws
+    12
+    >>> [r.label for r in study.roads], study.n, study.t_end       # t_end in s
+    (['bump', 'rough'], 3, 1.0)
+    >>> load_study(study.to_dict()).hash == study.hash     # the resolved study reproduces it
+    True
     """
 
     name: str
