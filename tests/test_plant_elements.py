@@ -293,3 +293,43 @@ def test_a_seed_gives_one_road_whatever_the_step():
     assert a.info["dt"] == 1e-3 and b.info["dt"] == 1e-4
     np.testing.assert_array_equal(a.road, b.road)
     assert np.max(np.abs(a.x - b.x)) < 1e-6 * np.max(np.abs(a.x))
+
+
+class _WheelAccFeedback(ridelab.SampledController):
+    """A sampled law on the wheel accelerometers, which feel the landing and stop forces."""
+
+    def step(self, t, y, state):
+        return -20.0 * np.asarray(y), state
+
+
+@pytest.mark.parametrize("ctrl", ["lqg", "accel"])
+def test_laws_on_accelerometers_feel_the_elements_on_both_paths(ctrl, record_check):
+    """lqg (a linear law whose Kalman filter reads corner accelerometers) and a sampled law on
+    the wheel accelerometers: the sensors' Dq p enters the law on the fast path (through the
+    closed loop's residual columns and the sampled read-out) as on the scipy path. Without it
+    the fast path would differ by far more than this (the accelerometers would miss the
+    tyre's and stops' forces)."""
+    cfg = load_config("sun2013", ROUGH)
+    car = ridelab.build_vehicle(cfg)
+    road = ridelab.make_road(
+        "random", car, t_end=0.4, dt=1e-3, road_class="D", method="harmonic", seed=3,
+        coherence="isotropic",
+    )  # fmt: skip
+    law = (
+        "lqg"
+        if ctrl == "lqg"
+        else _WheelAccFeedback(rate=1000.0, sensors=["y1_acc", "y2_acc", "y3_acc", "y4_acc"],
+                               n_corners=4)
+    )  # fmt: skip
+    fast = ridelab.simulate(cfg, law, road, t_end=0.4)
+    ref = ridelab.simulate(cfg, law, road, t_end=0.4, method="scipy")
+    assert fast.info["n_element_steps"] > 10
+    err = np.max(np.abs(fast.x - ref.x), axis=0) / np.max(np.abs(ref.x), axis=0)
+    record_check(
+        float(err.max()), 5e-5,
+        quantity=f"tyres and stops, class D: fast vs scipy, a law on accelerometers ({ctrl})",
+        reference="LSODA restarted at every located switch (events), rtol 1e-9",
+    )  # fmt: skip
+    assert err.max() < 5e-5, err
+    ferr = np.max(np.abs(fast.f - ref.f)) / np.max(np.abs(ref.f))
+    assert ferr < 2e-4, ferr
