@@ -626,8 +626,12 @@ def _raise_terminated(signum: int, frame: Any) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ridelab`` console script; returns the exit code.
 
-    ``argv`` are the arguments after the program name (default ``sys.argv[1:]``). A
-    :class:`~ridelab.errors.RidelabError` becomes one line on stderr and exit code 2.
+    A :class:`~ridelab.errors.RidelabError` becomes one line on stderr and exit code 2.
+
+    Parameters
+    ----------
+    argv
+        The arguments after the program name; None: ``sys.argv[1:]``.
 
     Examples
     --------

@@ -39,8 +39,18 @@ G_MIN_REL = 1e-9
 def valve_flow_scalar(u: float, f: float, A: float, kv: float, Ps: float) -> tuple[float, bool]:
     """eta = A kv u sqrt(Ps - sgn(u) f/A) and whether the pressure drop was <= 0 (no flow).
 
-    ``u`` spool opening (m), ``f`` actuator force (N), ``A`` ram area (m^2), ``kv`` valve
-    constant (m^3/(s m sqrt(Pa))), ``Ps`` supply pressure (Pa); eta in m^5/s.
+    Parameters
+    ----------
+    u
+        Spool opening (m).
+    f
+        Actuator force (N).
+    A
+        Ram area (m^2).
+    kv
+        Valve constant (m^3/(s m sqrt(Pa))).
+    Ps
+        Supply pressure (Pa).
 
     Examples
     --------
@@ -68,7 +78,20 @@ def valve_command_scalar(
     it; the command then goes to the travel limit in that direction (or to the opening that
     would deliver eta at a drop of 1e-9 Ps when there is no limit) and is flagged.
 
-    Units as :func:`valve_flow_scalar`; ``xv_max`` the spool travel limit (m).
+    Parameters
+    ----------
+    eta
+        Valve term to deliver, ``A Q`` (m^5/s).
+    f
+        Actuator force (N).
+    A
+        Ram area (m^2).
+    kv
+        Valve constant (m^3/(s m sqrt(Pa))).
+    Ps
+        Supply pressure (Pa).
+    xv_max
+        Spool travel limit (m); ``math.inf`` for none.
 
     Examples
     --------
@@ -97,7 +120,12 @@ def valve_command_scalar(
 def disturbance_scalar(t: float, d_amp: float) -> float:
     """d(t) = d_amp (-1)^round(t), rounding halves up (switches at t = 0.5, 1.5, ...).
 
-    ``t`` in s, ``d_amp`` and the result in N/s.
+    Parameters
+    ----------
+    t
+        Time (s).
+    d_amp
+        Amplitude (N/s).
 
     Examples
     --------
@@ -111,6 +139,13 @@ def disturbance_scalar(t: float, d_amp: float) -> float:
 @njit(cache=True)
 def disturbance_mean_scalar(t0: float, t1: float, d_amp: float) -> float:
     """Mean of d over [t0, t1] (N/s), exact across the sign switches at k + 1/2.
+
+    Parameters
+    ----------
+    t0, t1
+        The interval (s).
+    d_amp
+        Amplitude (N/s).
 
     Examples
     --------
@@ -136,6 +171,13 @@ def disturbance_mean_scalar(t0: float, t1: float, d_amp: float) -> float:
 
 def disturbance(t: np.ndarray | float, d_amp: float) -> np.ndarray:
     """Vectorised :func:`disturbance_scalar` (N/s) at times ``t`` (s), any shape.
+
+    Parameters
+    ----------
+    t
+        Times (s), any shape.
+    d_amp
+        Amplitude (N/s).
 
     Examples
     --------
@@ -225,6 +267,11 @@ class ElectroHydraulic:
 class IdealForce:
     """An ideal force source: the commanded force is applied at once.
 
+    Parameters
+    ----------
+    params
+        The actuator section (only ``kind`` matters to an ideal source).
+
     Examples
     --------
     >>> from ridelab.config import ActuatorParams
@@ -242,6 +289,11 @@ class IdealForce:
 def build_actuator(config: Config | ActuatorParams) -> ElectroHydraulic | IdealForce:
     """The actuator model of a config (``actuator.kind``).
 
+    Parameters
+    ----------
+    config
+        A :class:`~ridelab.config.Config` or its :class:`~ridelab.config.ActuatorParams`.
+
     Examples
     --------
     >>> from ridelab.config import load_config
@@ -257,6 +309,17 @@ def build_actuator(config: Config | ActuatorParams) -> ElectroHydraulic | IdealF
 
 def hydraulic_natural_frequency(A: float, M: float, beta_e: float, Vt: float) -> float:
     """Open-loop hydraulic natural frequency (Hz): sqrt((4 beta_e / Vt) A^2 / M) / (2 pi).
+
+    Parameters
+    ----------
+    A
+        Ram area (m^2).
+    M
+        Moving mass (kg).
+    beta_e
+        Effective bulk modulus (Pa).
+    Vt
+        Total actuator volume (m^3).
 
     Examples
     --------

@@ -110,6 +110,11 @@ class RoadPattern:
 def road_patterns(vehicle: Any) -> dict[str, RoadPattern]:
     """The named road patterns for ``vehicle`` (see the module docstring), in order.
 
+    Parameters
+    ----------
+    vehicle
+        The car (corner count, wheelbase delay (a + b)/V in s).
+
     Examples
     --------
     >>> from ridelab.config import load_config

@@ -984,6 +984,10 @@ def stability_margins(
     map_params, map_points
         Two keys: also compute a ``map_points`` x ``map_points`` :class:`StabilityMap` over
         ``ratio_range``.
+    box_samples
+        Latin-hypercube points of the box search.
+    seed
+        Seed of the Latin hypercube (the same seed gives the same worst case).
 
     Returns
     -------
@@ -1069,6 +1073,15 @@ def stability_map(
     estimates, as in :func:`stability_margins`) at each, ``Z[i, j]`` at
     ``(ratios_x[j], ratios_y[i])``; stable where ``Z <= 0`` (up to 1e-9 of the spectral
     radius).
+
+    Parameters
+    ----------
+    config, controller, plant, design, theta_points, use_cache
+        As for :func:`stability_margins`.
+    param_x, param_y
+        The two parameter keys (see :func:`stability_margins`).
+    ratios_x, ratios_y
+        Ratios to the nominal plant value at which the loop is evaluated.
 
     Examples
     --------

@@ -85,6 +85,8 @@ def random_road_rms(
         continuous road.
     n_freqs
         Points of the log-spaced integration grid.
+    track_width
+        Distance (m) between the left and right tracks of an ``isotropic`` road.
 
     Returns
     -------

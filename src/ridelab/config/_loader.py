@@ -165,6 +165,11 @@ def config_to_dict(config: Config) -> dict[str, dict[str, Any]]:
 
     ``config_from_dict(config_to_dict(c)) == c`` for every valid config.
 
+    Parameters
+    ----------
+    config
+        A validated :class:`Config`.
+
     Examples
     --------
     >>> cfg = load_config("sun2013")
@@ -232,6 +237,11 @@ def parse_value(text: str) -> Any:
     """Parse a command-line value as a TOML value (``"20"`` is 20, ``"[1, 2]"`` a list); a
     bare word that is not TOML (``"filtered"``) stays a string.
 
+    Parameters
+    ----------
+    text
+        The value as typed (``--set vehicle.M=1100``: ``"1100"``).
+
     Examples
     --------
     >>> parse_value("20"), parse_value("[1, 2]"), parse_value("filtered")
@@ -245,6 +255,11 @@ def parse_value(text: str) -> Any:
 
 def parse_override(item: str) -> tuple[str, Any]:
     """Split ``"vehicle.M=1100"`` into ``("vehicle.M", 1100)``; values are TOML values.
+
+    Parameters
+    ----------
+    item
+        ``SECTION.KEY=VALUE``, the value in the key's SI unit.
 
     Examples
     --------
@@ -267,6 +282,13 @@ def theta1_overrides(config: Config, theta1: float) -> dict[str, float]:
     The valve constant kv = mu / alpha does not depend on the bulk modulus, so mu scales with
     alpha: ``{"actuator.alpha": theta1, "actuator.mu": theta1 * kv}`` with ``config``'s kv
     (exact, or within one rounding of mu, 1e-16 relative).
+
+    Parameters
+    ----------
+    config
+        The config whose valve constant kv is kept.
+    theta1
+        The true theta1 = 4 beta_e / V_t (N/m^5).
 
     Examples
     --------

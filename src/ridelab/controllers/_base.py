@@ -250,6 +250,11 @@ def controller_kind(ctrl: Any) -> str:
     """``"force_loop" | "linear" | "sampled" | "continuous"``: the capability the engine uses
     (the first offered, in that order); ``"continuous"`` means only ``command``.
 
+    Parameters
+    ----------
+    ctrl
+        Any controller object.
+
     Examples
     --------
     >>> from ridelab.config import load_config
@@ -277,6 +282,11 @@ def fast_refusal(ctrl: Any) -> str | None:
     The fast path runs a capability; it refuses an object with none, and an object whose
     class overrides a method of ``law_methods`` below the class that defined the
     capability (it would silently run the inherited law instead of the overriding one).
+
+    Parameters
+    ----------
+    ctrl
+        Any controller object.
 
     Examples
     --------

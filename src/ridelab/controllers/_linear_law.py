@@ -193,6 +193,11 @@ class LinearController(Controller):
 class Passive(LinearController):
     """No actuator force: the passive car (springs and dampers only); the empty controller.
 
+    Parameters
+    ----------
+    vehicle
+        The car (its corner count).
+
     Examples
     --------
     >>> from ridelab.config import load_config

@@ -231,6 +231,11 @@ def _resolve(name: str) -> ControllerEntry:
 def needs_design(name: str) -> bool:
     """Whether controller ``name`` needs the H-infinity design (so studies solve it first).
 
+    Parameters
+    ----------
+    name
+        A controller name (as :func:`make_controller` takes).
+
     Examples
     --------
     >>> needs_design("passive"), needs_design("arc")

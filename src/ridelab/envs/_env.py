@@ -47,7 +47,7 @@ class SuspensionEnv(gym.Env):
     ----------
     config
         Preset name, TOML path or :class:`~ridelab.config.Config` (default ``sun2013``).
-    kwargs
+    **kwargs
         The fields of :class:`~ridelab.envs.EnvSpec`: ``actuation``, ``control_rate``
         (Hz, default 100), ``physics_rate`` (Hz, default 1000), ``episode_s`` (s, 10),
         ``sensors``, ``noise``, ``preview``, ``preview_dt``, ``road_class`` ("C"),
@@ -125,6 +125,15 @@ class SuspensionVectorEnv(VectorEnv):
     ``reset(seed=s)`` is seeded with ``s + i``, and an episode that ends is reset on the
     next ``step`` (Gymnasium's next-step autoreset: that step ignores the sub-env's action
     and returns its first observation, reward 0).
+
+    Parameters
+    ----------
+    num_envs
+        Number of cars N.
+    config
+        Preset name, TOML path or :class:`~ridelab.config.Config`.
+    **kwargs
+        The fields of :class:`~ridelab.envs.EnvSpec` (as for :class:`SuspensionEnv`).
 
     Examples
     --------

@@ -94,6 +94,20 @@ def evaluate(
     Returns a pandas DataFrame (columns ``episode, seed, return, length, a_w_env`` and the
     flattened metrics).
 
+    Parameters
+    ----------
+    policy
+        The policy (see above).
+    env_id
+        A registered ridelab environment id.
+    episodes
+        Number of episodes.
+    seed
+        Seed of the first episode; episode k uses ``seed + k``.
+    **env_kwargs
+        Keywords of the environment (:class:`~ridelab.envs.EnvSpec`; ``actuation`` must be
+        ``"force"``).
+
     Examples
     --------
     >>> df = evaluate("passive", "ridelab/QuarterCar-v0", episodes=2, episode_s=1.0)

@@ -511,6 +511,23 @@ def baseline_comparison(
     ``roads`` maps a label to a :class:`~ridelab.roads.Road` built for the config's car;
     ``t_end`` is the length of every run (s).
 
+    Parameters
+    ----------
+    config
+        The design model and plant.
+    roads
+        ``{label: Road}``, each built for the config's car.
+    t_end
+        Length of every run (s).
+    design
+        The H-infinity design of the controllers that need one; None: loaded or solved.
+    controllers
+        Controller names, passive first (the improvements are against it).
+    tick
+        Called with a label after each run (a progress bar).
+    use_cache
+        Whether a design may come from the disk cache.
+
     Examples
     --------
     >>> import ridelab
@@ -569,6 +586,15 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
     Returns ``{"margins": {name: StabilityMargins}, "map": StabilityMap, "small_ram":
     {name: {"refused": message or None, "stable", "limits_exceeded", "peak_travel_ratio"}}}``.
 
+    Parameters
+    ----------
+    config
+        The design model and nominal plant.
+    design
+        The H-infinity design; None: loaded or solved.
+    use_cache
+        Whether it may come from the disk cache.
+
     Examples
     --------
     >>> from ridelab.config import load_config
@@ -623,6 +649,16 @@ def seed_summary(
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Mean and standard deviation over seeds of each RMS value (``rms_{key}``), or of the
     given ``columns``, per system (in the order the systems first appear).
+
+    Parameters
+    ----------
+    table1_seeds
+        Table I over seeds (``Reproduction.table1_seeds``): ``system`` and ``rms_*``
+        columns.
+    keys
+        Body keys of the ``rms_{key}`` columns (m, rad, m/s², rad/s²).
+    columns
+        Columns to summarise instead of ``rms_{key}``.
 
     Examples
     --------

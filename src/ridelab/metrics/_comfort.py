@@ -44,6 +44,11 @@ def corner_positions(vehicle: Any) -> np.ndarray:
     ``x = L[:, 1]`` (forward of the CG) and ``y = −L[:, 2]`` (left positive); half and
     quarter cars have ``y = 0`` (and the quarter car ``x = 0``).
 
+    Parameters
+    ----------
+    vehicle
+        A :class:`~ridelab.vehicles.Vehicle` (its corner matrix ``L``, m).
+
     Examples
     --------
     >>> from ridelab.config import load_config
@@ -63,6 +68,11 @@ def corner_positions(vehicle: Any) -> np.ndarray:
 def default_seats(vehicle: Any) -> dict[str, tuple[float, float]]:
     """The default evaluation points: ``"cg"`` and one above each corner (names as
     ``vehicle.corner_names``), ``{name: (x, y)}`` in m.
+
+    Parameters
+    ----------
+    vehicle
+        A :class:`~ridelab.vehicles.Vehicle`.
 
     Examples
     --------
@@ -90,6 +100,14 @@ def point_acceleration(
 ) -> np.ndarray:
     """Vertical body acceleration at seat points (m/s²), shape ``(N, n_points)``:
     ``z̈ + x θ̈ − y φ̈`` for each ``(x, y)`` of ``points`` (default :func:`default_seats`).
+
+    Parameters
+    ----------
+    result
+        A :class:`~ridelab.simulation.SimResult` (duck-typed).
+    points
+        ``{name: (x, y)}`` (m, x forward, y left of the CG); default
+        :func:`default_seats`.
 
     Examples
     --------

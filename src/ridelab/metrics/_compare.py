@@ -64,6 +64,13 @@ def metric_value(metrics: Mapping[str, Any], path: str) -> float:
     ``*`` as a path element takes the largest value over all keys at that level; a list is
     reduced to its largest entry.
 
+    Parameters
+    ----------
+    metrics
+        A ``metrics.json`` mapping (:func:`~ridelab.run_metrics`).
+    path
+        Dotted path, e.g. ``"rms.z"`` or ``"suspension.peak"``; ``*`` for any key.
+
     Examples
     --------
     >>> metric_value({"a": {"x": {"v": 1.0}, "y": {"v": 3.0}}}, "a.*.v")

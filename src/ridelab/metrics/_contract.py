@@ -20,6 +20,13 @@ _BODY_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
 def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
     """Root mean square over ``axis`` (same unit as ``a``).
 
+    Parameters
+    ----------
+    a
+        Samples, any shape and unit.
+    axis
+        The axis reduced (the time axis of a run's arrays).
+
     Examples
     --------
     >>> rms(np.array([[3.0, 1.0], [-3.0, 1.0]])).tolist()
@@ -33,6 +40,13 @@ def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
 
 def peak(a: np.ndarray, axis: int = 0) -> np.ndarray:
     """Largest magnitude over ``axis`` (same unit as ``a``).
+
+    Parameters
+    ----------
+    a
+        Samples, any shape and unit.
+    axis
+        The axis reduced.
 
     Examples
     --------
@@ -55,6 +69,11 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     "valid"}}``: ``stable`` is the linearised loop's verdict (None where there is no
     continuous linear loop), ``limits`` the physical limits of :func:`run_limits`, ``valid``
     False when the run was unstable or exceeded any of them.
+
+    Parameters
+    ----------
+    result
+        A :class:`~ridelab.simulation.SimResult` (duck-typed).
 
     Examples
     --------

@@ -37,6 +37,11 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> float:
 def valve_flow(result: Any) -> np.ndarray:
     """Valve flow ``Q`` (m³/s), shape ``(N, m)``, of the plant actuator; zeros without valves.
 
+    Parameters
+    ----------
+    result
+        A :class:`~ridelab.simulation.SimResult` (duck-typed).
+
     Examples
     --------
     >>> import ridelab

@@ -145,6 +145,11 @@ def _get(name: str) -> Weighting:
 def weighting_sections(name: str) -> list[tuple[np.ndarray, np.ndarray, float]]:
     """Analogue second-order sections of weighting ``name``.
 
+    Parameters
+    ----------
+    name
+        ``"Wk"`` or ``"We"`` (:data:`WEIGHTINGS`).
+
     Returns
     -------
     list of (b, a, f_c)
@@ -187,6 +192,13 @@ def weighting_sections(name: str) -> list[tuple[np.ndarray, np.ndarray, float]]:
 
 def weighting_response(name: str, freqs: np.ndarray) -> np.ndarray:
     """Complex response of the analogue weighting ``name`` at ``freqs`` (Hz), same shape.
+
+    Parameters
+    ----------
+    name
+        ``"Wk"`` or ``"We"`` (:data:`WEIGHTINGS`).
+    freqs
+        Frequencies (Hz), any shape.
 
     Examples
     --------
@@ -233,6 +245,13 @@ def weighting_sos(name: str, fs: float) -> np.ndarray:
     See the module docstring for the method. The design is cached per (name, fs); each
     call returns a fresh copy (scipy's ``sosfilt`` needs a writable array).
 
+    Parameters
+    ----------
+    name
+        ``"Wk"`` or ``"We"`` (:data:`WEIGHTINGS`).
+    fs
+        Sample rate (Hz).
+
     Returns
     -------
     numpy.ndarray
@@ -268,6 +287,15 @@ def weighting_error_db(name: str, fs: float, f_max: float = 80.0, f_min: float =
     Over ``f_min .. min(f_max, 0.45 fs)`` Hz (above 0.45 fs the digital filter cannot follow
     the analogue one at all). 0.13 dB for Wk and We at 1 kHz up to 80 Hz.
 
+    Parameters
+    ----------
+    name
+        ``"Wk"`` or ``"We"`` (:data:`WEIGHTINGS`).
+    fs
+        Sample rate (Hz).
+    f_max, f_min
+        Band compared (Hz).
+
     Examples
     --------
     >>> bool(weighting_error_db("Wk", 1000.0) < 0.15)      # dB
@@ -283,6 +311,17 @@ def weighting_valid_to_hz(name: str, fs: float, tol_db: float = 1.0, f_max: floa
 
     80 Hz at fs >= 500 Hz for Wk and We; on coarser grids, where the 100 Hz band limit lies
     beyond Nyquist, less (38 Hz for Wk at fs = 200 Hz).
+
+    Parameters
+    ----------
+    name
+        ``"Wk"`` or ``"We"`` (:data:`WEIGHTINGS`).
+    fs
+        Sample rate (Hz).
+    tol_db
+        Allowed magnitude error (dB).
+    f_max
+        Highest frequency considered (Hz).
 
     Examples
     --------
@@ -306,6 +345,8 @@ def weight(a: np.ndarray, fs: float, name: str = "Wk", axis: int = 0) -> np.ndar
         Sample rate (Hz).
     name
         ``"Wk"`` or ``"We"``.
+    axis
+        The time axis of ``a``.
 
     Returns
     -------
@@ -338,6 +379,13 @@ def a_w(aw: np.ndarray, axis: int = 0) -> np.ndarray:
     The mean of the samples' squares (rectangle rule), which for a uniformly sampled record
     is the definition's discrete form.
 
+    Parameters
+    ----------
+    aw
+        Weighted acceleration (m/s² or rad/s²), uniform in time along ``axis``.
+    axis
+        The time axis.
+
     Examples
     --------
     >>> t = np.arange(0, 10.0, 1e-3)                 # s, at 1 kHz
@@ -353,6 +401,15 @@ def vdv(aw: np.ndarray, fs: float, axis: int = 0) -> np.ndarray:
     """Vibration dose value ``(∫ a_w⁴ dt)^¼`` (m/s^1.75 for m/s² input) over ``axis``.
 
     The integral is the rectangle rule ``Σ a_k⁴ / fs``, consistent with :func:`a_w`.
+
+    Parameters
+    ----------
+    aw
+        Weighted acceleration (m/s² or rad/s²), uniform in time along ``axis``.
+    fs
+        Sample rate (Hz).
+    axis
+        The time axis.
 
     Examples
     --------
@@ -370,6 +427,13 @@ def vdv(aw: np.ndarray, fs: float, axis: int = 0) -> np.ndarray:
 
 def crest_factor(aw: np.ndarray, axis: int = 0) -> np.ndarray:
     """``max|a_w(t)| / a_w`` (dimensionless); 0 for an all-zero signal.
+
+    Parameters
+    ----------
+    aw
+        Weighted acceleration (m/s² or rad/s²), uniform in time along ``axis``.
+    axis
+        The time axis.
 
     Examples
     --------
@@ -392,6 +456,17 @@ def mtvv(aw: np.ndarray, fs: float, tau: float = 1.0, axis: int = 0) -> np.ndarr
 
     Linear (rectangular-window) integration, ISO 2631-1 eq. (3); records shorter than
     ``tau`` give their overall RMS.
+
+    Parameters
+    ----------
+    aw
+        Weighted acceleration (m/s² or rad/s²), uniform in time along ``axis``.
+    fs
+        Sample rate (Hz).
+    tau
+        Integration window (s); ISO 2631-1 uses 1 s.
+    axis
+        The time axis.
 
     Examples
     --------
@@ -416,6 +491,11 @@ def comfort_reaction(value: float) -> str:
 
     Where the standard's ranges overlap both labels are given, joined by " / ".
 
+    Parameters
+    ----------
+    value
+        Overall vibration total value a_v (m/s²), ``>= 0``.
+
     Examples
     --------
     >>> comfort_reaction(0.2), comfort_reaction(0.55)
@@ -438,6 +518,8 @@ def vibration_summary(aw: np.ndarray, fs: float) -> dict[str, float]:
     ----------
     aw
         Weighted acceleration (N,), uniform at ``fs`` (Hz).
+    fs
+        Sample rate (Hz).
 
     Returns
     -------

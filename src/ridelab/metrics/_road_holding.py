@@ -28,6 +28,11 @@ def dynamic_tyre_load(result: Any) -> np.ndarray:
     unilateral tyres (``vehicle.tyre = "unilateral"``) the contact force cannot pull, so
     ``ΔF = max(−W, k_t (yo − y))``: the load falls to zero while the wheel flies.
 
+    Parameters
+    ----------
+    result
+        A :class:`~ridelab.simulation.SimResult` (duck-typed).
+
     Examples
     --------
     >>> import ridelab

@@ -23,6 +23,11 @@ def timeseries_csv(result: Any) -> str:
     """The contract CSV (header + one row per output time) as text; full float precision.
     A controller's extra columns follow the contract ones.
 
+    Parameters
+    ----------
+    result
+        A :class:`~ridelab.simulation.SimResult`.
+
     Examples
     --------
     >>> import ridelab
@@ -69,6 +74,15 @@ def write_run(result: Any, out_dir: str | Path, *, axes: str | None = None) -> l
     files and renamed together, with ``manifest.json`` naming them last, so they appear
     together or not at all (a full disk at ``metrics.json`` leaves neither). The directory is
     locked while it is written: a concurrent writer fails with an OutputError.
+
+    Parameters
+    ----------
+    result
+        A :class:`~ridelab.simulation.SimResult`.
+    out_dir
+        Folder; created if missing.
+    axes
+        ``"ridelab"`` or ``"iso8855"``; None: the result's own.
 
     Examples
     --------

@@ -17,6 +17,11 @@ class Road(ABC):
     time derivative is known in closed form also implement :meth:`velocity` (the engine then
     interpolates the input by cubic Hermite; otherwise piecewise linearly between samples).
 
+    Parameters
+    ----------
+    n_wheels
+        Number of wheels the road gives a displacement for.
+
     Attributes
     ----------
     n_wheels : int

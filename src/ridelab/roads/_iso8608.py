@@ -59,6 +59,11 @@ the paper's label "grade D" is a mislabel (see the module docstring)."""
 def class_G0(name: str) -> float:
     """Geometric-mean ``Gd(n0)`` (m³) of ISO 8608 class ``name`` ("A" … "H", any case).
 
+    Parameters
+    ----------
+    name
+        ISO 8608 class, ``"A"`` ... ``"H"``.
+
     Examples
     --------
     >>> class_G0("C")
@@ -78,6 +83,11 @@ def class_limits(name: str) -> tuple[float, float]:
     ISO 8608 leaves class A open below and H open above; the factor-2 limits are returned
     for them too, which is what plots and :func:`classify_G0` use.
 
+    Parameters
+    ----------
+    name
+        ISO 8608 class, ``"A"`` ... ``"H"``.
+
     Examples
     --------
     >>> class_limits("C")      # m³
@@ -91,6 +101,11 @@ def classify_G0(G0: float) -> str:
     """The ISO 8608 class whose band ``[mean/2, 2 mean)`` holds ``G0`` (m³).
 
     Values below A's band are reported as "A" and above H's as "H" (ISO 8608's open ends).
+
+    Parameters
+    ----------
+    G0
+        PSD level ``Gd(n0)`` (m³), finite and > 0.
 
     Examples
     --------
@@ -223,6 +238,17 @@ def fit_psd(
     Welch bins are linearly spaced, so a plain least-squares fit in log-log would be ruled
     by the high-frequency end. The bins are therefore first averaged in ``per_decade``
     logarithmic bands (power averaged, then logged) and the fit weights every band equally.
+
+    Parameters
+    ----------
+    n
+        Spatial frequencies (m⁻¹) of the PSD bins.
+    G
+        PSD (m³), same shape as ``n``.
+    band
+        ``(low, high)`` spatial frequencies (m⁻¹) of the fit.
+    per_decade
+        Logarithmic bands per decade.
 
     Returns
     -------

@@ -189,6 +189,8 @@ def generate_tracks(
         ``filtered`` only: the low cut-off spatial frequency ``n_c`` (m⁻¹).
     band
         ``harmonic`` only: the spatial-frequency band (m⁻¹); clipped to Nyquist ``1/(2 dx)``.
+    track_width
+        ``isotropic`` only: distance between the tracks (m).
 
     Returns
     -------

@@ -157,6 +157,11 @@ def _expand(car: Vehicle, names: tuple[str, ...]) -> list[str]:
 def available_sensors(car: Vehicle) -> tuple[str, ...]:
     """Names of every single signal of ``car`` (plus the group ``"x"``).
 
+    Parameters
+    ----------
+    car
+        The vehicle whose signals are listed.
+
     Examples
     --------
     >>> from ridelab.config import load_config

@@ -380,6 +380,9 @@ def simulate(
         Run a closed loop whose linearisation is unstable on this plant (otherwise refused
         with a :class:`SimulationError` naming the mode and the parameter most responsible);
         the result then says ``metrics["sim"]["stable"] = False``.
+    road_options
+        Keywords of a named road (``{"start": 0.5}`` for the bump, in s;
+        ``{"road_class": "D", "seed": 3}`` for the random road); see :func:`ridelab.make_road`.
 
     Returns
     -------
@@ -387,9 +390,16 @@ def simulate(
 
     Examples
     --------
-    >>> res = simulate("sun2013", "passive", "bump", t_end=2.0)
-    >>> round(res.metrics["peak"]["z"], 4) > 0
-    True
+    The paper's bump (met by the front wheels at 0.2 s), passive and with ARC:
+
+    >>> passive = simulate("sun2013", "passive", "bump", t_end=1.0, road_options={"start": 0.2})
+    >>> res = simulate("sun2013", "arc", "bump", t_end=1.0, road_options={"start": 0.2})
+    >>> res.t.shape, res.x.shape, res.f.shape        # 1 ms output grid, 14 states, 4 forces
+    ((1001,), (1001, 14), (1001, 4))
+    >>> round(passive.metrics["peak"]["z"], 4), round(res.metrics["peak"]["z"], 4)   # m
+    (0.0221, 0.0154)
+    >>> res.metrics["sim"]["valid"], res.info["method"]
+    (True, 'fast')
     """
     # Every argument is checked before anything is designed or allocated.
     design_cfg, plant_cfg = _check_arguments(

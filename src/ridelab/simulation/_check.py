@@ -104,8 +104,12 @@ def check_controller(
     raise_on_failure
         Raise a :class:`~ridelab.errors.SimulationError` naming the first problem (default);
         otherwise return the report with ``problems`` filled in.
-    simulate_options
+    **simulate_options
         Passed to :func:`ridelab.simulate` (``design=``, ``plant=``, ``output_dt=`` ...).
+    road
+        Road name of the test runs (built with ``road_options`` from ``simulate_options``).
+    seed
+        Seed of the test runs (a sampled law's streams and sensor noise).
 
     Examples
     --------

@@ -142,6 +142,15 @@ def stability_limit(
     ``2 / max |lambda(L)|``. Without hydraulics (passive, ideal) the step is limited only by
     how finely the output is wanted, so the limit is infinite.
 
+    Parameters
+    ----------
+    plant
+        The simulated vehicle.
+    actuator
+        The plant's electrohydraulic actuator, or None (ideal force).
+    controller
+        The controller; only a force loop has a finite limit.
+
     Examples
     --------
     >>> from ridelab.actuators import build_actuator

@@ -106,16 +106,24 @@ def load_or_design(
     ``options``, ``allow_uncertified`` and the option keywords (``**changes``) are those of
     :func:`design_hinf`.
 
+    With ``config.design.source = "full-car"`` (a half car) the design is solved (or loaded)
+    on the full car the half car projects and projected onto it
+    (:func:`ridelab.synthesis.project_to_half_car`; a ``force_limit`` given here is per axle).
+
     Parameters
     ----------
+    config : Config
+        The design model (as :func:`design_hinf`).
+    options : DesignOptions, optional
+        The design's choices (as :func:`design_hinf`).
     use_cache : bool
         False forces a solve (``--no-cache``); the result is still written to the cache.
     cache_dir : path-like, optional
         Cache directory; default ``$RIDELAB_CACHE_DIR`` or ``~/.cache/ridelab/designs``.
-
-    With ``config.design.source = "full-car"`` (a half car) the design is solved (or loaded)
-    on the full car the half car projects and projected onto it
-    (:func:`ridelab.synthesis.project_to_half_car`; a ``force_limit`` given here is per axle).
+    allow_uncertified : bool
+        Return a design that failed certification instead of raising.
+    **changes
+        Options by name (``force_limit=1500.0``, N ...; see :func:`design_hinf`).
 
     Returns
     -------

@@ -164,6 +164,13 @@ def frequency_sweep_peak(
     The grid spans 1e-2 x the slowest to 1e2 x the fastest pole magnitude, plus each pole's
     magnitude and imaginary part. Returns ``(peak gain, frequency in rad/s)``.
 
+    Parameters
+    ----------
+    A, B, C : ndarray
+        State space (n, n), (n, nw), (nz, n) of a stable system (units the caller's).
+    n_points : int
+        Points of the logarithmic grid.
+
     Examples
     --------
     A resonance of damping ratio 0.1 (norm 5.025 at 0.99 rad/s, :func:`hinf_norm`):

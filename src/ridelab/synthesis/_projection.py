@@ -43,6 +43,11 @@ def unfold_half_car(config: Config) -> Config:
     The LMIs only use the vehicle, ``controller.sigma`` and ``design``; the rest is unfolded
     so the full config describes the same car.
 
+    Parameters
+    ----------
+    config : Config
+        A half car (``vehicle.model = "half"``).
+
     Raises
     ------
     ConfigError
@@ -122,6 +127,13 @@ def project_to_half_car(full: Design, half: Vehicle | Config) -> Design:
     car's certificate (on the full car); the space margins are the smaller of an axle's two
     corners and the force margins their sum (an axle's force bound is the sum of its
     corners').
+
+    Parameters
+    ----------
+    full : Design
+        A design of the full car that :func:`unfold_half_car` makes of ``half``.
+    half : Vehicle or Config
+        The half car.
 
     Examples
     --------

@@ -47,6 +47,11 @@ N_E = 9
 class PlantElements:
     """The nonlinear elements of a vehicle's plant (tyre contact, stops) and their forces.
 
+    Parameters
+    ----------
+    car
+        The vehicle whose tyre and stop parameters are read.
+
     Examples
     --------
     >>> from ridelab.config import load_config
@@ -166,6 +171,11 @@ class PlantElements:
 
 def plant_elements(car: Vehicle) -> PlantElements:
     """The :class:`PlantElements` of ``car`` (shared per vehicle).
+
+    Parameters
+    ----------
+    car
+        The vehicle.
 
     Examples
     --------
