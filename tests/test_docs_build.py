@@ -128,14 +128,71 @@ def test_validation_page_lists_the_recorded_checks(site):
         assert c["test"].split("::", 1)[1] in text, c["test"]
 
 
+TUTORIAL_TOPICS = {
+    # issue 17's list of tutorials -> a phrase of the tutorial's title (its first line)
+    "reproduce the paper": "reproduce the paper",
+    "simulate and read metrics": "read the metrics",
+    "design an H-infinity gain and read its certificate": "read its certificate",
+    "bring your own controller": "your own controller",
+    "robustness margins": "robustness",
+    "studies embedded and on a Dask cluster": "dask cluster",
+    "RL environments": "reinforcement-learning",
+    "roads and ISO 8608": "iso 8608",
+    "comfort and ISO 2631": "iso 2631",
+}
+
+
+def _tutorial_titles() -> dict[str, str]:
+    """Each tutorial's title (the first line of its docstring), lower case, by file stem."""
+    import ast
+
+    titles = {}
+    for src in sorted((DOCS / "tutorials").glob("plot_*.py")):
+        doc = ast.get_docstring(ast.parse(src.read_text(encoding="utf-8"))) or ""
+        titles[src.stem] = doc.strip().splitlines()[0].lower() if doc.strip() else ""
+    return titles
+
+
+def test_every_tutorial_topic_of_issue_17_has_a_tutorial():
+    titles = _tutorial_titles()
+    missing = [
+        topic
+        for topic, phrase in TUTORIAL_TOPICS.items()
+        if not any(phrase in title for title in titles.values())
+    ]
+    assert not missing, f"no tutorial for {missing}; titles: {sorted(titles.values())}"
+
+
 def test_tutorials_ran_and_show_their_figures(site):
     gallery = site / "generated" / "tutorials"
     sources = sorted((DOCS / "tutorials").glob("plot_*.py"))
-    assert len(sources) >= 4
+    assert len(sources) >= len(TUTORIAL_TOPICS) - 2  # some pages cover two topics
+    index = (gallery / "index.html").read_text(encoding="utf-8")
     for src in sources:
         page = (gallery / f"{src.stem}.html").read_text(encoding="utf-8")
-        assert "sphx-glr-single-img" in page, f"{src.stem} shows no figure"
+        assert "sphx-glr-single-img" in page or "sphx-glr-multi-img" in page, (
+            f"{src.stem} shows no figure"
+        )
+        assert "sphx-glr-script-out" in page, f"{src.stem} prints nothing"
         assert "Traceback" not in page, src.stem
+        assert f'href="{src.stem}.html' in index, f"{src.stem} is not in the gallery index"
+
+
+TUTORIAL_BUDGET_S = 30.0
+"""Most seconds one tutorial may take to run in the build: three times the ~10 s a tutorial
+is written to take on the loaded 2-core CI machine (the slowest takes ~6 s there, with an
+empty design cache), so only a tutorial that grew by an order of magnitude fails."""
+
+
+def test_tutorials_stay_quick(site):
+    # sphinx-gallery records each example's run time next to the generated page's source
+    gallery_src = DOCS / "generated" / "tutorials"
+    times = {}
+    for src in sorted((DOCS / "tutorials").glob("plot_*.py")):
+        cost = json.loads((gallery_src / f"{src.stem}.cost.json").read_text(encoding="utf-8"))
+        times[src.stem] = float(cost["time"])
+    slow = {name: round(t, 1) for name, t in times.items() if t > TUTORIAL_BUDGET_S}
+    assert not slow, f"tutorials over {TUTORIAL_BUDGET_S:g} s: {slow} (all: {times})"
 
 
 def test_guides_and_changelog_are_pages(site):
