@@ -46,6 +46,12 @@ class ControllerEntry:
     """A registered controller: its factory, whether it needs the H-infinity design, and a
     one-line description.
 
+    Attributes
+    ----------
+    factory : ``factory(config, *, design=None, use_cache=True) -> Controller``.
+    needs_design : whether studies must solve the design before its runs.
+    description : the line ``ridelab controllers`` prints.
+
     Examples
     --------
     >>> entry = CONTROLLERS["arc"]

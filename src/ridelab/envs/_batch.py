@@ -28,7 +28,8 @@ class RewardWeights:
     control period (and over the corners): ``a_wk`` the ISO 2631-1 Wk-weighted vertical
     acceleration at the CG (m/s^2, a causal filter carried in the env), ``s`` suspension
     deflections, ``dF/W`` dynamic over static tyre load, ``P = sum |F_i s_i'|`` the
-    actuators' mechanical power (W), ``du`` the change of the scaled action.
+    actuators' mechanical power (W), ``du`` the change of the scaled action. All weights
+    are dimensionless and ``>= 0``.
 
     Examples
     --------

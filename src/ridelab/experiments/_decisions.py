@@ -13,6 +13,14 @@ class Decision:
     """One departure from the paper: what the paper does, what ridelab does instead, and the
     config key (or other place) that controls it.
 
+    Attributes
+    ----------
+    key : short identifier (``"force_limit"``).
+    title : one-line name of the decision.
+    paper : what the paper does (or leaves open).
+    ridelab : what ridelab does instead, and why.
+    parameter : the config key, or other place, that controls it (``"design.force_limit"``).
+
     Examples
     --------
     >>> d = DECISIONS[0]

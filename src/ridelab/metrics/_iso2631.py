@@ -82,7 +82,16 @@ class Weighting:
     """Parameters of one ISO 2631-1 frequency weighting (Annex A, Table A.2); Hz.
 
     ``f5``/``f6`` None: no upward step. ``f3`` None: no a-v zero (a pure second-order
-    low-pass at ``f4``). ``Q4``, ``Q5``, ``Q6`` are quality factors (dimensionless).
+    low-pass at ``f4``).
+
+    Attributes
+    ----------
+    name : ``"Wk"`` or ``"We"``.
+    f1, f2 : band-limiting high-pass and low-pass corners (Hz).
+    f3, f4, Q4 : the acceleration-velocity transition: zero (Hz), pole (Hz) and its quality
+        factor (dimensionless).
+    f5, Q5, f6, Q6 : the upward step: zero and pole (Hz) and their quality factors.
+    description : what the weighting applies to.
 
     Examples
     --------

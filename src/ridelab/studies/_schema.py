@@ -246,7 +246,11 @@ def keep_metric(name: str, patterns: tuple[str, ...]) -> bool:
 class Distribution:
     """A distribution of one ``[random]`` parameter (see :data:`DISTRIBUTIONS`).
 
-    ``params`` are in the parameter's own unit (kg for ``vehicle.M``).
+    Attributes
+    ----------
+    kind : ``uniform``, ``loguniform``, ``normal``, ``integers`` or ``choice``.
+    params : its parameters, in the varied key's own unit (kg for ``vehicle.M``):
+        ``[low, high]``, ``[mean, std]`` or the choices.
 
     Examples
     --------
@@ -332,6 +336,12 @@ class Distribution:
 @dataclass(frozen=True)
 class RoadSpec:
     """One road of a study: a label (the ``road`` column), a registry name and its options.
+
+    Attributes
+    ----------
+    label : the road's name in the result table.
+    name : a key of :data:`ridelab.roads.ROADS`.
+    options : ``(keyword, value)`` pairs of :func:`ridelab.make_road` (SI units).
 
     Examples
     --------
