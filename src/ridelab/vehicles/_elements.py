@@ -31,12 +31,10 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
-from ridelab.vehicles._model import Vehicle
+from ridelab.vehicles._model import G_STANDARD, Vehicle
 
 __all__ = ["PlantElements", "plant_elements"]
 
-G_STANDARD = 9.80665
-"""Standard gravity (m/s^2) of the static loads (the same as ``metrics.G_STANDARD``)."""
 
 # columns of PlantElements.table, one row per corner (the compiled kernels read it)
 E_KT, E_N0, E_BUMP, E_REB, E_K, E_K3, E_C, E_RAMP, E_TYRE = range(9)

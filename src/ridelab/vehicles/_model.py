@@ -17,6 +17,9 @@ from ridelab.errors import ConfigError
 
 __all__ = ["AXES", "Vehicle", "build_vehicle"]
 
+G_STANDARD = 9.80665
+"""Standard gravity (m/s^2): the default of the static loads, as the metrics use."""
+
 AXES = ("ridelab", "iso8855")
 """Sign conventions of the body angles (docs/decisions.md, "Axes"). ``ridelab`` (the
 default, the paper's): pitch theta positive nose up, roll phi positive left side down.
@@ -210,7 +213,7 @@ class Vehicle:
         return np.hstack([np.zeros((self.n_corners, self.n_dof)), self.T])
 
     # -- physical facts -------------------------------------------------------------
-    def static_deflections(self, g: float = 9.81) -> np.ndarray:
+    def static_deflections(self, g: float = G_STANDARD) -> np.ndarray:
         """Static coordinates q (m, rad; shape (n,)) of the car at rest on a flat road.
 
         The equilibrium of ``E q'' = G1 q + G2 q' - g [M, 0, 0, m_u]`` with ``q' = q'' = 0``:
@@ -222,7 +225,7 @@ class Vehicle:
         q: np.ndarray = np.linalg.solve(self.G1, weight)
         return q
 
-    def static_wheel_loads(self, g: float = 9.81) -> np.ndarray:
+    def static_wheel_loads(self, g: float = G_STANDARD) -> np.ndarray:
         """Static vertical tyre load of each corner (N, shape (m,)), from the model's equilibrium.
 
         The tyre forces ``-k_t,i y_i`` at :meth:`static_deflections`: the loads with which the
