@@ -317,7 +317,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if args.quick
         else Scenario()
     )
-    with _claim_out(args.out):  # checked and locked before the ~40 runs
+    with _claim_out(args.out):  # checked and locked before the runs (about 90; 60 with --quick)
         with _progress_bar("reproduce") as callback:
             rep = reproduce_sun2013(
                 config, scenario, progress=callback, use_cache=not args.no_cache
