@@ -370,6 +370,13 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
     if not loop.n_p:
         return K.no_elements(loop.n_states, plant.n_corners)
     pe = plant_elements(plant)
+    Bh = loop.Bh if loop.Bh is not None else np.zeros((loop.n_states, 0))
+    key = b"".join([np.float64(h).tobytes(), pe.table.tobytes(), loop.L.tobytes(),
+                    loop.Bw.tobytes(), loop.Bn.tobytes(), Bh.tobytes(),
+                    np.int64(Bh.shape[1]).tobytes()])  # fmt: skip
+    hit = _ELEMENT_ARGS.get(key)
+    if hit is not None:
+        return hit
     m = plant.n_corners
     n_pat = 2**m if pe.tyre else 1
     steps = (h, h / ELEMENT_SUBSTEPS, h / (ELEMENT_SUBSTEPS * SWITCH_SUBSTEPS))
@@ -378,11 +385,19 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
     def stack(name: str) -> np.ndarray:
         return np.ascontiguousarray(np.array([[getattr(d, name) for d in lv] for lv in discs]))
 
-    return (
+    args: K.ElementArgs = (
         np.ascontiguousarray(pe.table), np.ascontiguousarray(plant.T), plant.n_body,
         loop.Bn.shape[1] - loop.n_p, stack("PhiT"), stack("GT"), stack("Gn1T"), stack("Gn2T"),
         stack("GhT"), ELEMENT_SUBSTEPS, SWITCH_SUBSTEPS,
     )  # fmt: skip
+    if len(_ELEMENT_ARGS) >= 8:
+        _ELEMENT_ARGS.pop(next(iter(_ELEMENT_ARGS)))
+    _ELEMENT_ARGS[key] = args
+    return args
+
+
+_ELEMENT_ARGS: dict[bytes, K.ElementArgs] = {}
+"""Memo of :func:`_element_args` on the loop's matrices (a study re-runs one loop often)."""
 
 
 def flight_loop(plant: Vehicle, loop: ClosedLoop, P: int) -> ClosedLoop:
