@@ -195,8 +195,8 @@ def _with_elements(plant: Vehicle, controller: Controller, loop: ClosedLoop) -> 
         elif loop.kind == "force_loop":
             virtual = cast(ForceLoopCapable, controller).force_loop().virtual
             if (
-                isinstance(virtual, LinearController)
-                and sensor_set(plant, virtual.sensors).uses_residual
+                controller_kind(virtual) == "linear"
+                and cast(LinearLawCapable, virtual).linear_law().sensor_set(plant).uses_residual
             ):
                 raise SimulationError(
                     f"controller {controller.name!r}: the fast engine cannot yet run a force "
