@@ -10,6 +10,11 @@ nonlinearity, saturation, theta_hat drift, disturbance d). The linear part and t
 integrated exactly (``Phi = e^{hL}``; the road as a cubic Hermite polynomial through the
 node values and slopes, via phi-functions); ``nu`` by the ETD2RK corrector of Cox & Matthews
 (2002). theta_hat follows Heun's rule with the projection applied at every stage.
+
+With plant elements (unilateral tyres, bump/rebound stops) ``nu`` also carries their forces
+(:func:`plant_residual`); :func:`run_force_loop` integrates each step with the matrices of
+its flight pattern (flight exact) and sub-steps the steps over which an element switches or
+on which a stop is engaged.
 """
 
 from __future__ import annotations
