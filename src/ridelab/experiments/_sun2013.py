@@ -356,12 +356,12 @@ _VS_PASSIVE = ("rms_z_acc", "a_w_cg", "a_w_pitch", "a_w_roll", "max_tyre_load_rm
 def _validity(res: SimResult) -> str:
     """What makes a run not a result a car could give: '' when nothing does. A wheel that
     flies on a unilateral tyre, or a suspension on its stops, is what such a car does and is
-    not flagged; a linear tyre that pulls the wheel down, or travel beyond y_max with no stop
-    to hold it, is."""
+    not flagged; a linear tyre that pulls the wheel down is, and so is travel beyond y_max
+    (where the stops are solid: the same limit as ``sim.limits.travel``)."""
     m = res.metrics
     p = res.config.vehicle
     flags = []
-    if m["suspension"]["max_ratio"] > 1.0 and not p.has_stops:
+    if m["suspension"]["max_ratio"] > 1.0:
         flags.append(f"travel {m['suspension']['max_ratio']:.2f} x y_max")
     if m["road_holding"]["lift_off_any"] and p.tyre == "linear":
         flags.append("wheel lift-off (linear tyre pulls)")
