@@ -91,7 +91,7 @@ def test_wheel_dropped_from_rest_flies_then_lands_as_the_closed_form(method, rec
         quantity=f"unilateral tyre: free flight and landing, error / peak ({method})",
         reference="matrix exponentials of the flight and contact phases, landing by brentq",
     )  # fmt: skip
-    assert err.max() < 1e-6, err
+    assert err.max() < 1e-6, err  # both paths are exact up to their step / rtol (1e-5 s, 1e-11)
     # in flight the contact force is zero, never negative; after landing it is positive
     load = plant_elements(res.vehicle).contact_force(res.x, res.road)[:, 0]
     assert np.all(load >= 0.0)
@@ -119,15 +119,20 @@ def test_linear_tyre_pulls_where_the_unilateral_one_lets_go():
 ROUGH = {"vehicle.tyre": "unilateral", "vehicle.bump_stop": 0.03, "vehicle.rebound_stop": 0.03}
 
 
+def _rough(t_end):
+    """The car with unilateral tyres and 30 mm stops, and a class D road object for both
+    paths (1 ms nodes: LSODA restarts at each)."""
+    cfg = load_config("sun2013", ROUGH)
+    road = ridelab.make_road(
+        "random", ridelab.build_vehicle(cfg), t_end=t_end, dt=1e-3, road_class="D",
+        method="harmonic", seed=3, coherence="isotropic",
+    )  # fmt: skip
+    return cfg, road
+
+
 @pytest.fixture(scope="module")
 def rough_pair():
-    cfg = load_config("sun2013", ROUGH)
-    car = ridelab.build_vehicle(cfg)
-    # one road object for both paths (1 ms nodes: LSODA restarts at each)
-    road = ridelab.make_road(
-        "random", car, t_end=0.6, dt=1e-3, road_class="D", method="harmonic", seed=3,
-        coherence="isotropic",
-    )  # fmt: skip
+    cfg, road = _rough(0.6)
     out = {}
     for ctrl in ("passive", "arc"):
         fast = ridelab.simulate(cfg, ctrl, road, t_end=0.6)
@@ -151,12 +156,14 @@ def test_rough_road_fast_equals_scipy_with_events(rough_pair, ctrl, record_check
         quantity=f"unilateral tyres and stops, class D road: fast vs scipy ({ctrl})",
         reference="LSODA restarted at every located switch (events), rtol 1e-9",
     )  # fmt: skip
-    assert err.max() < 1e-5, err
+    assert err.max() < 1e-5, err  # the issue's bound (measured 5-6e-6)
     acc = np.max(np.abs(fast.x_dot - ref.x_dot), axis=0) / np.max(np.abs(ref.x_dot), axis=0)
+    # accelerations are the states through k_t / m_u = 1e4 1/s^2 at the wheels, which
+    # magnifies the switch error (measured 1.2-1.4e-5)
     assert acc.max() < 3e-5, acc
     if ctrl == "arc":
         ferr = np.max(np.abs(fast.f - ref.f)) / np.max(np.abs(ref.f))
-        assert ferr < 1e-5
+        assert ferr < 1e-5  # the hydraulic forces are states: the same bound
     load = pe.contact_force(fast.x, fast.road)
     assert load.min() >= 0.0
 
@@ -195,7 +202,7 @@ def test_undamped_stop_conserves_energy(method, record_check):
         quantity=f"undamped bump/rebound stops: energy drift over 2 s ({method})",
         reference="kinetic + spring + tyre + stop potential written from the physics",
     )
-    assert drift < 1e-5, drift
+    assert drift < 1e-5, drift  # the stop is an explicit residual on the fast path, dt 20 us
     # and a damped stop dissipates
     damped = ridelab.simulate(
         quarter(b_s=[1e-12], bump_stop=0.01, rebound_stop=0.01, stop_c=2000.0), "passive",
@@ -223,6 +230,7 @@ def test_a_hit_beyond_the_stop_gives_the_force_of_its_curve():
         f = k * pen + k3 * pen**3 + c * np.minimum(pen / ramp, 1.0) * pen_d
         f_curve += sign * np.where(on, np.maximum(f, 0.0), 0.0)
     assert np.max(np.abs(f_curve)) > 500.0  # the bump drives the suspension into a stop
+    # the same formula in the engine's kernel and here: only rounding differs
     assert np.max(np.abs(f_applied - f_curve)) < 1e-6 * np.max(np.abs(f_curve))
     # at 10 mm into the bump stop, at rest, the curve is k p + k3 p^3 (no damping)
     x_in = np.array([-0.03, 0.0, 0.0, 0.0])
@@ -292,6 +300,8 @@ def test_a_seed_gives_one_road_whatever_the_step():
     b = ridelab.simulate("sun2013", "passive", "random", road_options=opts, t_end=1.0, dt=1e-4)
     assert a.info["dt"] == 1e-3 and b.info["dt"] == 1e-4
     np.testing.assert_array_equal(a.road, b.road)
+    # the linear car on a road linear between its 1 ms nodes is exact on both grids: only
+    # rounding and the sub-millisecond nodes' interpolation differ
     assert np.max(np.abs(a.x - b.x)) < 1e-6 * np.max(np.abs(a.x))
 
 
@@ -309,12 +319,7 @@ def test_laws_on_accelerometers_feel_the_elements_on_both_paths(ctrl, record_che
     closed loop's residual columns and the sampled read-out) as on the scipy path. Without it
     the fast path would differ by far more than this (the accelerometers would miss the
     tyre's and stops' forces)."""
-    cfg = load_config("sun2013", ROUGH)
-    car = ridelab.build_vehicle(cfg)
-    road = ridelab.make_road(
-        "random", car, t_end=0.4, dt=1e-3, road_class="D", method="harmonic", seed=3,
-        coherence="isotropic",
-    )  # fmt: skip
+    cfg, road = _rough(0.4)
     law = (
         "lqg"
         if ctrl == "lqg"
@@ -330,6 +335,28 @@ def test_laws_on_accelerometers_feel_the_elements_on_both_paths(ctrl, record_che
         quantity=f"tyres and stops, class D: fast vs scipy, a law on accelerometers ({ctrl})",
         reference="LSODA restarted at every located switch (events), rtol 1e-9",
     )  # fmt: skip
+    # the law acts on the accelerations, where each switch's error is largest (above):
+    # measured 2.1e-5 (lqg) and 1.7e-5, and second order in the step (1.4e-6 at a quarter)
     assert err.max() < 5e-5, err
     ferr = np.max(np.abs(fast.f - ref.f)) / np.max(np.abs(ref.f))
-    assert ferr < 2e-4, ferr
+    assert ferr < 2e-4, ferr  # the force is those accelerations times gains (measured 7.7e-5)
+
+
+def test_sub_step_road_is_the_same_cubic():
+    """A sub-step reads the step's road polynomial re-parametrised on its own interval:
+    evaluated by hand at points of the sub-interval, the two cubics agree (smooth roads
+    barely exercise the cubic terms in a run, so this is checked directly)."""
+    from ridelab.simulation import _kernel as K
+
+    rng = np.random.default_rng(2)
+    C = rng.normal(size=(4, 4))
+    D, wab = np.zeros((4, 4)), np.zeros((2, 4))
+    r0, dr = 0.3, 0.0625
+    K._road_sub(C, r0, dr, D, wab)
+    for rho in (0.0, 0.25, 0.7, 1.0):
+        r = r0 + dr * rho
+        step = C[:, 0] + C[:, 1] * r + C[:, 2] * r**2 + C[:, 3] * r**3
+        sub = D[:, 0] + D[:, 1] * rho + D[:, 2] * rho**2 + D[:, 3] * rho**3
+        np.testing.assert_allclose(sub, step, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(wab[1], D.sum(axis=1), rtol=1e-15)
+    np.testing.assert_array_equal(wab[0], D[:, 0])
