@@ -581,9 +581,10 @@ the plant elements' residual forces (None without elements), which accelerometer
 
 def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
     """The readable numpy law the scipy path integrates: a function
-    ``law(t, x, f, cs, w, hv) -> (command (m,), cs_dot, Fa (m,))`` where ``command`` is the
-    force applied (ideal actuation) or the valve opening (force loops), ``cs`` the continuous
-    controller state and ``hv`` the held output of a sampled law."""
+    ``law(t, x, f, cs, w, hv, p) -> (command (m,), cs_dot, Fa (m,))`` where ``command`` is
+    the force applied (ideal actuation) or the valve opening (force loops), ``cs`` the
+    continuous controller state, ``hv`` the held output of a sampled law and ``p`` the plant
+    elements' forces its accelerometers feel (None without elements)."""
     kind = controller_kind(controller)
     m = plant.n_corners
     if kind == "sampled":

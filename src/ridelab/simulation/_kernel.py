@@ -27,6 +27,18 @@ from numba import njit
 
 from ridelab.actuators import disturbance_mean_scalar, valve_command_scalar, valve_flow_scalar
 from ridelab.actuators._hydraulic import G_MIN_REL
+from ridelab.vehicles._elements import (  # the plant-element table's columns
+    E_BUMP,
+    E_C,
+    E_K,
+    E_K3,
+    E_KT,
+    E_N0,
+    E_RAMP,
+    E_REB,
+    E_TYRE,
+    N_E,
+)
 
 # Layout of the scalar parameter vector ``prm`` of the actuator kernels.
 P_THETA1 = 0  # plant theta1 (N/m^5)
@@ -158,10 +170,6 @@ def _road_step(
             continue  # the road is flat here (most of a bump run): nothing to add
         for r in range(ns):
             s_out[r] += GT[i, 0, r] * c0 + GT[i, 1, r] * c1 + GT[i, 2, r] * c2 + GT[i, 3, r] * c3
-
-
-# columns of the plant-element table (ridelab.vehicles._elements.PlantElements.table)
-E_KT, E_N0, E_BUMP, E_REB, E_K, E_K3, E_C, E_RAMP, E_TYRE = range(9)
 
 
 @njit(cache=True, nogil=True)
@@ -775,7 +783,7 @@ matrices per level (3) and flight pattern (``2^m`` with unilateral tyres, else 1
 def no_elements(ns: int, m: int) -> ElementArgs:
     """The trailing arguments of :func:`run_force_loop` for a plant without elements."""
     z = np.zeros((3, 1, 0, ns))
-    return (np.zeros((0, 9)), np.zeros((0, 1)), 0, 0, np.zeros((3, 1, ns, ns)),
+    return (np.zeros((0, N_E)), np.zeros((0, 1)), 0, 0, np.zeros((3, 1, ns, ns)),
             np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1)  # fmt: skip
 
 
