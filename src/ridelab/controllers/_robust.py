@@ -348,6 +348,17 @@ def _plants(
     return [(pt, pt.actuator(design_act)) for pt in box_points(config, params)]
 
 
+def _box(
+    config: Config, params: ArcRobustParams | None
+) -> tuple[ArcRobustParams, Vehicle, ElectroHydraulic, list[tuple[BoxPoint, ElectroHydraulic]]]:
+    """(box parameters, design car, design actuator, the box's plants) of ``config``."""
+    p = config.arc_robust if params is None else params
+    act = build_actuator(config)
+    if not isinstance(act, ElectroHydraulic):
+        raise InvariantError("isinstance(act, ElectroHydraulic)")
+    return p, build_vehicle(config), act, _plants(config, act, p)
+
+
 def certify_box(
     loop: ForceLoop, config: Config, params: ArcRobustParams | None = None
 ) -> Certificate:
@@ -357,12 +368,7 @@ def certify_box(
     matrix the fast engine integrates) at every :func:`box_points` plant."""
     from ridelab.simulation._linear import closed_loop
 
-    p = config.arc_robust if params is None else params
-    car = build_vehicle(config)
-    act = build_actuator(config)
-    if not isinstance(act, ElectroHydraulic):
-        raise InvariantError("isinstance(act, ElectroHydraulic)")
-    plants = _plants(config, act, p)
+    p, car, act, plants = _box(config, params)
     re, zeta = _evaluate(loop, car, plants)
     nominal = np.linalg.eigvals(closed_loop(car, act, loop, config.controller.theta0).L)
     return Certificate(
@@ -379,12 +385,7 @@ def tune_kappa(
     """The kappa in :data:`KAPPA_RANGE` that maximises the smallest damping ratio of the loop
     ``make(kappa)`` over the box, and that ratio: a coarse grid, then golden-section search
     around its best point (larger kappa, nearer the paper's exact cancellation, wins ties)."""
-    p = config.arc_robust if params is None else params
-    car = build_vehicle(config)
-    act = build_actuator(config)
-    if not isinstance(act, ElectroHydraulic):
-        raise InvariantError("isinstance(act, ElectroHydraulic)")
-    plants = _plants(config, act, p)
+    _, car, _, plants = _box(config, params)
     memo: dict[float, float] = {}
 
     def score(kappa: float) -> float:
