@@ -906,15 +906,9 @@ def _evaluator(
 def _precheck(config: Any, plant: Any, keys: Sequence[str]) -> None:
     """Every key checked on the plant before the controller is built (a design may take
     seconds to solve)."""
-    from ridelab.config import Config, apply_overrides, load_config
+    from ridelab.simulation._setup import resolve_configs
 
-    design_cfg = config if isinstance(config, Config) else load_config(config)
-    if plant is None:
-        plant_cfg = design_cfg
-    elif isinstance(plant, Config):
-        plant_cfg = plant
-    else:
-        plant_cfg = apply_overrides(design_cfg, plant)
+    _, plant_cfg = resolve_configs(config, plant)
     for k in keys:
         _resolve(k, plant_cfg, True)
 

@@ -41,6 +41,19 @@ class LoopSetup:
     hydraulics: ElectroHydraulic | None
 
 
+def resolve_configs(
+    config: Config | str | Path, plant: Config | Mapping[str, Any] | None
+) -> tuple[Config, Config]:
+    """(design model, plant): ``config`` loaded if a name or path; ``plant`` a Config, dotted
+    overrides of the design model, or None for the same car."""
+    design_cfg = config if isinstance(config, Config) else load_config(config)
+    if plant is None:
+        return design_cfg, design_cfg
+    if isinstance(plant, Config):
+        return design_cfg, plant
+    return design_cfg, apply_overrides(design_cfg, plant)
+
+
 def setup_loop(
     config: Config | str | Path,
     controller: str | Controller,
@@ -51,13 +64,7 @@ def setup_loop(
 ) -> LoopSetup:
     """Resolve ``config`` (design model) and ``plant`` (a Config, or dotted overrides of the
     design model, or None for the same car), build the controller and check they fit."""
-    design_cfg = config if isinstance(config, Config) else load_config(config)
-    if plant is None:
-        plant_cfg = design_cfg
-    elif isinstance(plant, Config):
-        plant_cfg = plant
-    else:
-        plant_cfg = apply_overrides(design_cfg, plant)
+    design_cfg, plant_cfg = resolve_configs(config, plant)
     ctrl = (
         controller
         if isinstance(controller, Controller)
