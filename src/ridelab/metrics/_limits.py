@@ -55,11 +55,12 @@ def run_limits(result: Any) -> dict[str, dict[str, Any]]:
                         "limit": None}  # fmt: skip
     load = car.static_wheel_loads() + np.asarray(car.params.k_t) * (-result.tyre_deflection)
     lifted = load < 0.0
-    out["lift_off"] = {**_first(lifted, t), "tyre": getattr(car.params, "tyre", "linear"),
+    tyre = getattr(car.params, "tyre", "linear")
+    first = _first(lifted, t)
+    # flight is what a unilateral tyre models: reported, not a limit the run exceeded
+    out["lift_off"] = {**first, "exceeded": first["exceeded"] and tyre == "linear",
+                       "tyre": tyre,
                        "time_fraction": float(np.mean(np.any(lifted, axis=1)))}  # fmt: skip
-    if out["lift_off"]["tyre"] == "unilateral":
-        # flight is what a unilateral tyre models: reported, not a limit the run exceeded
-        out["lift_off"]["exceeded"] = False
     if valve:
         drop = act.Ps - np.sign(result.u) * result.f / act.A
         out["valve_saturation"] = _first((drop <= 0.0) & (result.u != 0.0), t)
