@@ -77,6 +77,15 @@ def _dgkf_gamma_opt(P: GeneralisedPlant, lo: float = 1e-3, hi: float = 1e4) -> f
     return hi
 
 
+def _rounding_of_gain(A, C, B, D, n: int = 4000) -> float:
+    """Relative rounding of sigma_max(G(jw)) at its peak: 10 eps cond(jw I - A), >= 1e-9."""
+    w = np.logspace(-3, 7, n)
+    gains = [np.linalg.svd(C @ np.linalg.solve(1j * x * np.eye(len(A)) - A, B) + D,
+                           compute_uv=False)[0] for x in w]  # fmt: skip
+    cond = np.linalg.cond(1j * w[int(np.argmax(gains))] * np.eye(len(A)) - A)
+    return max(1e-9, 10 * np.finfo(float).eps * float(cond))
+
+
 def _sweep_peak(A, B, C, D, n: int = 20000) -> float:
     """Largest sigma_max(C (jwI - A)^-1 B + D) on a dense log grid plus the pole magnitudes
     (a lower bound of the H-infinity norm)."""
@@ -283,10 +292,15 @@ def test_closed_loop_norm_below_gamma(request, mimo, which):
     # the design reports the same spectrum (rounding of forming Acl two ways: 1e-9 relative)
     assert d.closed_loop_poles_max_real == pytest.approx(eig.real.max(), rel=1e-6)
     # A dense sweep is a lower bound of the norm: it must not exceed gamma (1e-6: the
-    # certificate's own tolerance) and must not exceed the reported norm (1e-9: rounding).
+    # certificate's own tolerance) and must not exceed the reported norm beyond rounding.
+    # Both evaluate G(jw) by solving (jw I - A): the relative rounding of either is about
+    # eps cond(jw I - A) at the peak, which the min-gamma controller's 8e6 rad/s pole next
+    # to the 1 rad/s peak makes 1.3e7 (eps cond = 2.8e-9; the sweep was measured 1.2e-9
+    # above the norm on an AMD EPYC, below it where the test was written). So: 10 eps cond,
+    # at least 1e-9.
     sweep = _sweep_peak(Acl, Bcl, Ccl, Dcl)
     assert sweep <= d.gamma * (1 + 1e-6)
-    assert sweep <= d.closed_loop_hinf * (1 + 1e-9)
+    assert sweep <= d.closed_loop_hinf * (1 + _rounding_of_gain(Acl, Ccl, Bcl, Dcl))
     if which == "mimo_relaxed":
         # python-control's bisection (tol 1e-10, but it tests imaginary-axis eigenvalues with
         # an absolute 1e-8, unreliable for the 1e5 rad/s poles of the min-gamma controller, so

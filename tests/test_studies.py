@@ -73,16 +73,22 @@ def test_examples_load_and_expand():
 
 
 def test_mass_study_is_plant_only_mass_change():
-    # Each row must be exactly the direct simulation of the design model (1200 kg) on a
-    # plant of the row's mass: the study adds bookkeeping, never different numbers.
+    # Each row must be the direct simulation of the design model (1200 kg) on a plant of the
+    # row's mass: the study adds bookkeeping, never different numbers. Not bit for bit: a
+    # loky worker runs with BLAS limited to one thread, so matrix products (the loop's
+    # discretisation) sum in another order (measured 1.2e-14 relative on rms.z on an AMD
+    # EPYC, 0 where the test was written). 1e-9 is far above that and far below what another mass
+    # or design changes (the three masses differ by > 1e-2 relative).
     df = sweep(MASS, workers=2)
     assert list(df["status"]) == ["ok"] * 3
     cfg = ridelab.load_config("sun2013")
     for M in (1100.0, 1300.0):
         res = ridelab.simulate(cfg, "arc", "bump", t_end=5.0, plant={"vehicle.M": M})
         row = df[df["vehicle.M"] == M].iloc[0]
-        assert row["rms.z"] == res.metrics["rms"]["z"]
-        assert row["suspension.max_ratio"] == res.metrics["suspension"]["max_ratio"]
+        assert row["rms.z"] == pytest.approx(res.metrics["rms"]["z"], rel=1e-9, abs=0)
+        assert row["suspension.max_ratio"] == pytest.approx(
+            res.metrics["suspension"]["max_ratio"], rel=1e-9, abs=0
+        )
     # the mass really reached the plant: three different responses
     assert df["rms.z"].nunique() == 3
 
