@@ -4,21 +4,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 from ridelab.config import Config, apply_overrides, load_config
 from ridelab.controllers import SampledController
+from ridelab.envs._checks import check_count, check_flag, is_real
 from ridelab.errors import ConfigError, InvariantError
+from ridelab.roads import class_G0
 from ridelab.sensors import SensorNoise, sensor_set
 from ridelab.vehicles import build_vehicle
 
-__all__ = ["ACTUATIONS", "Batch", "EnvSpec", "RewardWeights"]
+__all__ = ["ACTUATIONS", "Batch", "EnvSpec", "RewardWeights", "spec_from_keywords"]
 
 ACTUATIONS = ("force", "arc", "backstepping")
 _ROAD_KEYS = ("road_class", "road_seed")
+
+MAX_EPISODE_STEPS = 10_000_000
+"""Physics steps one episode may have (about 2.8 h at 1 kHz): its road and buffers are
+held in memory, so a longer one is refused when the env is made, not a MemoryError."""
 
 
 @dataclass(frozen=True)
@@ -39,6 +45,10 @@ class RewardWeights:
     Traceback (most recent call last):
     ...
     ridelab.errors.ConfigError: reward weight comfort must be a finite number >= 0, got -1.0
+    >>> RewardWeights.from_mapping({"comfrot": 2.0})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: unknown reward term 'comfrot'; known terms: comfort, travel, ...
     """
 
     comfort: float = 1.0
@@ -48,10 +58,28 @@ class RewardWeights:
     rate: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("comfort", "travel", "tyre", "power", "rate"):
+        for name in _REWARD_TERMS:
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            if not (is_real(v) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"reward weight {name} must be a finite number >= 0, got {v!r}")
+
+    @classmethod
+    def from_mapping(cls, weights: Any) -> RewardWeights:
+        """The weights of a ``{term: weight}`` mapping (terms left out keep their default);
+        an unknown term is refused, naming the known ones."""
+        if isinstance(weights, cls):
+            return weights
+        known = ", ".join(_REWARD_TERMS)
+        if not isinstance(weights, Mapping):
+            raise ConfigError(f"reward must be a RewardWeights or a mapping of terms ({known}) "
+                              f"to weights, got {weights!r}")  # fmt: skip
+        for key in weights:
+            if key not in _REWARD_TERMS:
+                raise ConfigError(f"unknown reward term {key!r}; known terms: {known}")
+        return cls(**dict(weights))
+
+
+_REWARD_TERMS = ("comfort", "travel", "tyre", "power", "rate")
 
 
 class _Policy(SampledController):
@@ -97,6 +125,7 @@ class EnvSpec:
     randomize: Mapping[str, Any] = field(default_factory=dict)
     terminate_on_travel: bool = True
     delay: float = 0.0
+    strict_actions: bool = False
 
     def __post_init__(self) -> None:
         from ridelab.studies._spec import Distribution
@@ -113,7 +142,7 @@ class EnvSpec:
                               f"{self.actuation!r}")  # fmt: skip
         for name in ("control_rate", "physics_rate", "episode_s", "preview_dt"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            if not (is_real(v) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name} must be a finite number > 0, got {v!r}")
         ratio = self.physics_rate / self.control_rate
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -122,32 +151,58 @@ class EnvSpec:
                 f"control_rate ({self.control_rate} Hz)"
             )
         n = self.episode_s * self.control_rate
+        if self.episode_s * self.physics_rate > MAX_EPISODE_STEPS:
+            raise ConfigError(
+                f"episode_s = {self.episode_s:g} s is {self.episode_s * self.physics_rate:.3g} "
+                f"physics steps, more than the {MAX_EPISODE_STEPS:,} an episode may have "
+                "(its road is held in memory); use shorter episodes"
+            )
         if abs(n - round(n)) > 1e-9 or round(n) < 1:
             raise ConfigError(f"episode_s ({self.episode_s} s) must be a whole number of "
                               "control periods")  # fmt: skip
-        d = self.delay * self.physics_rate if isinstance(self.delay, int | float) else -1.0
+        d = self.delay * self.physics_rate if is_real(self.delay) else -1.0
         if not (0.0 <= d <= ratio * (1 + 1e-12) and abs(d - round(d)) < 1e-9):
             raise ConfigError(
                 f"delay must be a whole number of physics steps in [0, 1/control_rate] s, "
                 f"got {self.delay!r}"
             )
-        if not isinstance(self.preview, int) or self.preview < 0:
-            raise ConfigError(f"preview must be a whole number >= 0, got {self.preview!r}")
-        if isinstance(self.sensors, str):
-            self.sensors = (self.sensors,)
-        self.sensors = tuple(self.sensors)
+        self.preview = check_count("preview", self.preview, minimum=0)
+        if self.preview:
+            p = self.preview_dt * self.physics_rate
+            if abs(p - round(p)) > 1e-9 or round(p) < 1:
+                raise ConfigError(
+                    f"preview_dt must be a whole number (>= 1) of physics steps "
+                    f"({1.0 / self.physics_rate:g} s), got {self.preview_dt!r}"
+                )
+        self.sensors = _sensor_names(self.sensors)
         sensor_set(build_vehicle(self.config), self.sensors)  # names checked here
-        if not isinstance(self.reward, RewardWeights):
-            self.reward = RewardWeights(**dict(self.reward))
+        if not isinstance(self.noise, SensorNoise):
+            raise ConfigError(f"noise must be a ridelab.sensors.SensorNoise, got "
+                              f"{type(self.noise).__name__}")  # fmt: skip
+        self.reward = RewardWeights.from_mapping(self.reward)
         if self.force_limit is None:
             fl = self.config.design.force_limit
             self.force_limit = 2000.0 if fl is None else float(fl)
-        if not (math.isfinite(self.force_limit) and self.force_limit > 0):
-            raise ConfigError(f"force_limit must be > 0 N, got {self.force_limit!r}")
+        if not (is_real(self.force_limit) and math.isfinite(self.force_limit)
+                and self.force_limit > 0):  # fmt: skip
+            raise ConfigError(f"force_limit must be a finite number > 0 N, got "
+                              f"{self.force_limit!r}")  # fmt: skip
+        self.terminate_on_travel = check_flag("terminate_on_travel", self.terminate_on_travel)
+        self.strict_actions = check_flag("strict_actions", self.strict_actions)
+        class_G0(self.road_class)  # an unknown class fails now, not at the first reset
+        if not isinstance(self.randomize, Mapping):
+            raise ConfigError(f"randomize must be a mapping of config keys (or road_class) to "
+                              f"distributions, got {self.randomize!r}")  # fmt: skip
         dists = {}
         for key, spec in dict(self.randomize).items():
+            if key == "road_seed":
+                raise ConfigError(
+                    "randomize.road_seed: every episode already draws its own road seed "
+                    "from reset(seed); remove it (or fix the road with a seeded reset)"
+                )
             if key == "road_class":
-                spec = spec if isinstance(spec, Mapping) else {"choice": list(spec)}
+                dists[key] = _road_class_distribution(spec)
+                continue
             dists[key] = Distribution.parse(f"randomize.{key}", spec)
             if key not in _ROAD_KEYS:
                 for v in dists[key].representatives():
@@ -156,6 +211,7 @@ class EnvSpec:
 
     @property
     def n_sub(self) -> int:
+        """Physics steps per control period."""
         return round(self.physics_rate / self.control_rate)
 
     @property
@@ -193,6 +249,62 @@ class EnvSpec:
         road_seed = int(rng.integers(0, 2**31 - 1))
         cfg = apply_overrides(self.config, overrides) if overrides else self.config
         return cfg, road_class, road_seed
+
+
+ENV_KEYWORDS = tuple(f.name for f in fields(EnvSpec) if f.name != "config")
+"""The keywords of the environments besides ``config`` (the fields of :class:`EnvSpec`)."""
+
+
+def spec_from_keywords(config: Any, kwargs: Mapping[str, Any]) -> EnvSpec:
+    """The :class:`EnvSpec` of an environment's keywords; an unknown keyword is refused in
+    one line naming the known ones (rather than the dataclass's TypeError).
+
+    Examples
+    --------
+    >>> spec_from_keywords("sun2013-quarter", {"episode_s": 1.0}).episode_s
+    1.0
+    >>> spec_from_keywords("sun2013-quarter", {"episode_len": 1.0})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: unknown environment keyword 'episode_len'; known keywords: ...
+    """
+    for key in kwargs:
+        if key not in ENV_KEYWORDS:
+            raise ConfigError(f"unknown environment keyword {key!r}; known keywords: "
+                              f"config, {', '.join(ENV_KEYWORDS)}")  # fmt: skip
+    return EnvSpec(config=config, **kwargs)
+
+
+def _sensor_names(sensors: Any) -> tuple[str, ...]:
+    """``sensors`` (a name or a sequence of names) as a tuple; the names are checked by
+    :func:`ridelab.sensors.sensor_set`."""
+    if isinstance(sensors, str):
+        return (sensors,)
+    if isinstance(sensors, Mapping) or not hasattr(sensors, "__iter__"):
+        raise ConfigError(f"sensors must be a sensor name or a list of names, got {sensors!r}")
+    return tuple(sensors)
+
+
+def _road_class_distribution(spec: Any) -> Any:
+    """``randomize["road_class"]``: a list of ISO 8608 classes (or a ``{"choice": [...]}``
+    table), each checked now rather than when an episode draws it."""
+    from ridelab.studies._spec import Distribution
+
+    where = "randomize.road_class"
+    if isinstance(spec, str):
+        spec = [spec]
+    if not isinstance(spec, Mapping):
+        if not isinstance(spec, list | tuple):
+            raise ConfigError(f"{where} must be a list of ISO 8608 classes (e.g. ['B', 'C']), "
+                              f"got {spec!r}")  # fmt: skip
+        spec = {"choice": list(spec)}
+    dist = Distribution.parse(where, spec)
+    if dist.kind != "choice":
+        raise ConfigError(f"{where} must be a list of ISO 8608 classes (a choice), got "
+                          f"{dist.describe()}")  # fmt: skip
+    for name in dist.params:
+        class_G0(name)
+    return dist
 
 
 @dataclass

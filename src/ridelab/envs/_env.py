@@ -10,9 +10,17 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from ridelab.envs._batch import Batch, EnvSpec
+from ridelab.envs._batch import Batch, spec_from_keywords
+from ridelab.envs._checks import (
+    ACTION_LAYOUT,
+    check_action,
+    check_count,
+    check_reset_options,
+    check_seed,
+    check_seeds,
+)
 from ridelab.envs._force_loop import ForceLoopCar
-from ridelab.errors import InvariantError
+from ridelab.errors import InvariantError, SimulationError
 
 if TYPE_CHECKING:
     from ridelab.config import Config
@@ -22,6 +30,7 @@ __all__ = ["SuspensionEnv", "SuspensionVectorEnv"]
 
 
 def _spaces(n_obs: int, m: int) -> tuple[spaces.Box, spaces.Box]:
+    """The single env's observation and action spaces (float32; the action in [-1, 1])."""
     obs = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
     return obs, act
@@ -33,7 +42,13 @@ class SuspensionEnv(gym.Env):
     **Action** (m,) in [-1, 1]: the actuator forces divided by ``force_limit`` (N). With
     ``actuation="force"`` ideal actuators apply them; with ``"arc"`` or ``"backstepping"``
     the electrohydraulic valves are driven by the paper's force loop tracking the action as
-    its virtual force (held between control instants). **Observation** (float32): the named
+    its virtual force (held between control instants). ``step`` takes exactly the action
+    space's shape ``(m,)`` (no reshaping: ``(m, 1)`` is refused) of real numbers; NaN or
+    inf is refused (:class:`~ridelab.errors.SimulationError`). An entry outside [-1, 1] is
+    **clipped** to it (the Gymnasium-friendly default) and ``info["action_clipped"]``
+    counts the clipped entries of the step (0 when none); with ``strict_actions=True`` such
+    an action is refused instead. ``reset`` takes ``seed`` (None or an int >= 0) and no
+    ``options`` (None or an empty mapping). **Observation** (float32): the named
     ``sensors`` (:func:`ridelab.sensors.sensor_set`; default the privileged full state
     ``"x"``) measured at the control instant with the sensor model ``noise``, then
     ``preview`` road heights ahead of each wheel every ``preview_dt`` s. **Reward**: see
@@ -54,7 +69,10 @@ class SuspensionEnv(gym.Env):
         ``road_method`` ("filtered", stationary), ``force_limit`` (N; default
         ``design.force_limit``), ``reward``, ``randomize``, ``terminate_on_travel``,
         ``delay`` (s: the action is applied this long after the control instant, a whole
-        number of physics steps up to one control period; the previous force is held).
+        number of physics steps up to one control period; the previous force is held),
+        ``strict_actions`` (False: out-of-bounds actions are clipped and counted in
+        ``info["action_clipped"]``; True: refused). An unknown keyword is refused
+        (:class:`~ridelab.errors.ConfigError`) naming the known ones.
 
     Examples
     --------
@@ -70,18 +88,29 @@ class SuspensionEnv(gym.Env):
     ...     steps, done = steps + 1, terminated or truncated
     >>> steps, terminated, truncated
     (100, False, True)
+
+    An out-of-bounds action is clipped and counted; a malformed one is refused:
+
+    >>> _ = env.reset(seed=0)
+    >>> env.step(np.array([1.5]))[4]["action_clipped"]
+    1
+    >>> env.step(np.zeros((1, 1)))
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.SimulationError: action must have shape (1,) (one force per actuator ...
     """
 
     # gymnasium declares metadata as a plain (not ClassVar) attribute of Env: override in kind
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
 
     def __init__(self, config: Any = "sun2013", **kwargs: Any) -> None:
-        self.spec_ = EnvSpec(config=config, **kwargs)
+        self.spec_ = spec_from_keywords(config, kwargs)
         if self.spec_.actuation == "force":
             self._car: Any = Batch(self.spec_, 1, serial=True)
         else:
             self._car = ForceLoopCar(self.spec_)
         self.observation_space, self.action_space = _spaces(self._car.n_obs, self._car.m)
+        self._action_shape: tuple[int, ...] = (self._car.m,)
         self._active = np.ones(1, dtype=bool)
         self._needs_reset = True
 
@@ -98,18 +127,27 @@ class SuspensionEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
+        """Start an episode: ``seed`` (None or an int >= 0) draws its road and randomised
+        config; ``options`` must be None or empty (the env takes no reset options)."""
+        check_reset_options(options)
+        super().reset(seed=check_seed(seed))
         self._car.reset_car(0, self.np_random)
         self._car.observe_all(self._active)
         self._needs_reset = False
         return self._car.obs[0].copy(), {"t": 0.0}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply ``action`` (shape ``(m,)``, clipped to [-1, 1] unless ``strict_actions``)
+        for one control period; ``info["action_clipped"]`` counts its clipped entries."""
         if self._needs_reset:
-            raise gym.error.ResetNeeded("call reset() before step() (the episode has ended)")
-        reward = self._car.step(np.asarray(action, dtype=float)[None, :], self._active)
+            raise gym.error.ResetNeeded("call reset() before step() (no episode is running: "
+                                        "none was started, or the last one ended)")  # fmt: skip
+        strict = self.spec_.strict_actions
+        a, clipped = check_action(action, self._action_shape, strict=strict, layout=ACTION_LAYOUT)
+        reward = self._car.step(a[None, :], self._active)
         terminated, truncated = self._car.status()
-        info = self._car.info_terms(0)
+        info: dict[str, Any] = self._car.info_terms(0)
+        info["action_clipped"] = 0 if clipped is None else int(np.count_nonzero(clipped))
         term, trunc = bool(terminated[0]), bool(truncated[0])
         if term or trunc:
             info["episode_a_w"] = self._car.episode_a_w(0)
@@ -126,10 +164,18 @@ class SuspensionVectorEnv(VectorEnv):
     next ``step`` (Gymnasium's next-step autoreset: that step ignores the sub-env's action
     and returns its first observation, reward 0).
 
+    ``step`` takes exactly the shape ``(num_envs, m)`` of real numbers (no reshaping) and
+    refuses NaN or inf (:class:`~ridelab.errors.SimulationError`), and a call before the
+    first ``reset``. Entries outside [-1, 1] are **clipped** (the Gymnasium-friendly
+    default): ``info["action_clipped"]`` (with its mask ``info["_action_clipped"]``, the
+    sub-envs that applied their action) counts each sub-env's clipped entries;
+    ``strict_actions=True`` refuses them instead. ``reset`` takes ``seed`` (None, an
+    int >= 0, or a list of ``num_envs`` seeds) and no ``options`` (None or empty).
+
     Parameters
     ----------
     num_envs
-        Number of cars N.
+        Number of cars N (a whole number >= 1).
     config
         Preset name, TOML path or :class:`~ridelab.config.Config`.
     **kwargs
@@ -144,6 +190,8 @@ class SuspensionVectorEnv(VectorEnv):
     >>> obs, reward, terminated, truncated, info = envs.step(np.zeros((4, 1), np.float32))
     >>> reward.shape, terminated.tolist()
     ((4,), [False, False, False, False])
+    >>> envs.step(np.full((4, 1), 2.0, np.float32))[4]["action_clipped"].tolist()
+    [1, 1, 1, 1]
     """
 
     # as SuspensionEnv.metadata: VectorEnv declares it as a plain attribute
@@ -153,9 +201,8 @@ class SuspensionVectorEnv(VectorEnv):
     }
 
     def __init__(self, num_envs: int = 16, config: Any = "sun2013", **kwargs: Any) -> None:
-        if not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
-        self.spec_ = EnvSpec(config=config, **kwargs)
+        num_envs = check_count("num_envs", num_envs)
+        self.spec_ = spec_from_keywords(config, kwargs)
         self.num_envs = num_envs
         self._batch = Batch(self.spec_, num_envs)
         obs, act = _spaces(self._batch.n_obs, self._batch.m)
@@ -163,32 +210,41 @@ class SuspensionVectorEnv(VectorEnv):
         self.observation_space = spaces.Box(-np.inf, np.inf, (num_envs, obs.shape[0]),
                                             np.float32)  # fmt: skip
         self.action_space = spaces.Box(-1.0, 1.0, (num_envs, act.shape[0]), np.float32)
+        self._action_shape: tuple[int, ...] = (num_envs, self._batch.m)
         self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._needs_reset = True
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
+        """Start every sub-env's episode: sub-env ``i`` of ``seed=s`` is seeded ``s + i``
+        (or ``seed`` is a list of ``num_envs`` seeds); ``options`` must be None or empty."""
+        check_reset_options(options)
+        seeds = check_seeds(seed, self.num_envs)
         for c, s in enumerate(seeds):
             rng, _ = seeding.np_random(s)
             self._batch.reset_car(c, rng)
         everyone = np.ones(self.num_envs, dtype=bool)
         self._batch.observe_all(everyone)
         self._autoreset[:] = False
+        self._needs_reset = False
         return self._batch.obs.copy(), {}
 
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env with its row of ``actions`` (shape ``(num_envs, m)``, clipped
+        to [-1, 1] unless ``strict_actions``); a sub-env whose episode ended restarts."""
+        if self._needs_reset:
+            raise SimulationError("call reset() before step(): the vector env has no "
+                                  "episodes until its first reset")  # fmt: skip
+        a, clipped = check_action(actions, self._action_shape, name="actions",
+                                  strict=self.spec_.strict_actions,
+                                  layout=f"num_envs rows of {ACTION_LAYOUT}")  # fmt: skip
         b = self._batch
         restart = self._autoreset.copy()
         active = ~restart
-        rewards = b.step(np.asarray(actions, dtype=float), active).copy()
+        rewards = b.step(a, active).copy()
         terminated, truncated = (x.copy() for x in b.status())
         for c in np.flatnonzero(restart):
             rng = b.rngs[c]
@@ -199,8 +255,11 @@ class SuspensionVectorEnv(VectorEnv):
             b.observe_all(restart)
         ended = terminated | truncated
         self._autoreset = ended
-        infos: dict[str, Any] = {}
+        n_clipped = np.zeros(self.num_envs, dtype=np.int64)
+        if clipped is not None:
+            n_clipped[active] = np.count_nonzero(clipped, axis=1)[active]
+        infos: dict[str, Any] = {"action_clipped": n_clipped, "_action_clipped": active}
         if ended.any():
             a_w = np.array([b.episode_a_w(c) if ended[c] else 0.0 for c in range(self.num_envs)])
-            infos = {"episode_a_w": a_w, "_episode_a_w": ended.copy()}
+            infos.update(episode_a_w=a_w, _episode_a_w=ended.copy())
         return b.obs.copy(), rewards, terminated, truncated, infos

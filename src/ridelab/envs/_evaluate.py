@@ -7,6 +7,9 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
+from ridelab.envs._checks import ACTION_LAYOUT, check_action, check_count, check_seed, one_line
+from ridelab.errors import ConfigError, RidelabError, SimulationError
+
 if TYPE_CHECKING:
     import pandas as pd
 
@@ -29,9 +32,22 @@ def _as_policy(policy: Any, env: Any) -> Callable[[np.ndarray], np.ndarray]:
     if hasattr(policy, "act"):
         return lambda obs: np.asarray(policy.act(obs))
     if callable(policy):
-        return policy
-    raise TypeError(f"policy must be callable, have predict()/act(), or be a controller; got "
-                    f"{type(policy).__name__}")  # fmt: skip
+        return cast("Callable[[np.ndarray], np.ndarray]", policy)
+    raise ConfigError(f"policy must be callable, have predict()/act(), or be a controller; "
+                      f"got {type(policy).__name__}")  # fmt: skip
+
+
+def _policy_name(policy: Any) -> str:
+    """How an error message names the user's policy: a controller name, a function's
+    qualified name, or the object's type (and its ``name``)."""
+    if isinstance(policy, str):
+        return repr(policy)
+    qualname = getattr(policy, "__qualname__", None)
+    if isinstance(qualname, str):
+        return qualname
+    label = getattr(policy, "name", None)
+    kind = type(policy).__name__
+    return f"{kind} {label!r}" if isinstance(label, str) else kind
 
 
 class _ControllerPolicy:
@@ -42,12 +58,12 @@ class _ControllerPolicy:
         # ctrl: a static LinearController or a SampledController (told apart by hasattr)
         spec = env.unwrapped.spec_
         if tuple(ctrl.sensors) != tuple(spec.sensors) and ctrl.sensors != ():
-            raise ValueError(
+            raise ConfigError(
                 f"the controller reads {ctrl.sensors}, the environment observes "
                 f"{spec.sensors}: make the env with sensors={list(ctrl.sensors)}"
             )
         if hasattr(ctrl, "linear_law") and ctrl.linear_law().n_states:
-            raise ValueError("a dynamic LinearController is continuous-time; wrap it in a "
+            raise ConfigError("a dynamic LinearController is continuous-time; wrap it in a "
                              "SampledController to run it at the env's control rate")  # fmt: skip
         from ridelab.sensors import sensor_set
         from ridelab.vehicles import build_vehicle
@@ -59,10 +75,12 @@ class _ControllerPolicy:
         self.dt = 1.0 / spec.control_rate
 
     def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode: the controller's initial state, the clock at 0."""
         self.state = self.ctrl.reset(rng) if hasattr(self.ctrl, "reset") else None
         self.t = 0.0
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """The scaled action of the controller's law on the observation's sensors."""
         y = np.asarray(obs[: self.p], dtype=float)
         if hasattr(self.ctrl, "step"):
             u, self.state = self.ctrl.step(self.t, y, self.state)
@@ -94,19 +112,32 @@ def evaluate(
     Returns a pandas DataFrame (columns ``episode, seed, return, length, a_w_env`` and the
     flattened metrics).
 
+    The policy's output passes the env's own action check (shape ``(m,)``, finite; clipped
+    to [-1, 1], or refused with ``strict_actions=True``): a wrong output, or an exception
+    the policy raises, stops the run with a one-line
+    :class:`~ridelab.errors.SimulationError` naming the policy, the episode and the step
+    (the policy's exception chained as its ``__cause__``).
+
     Parameters
     ----------
     policy
         The policy (see above).
     env_id
-        A registered ridelab environment id.
+        A registered ridelab environment id (:data:`~ridelab.envs.ENV_IDS`).
     episodes
-        Number of episodes.
+        Number of episodes, a whole number >= 1.
     seed
-        Seed of the first episode; episode k uses ``seed + k``.
+        Seed of the first episode, a whole number >= 0; episode k uses ``seed + k``.
     **env_kwargs
         Keywords of the environment (:class:`~ridelab.envs.EnvSpec`; ``actuation`` must be
         ``"force"``).
+
+    Raises
+    ------
+    ConfigError
+        A bad ``episodes``, ``seed``, ``env_id``, environment keyword or policy object.
+    SimulationError
+        The policy raised, or returned something that is not an action.
 
     Examples
     --------
@@ -115,54 +146,122 @@ def evaluate(
     [[0, 0, 100], [1, 1, 100]]
     >>> df["sim.valid"].tolist(), "rms.z" in df                # the simulate metrics
     ([True, True], True)
+    >>> evaluate(lambda obs: np.zeros(2), "ridelab/QuarterCar-v0", episodes=1)
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.SimulationError: policy <lambda> at episode 0 (seed 0), step 0: its action ...
     """
-    import gymnasium as gym
     import pandas as pd
 
-    import ridelab.envs  # noqa: F401  (registers the ids)
     from ridelab.controllers import SampledController
     from ridelab.simulation import simulate
     from ridelab.studies._table import flatten_metrics
 
-    env = gym.make(env_id, **env_kwargs)
-    unwrapped = cast("SuspensionEnv", env.unwrapped)  # every ridelab id is a SuspensionEnv
-    spec = unwrapped.spec_
-    if spec.actuation != "force":
-        raise ValueError("evaluate replays the applied forces on ideal actuators: use "
-                         "actuation='force'")  # fmt: skip
-    act = _as_policy(policy, env)
-    rows = []
-    for ep in range(episodes):
-        obs, _ = env.reset(seed=seed + ep)
-        if hasattr(act, "reset"):
-            act.reset(np.random.default_rng(seed + ep))
-        forces, ret, n = [], 0.0, 0
-        while True:
-            a = np.clip(np.asarray(act(obs), dtype=float), -1.0, 1.0)
-            forces.append(a * spec.force_limit)
-            obs, r, term, trunc, info = env.step(a.astype(np.float32))
-            ret += float(r)
-            n += 1
-            if term or trunc:
-                break
-        held = np.array(forces)
+    episodes = check_count("episodes", episodes)
+    first = check_seed(seed)
+    if first is None:
+        raise ConfigError("seed must be a whole number >= 0 (episode k uses seed + k), got None")
+    env = _make_env(env_id, env_kwargs)
+    try:
+        unwrapped = cast("SuspensionEnv", env.unwrapped)
+        spec = unwrapped.spec_
+        if spec.actuation != "force":
+            raise ConfigError("evaluate replays the applied forces on ideal actuators: use "
+                              "actuation='force'")  # fmt: skip
+        act = _as_policy(policy, env)
+        name = _policy_name(policy)
+        rows = []
+        for ep in range(episodes):
+            ep_seed = first + ep
+            forces, ret, n, info, term = _run_episode(env, act, name, ep, ep_seed)
+            held = np.array(forces)
 
-        class _Replay(SampledController):
-            def step(
-                self, t: float, y: np.ndarray, state: np.ndarray, held: np.ndarray = held
-            ) -> tuple[np.ndarray, np.ndarray]:
-                k = min(round(t * spec.control_rate), len(held) - 1)
-                return held[k], state
+            class _Replay(SampledController):
+                def step(
+                    self, t: float, y: np.ndarray, state: np.ndarray, held: np.ndarray = held
+                ) -> tuple[np.ndarray, np.ndarray]:
+                    k = min(round(t * spec.control_rate), len(held) - 1)
+                    return held[k], state
 
-        replay = _Replay(spec.control_rate, [], unwrapped._car.m, name="policy")
-        t_end = n / spec.control_rate
-        res = simulate(unwrapped.episode_config, replay, unwrapped.road, t_end=t_end,
-                       output_dt=1.0 / spec.physics_rate)  # fmt: skip
-        row = {
-            "episode": ep, "seed": seed + ep, "return": ret, "length": n,
-            "a_w_env": info.get("episode_a_w", float("nan")), "terminated": bool(term),
-        }  # fmt: skip
-        row.update(flatten_metrics(res.metrics))
-        rows.append(row)
-    env.close()
+            replay = _Replay(spec.control_rate, [], unwrapped._car.m, name="policy")
+            t_end = n / spec.control_rate
+            res = simulate(unwrapped.episode_config, replay, unwrapped.road, t_end=t_end,
+                           output_dt=1.0 / spec.physics_rate)  # fmt: skip
+            row = {
+                "episode": ep, "seed": ep_seed, "return": ret, "length": n,
+                "a_w_env": info.get("episode_a_w", float("nan")), "terminated": term,
+            }  # fmt: skip
+            row.update(flatten_metrics(res.metrics))
+            rows.append(row)
+    finally:
+        env.close()
     return pd.DataFrame(rows)
+
+
+def _make_env(env_id: Any, env_kwargs: dict[str, Any]) -> Any:
+    """``gym.make(env_id, **env_kwargs)`` of a ridelab environment id; another id, or one
+    Gymnasium cannot make, is refused in one line naming the ridelab ids."""
+    import gymnasium as gym
+
+    import ridelab.envs  # (registers the ids)
+    from ridelab.envs._env import SuspensionEnv
+
+    ids = ", ".join(ridelab.envs.ENV_IDS)
+    if not isinstance(env_id, str):
+        raise ConfigError(f"env_id must be an environment id ({ids}), got {env_id!r}")
+    try:
+        env = gym.make(env_id, **env_kwargs)
+    except (gym.error.Error, TypeError) as exc:  # an unknown id; another env's keywords
+        raise ConfigError(f"cannot make environment {env_id!r} ({one_line(str(exc))}); "
+                          f"evaluate runs a ridelab environment: {ids}") from exc  # fmt: skip
+    if not isinstance(env.unwrapped, SuspensionEnv):
+        kind = type(env.unwrapped).__name__
+        env.close()
+        raise ConfigError(f"evaluate runs a ridelab environment ({ids}); {env_id!r} is a {kind}")
+    return env
+
+
+def _run_episode(
+    env: Any, act: Callable[[np.ndarray], np.ndarray], name: str, ep: int, seed: int
+) -> tuple[list[np.ndarray], float, int, dict[str, Any], bool]:
+    """One episode of the policy ``act`` (named ``name`` in errors) from ``reset(seed)``:
+    (the applied forces per control step (N), return, length, last info, terminated).
+
+    The policy's output goes through the env's own action check, so a wrong shape or a
+    non-finite value is refused naming the policy, the episode and the step; an exception
+    of the policy is re-raised as a one-line SimulationError chained to it.
+    """
+    spec = env.unwrapped.spec_
+    shape = env.action_space.shape
+    obs, _ = env.reset(seed=seed)
+    n = 0
+    if hasattr(act, "reset"):
+        _call_policy(act.reset, np.random.default_rng(seed), name, ep, seed, n)
+    forces, ret = [], 0.0
+    while True:
+        raw = _call_policy(act, obs, name, ep, seed, n)
+        try:
+            a, _ = check_action(raw, shape, strict=spec.strict_actions, name="its action",
+                                layout=ACTION_LAYOUT)  # fmt: skip
+        except SimulationError as exc:
+            raise SimulationError(f"policy {name} at episode {ep} (seed {seed}), step {n}: "
+                                  f"{exc}") from exc  # fmt: skip
+        forces.append(a * spec.force_limit)
+        obs, r, term, trunc, info = env.step(a.astype(np.float32))
+        ret += float(r)
+        n += 1
+        if term or trunc:
+            return forces, ret, n, info, bool(term)
+
+
+def _call_policy(fn: Callable[..., Any], arg: Any, name: str, ep: int, seed: int,
+                 step: int) -> Any:  # fmt: skip
+    """``fn(arg)``, an exception of the user's policy re-raised as one line naming it."""
+    try:
+        return fn(arg)
+    except Exception as exc:
+        detail = one_line(str(exc))
+        if not (detail and isinstance(exc, RidelabError)):  # name a foreign error's type
+            detail = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
+        raise SimulationError(f"policy {name} raised at episode {ep} (seed {seed}), step "
+                              f"{step}: {detail}") from exc  # fmt: skip
