@@ -14,12 +14,14 @@ controllers", J. Sound Vib. 290) has
 :func:`ridelab.synthesis.hinf_output_feedback` solves the LMIs (cvxpy + Clarabel) and
 certifies the closed loop by an independent norm computation. The result is kept on disk
 (``$RIDELAB_CACHE_DIR/hinf_of``) with a checksum over everything it holds and re-certified
-on every load; a changed or failing entry is solved again.
+on every load from its controller matrices (the closed-loop norm recomputed, never read from
+the file, and bounded by gamma); a changed or failing entry is solved again.
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 from functools import lru_cache
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
@@ -39,6 +41,9 @@ __all__ = ["car_generalised_plant", "hinf_of", "hinf_of_design", "hinf_of_sensor
 
 CERTIFY_RTOL = 1e-6
 """A cached controller's closed-loop norm may exceed its gamma by this fraction at most."""
+
+_ENTRY_NAMES = ("Ak", "Bk", "Ck", "Dk", "gamma", "closed_loop_hinf")
+"""The arrays of a cache entry (besides its checksum)."""
 
 
 def hinf_of_sensors(car: Vehicle) -> list[str]:
@@ -102,20 +107,32 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def _certify(plant: GeneralisedPlant, arrays: dict[str, np.ndarray]) -> bool:
-    """Hurwitz and closed-loop norm <= gamma (independent of the LMI), as at design time."""
+def _certify(plant: GeneralisedPlant, arrays: dict[str, np.ndarray]) -> float | None:
+    """The closed-loop H-infinity norm of the stored controller around ``plant``, recomputed
+    (Hamiltonian bisection, :func:`ridelab.synthesis.hinf_norm_proper`); None unless the
+    loop is Hurwitz and that norm is at most the stored gamma (1 + :data:`CERTIFY_RTOL`),
+    as at design time. Nothing but the controller matrices and gamma is read."""
     from ridelab.synthesis import hinf_norm_proper, output_feedback_closed_loop
 
     A, B, C, D = output_feedback_closed_loop(
         plant, arrays["Ak"], arrays["Bk"], arrays["Ck"], arrays["Dk"]
     )
     if np.max(np.linalg.eigvals(A).real) >= 0:
-        return False
+        return None
     norm, _ = hinf_norm_proper(A, B, C, D)
-    return bool(norm <= float(arrays["gamma"]) * (1 + CERTIFY_RTOL))
+    gamma = float(arrays["gamma"])
+    if not (math.isfinite(gamma) and norm <= gamma * (1 + CERTIFY_RTOL)):
+        return None
+    return float(norm)
 
 
 def _load(path: Path, plant: GeneralisedPlant) -> dict[str, np.ndarray] | None:
+    """The entry at ``path`` re-certified around ``plant``, its ``closed_loop_hinf`` the norm
+    computed here; None if it cannot be read, its checksum is wrong, or the re-check fails.
+
+    The checksum can be recomputed by whoever edits the file, so the stored norm is never
+    reported: it must agree with the recomputed one (1e-6 relative; an entry whose norm was
+    edited is refused and solved again), and gamma must bound the recomputed norm."""
     try:
         with np.load(path) as data:
             arrays = {k: np.array(data[k]) for k in data.files}
@@ -124,8 +141,16 @@ def _load(path: Path, plant: GeneralisedPlant) -> dict[str, np.ndarray] | None:
     stored = arrays.pop("checksum", None)
     if stored is None or str(stored) != _checksum(arrays):
         return None
-    if not _certify(plant, arrays):
+    if sorted(arrays) != sorted(_ENTRY_NAMES):
         return None
+    try:
+        norm = _certify(plant, arrays)
+        old = float(arrays["closed_loop_hinf"])
+    except (ValueError, TypeError, np.linalg.LinAlgError):  # arrays that do not fit the plant
+        return None
+    if norm is None or not abs(old - norm) <= 1e-6 * norm:
+        return None
+    arrays["closed_loop_hinf"] = np.array(norm)
     return arrays
 
 

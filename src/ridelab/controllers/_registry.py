@@ -72,6 +72,10 @@ def _design_gain(
         from ridelab.synthesis import load_or_design
 
         design = load_or_design(config, use_cache=use_cache)
+    else:  # a given Design must be this model's (another object cannot be checked)
+        from ridelab.synthesis import check_design_model
+
+        check_design_model(design, config)
     H = np.asarray(design.H, dtype=float)
     if H.shape != (vehicle.n_corners, vehicle.n_states):
         raise ConfigError(

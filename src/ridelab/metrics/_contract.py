@@ -119,6 +119,9 @@ def contract_metrics(result: Any) -> dict[str, Any]:
             "stability": info.get("stability"),
             "limits": run_limits(result),
             "valid": _valid(info.get("stable"), result),
+            # a design given to the run (simulate(design=...)): its key and whether it was
+            # checked to be the design model's; absent when the controller made its own
+            **({"design": dict(info["design"])} if isinstance(info.get("design"), dict) else {}),
         },
     }
 

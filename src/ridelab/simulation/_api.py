@@ -469,6 +469,7 @@ def simulate(
         "road": road_obj.describe(),
         "design_config": design_cfg.name,
         "seed": seed,
+        **({"design": parts.design_facts} if parts.design_facts is not None else {}),
         **_stability_facts(start, raw, car, hyd, ctrl),
     }
     result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj, facts)

@@ -17,7 +17,7 @@ from ridelab.controllers import Controller, make_controller
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.vehicles import Vehicle, build_vehicle
 
-__all__ = ["LoopSetup", "setup_loop"]
+__all__ = ["LoopSetup", "design_identity", "setup_loop"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,6 +32,10 @@ class LoopSetup:
     vehicle : the plant's vehicle.
     hydraulics : the plant's electrohydraulic actuator when the controller drives valves,
         else None (passive and ideal loops have no actuator dynamics).
+    design_facts : for the run's facts (``SimResult.info["design"]``), when a design was
+        passed: ``{"key": its key, "checked": True}`` for a ridelab Design (checked to be
+        the design model's), ``{"key": None, "checked": False}`` for any other object with
+        ``H`` and ``P``; None when no design was passed (the controller makes its own).
     """
 
     design_config: Config
@@ -39,6 +43,7 @@ class LoopSetup:
     controller: Controller
     vehicle: Vehicle
     hydraulics: ElectroHydraulic | None
+    design_facts: dict[str, Any] | None = None
 
 
 def resolve_configs(
@@ -63,8 +68,14 @@ def setup_loop(
     use_cache: bool = True,
 ) -> LoopSetup:
     """Resolve ``config`` (design model) and ``plant`` (a Config, or dotted overrides of the
-    design model, or None for the same car), build the controller and check they fit."""
+    design model, or None for the same car), build the controller and check they fit.
+
+    A ``design`` that is a ridelab Design must have been solved for the design model: the
+    request the design model makes with the design's own options must have the design's
+    key, else a DesignError names what differs (a design is run on another car with
+    ``config=`` its model and ``plant=`` that car)."""
     design_cfg, plant_cfg = resolve_configs(config, plant)
+    facts = design_identity(design, design_cfg)
     ctrl = (
         controller
         if isinstance(controller, Controller)
@@ -86,4 +97,15 @@ def setup_loop(
         if not isinstance(actuator, ElectroHydraulic):
             raise InvariantError("an ideal one was refused above")
         hyd = actuator
-    return LoopSetup(design_cfg, plant_cfg, ctrl, car, hyd)
+    return LoopSetup(design_cfg, plant_cfg, ctrl, car, hyd, facts)
+
+
+def design_identity(design: Any, design_cfg: Config) -> dict[str, Any] | None:
+    """The run facts of a passed ``design`` (see :attr:`LoopSetup.design_facts`), after
+    checking that a ridelab Design was solved for ``design_cfg``'s model
+    (:func:`ridelab.synthesis.check_design_model`, which raises a DesignError if not)."""
+    if design is None:
+        return None
+    from ridelab.synthesis import check_design_model
+
+    return check_design_model(design, design_cfg)

@@ -11,7 +11,7 @@ its :class:`Solution` and its certificate. :func:`load_or_design` does the same 
 cache (:class:`DesignCache`). cvxpy and scipy are imported only when a design is solved.
 """
 
-from ridelab.synthesis._api import design_hinf, load_or_design
+from ridelab.synthesis._api import check_design_model, design_hinf, load_or_design
 from ridelab.synthesis._cache import DesignCache, default_cache_dir
 from ridelab.synthesis._certify import Certificate, frequency_sweep_peak, hinf_norm
 from ridelab.synthesis._design import JSON_CONTRACT_KEYS, Design, Solution
@@ -38,6 +38,7 @@ __all__ = [
     "OutputFeedbackDesign",
     "Scaling",
     "Solution",
+    "check_design_model",
     "default_cache_dir",
     "design_hinf",
     "frequency_sweep_peak",

@@ -15,13 +15,13 @@ from typing import Any
 from ridelab.config import Config
 from ridelab.errors import DesignError
 from ridelab.synthesis._cache import DesignCache
-from ridelab.synthesis._certify import certify
+from ridelab.synthesis._certify import certify_design
 from ridelab.synthesis._design import Design, Solution
 from ridelab.synthesis._lmi import solve_lmi
 from ridelab.synthesis._request import DesignOptions, DesignRequest, make_request
 from ridelab.synthesis._scaling import make_scaling
 
-__all__ = ["design_hinf", "load_or_design"]
+__all__ = ["check_design_model", "design_hinf", "load_or_design"]
 
 
 def design_hinf(
@@ -240,16 +240,15 @@ def solve_and_certify(request: DesignRequest) -> Design:
         iterations=sol.iterations,
         scaling=scaling,
     )
-    certificate = certify(
+    # certified from what the design keeps (H, P, X, gamma), as a cache load re-certifies it
+    certificate = certify_design(
         request,
         scaling,
-        X=sol.X,
-        Y=sol.Y,
-        H=sol.H,
-        P=sol.P,
-        X_scaled=sol.X_scaled,
-        gamma=sol.gamma,
-        status=sol.status,
+        H=solution.H,
+        P=solution.P,
+        X=solution.X,
+        gamma=solution.gamma,
+        status=solution.status,
     )
     return Design(request, solution, certificate)
 
@@ -262,3 +261,58 @@ def _enforce(design: Design, allow_uncertified: bool) -> Design:
         f"the design is not certified: {reasons}. Pass allow_uncertified=True (on the command "
         "line: --allow-uncertified) to get it anyway, flagged certified=False"
     )
+
+
+def check_design_model(design: Any, config: Config) -> dict[str, Any]:
+    """Check that ``design`` was solved for ``config``'s model; its identity for a run's facts.
+
+    A :class:`Design` carries its request, whose key hashes the model matrices: the request
+    ``config``'s car makes with the design's own options must have that key. Any other
+    object with ``H`` and ``P`` cannot be checked and is recorded as such.
+
+    Parameters
+    ----------
+    design
+        A :class:`Design`, or any object with the gain ``H`` and the Lyapunov matrix ``P``.
+    config
+        The design model the design is about to be used for.
+
+    Returns
+    -------
+    dict
+        ``{"key": design.key, "checked": True}``, or ``{"key": None, "checked": False}`` for
+        an object that is not a Design.
+
+    Raises
+    ------
+    DesignError
+        The design was solved for another model: the message names the differing vehicle
+        parameters (or the model matrices) and the intended form, ``config=`` the design's
+        model and ``plant=`` the car to simulate.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> d = load_or_design(load_config("sun2013-quarter"))
+    >>> check_design_model(d, load_config("sun2013-quarter"))["checked"]
+    True
+    >>> check_design_model(d, load_config("sun2013-quarter", {"vehicle.M": 400.0}))
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.DesignError: the design (key ...) was solved for another model than config: ...
+    """
+    from ridelab.synthesis._request import model_mismatch
+
+    request = getattr(design, "request", None)
+    if not (isinstance(design, Design) and isinstance(request, DesignRequest)):
+        return {"key": None, "checked": False}
+    mismatch = model_mismatch(request, config)
+    if mismatch is not None:
+        what, overrides = mismatch
+        example = f" (here plant={overrides!r})" if overrides else ""
+        raise DesignError(
+            f"the design (key {design.key}) was solved for another model than config: "
+            f"{what}; to run a design on another car, pass config= the model it was solved "
+            f"for and plant= the car to simulate{example}"
+        )
+    return {"key": design.key, "checked": True}

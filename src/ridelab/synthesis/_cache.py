@@ -11,11 +11,13 @@ Writes are atomic (a temporary file in the same directory, then :func:`os.replac
 
 The ``.json`` holds a SHA-256 ``checksum`` over everything the entry holds: every array
 (name, dtype, shape and bytes) and the JSON record itself (key, format version and all the
-design's metadata: gamma, force_limit, the certificate ...). On load the checksum is
-verified and the entry re-certified cheaply against the plant of the request (see
-:meth:`DesignCache.load`). An entry that cannot be read, has the wrong key or format
-version, a wrong or missing checksum, or fails a re-check is refused with a warning; the
-design is then solved again and the entry overwritten.
+design's metadata: gamma, force_limit, the certificate ...). The checksum only detects
+accidents: anyone can recompute it. So on load the entry is also re-certified from its
+H, P, X and gamma against the plant of the request, and the loaded design carries the
+certificate computed then, never the stored one (see :meth:`DesignCache.load`). An entry
+that cannot be read, has the wrong key or format version, a wrong or missing checksum, or
+fails a re-check is refused with a warning; the design is then solved again and the entry
+overwritten.
 """
 
 from __future__ import annotations
@@ -35,10 +37,10 @@ from typing import Any, TypeVar
 import numpy as np
 
 from ridelab._files import atomic_write_stream
-from ridelab.synthesis._certify import Certificate
+from ridelab.synthesis._certify import HINF_RTOL, Certificate, certify_design
 from ridelab.synthesis._design import Design, Solution
 from ridelab.synthesis._request import FORMAT_VERSION, DesignRequest
-from ridelab.synthesis._scaling import Scaling
+from ridelab.synthesis._scaling import Scaling, make_scaling
 
 __all__ = ["ENV_VAR", "DesignCache", "default_cache_dir"]
 
@@ -118,17 +120,39 @@ class DesignCache:
     def load(self, request: DesignRequest) -> Design | None:
         """The cached design of ``request`` (under its key), or None if absent or unusable.
 
-        The entry's checksum (over its arrays and all its metadata) must match, its options
-        must be the request's, and the entry is re-certified cheaply (well under a
-        millisecond) against the plant the caller is designing for: shapes and finiteness;
-        the eigenvalues of ``Ap + Bp H`` give the stored largest real part (1e-9 relative),
-        which ties the entry to this plant; ``P`` and ``X`` are symmetric, ``P`` positive
-        definite and ``P X = I``; and for a certified design ``Ap + Bp H`` is Hurwitz, ``P``
-        is a Lyapunov matrix of it (``Acl' P + P Acl < 0``, which ties ``P``, the matrix the
-        ARC law uses, to ``H``) and the closed-loop norm is at most gamma. The full
-        certificate (LMI residuals, Hamiltonian norm) is trusted, as re-running it would
-        cost more than a load may take. An entry that exists but fails any of this is
-        refused with a warning (the caller then solves the design again and overwrites it).
+        The entry's checksum (over its arrays and all its metadata) must match and its
+        options must be the request's. Whoever edits an entry can recompute its checksum, so
+        nothing the certificate says is taken from the file: the entry is re-certified
+        against the plant the caller is designing for, and the loaded design carries the
+        certificate computed here (``certify_design`` on the
+        stored H, P, X and gamma, as when the design was solved):
+
+        * shapes and finiteness; ``P`` and ``X`` symmetric, ``P`` positive definite,
+          ``P X = I``; the stored scaling is the one the request makes;
+        * the eigenvalues of ``Ap + Bp H`` (Hurwitz for a certified design; their largest
+          real part must also be the stored one, 1e-9 relative, which ties the entry to
+          this plant) and ``P`` a Lyapunov matrix of it (``Acl' P + P Acl < 0``, which ties
+          ``P``, the matrix the ARC law uses, to ``H``);
+        * the closed-loop H-infinity norm, recomputed by the Hamiltonian bisection
+          (:func:`~ridelab.synthesis.hinf_norm`): at most gamma (1 + ``HINF_RTOL``), and
+          equal to the stored norm (1e-6 relative: a norm edited on its own is refused, not
+          silently corrected);
+        * every LMI block (the bounded-real LMI (5) at the stored gamma, each (6), each
+          force LMI, X > 0) rebuilt at the stored point (X, Y = H X) and negative definite by
+          the design-time rule (largest eigenvalue below ``-1e-12 ||block||``): the stored
+          gamma is accepted only as a bound this X proves, so a lowered gamma fails (5) even
+          where it is still above the norm; and the constraint margins, condition numbers
+          and gain norms.
+
+        Only the dense frequency sweep, a cross-check of the Hamiltonian norm, is not run
+        again (it costs 10-100 times the norm): its stored peak, a lower bound, must not
+        exceed the recomputed norm. The certificate's ``time_s`` stays the design-time one.
+        The re-certification costs about 2.5 ms on the quarter car and 5.5 ms on the full
+        car (half of it the Hamiltonian norm), a whole load 3.5 and 7 ms (median of 50
+        loads on a development machine). A design stored as certified that fails any of
+        this, or an entry that fails the structural checks, is refused with a warning (the
+        caller then solves the design again and overwrites it); an uncertified entry keeps
+        its recomputed failures.
 
         Parameters
         ----------
@@ -157,8 +181,7 @@ class DesignCache:
                 raise _Corrupt("no checksum (written by an older ridelab)")
             if stored != entry_checksum(arrays, record):
                 raise _Corrupt("checksum mismatch: the entry was changed after it was written")
-            design = _from_record(request, arrays, record)
-            _recheck(design, key, request.Ap, request.Bp)
+            design = _recertified(_from_record(request, arrays, record), key)
         except Exception as exc:  # any unreadable or inconsistent entry is a cache miss
             _log.info("ignoring cache entry %s: %s: %s", json_path, type(exc).__name__, exc)
             reason = str(exc) if isinstance(exc, _Corrupt) else f"{type(exc).__name__}: {exc}"
@@ -270,19 +293,19 @@ def _from_record(
     return Design(request, solution, certificate, from_cache=True)
 
 
-def _recheck(design: Design, key: str, Ap: np.ndarray, Bp: np.ndarray) -> None:
+def _recertified(stored: Design, key: str) -> Design:
+    """``stored`` with its certificate recomputed from its solution and its request's plant;
+    _Corrupt where the entry does not fit the plant or does not prove what it claims."""
+    request, solution = stored.request, stored.solution
+    Ap, Bp = request.Ap, request.Bp
     n, m = Bp.shape
-    if design.key != key:
+    if stored.key != key:
         raise _Corrupt("key mismatch")
-    if design.H.shape != (m, n) or design.P.shape != (n, n) or design.X.shape != (n, n):
-        raise _Corrupt(f"shapes {design.H.shape}, {design.P.shape} do not fit the plant")
-    if not all(np.all(np.isfinite(a)) for a in (design.H, design.P, design.X)):
+    H, P, X = solution.H, solution.P, solution.X
+    if H.shape != (m, n) or P.shape != (n, n) or X.shape != (n, n):
+        raise _Corrupt(f"shapes {H.shape}, {P.shape} do not fit the plant")
+    if not all(np.all(np.isfinite(a)) for a in (H, P, X)):
         raise _Corrupt("non-finite arrays")
-    A_cl = Ap + Bp @ design.H
-    max_re = float(np.linalg.eigvals(A_cl).real.max())
-    if not abs(max_re - design.max_real_eig) <= 1e-9 * max(1.0, abs(design.max_real_eig)):
-        raise _Corrupt(f"max Re eig {max_re:.6g} != stored {design.max_real_eig:.6g}")
-    P, X = design.P, design.X
     for name, S in (("P", P), ("X", X)):
         if np.max(np.abs(S - S.T)) > 1e-9 * np.max(np.abs(S)):
             raise _Corrupt(f"{name} is not symmetric")
@@ -294,12 +317,54 @@ def _recheck(design: Design, key: str, Ap: np.ndarray, Bp: np.ndarray) -> None:
     cond_x = float(eig_x.max() / eig_x.min()) if eig_x.min() > 0 else np.inf
     if not np.max(np.abs(P @ X - np.eye(n))) <= 1e-9 * max(1.0, cond_x):
         raise _Corrupt("P is not the inverse of X")
-    if not design.certified:
-        return
-    if not max_re < 0:
-        raise _Corrupt("stored as certified but the closed loop is not Hurwitz")
-    lyap = A_cl.T @ P + P @ A_cl
-    if not float(np.linalg.eigvalsh(0.5 * (lyap + lyap.T)).max()) < 0:
-        raise _Corrupt("stored as certified but P is not a Lyapunov matrix of Ap + Bp H")
-    if not design.closed_loop_hinf <= design.gamma * (1 + 1e-6):
-        raise _Corrupt("stored as certified but its closed-loop norm exceeds gamma")
+    scaling = solution.scaling
+    expected = make_scaling(request)
+    if (
+        scaling.name != expected.name
+        or len(scaling.state) != n
+        or not np.allclose(scaling.state, expected.state, rtol=1e-9, atol=0.0)
+        or not math.isclose(scaling.force, expected.force, rel_tol=1e-9)
+    ):
+        raise _Corrupt("the stored scaling is not the one this request makes")
+    for name, value in (("gamma", solution.gamma), ("gamma_min", solution.gamma_min)):
+        if not (math.isfinite(value) and value > 0):
+            raise _Corrupt(f"{name} {value!r} is not a finite number > 0")
+    if not solution.gamma_min <= solution.gamma * (1 + HINF_RTOL):
+        raise _Corrupt("gamma_min exceeds gamma")
+
+    cert = certify_design(
+        request,
+        scaling,
+        H=H,
+        P=P,
+        X=X,
+        gamma=solution.gamma,
+        status=solution.status,
+        sweep_peak=stored.certificate.sweep_peak,
+    )
+    old = stored.certificate
+    if not _close(cert.max_real_eig, old.max_real_eig, 1e-9, floor=1.0):
+        raise _Corrupt(f"max Re eig {cert.max_real_eig:.6g} != stored {old.max_real_eig:.6g}")
+    if stored.certified and not cert.certified:
+        raise _Corrupt(f"stored as certified but the re-check fails: {'; '.join(cert.failures)}")
+    if not _close(cert.closed_loop_hinf, old.closed_loop_hinf, 1e-6, floor=0.0):
+        raise _Corrupt(
+            f"stored closed-loop norm {old.closed_loop_hinf:.6g} != recomputed "
+            f"{cert.closed_loop_hinf:.6g}"
+        )
+    if stored.certified:
+        lyap = (Ap + Bp @ H).T @ P + P @ (Ap + Bp @ H)
+        if not float(np.linalg.eigvalsh(0.5 * (lyap + lyap.T)).max()) < 0:
+            raise _Corrupt("stored as certified but P is not a Lyapunov matrix of Ap + Bp H")
+    # time_s stays that of the certification when the design was solved, as solve_time_s does
+    kept = old.time_s if isinstance(old.time_s, float) and math.isfinite(old.time_s) else None
+    if kept is not None:
+        cert = dataclasses.replace(cert, time_s=kept)
+    return dataclasses.replace(stored, certificate=cert)
+
+
+def _close(a: float, b: float, rtol: float, *, floor: float) -> bool:
+    """``|a - b| <= rtol max(floor, |a|, |b|)``; equal infinities match, nan matches nothing."""
+    if math.isinf(a) or math.isinf(b):
+        return a == b
+    return abs(a - b) <= rtol * max(floor, abs(a), abs(b))

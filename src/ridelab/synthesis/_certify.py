@@ -36,6 +36,7 @@ __all__ = [
     "MAX_COND_X",
     "Certificate",
     "certify",
+    "certify_design",
     "frequency_sweep_peak",
     "hinf_norm",
     "lmi_blocks",
@@ -288,7 +289,9 @@ class Certificate:
     failures : tuple of str
         Why the design is not certified; empty when it is.
     time_s : float
-        Wall time of the checks (s).
+        Wall time of the checks (s) when the design was solved; a design loaded from the
+        cache is certified again on load (every number above recomputed) but keeps this
+        time, as it keeps its ``solve_time_s``.
 
     Examples
     --------
@@ -334,6 +337,7 @@ def certify(
     X_scaled: np.ndarray,
     gamma: float,
     status: str,
+    sweep_peak: float | None = None,
 ) -> Certificate:
     """Run every check of the module docstring on a solved design.
 
@@ -349,6 +353,11 @@ def certify(
         The LMI bound.
     status : str
         The solver status.
+    sweep_peak : float, optional
+        The peak of the dense frequency sweep, if it was computed before for this closed
+        loop (a cached design's): it is not swept again (the sweep costs 10-100 times the
+        Hamiltonian norm), and a peak above the norm computed here fails the design as at
+        design time. Default: swept now.
     """
     t0 = time.perf_counter()
     failures: list[str] = []
@@ -382,7 +391,7 @@ def certify(
         norm, peak_w, sweep = float("inf"), float("nan"), float("nan")
     else:
         norm, peak_w = hinf_norm(Acl, request.Bd, Cz)
-        sweep, _ = frequency_sweep_peak(Acl, request.Bd, Cz)
+        sweep = frequency_sweep_peak(Acl, request.Bd, Cz)[0] if sweep_peak is None else sweep_peak
         if sweep > norm * (1.0 + HINF_RTOL):
             failures.append(
                 f"the Hamiltonian norm {norm:.6g} is below the frequency-sweep peak {sweep:.6g}: "
@@ -428,6 +437,38 @@ def certify(
         h_max=float(np.max(np.abs(H))) if finite else float("nan"),
         failures=tuple(failures),
         time_s=time.perf_counter() - t0,
+    )
+
+
+def certify_design(
+    request: DesignRequest,
+    scaling: Scaling,
+    *,
+    H: np.ndarray,
+    P: np.ndarray,
+    X: np.ndarray,
+    gamma: float,
+    status: str,
+    sweep_peak: float | None = None,
+) -> Certificate:
+    """:func:`certify` of a design from what it keeps: its gain H, P, X and gamma (the point
+    Y = H X, the scaled X = S^-1 X S^-1 of ``scaling``), so a design solved now and the same
+    design loaded from the cache get the same certificate, number for number.
+
+    ``sweep_peak`` is that of :func:`certify` (None: sweep now).
+    """
+    s = np.asarray(scaling.state, dtype=float)
+    return certify(
+        request,
+        scaling,
+        X=X,
+        Y=H @ X,  # the returned gain's point: H = Y X^-1 as solved, to rounding
+        H=H,
+        P=P,
+        X_scaled=X / s[:, None] / s[None, :],
+        gamma=gamma,
+        status=status,
+        sweep_peak=sweep_peak,
     )
 
 

@@ -166,6 +166,7 @@ def project_to_half_car(full: Design, half: Vehicle | Config) -> Design:
             force_limit=None if full.force_limit is None else 2 * full.force_limit
         ),
         projected_from=full.key,
+        vehicle=car.params,
     )
     solution = dataclasses.replace(full.solution, H=H, P=P, X=np.linalg.inv(P))
     certificate = dataclasses.replace(

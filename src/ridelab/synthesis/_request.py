@@ -23,7 +23,7 @@ from typing import Any, Final, Literal, overload
 
 import numpy as np
 
-from ridelab.config import Config
+from ridelab.config import Config, VehicleParams
 from ridelab.errors import ConfigError, DesignError, InvariantError
 from ridelab.synthesis._views import View
 from ridelab.vehicles import build_vehicle
@@ -40,6 +40,7 @@ __all__ = [
     "DesignRequest",
     "FromConfig",
     "make_request",
+    "model_mismatch",
 ]
 
 FORMAT_VERSION: Final = 2
@@ -276,6 +277,10 @@ class DesignRequest:
     projected_from: str | None = None
     """Key of the full-car design this request's design is the pitch-plane projection of
     (``design.source = "full-car"``); None for a design solved for this model itself."""
+    vehicle: VehicleParams | None = field(default=None, repr=False)
+    """The vehicle parameters the model matrices were built from (a record, not part of the
+    key: the matrices are), so that a design used for another car can name what differs
+    (:func:`model_mismatch`); None where unknown."""
 
     # The resolved options, typed, as the solve and the checks read them.
     force_limit = View[float | None]("options")
@@ -425,8 +430,17 @@ def make_request(
             f"got {type(config).__name__}"
         )
     resolved = DesignOptions.make(options, changes).resolve(config)
+    request = _model_request(config, resolved)
+    check_stabilisable(request.Ap, request.Bp)
+    return request
+
+
+def _model_request(
+    config: Config, options: DesignOptions, projected_from: str | None = None
+) -> DesignRequest:
+    """The request of ``config``'s car with resolved ``options``: the model built, no check."""
     car = build_vehicle(config)
-    request = DesignRequest(
+    return DesignRequest(
         model=config.vehicle.model,
         state_labels=tuple(car.state_labels),
         Ap=_frozen(car.Ap),
@@ -434,10 +448,86 @@ def make_request(
         Bw=_frozen(car.Bw),
         C1=_frozen(car.C1),
         C2=_frozen(car.C2),
-        options=resolved,
+        options=options,
+        projected_from=projected_from,
+        vehicle=config.vehicle,
     )
-    check_stabilisable(request.Ap, request.Bp)
-    return request
+
+
+_MODEL_MATRICES: Final = ("Ap", "Bp", "Bw", "C1", "C2")
+_MAX_LISTED: Final = 4
+"""At most this many differing parameters are named in a mismatch message."""
+
+
+def model_mismatch(request: DesignRequest, config: Config) -> tuple[str, dict[str, Any]] | None:
+    """Whether ``request`` (a design's) was made for the model ``config`` builds.
+
+    The request ``config``'s car would make with ``request``'s own options (and projection)
+    is formed; if its key is ``request``'s, the model is the same (the key hashes the model
+    matrices: parameters that do not enter the model, like the speed, do not count) and None
+    is returned. Otherwise ``(what differs, overrides)``: the differing vehicle parameters,
+    each with the design's value and ``config``'s (or, where the request does not record its
+    vehicle, the names of the differing model matrices), and ``config``'s values of those
+    parameters as dotted overrides (empty when unknown), for a message.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> req = make_request(load_config("sun2013-quarter"))
+    >>> model_mismatch(req, load_config("sun2013-quarter", {"vehicle.V": 10.0})) is None
+    True
+    >>> model_mismatch(req, load_config("sun2013-quarter", {"vehicle.M": 400.0}))
+    ("vehicle.M = 300 in the design's model, 400 in config", {'vehicle.M': 400.0})
+    """
+    if not isinstance(request, DesignRequest):
+        raise InvariantError(f"model_mismatch needs a DesignRequest, got {type(request)}")
+    mine = _model_request(config, request.options, request.projected_from)
+    if mine.key == request.key:
+        return None
+    if request.vehicle is not None and mine.vehicle is not None:
+        ours, theirs = request.vehicle, mine.vehicle
+        names = [f.name for f in fields(ours) if getattr(ours, f.name) != getattr(theirs, f.name)]
+        if "model" in names:  # another kind of car: its per-corner lists differ anyway
+            names = ["model"]
+        if names:
+            said = [
+                f"vehicle.{n} = {_shown(getattr(ours, n))} in the design's model, "
+                f"{_shown(getattr(theirs, n))} in config"
+                for n in names[:_MAX_LISTED]
+            ]
+            if len(names) > _MAX_LISTED:
+                said.append(f"and {len(names) - _MAX_LISTED} more")
+            # another kind of car is no plant override of the design's model
+            overrides = (
+                {}
+                if names == ["model"]
+                else {f"vehicle.{n}": _plain(getattr(theirs, n)) for n in names}
+            )
+            return "; ".join(said), overrides
+    differ = [
+        name
+        for name in _MODEL_MATRICES
+        if _matrix_digest(getattr(request, name)) != _matrix_digest(getattr(mine, name))
+    ]
+    if request.model != mine.model:
+        what = f"the design is a {request.model} car's, config a {mine.model} car's"
+    elif differ:
+        what = f"its model matrices {', '.join(differ)} differ from config's"
+    else:
+        what = "its design inputs differ from config's"
+    return what, {}
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.12g}"
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_shown(v) for v in value) + "]"
+    return "none" if value is None else str(value)
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
