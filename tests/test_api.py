@@ -100,9 +100,11 @@ DOCTEST_MODULES = [
     "ridelab.envs._batch",
     "ridelab.envs._env",
     "ridelab.envs._evaluate",
+    "ridelab.envs._checks",
     "ridelab.experiments._decisions",
     "ridelab.experiments._sun2013",
     "ridelab.cli",
+    "ridelab.controllers._user",
 ]
 
 

@@ -274,7 +274,7 @@ def test_sampled_step_bad_output_is_refused(sun2013):
         def step(self, t, y, state):
             return np.full(3, np.nan), state
 
-    with pytest.raises(SimulationError, match="finite force array of shape"):
+    with pytest.raises(SimulationError, match=r"finite real array of shape \(4,\)"):
         simulate(sun2013, Bad(100.0, ["s1"], 4), "bump", t_end=0.1)
 
 

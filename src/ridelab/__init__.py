@@ -26,6 +26,7 @@ _EXPORTS = {
     "CONTROLLERS": "ridelab.controllers",
     "Config": "ridelab.config",
     "ConfigError": "ridelab.errors",
+    "ControllerError": "ridelab.errors",
     "ControllerParams": "ridelab.config",
     "Design": "ridelab.synthesis",
     "DesignError": "ridelab.errors",

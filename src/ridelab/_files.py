@@ -24,6 +24,7 @@ import errno
 import hashlib
 import json
 import os
+import re
 import shutil
 import tempfile
 import threading
@@ -117,14 +118,40 @@ def _where(data: bytes, pos: int) -> str:
     return f"line {line}, column {column}"
 
 
+MAX_INPUT_BYTES = 256 * 1024**2
+"""Largest input file (bytes, 256 MiB) ridelab reads: a config, a study or a road profile.
+A road of 10^6 samples is about 30 MB; beyond the limit a file is refused before it is
+read, so a wrong path (a disk image, ``/dev/zero``) cannot fill the memory."""
+
+
 def read_text(path: str | Path, what: str, error: type[Exception]) -> str:
     """The text of a UTF-8 file; an unreadable or undecodable one raises ``error`` with a
-    one-line message naming ``what`` it was meant to be and the file."""
+    one-line message naming ``what`` it was meant to be and the file.
+
+    Only regular files are read (a device, a pipe or a directory would block or never end),
+    and at most :data:`MAX_INPUT_BYTES`: a larger file is refused without reading it all.
+    """
+    import stat
+
     path = Path(path)
+
+    def refuse_irregular(mode: int) -> None:
+        if not stat.S_ISREG(mode):  # opening a pipe would block, reading a device not end
+            kind = "a directory" if stat.S_ISDIR(mode) else "a device or a pipe"
+            raise error(f"{what} {str(path)!r} is not a regular file ({kind})")
+
     try:
-        data = path.read_bytes()
+        refuse_irregular(os.stat(path).st_mode)
+        with open(path, "rb") as fh:
+            refuse_irregular(os.fstat(fh.fileno()).st_mode)
+            data = fh.read(MAX_INPUT_BYTES + 1)
     except OSError as exc:
         raise error(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
+    if len(data) > MAX_INPUT_BYTES:
+        raise error(
+            f"{what} {str(path)!r} is larger than {MAX_INPUT_BYTES // 1024**2} MiB, the "
+            "largest input ridelab reads (a wrong file?)"
+        )
     return decode_text(data, path, what, error)
 
 
@@ -526,10 +553,34 @@ def _remove_if_empty(created: list[Path]) -> None:
             return
 
 
+_TEMP_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
+"""The name of a temporary file of :func:`_temp_beside` (``mkstemp``: ``.NAME.XXXXXXXX.tmp``)."""
+
+LEFTOVER_DEPTH = 2
+"""Folder levels of an output directory searched for a killed writer's temporary files (the
+directory and its sub-folders, where ridelab writes; not a whole tree the user pointed at)."""
+
+
 def _clean_leftovers(path: Path) -> None:
-    """Remove the staging directories a killed writer left (we hold the lock, so no writer
-    is using them)."""
+    """Remove what a killed writer left: staging directories and the hidden temporary files
+    of atomic writes (``.NAME.XXXXXXXX.tmp``) in ``path`` and its sub-folders. We hold the
+    lock, so no writer is using them."""
     with suppress(OSError):
         for entry in path.glob(_STAGING_PREFIX + "*"):
             if entry.is_dir():
                 shutil.rmtree(entry, ignore_errors=True)
+    folders = [path]
+    for _ in range(LEFTOVER_DEPTH):
+        below: list[Path] = []
+        for folder in folders:
+            try:
+                entries = list(os.scandir(folder))
+            except OSError:
+                continue
+            for item in entries:
+                with suppress(OSError):
+                    if item.is_dir(follow_symlinks=False):
+                        below.append(Path(item.path))
+                    elif item.is_file(follow_symlinks=False) and _TEMP_NAME.match(item.name):
+                        os.unlink(item.path)
+        folders = below

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -146,9 +147,15 @@ def _road(args: argparse.Namespace, vehicle: Any, t_end: float, dt: float) -> An
 
 
 # -- subcommands ------------------------------------------------------------------------
-def _check_run_size(args: argparse.Namespace, vehicle: Any) -> None:
+LONG_RUN_ROWS = 200_000
+"""Output rows from which ``simulate`` says on stderr what it is doing before it starts (a
+run of 10^6 rows takes about half a minute, most of it writing the CSV)."""
+
+
+def _check_run_size(args: argparse.Namespace, vehicle: Any) -> int:
     """The grid and the memory of the run, before its road is built (a long random road
-    alone can fill the memory): the same checks and messages as ``simulate``."""
+    alone can fill the memory): the same checks and messages as ``simulate``. Returns the
+    number of output rows."""
     from ridelab.simulation._api import _check_positive, _grid, check_run_memory
 
     t_end = _check_positive("t_end", args.t_end, "s")
@@ -157,6 +164,7 @@ def _check_run_size(args: argparse.Namespace, vehicle: Any) -> None:
     n_out, sub, _ = _grid(t_end, output_dt, dt)
     nodes = (n_out - 1) * sub * 2 if args.road in ("random", "file") else 0
     check_run_memory(n_out, sub, vehicle, t_end=t_end, output_dt=output_dt, road_nodes=nodes)
+    return n_out
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -167,7 +175,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     config, plant = _load(args)
     with _claim_out(args.out):
         vehicle = build_vehicle(plant)
-        _check_run_size(args, vehicle)
+        n_out = _check_run_size(args, vehicle)
+        if n_out >= LONG_RUN_ROWS:
+            what = " and writing timeseries.csv" if args.out is not None else ""
+            print(
+                f"ridelab: a long run: {n_out:,} output rows; simulating{what} "
+                f"(about {n_out * 25e-6:.0f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
         road = _road(args, vehicle, args.t_end, args.dt or args.output_dt)
         result = simulate(
             config, args.controller, road, t_end=args.t_end, output_dt=args.output_dt,
@@ -458,6 +474,11 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_EXIT_CODES,
     )
     parser.add_argument("--version", action="version", version=f"ridelab {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true",
+        help="after an error's one line, show its traceback and the exception that caused "
+        "it (a plugin's own error, say); also RIDELAB_DEBUG=1",
+    )  # fmt: skip
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
@@ -659,6 +680,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except RidelabError as exc:
         print(f"ridelab: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        if args.debug or os.environ.get("RIDELAB_DEBUG", "").strip() not in ("", "0"):
+            import traceback
+
+            traceback.print_exception(exc, file=sys.stderr)
         return 2
     except _Terminated:
         pending.flush()

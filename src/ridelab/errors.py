@@ -4,6 +4,7 @@ from __future__ import annotations
 
 __all__ = [
     "ConfigError",
+    "ControllerError",
     "DesignError",
     "InvariantError",
     "OutputError",
@@ -79,6 +80,24 @@ class SimulationError(RidelabError):
     Traceback (most recent call last):
     ...
     ridelab.errors.SimulationError: t_end must be a finite number > 0 s, got -1.0
+    """
+
+
+class ControllerError(ConfigError, SimulationError):
+    """A controller's own code failed or broke its contract: a factory, ``step``, ``reset``
+    or ``command`` (a plugin's or a subclass's) raised, or returned something that is not
+    what the contract asks for (a finite real force array of the right shape). The message
+    names the controller, the call and what was wrong; the original exception is chained
+    (``__cause__``; the CLI shows it with ``--debug``). It is a ConfigError (as a broken
+    plugin was before) and a SimulationError (as a bad ``step`` output was before).
+
+    Examples
+    --------
+    >>> import ridelab
+    >>> ridelab.simulate("sun2013", "math:sqrt")
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ControllerError: controller 'math:sqrt': its factory ... raised TypeError: ...
     """
 
 

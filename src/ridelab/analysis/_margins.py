@@ -77,6 +77,15 @@ BOX_SAMPLES = 256
 BOX_SEED = 2013
 """Seed of the box's Latin hypercube (results are reproducible)."""
 
+MAX_THETA_POINTS = 1000
+"""Most estimates theta_hat over [theta_min, theta_max] at which an adaptive loop is checked
+(each is an eigenvalue problem at every point of a scan; 1000 resolve the range to 0.1 %)."""
+
+MIN_TOL = 1e-9
+"""Finest bisection tolerance (a ratio) of a margin: the eigenvalues that decide stability
+are themselves accurate only to about 1e-12 relative, and a tolerance of 1e-300 would never
+end."""
+
 MAX_BOX_DIMS = 10
 """At most this many box keys (2^10 vertices)."""
 
@@ -590,9 +599,10 @@ class _Evaluator:
             g = loop.gains
             if loop.adaptation_gain > 0.0:
                 n = int(theta_points)
-                if n < 2:
+                if not 2 <= n <= MAX_THETA_POINTS:
                     raise RidelabError(
-                        f"theta_points must be >= 2 (both bounds of theta_hat), got {theta_points}"
+                        f"theta_points must be in [2, {MAX_THETA_POINTS}] (both bounds of "
+                        f"theta_hat, and each point is an eigenvalue check), got {theta_points}"
                     )
                 grid = np.linspace(g.theta_min, g.theta_max, n)
                 self.thetas = tuple(sorted({float(t) for t in grid} | {float(g.theta0)}))
@@ -1000,8 +1010,11 @@ def stability_margins(
     t0 = time.perf_counter()
     lo_hi = _check_range(ratio_range)
     tol = float(tol)
-    if not (0.0 < tol < 0.1):
-        raise RidelabError(f"tol must be in (0, 0.1) (a ratio), got {tol}")
+    if not (MIN_TOL <= tol < 0.1):
+        raise RidelabError(
+            f"tol must be in [{MIN_TOL:g}, 0.1) (a ratio; finer than {MIN_TOL:g} only "
+            f"repeats the bisection on rounding), got {tol}"
+        )
     keys = list(params)
     if len(set(keys)) != len(keys):
         raise RidelabError(f"a parameter is repeated in {keys}")

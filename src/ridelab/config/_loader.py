@@ -223,7 +223,7 @@ def load_config(
             f"unknown preset {key!r} (and no such file); presets: {', '.join(PRESETS)}"
         )
     config = config_from_dict(data, name=data.get("name", name))
-    return apply_overrides(config, overrides or {})
+    return apply_overrides(config, {} if overrides is None else overrides)
 
 
 def _exists(path: str) -> bool:
@@ -322,8 +322,15 @@ def apply_overrides(config: Config, overrides: Mapping[str, Any]) -> Config:
     ...
     ridelab.errors.ConfigError: unknown key vehicle.MM; known keys of [vehicle]: model, M, ...
     """
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(
+            "overrides must be a mapping of dotted keys to values, such as "
+            f"{{'vehicle.M': 1300.0}}; got {type(overrides).__name__} {overrides!r:.80}"
+        )
     if not overrides:
         return config
+    if not isinstance(config, Config):
+        raise ConfigError(f"config must be a Config, got {type(config).__name__}")
     data = config_to_dict(config)
     for dotted, value in overrides.items():
         section, _, key = str(dotted).partition(".")

@@ -18,6 +18,7 @@ from ridelab.actuators import ElectroHydraulic
 from ridelab.config import ControllerParams
 from ridelab.controllers._base import Controller, controller_kind
 from ridelab.controllers._linear_law import Ideal, LinearController
+from ridelab.controllers._user import real_array
 from ridelab.errors import ConfigError, InvariantError
 from ridelab.sensors import SensorSet
 from ridelab.vehicles import Vehicle
@@ -59,6 +60,26 @@ class LawMatrices:
     @property
     def n_e(self) -> int:
         return self.n_road + self.n_held
+
+
+def _lyapunov_matrix(P: Any, n: int) -> np.ndarray:
+    """``P`` as the paper's Lyapunov matrix: a finite, real, symmetric, positive definite
+    n x n array (the ARC law's cross term ``Bp' P x`` is only the paper's law for such)."""
+    Pm = real_array(P)
+    if Pm is None:
+        raise ConfigError(f"P must be a real {n} x {n} matrix, got {type(P).__name__}")
+    if Pm.shape != (n, n):
+        raise ConfigError(f"P must be {n} x {n}, got shape {Pm.shape}")
+    if not np.all(np.isfinite(Pm)):
+        raise ConfigError("P has non-finite entries (NaN or inf)")
+    scale = float(np.max(np.abs(Pm))) or 1.0
+    if np.max(np.abs(Pm - Pm.T)) > 1e-8 * scale:
+        raise ConfigError("P must be symmetric (a Lyapunov matrix)")
+    try:
+        np.linalg.cholesky(0.5 * (Pm + Pm.T))
+    except np.linalg.LinAlgError:
+        raise ConfigError("P must be positive definite (a Lyapunov matrix)") from None
+    return Pm
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,6 +152,14 @@ class ForceLoop(Controller):
     )  # fmt: skip
 
     def __post_init__(self) -> None:
+        for field, want in (("vehicle", Vehicle), ("actuator", ElectroHydraulic),
+                            ("gains", ControllerParams), ("virtual", Controller)):  # fmt: skip
+            value = getattr(self, field)
+            if not isinstance(value, want):
+                raise ConfigError(
+                    f"{type(self).__name__}: {field} must be a {want.__name__}, got "
+                    f"{type(value).__name__} {value!r:.60}"
+                )
         kind = controller_kind(self.virtual)
         if kind not in ("linear", "sampled") or self.virtual.actuation != "force":
             raise ConfigError(
@@ -143,8 +172,8 @@ class ForceLoop(Controller):
                 f"the virtual controller has {self.virtual.n_corners} outputs, the car "
                 f"{self.vehicle.n_corners} actuators"
             )
-        if self.P is not None and np.shape(self.P) != (self.vehicle.n_states,) * 2:
-            raise ConfigError(f"P must be {self.vehicle.n_states} x {self.vehicle.n_states}")
+        if self.P is not None:
+            object.__setattr__(self, "P", _lyapunov_matrix(self.P, self.vehicle.n_states))
 
     @classmethod
     def from_design(
@@ -152,8 +181,7 @@ class ForceLoop(Controller):
         H: np.ndarray, P: np.ndarray,
     ) -> ForceLoop:  # fmt: skip
         """The paper's loop: virtual force ``H x`` with the cross term of Lyapunov matrix P."""
-        return cls(vehicle, actuator, gains, Ideal(vehicle, np.asarray(H, dtype=float)),
-                   np.asarray(P, dtype=float))  # fmt: skip
+        return cls(vehicle, actuator, gains, Ideal(vehicle, H), P)
 
     @property
     def name(self) -> str:  # type: ignore[override]  # derived, where the base has an attribute

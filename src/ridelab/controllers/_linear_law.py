@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -32,7 +33,20 @@ def check_output_names(names: tuple[str, ...], what: str) -> None:
 
 
 def _matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> np.ndarray:
-    arr = np.array(value, dtype=float, copy=True)
+    try:
+        raw = np.asarray(value)
+        complex_ = np.iscomplexobj(raw)
+        arr = np.array(raw, dtype=float, copy=True) if not complex_ else raw
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"LinearController: {name} must be a matrix of numbers, got "
+            f"{type(value).__name__} {value!r:.60}"
+        ) from None
+    if complex_:
+        raise ConfigError(f"LinearController: {name} must be real, got complex entries")
+    full = tuple(want for want in shape if want is not None)
+    if len(full) == len(shape) and arr.size == math.prod(full) and arr.shape != full:
+        arr = arr.reshape(full)  # a flat row (or column) of the right size
     if arr.ndim == 1 and arr.size == 0:
         arr = arr.reshape(0, 0)
     if arr.ndim != 2:
@@ -106,8 +120,8 @@ class LinearController(Controller):
         if Am.shape != (k, k):
             raise ConfigError(f"LinearController: A must be square, got shape {Am.shape}")
         self.A = Am
-        self.B = _matrix("B", np.reshape(B, (k, p)) if np.size(B) == k * p else B, (k, p))
-        self.C = _matrix("C", np.reshape(C, (m, k)) if np.size(C) == m * k else C, (m, k))
+        self.B = _matrix("B", B, (k, p))
+        self.C = _matrix("C", C, (m, k))
         self.D = Dm
         if isinstance(sensors, str):
             sensors = (sensors,)
@@ -124,8 +138,7 @@ class LinearController(Controller):
         outs = dict(extra_outputs or {})
         check_output_names(tuple(outs), f"LinearController {self.name!r} extra_outputs")
         self.extra_outputs = {
-            n: _matrix(f"extra_outputs[{n!r}]", np.reshape(r, (1, -1)), (1, k))[0]
-            for n, r in outs.items()
+            n: _matrix(f"extra_outputs[{n!r}]", r, (1, k))[0] for n, r in outs.items()
         }
 
     @property

@@ -24,7 +24,8 @@ from ridelab.controllers._hinf_of import hinf_of
 from ridelab.controllers._laws import ARC, Backstepping, ForceLoop
 from ridelab.controllers._linear_law import Ideal, Passive
 from ridelab.controllers._robust import arc_robust
-from ridelab.errors import ConfigError, InvariantError
+from ridelab.controllers._user import call_user, is_builtin
+from ridelab.errors import ConfigError, ControllerError, InvariantError
 from ridelab.vehicles import Vehicle, build_vehicle
 
 __all__ = [
@@ -201,12 +202,21 @@ def available_controllers() -> dict[str, str]:
 
 def _load_target(spec: str) -> Callable[..., Any]:
     module_name, _, attr = spec.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
+    if not module_name.strip() or not attr.strip() or not all(attr.split(".")):
         raise ConfigError(
-            f"controller {spec!r}: cannot import module {module_name!r} ({exc})"
-        ) from None
+            f"controller {spec!r}: a plugin is written 'module:factory' (e.g. "
+            "'mypkg.laws:make'), with both parts non-empty"
+        )
+    try:
+        module = call_user(spec, f"importing module {module_name!r}", importlib.import_module,
+                           module_name)  # fmt: skip
+    except ControllerError as exc:
+        cause = exc.__cause__
+        if isinstance(cause, ImportError):
+            raise ConfigError(
+                f"controller {spec!r}: cannot import module {module_name!r} ({cause})"
+            ) from None
+        raise
     target: Any = module
     for part in attr.split("."):
         if not hasattr(target, part):
@@ -226,8 +236,10 @@ def _resolve(name: str) -> ControllerEntry:
     if name in eps:
         try:
             factory = eps[name].load()
-        except Exception as exc:  # a broken plugin is the user's error, said in one line
-            raise ConfigError(f"controller plugin {name!r} failed to load: {exc}") from None
+        except (Exception, SystemExit) as exc:  # a broken plugin is the user's error
+            raise ControllerError(
+                f"controller plugin {name!r} failed to load: {type(exc).__name__}: {exc}"
+            ) from exc
         return ControllerEntry(factory, bool(getattr(factory, "needs_design", False)), "plugin")
     if ":" in name:
         factory = _load_target(name)
@@ -274,14 +286,20 @@ def _parameters(factory: Callable[..., Any]) -> frozenset[str]:
     return names
 
 
-def _call(factory: Callable[..., Any], config: Config, design: Any, use_cache: bool) -> Any:
+def _call(
+    name: str, factory: Callable[..., Any], config: Config, design: Any, use_cache: bool
+) -> Any:
     params = _parameters(factory)
     kwargs: dict[str, Any] = {}
     if "design" in params:
         kwargs["design"] = design
     if "use_cache" in params:
         kwargs["use_cache"] = use_cache
-    return factory(config, **kwargs)
+    if CONTROLLERS.get(name) is not None and is_builtin(factory):
+        return factory(config, **kwargs)  # ridelab's own: a failure is ridelab's bug
+    args = "".join(f", {k}=..." for k in kwargs)
+    return call_user(name, f"its factory (called as factory(config{args}))",
+                     lambda: factory(config, **kwargs))  # fmt: skip
 
 
 def make_controller(
@@ -320,9 +338,9 @@ def make_controller(
     'none'
     """
     entry = _resolve(name)
-    ctrl = _call(entry.factory, config, design, use_cache)
+    ctrl = _call(name, entry.factory, config, design, use_cache)
     if not isinstance(ctrl, Controller):
-        raise ConfigError(
+        raise ControllerError(
             f"controller factory {name!r} returned {type(ctrl).__name__}, not a Controller"
         )
     return ctrl

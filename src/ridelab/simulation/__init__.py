@@ -1,12 +1,23 @@
 """Simulation: compiled exponential-integrator kernels, the scipy reference path, SimResult."""
 
-from ridelab.simulation._api import METHODS, simulate
+from ridelab.simulation._api import (
+    MAX_OUTPUT_ROWS,
+    MAX_PYTHON_SAMPLES,
+    MAX_RUN_BYTES,
+    MAX_SCIPY_SAMPLES,
+    METHODS,
+    simulate,
+)
 from ridelab.simulation._check import ControllerCheck, check_controller
 from ridelab.simulation._engine import stability_limit
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
 
 __all__ = [
     "CSV_COLUMNS",
+    "MAX_OUTPUT_ROWS",
+    "MAX_PYTHON_SAMPLES",
+    "MAX_RUN_BYTES",
+    "MAX_SCIPY_SAMPLES",
     "METHODS",
     "ControllerCheck",
     "SimResult",

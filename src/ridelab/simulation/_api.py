@@ -14,12 +14,14 @@ import numpy as np
 from ridelab.actuators import ElectroHydraulic
 from ridelab.config import Config
 from ridelab.controllers import Controller, ForceLoopCapable
+from ridelab.controllers._user import is_builtin
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.roads import Road, make_road
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._engine import (
     DIVERGENCE_FACTOR,
     Raw,
+    UserRoad,
     compile_seconds,
     divergence_message,
     element_forces,
@@ -34,7 +36,10 @@ from ridelab.simulation._stability import Stability, loop_stability, most_respon
 from ridelab.vehicles import Vehicle
 
 __all__ = [
+    "MAX_OUTPUT_ROWS",
+    "MAX_PYTHON_SAMPLES",
     "MAX_RUN_BYTES",
+    "MAX_SCIPY_SAMPLES",
     "METHODS",
     "STIFF_RATE_LIMIT",
     "check_run_memory",
@@ -297,11 +302,54 @@ def _event_grid(output_dt: float, events: list[float], dt: float | None) -> floa
     return h
 
 
+MAX_OUTPUT_ROWS = 1e10
+"""Output rows (t_end / output_dt) beyond which a grid is refused before anything else is
+computed (the memory limit, :data:`MAX_RUN_BYTES`, refuses far fewer; this one keeps the
+arithmetic of the grid itself finite)."""
+
+MAX_PYTHON_SAMPLES = 2_000_000
+"""Samples (calls of a Python ``step``) one fast run may make: at the 10-20 us a call costs,
+about half a minute. A faster or longer law sets ``compiled_step`` (numba), which has no
+such limit, or runs shorter."""
+
+MAX_SCIPY_SAMPLES = 200_000
+"""Samples of a sampled law on the scipy reference path, which restarts LSODA at each (a
+restart costs about 40 evaluations): beyond it the reference would run for many minutes."""
+
+
+def _check_samples(law: Any, t_end: float, method: str) -> None:
+    """Refuse a sampled law whose number of samples the chosen path cannot honour in
+    reasonable time (a rate of 1e7 Hz on a Python step), saying what to do instead."""
+    n = t_end * float(law.rate)
+    python = type(law).compiled_step is None
+    if method == "scipy" and n > MAX_SCIPY_SAMPLES:
+        limit, why = MAX_SCIPY_SAMPLES, "the scipy reference restarts at each sample"
+    elif method == "fast" and python and n > MAX_PYTHON_SAMPLES:
+        limit, why = MAX_PYTHON_SAMPLES, "each is a call of its Python step"
+    else:
+        return
+    raise SimulationError(
+        f"{law.name} samples at {law.rate:g} Hz: {n:.3g} samples in {t_end:g} s, more than "
+        f"the {limit:,} this path allows ({why}); lower the rate, shorten t_end"
+        + (
+            ", or set compiled_step (numba) to run it in the compiled loop"
+            if method == "fast"
+            else ", or use method='fast'"
+        )
+    )
+
+
 def _grid(
     t_end: float, output_dt: float, dt: float | None, default_sub: int = 1
 ) -> tuple[int, int, float]:
     """(number of output points, steps per output interval, step length)."""
     n = t_end / output_dt
+    if not math.isfinite(n) or n > MAX_OUTPUT_ROWS:
+        raise SimulationError(
+            f"t_end / output_dt = {t_end:g} s / {output_dt:g} s gives {n:.3g} output rows, "
+            f"more than any run can hold ({MAX_OUTPUT_ROWS:.0e}); use a shorter t_end or a "
+            "larger output_dt"
+        )
     if abs(n - round(n)) > 1e-9 * max(1.0, n):
         raise SimulationError(
             f"t_end ({t_end} s) must be a whole number of output intervals "
@@ -416,6 +464,7 @@ def simulate(
     exact = valve_law_cancels(hyd, ctrl)
     sampled = sampled_law_of(ctrl)
     if sampled is not None:
+        _check_samples(sampled, t_end, method)
         h_s = _event_grid(output_dt, [sampled.period, sampled.delay], dt)
         if not exact:
             h_s = h_s / math.ceil(h_s / (output_dt / INEXACT_VALVE_SUBSTEPS) * (1 - 1e-12))
@@ -433,8 +482,8 @@ def simulate(
         # on the output grid, not the integration step: the road is the scenario's, so a
         # seed gives the same road whatever step a controller needs (a spool lag's 0.1 ms)
         road_obj = make_road(road, car, t_end=t_end, dt=output_dt, **dict(road_options or {}))
-    else:
-        road_obj = road
+    else:  # a user's road goes behind the user-code boundary; ridelab's are called as is
+        road_obj = road if is_builtin(road) else UserRoad(road)
     if road_obj.n_wheels != car.n_corners:
         raise SimulationError(f"the road has {road_obj.n_wheels} wheels, the car {car.n_corners}")
     x0 = _initial("x0", x0, (car.n_states,))

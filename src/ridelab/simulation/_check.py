@@ -17,9 +17,10 @@ from ridelab.controllers import (
     controller_kind,
     fast_refusal,
 )
-from ridelab.errors import RidelabError, SimulationError
+from ridelab.errors import ControllerError, RidelabError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation._api import simulate
+from ridelab.simulation._engine import user_reset, user_step
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
 from ridelab.vehicles import build_vehicle
 
@@ -145,16 +146,12 @@ def check_controller(
             report.problems.append(str(exc))
     if kind == "sampled" and not report.problems:
         sampled = cast(SampledCapable, controller)
-        state = sampled.reset(np.random.default_rng(seed))
-        for y in (np.zeros(s.size), np.random.default_rng(seed).normal(size=s.size)):
-            u, state = sampled.step(0.0, y, state)
-            u = np.asarray(u)
-            if u.shape != (car.n_corners,) or not np.all(np.isfinite(u)):
-                report.problems.append(
-                    f"step returned {u!r}; it must be a finite array of shape "
-                    f"({car.n_corners},) (N)"
-                )
-                break
+        try:
+            state = user_reset(sampled, np.random.default_rng(seed))
+            for y in (np.zeros(s.size), np.random.default_rng(seed).normal(size=s.size)):
+                _, state = user_step(sampled, 0.0, y, state, (car.n_corners,))
+        except ControllerError as exc:
+            report.problems.append(str(exc))
     if not report.problems:
         opts = {"t_end": t_end, "seed": seed, **simulate_options}
         methods = ("fast", "scipy") if report.fast else ("scipy",)

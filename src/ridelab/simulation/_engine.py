@@ -24,7 +24,15 @@ from ridelab.controllers import (
     controller_kind,
     fast_refusal,
 )
-from ridelab.errors import InvariantError, SimulationError
+from ridelab.controllers._user import (
+    call_user,
+    is_builtin,
+    real_array,
+    short_repr,
+    user_force,
+    user_pair,
+)
+from ridelab.errors import ControllerError, InvariantError, RoadError, SimulationError
 from ridelab.roads import Road
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation import _kernel as K
@@ -222,16 +230,77 @@ class _PyStep:
         self.ctrl, self.state, self.record = ctrl, state, record
 
     def __call__(self, t: float, y: np.ndarray, _st: np.ndarray, u: np.ndarray) -> None:
-        new_u, self.state = self.ctrl.step(t, y.copy(), self.state)
+        new_u, self.state = user_step(self.ctrl, t, y.copy(), self.state, u.shape)
         if self.record.size:
-            self.record[:] = np.asarray(self.state, dtype=float).reshape(-1)[: self.record.size]
-        new_u = np.asarray(new_u, dtype=float)
-        if new_u.shape != u.shape or not np.all(np.isfinite(new_u)):
-            raise SimulationError(
-                f"{self.ctrl.name}.step returned {new_u!r} at t = {t:g} s; it must return a "
-                f"finite force array of shape {u.shape} (N)"
-            )
+            self.record[:] = user_record(self.ctrl, t, self.state, self.record.size)
         u[:] = new_u
+
+
+def user_step(
+    law: SampledCapable, t: float, y: np.ndarray, state: Any, shape: tuple[int, ...]
+) -> tuple[np.ndarray, Any]:
+    """``law.step(t, y, state)`` through the user-code boundary: any failure, or a result
+    that is not ``(finite real force of shape, state)``, is one ControllerError."""
+    name = getattr(law, "name", type(law).__name__)
+    call = f"step(t={t:.6g} s, y, state)"
+    if is_builtin(law):
+        out = law.step(t, y, state)
+    else:
+        out = call_user(name, call, law.step, t, y, state)
+    u, new_state = user_pair(name, call, out)
+    return user_force(name, call, u, shape), new_state
+
+
+def user_record(law: SampledCapable, t: float, state: Any, n: int) -> np.ndarray:
+    """The first ``n`` entries of a sampled law's state (its ``state_names`` columns)."""
+    name = getattr(law, "name", type(law).__name__)
+    arr = real_array(state)
+    flat = arr.reshape(-1) if arr is not None else np.zeros(0)
+    if flat.size < n:
+        raise ControllerError(
+            f"controller {name!r}: step(t={t:.6g} s, y, state) returned a state that is not "
+            f"an array of at least {n} real numbers (its state_names need them), got "
+            f"{type(state).__name__}"
+        )
+    return flat[:n]
+
+
+def _state_array(law: SampledCapable, state: Any) -> np.ndarray:
+    """A compiled law's initial state from ``reset``: a real float vector."""
+    arr = real_array(state)
+    if arr is None:
+        raise ControllerError(
+            f"controller {law.name!r}: reset(rng) returned {type(state).__name__} "
+            f"{short_repr(state)}; a compiled law's state must be an array of real numbers"
+        )
+    return arr.reshape(-1)
+
+
+def _check_compiled_step(law: SampledCapable, fn: Any, state: np.ndarray, p: int, m: int) -> None:
+    """Compile and call ``compiled_step`` once, on copies, with the driver's argument types
+    (float, y (p,), state, u (m,)), so a function that is not numba-compiled or has another
+    signature is one ControllerError here, not a numba TypingError from inside the driver."""
+    sig = "compiled_step(t: float, y: float64[:], state: float64[:], u: float64[:]) -> None"
+    if not hasattr(fn, "py_func") or not callable(getattr(fn, "compile", None)):
+        raise ControllerError(
+            f"controller {law.name!r}: compiled_step must be a numba @njit function with "
+            f"the signature {sig}, got {type(fn).__name__} {getattr(fn, '__name__', '')!r}"
+        )
+    try:
+        fn(0.0, np.zeros(p), state.copy(), np.zeros(m))
+    except Exception as exc:
+        first = " ".join(str(exc).split())[:200]
+        raise ControllerError(
+            f"controller {law.name!r}: compiled_step does not run as {sig}: "
+            f"{type(exc).__name__}: {first}"
+        ) from exc
+
+
+def user_reset(law: SampledCapable, rng: np.random.Generator) -> Any:
+    """``law.reset(rng)`` through the user-code boundary."""
+    if is_builtin(law):
+        return law.reset(rng)
+    return call_user(getattr(law, "name", type(law).__name__), "reset(rng)", law.reset, rng)
 
 
 def sample_noise(
@@ -490,12 +559,13 @@ def _run_sampled(
     n_samples = n_steps // sps + 1
     ctrl_rng, noise_rng = _rngs(seed)
     std, bias, noise = sample_noise(law, sens, n_samples, noise_rng)
-    state0 = law.reset(ctrl_rng)
+    state0 = user_reset(law, ctrl_rng)
     compiled = type(law).compiled_step
     n_rec = len(law.state_names)
     step_fn: Callable[..., None]
     if compiled is not None:
-        st = np.array(state0, dtype=float, copy=True).reshape(-1)
+        st = _state_array(law, state0)
+        _check_compiled_step(law, compiled, st, sens.size, plant.n_corners)
         step_fn, driver = compiled, K.drive_sampled
     else:
         st = np.zeros(n_rec)
@@ -550,6 +620,11 @@ def _run_sampled(
             out_u if valve else np.zeros((n_out, 0)), counters, loop.n_x, loop.v_off, KET,
             n_road, *_element_args(plant, loop, h), YqT, np.zeros(2 * m),
         )  # fmt: skip
+        if k < 0:
+            raise ControllerError(
+                f"controller {law.name!r}: compiled_step(t={(-k - 1) * h:.6g} s, y, state, u) "
+                f"wrote non-finite forces {short_repr(ucmd)}; the force must be finite (N)"
+            )
         if k >= n_steps:
             break
         loop = closed_loop(plant, actuator, controller, float(th[0]))
@@ -681,10 +756,33 @@ def _scipy_law(controller: Controller, plant: Vehicle) -> ScipyLaw:
         hv: np.ndarray,
         p: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        cmd, cs_dot = controller.command(t, x, f, cs)
+        cmd, cs_dot = command(t, x, f, cs)
         return cmd, cs_dot, controller.virtual_force(x) if controller.actuation == "valve" else cmd
 
+    name, m = controller.name, controller.n_corners
+
+    def checked(
+        t: float, x: np.ndarray, f: np.ndarray, cs: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A user's command() through the user-code boundary, checked at every call."""
+        call = f"command(t={t:.6g} s, x, f, state)"
+        u, cs_dot = user_pair(name, call, call_user(name, call, controller.command, t, x, f, cs))
+        return user_force(name, call, u, (m,)), _state_rate(name, call, cs_dot, cs.shape)
+
+    command = controller.command if is_builtin(controller) else checked
+
     return continuous
+
+
+def _state_rate(name: str, call: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A user ``command``'s state derivative: a finite real array of the state's shape."""
+    arr = real_array(value)
+    if arr is None or arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise ControllerError(
+            f"controller {name!r}: {call} returned a state derivative {short_repr(value)}; it "
+            f"must be a finite real array of the state's shape {shape}"
+        )
+    return arr
 
 
 def _solve_segment(
@@ -898,7 +996,7 @@ def run_scipy(
         n_samp = int(np.floor(t_end / T * (1 + 1e-12))) + 1
         ctrl_rng, noise_rng = _rngs(seed)
         std, bias, noise = sample_noise(sampled, sens, n_samp, noise_rng)
-        c_state = sampled.reset(ctrl_rng)
+        c_state = user_reset(sampled, ctrl_rng)
         for n in range(n_samp):
             tn = round(n * T, 12)
             if tn < t_end:
@@ -930,8 +1028,7 @@ def run_scipy(
             if n_l:
                 meas[lagged] = y[o_l:o_c]
             meas = meas + bias + std * noise[n]
-            u_new, c_state = sampled.step(ta, meas, c_state)
-            u_new = np.asarray(u_new, dtype=float)
+            u_new, c_state = user_step(sampled, ta, meas, c_state, (m,))
             if sampled.delay > 0:
                 pending = u_new
             else:
@@ -958,7 +1055,7 @@ def run_scipy(
         ys[sel] = sol.y.T[np.searchsorted(t_eval, t_out[sel])]
         hv_out[sel] = held["hv"]
         if n_rec:
-            st_out[sel] = np.asarray(c_state, dtype=float).reshape(-1)[:n_rec]
+            st_out[sel] = user_record(cast(SampledCapable, sampled), ta, c_state, n_rec)
         y, n_fev = sol.y[:, -1], n_fev + sol.nfev
     # what the law applied at the output instants, from the readable law itself
     x_o = ys[:, :n_x]
@@ -1008,3 +1105,64 @@ def run_scipy(
         xc=xc,
         held_state=st_out if sampled is not None else None,
     )
+
+
+class UserRoad(Road):
+    """A user's :class:`Road` behind the user-code boundary: ``displacement`` and
+    ``velocity`` are called through :func:`~ridelab.controllers._user.call_user` and their
+    results checked (finite real arrays of shape ``(len(t), n_wheels)``), so a road that
+    raises or returns NaN, complex numbers or the wrong shape is one RoadError naming it,
+    not a traceback from numpy or numba, nor a run called unstable."""
+
+    def __init__(self, road: Road) -> None:
+        super().__init__(road.n_wheels)
+        self.inner = road
+        self.name = getattr(road, "name", "road")
+        self.label = self.name if self.name != Road.name else type(road).__name__
+        """How the messages name the road: its ``name``, or its class if it kept the default."""
+
+    def _checked(self, what: str, t: np.ndarray, value: Any) -> np.ndarray:
+        shape = (len(t), self.n_wheels)
+        arr = real_array(value)
+        if arr is None or arr.shape != shape or not np.all(np.isfinite(arr)):
+            got = "None" if value is None else short_repr(value)
+            if arr is not None and arr.shape != shape:
+                got = f"an array of shape {arr.shape}"
+            elif arr is not None:
+                got = f"non-finite values {got}"
+            unit = "m/s" if what == "velocity" else "m"
+            raise RoadError(
+                f"road {self.label!r}: {what}(t) returned {got}; it must be a finite real "
+                f"array of shape (len(t), n_wheels) = {shape} ({unit})"
+            )
+        return arr
+
+    def displacement(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        out = call_user(self.label, "displacement(t)", self.inner.displacement, t, kind="road",
+                        error=RoadError)  # fmt: skip
+        return self._checked("displacement", t, out)
+
+    def velocity(self, t: np.ndarray) -> np.ndarray | None:
+        t = np.asarray(t, dtype=float)
+        out = call_user(self.label, "velocity(t)", self.inner.velocity, t, kind="road",
+                        error=RoadError)  # fmt: skip
+        return None if out is None else self._checked("velocity", t, out)
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        try:
+            return tuple(float(b) for b in self.inner.breakpoints)
+        except Exception as exc:
+            raise RoadError(
+                f"road {self.label!r}: breakpoints must be a sequence of times (s): {exc}"
+            ) from exc
+
+    def describe(self) -> dict:
+        out = call_user(self.label, "describe()", self.inner.describe, kind="road", error=RoadError)
+        return dict(out) if isinstance(out, dict) else {"name": self.name}
+
+    def __getattr__(self, name: str) -> Any:  # profiles, V ... of the user's road
+        if name in ("inner", "label"):  # not yet set (copy, pickle): no recursion
+            raise AttributeError(name)
+        return getattr(self.inner, name)

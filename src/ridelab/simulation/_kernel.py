@@ -408,7 +408,8 @@ def drive_sampled(
     for a force loop tracking the held force, :func:`run_force_loop`. ``ist`` = [k, next
     sample step, step at which ``pending`` applies (-1: none), sample count] makes the run
     resumable when the force loop returns early to be re-linearised; returns the step
-    reached. ``out_st`` records the law's state ``st`` at the output rows, like ``out_h``.
+    reached, or ``-(k + 1)`` if the law wrote a non-finite force at step ``k``. ``out_st``
+    records the law's state ``st`` at the output rows, like ``out_h``.
     The same source runs compiled (``step_fn`` a numba function) or as plain
     Python (``drive_sampled_py``: ``step_fn`` any Python callable). With plant elements
     (``PE``, see :func:`run_force_loop`; ``valve`` is then set, with ``m = 0`` for a law
@@ -431,6 +432,10 @@ def drive_sampled(
                     for i in range(y.shape[0]):
                         y[i] += YqT[c, i] * pq[c]
             step_fn(t0 + k * h, y, st, ucmd)
+            for i in range(ucmd.shape[0]):
+                if not np.isfinite(ucmd[i]):  # the law's bug: stop here, the caller says so
+                    ist[0], ist[1], ist[2], ist[3] = k, next_sample, next_apply, n
+                    return -(k + 1)
             n += 1
             if d_steps == 0:
                 for i in range(hv.shape[0]):

@@ -26,6 +26,7 @@ from ridelab.config._loader import PRESETS
 from ridelab.errors import RidelabError, StudyError
 from ridelab.studies._schema import (
     DEFAULT_SUMMARY_METRICS,
+    MAX_STUDY_RUNS,
     TOP_KEYS,
     Distribution,
     RoadSpec,
@@ -138,6 +139,12 @@ def load_study(
         summary_metrics=summary_metrics,
         source=source,
     )
+    if study.n_runs > MAX_STUDY_RUNS:
+        raise StudyError(
+            f"the study has {study.n_runs:.4g} runs ({study.n_grid_points:,} grid points x "
+            f"{study.n:,} draws x {len(study.roads)} roads x {len(study.controllers)} "
+            f"controllers), more than the {MAX_STUDY_RUNS:,} one study may have; split it"
+        )
     check_values(study)
     check_roads(study)
     return study

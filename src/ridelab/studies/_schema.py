@@ -76,6 +76,7 @@ __all__ = [
     "DESIGN_KEYS",
     "DESIGN_PREFIXES",
     "DISTRIBUTIONS",
+    "MAX_STUDY_RUNS",
     "TOP_KEYS",
     "Distribution",
     "RoadSpec",
@@ -87,6 +88,11 @@ __all__ = [
     "scalar",
     "string_list",
 ]
+
+MAX_STUDY_RUNS = 1_000_000
+"""Runs one study may have (grid points x draws x roads x controllers). A million runs of
+10 s take about a day on two cores and tens of GB of results; a larger study is refused
+when it is loaded (before a run is expanded or a draw made): split it into several."""
 
 TOP_KEYS = (
     "name",
