@@ -148,8 +148,12 @@ def _road(args: argparse.Namespace, vehicle: Any, t_end: float, dt: float) -> An
 
 # -- subcommands ------------------------------------------------------------------------
 LONG_RUN_ROWS = 200_000
-"""Output rows from which ``simulate`` says on stderr what it is doing before it starts (a
-run of 10^6 rows takes about half a minute, most of it writing the CSV)."""
+"""Output rows from which ``simulate`` says on stderr what it is doing before it starts."""
+
+SECONDS_PER_ROW = 25e-6
+"""What one output row of a passive run costs, simulated, measured and written to the CSV
+(measured: 10^6 rows in 18 s of CPU, 35 s of wall time on a loaded 2-core machine), for
+the estimate the long-run line gives."""
 
 
 def _check_run_size(args: argparse.Namespace, vehicle: Any) -> int:
@@ -180,7 +184,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             what = " and writing timeseries.csv" if args.out is not None else ""
             print(
                 f"ridelab: a long run: {n_out:,} output rows; simulating{what} "
-                f"(about {n_out * 25e-6:.0f} s)",
+                f"(about {n_out * SECONDS_PER_ROW:.0f} s)",
                 file=sys.stderr,
                 flush=True,
             )

@@ -11,7 +11,7 @@ import numpy as np
 
 from ridelab.config import Config, apply_overrides, load_config
 from ridelab.controllers import SampledController
-from ridelab.envs._checks import check_count, check_flag, is_real
+from ridelab.envs._checks import check_count, check_flag, check_known_keys, is_real
 from ridelab.errors import ConfigError, InvariantError
 from ridelab.roads import class_G0
 from ridelab.sensors import SensorNoise, sensor_set
@@ -73,9 +73,7 @@ class RewardWeights:
         if not isinstance(weights, Mapping):
             raise ConfigError(f"reward must be a RewardWeights or a mapping of terms ({known}) "
                               f"to weights, got {weights!r}")  # fmt: skip
-        for key in weights:
-            if key not in _REWARD_TERMS:
-                raise ConfigError(f"unknown reward term {key!r}; known terms: {known}")
+        check_known_keys(weights, _REWARD_TERMS, "reward term", f"known terms: {known}")
         return cls(**dict(weights))
 
 
@@ -268,10 +266,8 @@ def spec_from_keywords(config: Any, kwargs: Mapping[str, Any]) -> EnvSpec:
     ...
     ridelab.errors.ConfigError: unknown environment keyword 'episode_len'; known keywords: ...
     """
-    for key in kwargs:
-        if key not in ENV_KEYWORDS:
-            raise ConfigError(f"unknown environment keyword {key!r}; known keywords: "
-                              f"config, {', '.join(ENV_KEYWORDS)}")  # fmt: skip
+    check_known_keys(kwargs, ENV_KEYWORDS, "environment keyword",
+                     f"known keywords: config, {', '.join(ENV_KEYWORDS)}")  # fmt: skip
     return EnvSpec(config=config, **kwargs)
 
 

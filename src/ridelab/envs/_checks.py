@@ -20,6 +20,7 @@ __all__ = [
     "check_action",
     "check_count",
     "check_flag",
+    "check_known_keys",
     "check_reset_options",
     "check_seed",
     "check_seeds",
@@ -159,6 +160,22 @@ def check_seeds(seed: Any, n: int) -> list[int | None]:
     return [check_seed(s, f"seed[{i}]") for i, s in enumerate(seeds)]
 
 
+def check_known_keys(keys: Any, known: tuple[str, ...], what: str, hint: str) -> None:
+    """Refuse the first of ``keys`` not in ``known``: "unknown WHAT 'key'; HINT".
+
+    Examples
+    --------
+    >>> check_known_keys({"comfort": 1.0}, ("comfort",), "reward term", "known terms: comfort")
+    >>> check_known_keys(["bogus"], ("comfort",), "reward term", "known terms: comfort")
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: unknown reward term 'bogus'; known terms: comfort
+    """
+    for key in keys:
+        if key not in known:
+            raise ConfigError(f"unknown {what} {key!r}; {hint}")
+
+
 def check_reset_options(options: Any) -> None:
     """Refuse ``reset(options=...)`` unless it is ``None`` or a mapping of known keys
     (:data:`RESET_OPTIONS`).
@@ -179,9 +196,7 @@ def check_reset_options(options: Any) -> None:
     if not isinstance(options, Mapping):
         raise ConfigError(f"reset options must be None or a mapping; known reset options: "
                           f"{known}; got {describe(options)}")  # fmt: skip
-    for key in options:
-        if key not in RESET_OPTIONS:
-            raise ConfigError(f"unknown reset option {key!r}; known reset options: {known}")
+    check_known_keys(options, RESET_OPTIONS, "reset option", f"known reset options: {known}")
 
 
 @njit(cache=True, nogil=True)

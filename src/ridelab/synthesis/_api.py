@@ -263,6 +263,11 @@ def _enforce(design: Design, allow_uncertified: bool) -> Design:
     )
 
 
+_MODEL_CHECKS: dict[tuple[str, Config], tuple[str, dict[str, Any]] | None] = {}
+"""check_design_model's answers by (design key, config): both are immutable, and one run
+asks twice (setup_loop, then the registry's factory)."""
+
+
 def check_design_model(design: Any, config: Config) -> dict[str, Any]:
     """Check that ``design`` was solved for ``config``'s model; its identity for a run's facts.
 
@@ -306,7 +311,12 @@ def check_design_model(design: Any, config: Config) -> dict[str, Any]:
     request = getattr(design, "request", None)
     if not (isinstance(design, Design) and isinstance(request, DesignRequest)):
         return {"key": None, "checked": False}
-    mismatch = model_mismatch(request, config)
+    memo = (design.key, config)  # setup_loop and then the controller's factory both ask
+    if memo not in _MODEL_CHECKS:
+        if len(_MODEL_CHECKS) >= 256:
+            _MODEL_CHECKS.clear()
+        _MODEL_CHECKS[memo] = model_mismatch(request, config)
+    mismatch = _MODEL_CHECKS[memo]
     if mismatch is not None:
         what, overrides = mismatch
         example = f" (here plant={overrides!r})" if overrides else ""
