@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
+from ridelab.controllers import SampledController
 from ridelab.envs._checks import ACTION_LAYOUT, check_action, check_count, check_seed, one_line
-from ridelab.errors import ConfigError, RidelabError, SimulationError
+from ridelab.errors import ConfigError, InvariantError, RidelabError, SimulationError
 
 if TYPE_CHECKING:
     import pandas as pd
 
+    from ridelab.envs._batch import EnvSpec
     from ridelab.envs._env import SuspensionEnv
 
 __all__ = ["evaluate"]
@@ -21,7 +24,7 @@ __all__ = ["evaluate"]
 def _as_policy(policy: Any, env: Any) -> Callable[[np.ndarray], np.ndarray]:
     """A callable ``obs -> action``: a function, an object with ``predict`` (SB3 style) or
     ``act``, or a ridelab SampledController / controller name run on the env's sensors."""
-    from ridelab.controllers import SampledController, make_controller
+    from ridelab.controllers import make_controller
 
     if isinstance(policy, str):
         policy = make_controller(policy, env.unwrapped.spec_.config)
@@ -90,6 +93,25 @@ class _ControllerPolicy:
         return np.asarray(u, dtype=float) / self.limit
 
 
+class _Playback(SampledController):
+    """The forces an env episode held, played back in ``simulate`` under the env's own
+    actuation rule: sampled at ``control_rate``, the ``k``-th force ``held[k]`` (N, ``held``
+    of shape ``(n, m)``) applied ``delay`` s after the ``k``-th control instant, the
+    previous one held until then (zero before the first), as :class:`SuspensionEnv` does.
+    It reads no sensors: the policy has already turned the env's noisy, lagged
+    observations into ``held``, and ideal actuators make the plant a function of the
+    forces and the road alone."""
+
+    def __init__(self, held: np.ndarray, spec: EnvSpec, m: int) -> None:
+        super().__init__(spec.control_rate, [], m, delay=spec.delay, name="policy")
+        self.held = held
+
+    def step(self, t: float, y: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The force held from the control instant ``t`` (s) on (after the delay)."""
+        k = min(round(t * self.rate), len(self.held) - 1)
+        return self.held[k], state
+
+
 def evaluate(
     policy: Any,
     env_id: str = "ridelab/FullCar-v0",
@@ -98,19 +120,35 @@ def evaluate(
     **env_kwargs: Any,
 ) -> pd.DataFrame:
     """Run ``policy`` for ``episodes`` on ``env_id`` (seeds ``seed, seed + 1, ...``) and
-    return one row per episode with the metrics ``simulate`` reports: each episode is
-    replayed through :func:`ridelab.simulate` on the same road with the forces the policy
-    applied, so a trained policy and the built-in controllers are compared on the same
+    return one row per episode with the metrics ``simulate`` reports for the episode the
+    policy ran, so a trained policy and the built-in controllers are compared on the same
     scenarios and the same numbers (RMS/peak body motion, ISO 2631-1 a_w, road holding,
     suspension use, validity).
+
+    **What is replayed.** Each episode is run in the env, then replayed through
+    :func:`ridelab.simulate` on the episode's road and (domain-randomised) config with the
+    forces the env's ideal actuators held (N): the actions as the env received them
+    (float32, clipped to [-1, 1], times ``force_limit``), read back from the env, each
+    applied ``delay`` s after its control instant with the previous force held until then,
+    exactly as the env applies them. Sensor noise, bias and lag are not re-simulated and
+    need not be: they act only on what the policy observed, and the forces it chose from
+    those observations (one noise draw per step from the episode's seed) are what is
+    replayed. The replay therefore integrates the env's trajectory to round-off; the
+    column ``replay_rel_err`` shows it: the largest difference between the replay's car
+    state and the env's at the control instants, relative to the state's largest
+    magnitude, about 1e-15 (a value above 1e-9 would mean the replay is not the episode).
+    The replay's ISO 2631-1 a_w at the CG (``comfort.seats.cg.a_w``) then equals the env's
+    own running ``a_w_env`` to round-off, except on a ``terminated`` episode: the env's
+    account stops before the final state, the replay's includes it.
 
     ``policy``: a callable ``obs -> action`` in [-1, 1], an object with ``predict`` (e.g. a
     Stable-Baselines3 model) or ``act``, a :class:`~ridelab.controllers.SampledController`,
     or a controller name whose law reads the env's sensors (``"passive"``, ``"skyhook"``
     with ``sensors=["zc1_dot", ...]``, ``"lqr"`` with ``sensors="x"``).
 
-    Returns a pandas DataFrame (columns ``episode, seed, return, length, a_w_env`` and the
-    flattened metrics).
+    Returns a pandas DataFrame: columns ``episode, seed, return, length`` (control steps),
+    ``a_w_env`` (the env's ISO 2631-1 a_w at the CG, m/s^2), ``terminated``,
+    ``replay_rel_err`` (above) and the flattened ``simulate`` metrics.
 
     The policy's output passes the env's own action check (shape ``(m,)``, finite; clipped
     to [-1, 1], or refused with ``strict_actions=True``): a wrong output, or an exception
@@ -146,6 +184,8 @@ def evaluate(
     [[0, 0, 100], [1, 1, 100]]
     >>> df["sim.valid"].tolist(), "rms.z" in df                # the simulate metrics
     ([True, True], True)
+    >>> bool((df["replay_rel_err"] < 1e-12).all())             # the replay is the episode
+    True
     >>> evaluate(lambda obs: np.zeros(2), "ridelab/QuarterCar-v0", episodes=1)
     Traceback (most recent call last):
     ...
@@ -153,7 +193,6 @@ def evaluate(
     """
     import pandas as pd
 
-    from ridelab.controllers import SampledController
     from ridelab.simulation import simulate
     from ridelab.studies._table import flatten_metrics
 
@@ -173,29 +212,36 @@ def evaluate(
         rows = []
         for ep in range(episodes):
             ep_seed = first + ep
-            forces, ret, n, info, term = _run_episode(env, act, name, ep, ep_seed)
-            held = np.array(forces)
-
-            class _Replay(SampledController):
-                def step(
-                    self, t: float, y: np.ndarray, state: np.ndarray, held: np.ndarray = held
-                ) -> tuple[np.ndarray, np.ndarray]:
-                    k = min(round(t * spec.control_rate), len(held) - 1)
-                    return held[k], state
-
-            replay = _Replay(spec.control_rate, [], unwrapped._car.m, name="policy")
-            t_end = n / spec.control_rate
+            run = _run_episode(env, act, name, ep, ep_seed)
+            replay = _Playback(run.forces, spec, unwrapped._car.m)
+            t_end = run.length / spec.control_rate
             res = simulate(unwrapped.episode_config, replay, unwrapped.road, t_end=t_end,
                            output_dt=1.0 / spec.physics_rate)  # fmt: skip
             row = {
-                "episode": ep, "seed": ep_seed, "return": ret, "length": n,
-                "a_w_env": info.get("episode_a_w", float("nan")), "terminated": term,
+                "episode": ep, "seed": ep_seed, "return": run.ret, "length": run.length,
+                "a_w_env": run.info.get("episode_a_w", float("nan")),
+                "terminated": run.terminated,
+                "replay_rel_err": _state_error(res.x[:: spec.n_sub], run.states),
             }  # fmt: skip
             row.update(flatten_metrics(res.metrics))
             rows.append(row)
     finally:
         env.close()
     return pd.DataFrame(rows)
+
+
+def _state_error(replayed: np.ndarray, env_states: np.ndarray) -> float:
+    """The largest difference between the replay's car state ``replayed`` (n + 1, 2n) at the
+    control instants and the env's (its first 2n entries), relative to the largest
+    magnitude of the env's; NaN where the env's state is not finite."""
+    ref = env_states[:, : replayed.shape[1]]
+    if replayed.shape != ref.shape:
+        raise InvariantError(f"the replay has {replayed.shape[0]} control instants, the "
+                             f"episode {ref.shape[0]}")  # fmt: skip
+    if not np.all(np.isfinite(ref)):
+        return float("nan")
+    scale = float(np.max(np.abs(ref))) or 1.0
+    return float(np.max(np.abs(replayed - ref))) / scale
 
 
 def _make_env(env_id: Any, env_kwargs: dict[str, Any]) -> Any:
@@ -221,23 +267,42 @@ def _make_env(env_id: Any, env_kwargs: dict[str, Any]) -> Any:
     return env
 
 
+@dataclass(frozen=True)
+class _Episode:
+    """What one env episode did, as the env itself held it."""
+
+    forces: np.ndarray
+    """(n, m) the force held over each control period (N), applied after the delay."""
+    states: np.ndarray
+    """(n + 1, ns) the env's loop state at each control instant (the car's first)."""
+    ret: float
+    info: dict[str, Any]
+    """The last step's info."""
+    terminated: bool
+
+    @property
+    def length(self) -> int:
+        """Control steps."""
+        return len(self.forces)
+
+
 def _run_episode(
     env: Any, act: Callable[[np.ndarray], np.ndarray], name: str, ep: int, seed: int
-) -> tuple[list[np.ndarray], float, int, dict[str, Any], bool]:
-    """One episode of the policy ``act`` (named ``name`` in errors) from ``reset(seed)``:
-    (the applied forces per control step (N), return, length, last info, terminated).
+) -> _Episode:
+    """One episode of the policy ``act`` (named ``name`` in errors) from ``reset(seed)``.
 
     The policy's output goes through the env's own action check, so a wrong shape or a
     non-finite value is refused naming the policy, the episode and the step; an exception
     of the policy is re-raised as a one-line SimulationError chained to it.
     """
     spec = env.unwrapped.spec_
+    car = env.unwrapped._car
     shape = env.action_space.shape
     obs, _ = env.reset(seed=seed)
     n = 0
     if hasattr(act, "reset"):
         _call_policy(act.reset, np.random.default_rng(seed), name, ep, seed, n)
-    forces, ret = [], 0.0
+    forces, states, ret = [], [car.S[0].copy()], 0.0
     while True:
         raw = _call_policy(act, obs, name, ep, seed, n)
         try:
@@ -246,12 +311,16 @@ def _run_episode(
         except SimulationError as exc:
             raise SimulationError(f"policy {name} at episode {ep} (seed {seed}), step {n}: "
                                   f"{exc}") from exc  # fmt: skip
-        forces.append(a * spec.force_limit)
         obs, r, term, trunc, info = env.step(a.astype(np.float32))
+        # the force the env's kernel holds for this period (N): the float32 action it was
+        # given, clipped and scaled there; read back rather than recomputed, so the replay
+        # plays what the plant got, not a float64 copy of the policy's output
+        forces.append(car.hv[0].copy())
+        states.append(car.S[0].copy())
         ret += float(r)
         n += 1
         if term or trunc:
-            return forces, ret, n, info, bool(term)
+            return _Episode(np.array(forces), np.array(states), ret, info, bool(term))
 
 
 def _call_policy(fn: Callable[..., Any], arg: Any, name: str, ep: int, seed: int,

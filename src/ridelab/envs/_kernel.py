@@ -141,7 +141,10 @@ def _advance_one(
         for r in range(ns):
             s[r] = nxt[r] + g[r]
     if final:
-        _sample_terms(s, hv[c], W[c, k0 + n_sub], acc_row[pc], T[pc], tyre[pc], W0[pc], dT[pc],
+        # the force of the last physics step: a delay of a whole period moves the new one to
+        # the episode's end, where it never acts (simulate's last output row agrees)
+        last = hv_old[c] if d_steps >= n_sub else hv[c]
+        _sample_terms(s, last, W[c, k0 + n_sub], acc_row[pc], T[pc], tyre[pc], W0[pc], dT[pc],
                       y_max[pc], sos, Z[c], terms[c])  # fmt: skip
         n_samples += 1
     for j in (T_AW2, T_TRAVEL2, T_TYRE2, T_POWER):

@@ -1,0 +1,94 @@
+"""``evaluate`` replays the episode the policy ran (issue 22): its ``simulate`` metrics are
+those of the env's own episode, with the actuation delay, sensor noise and sensor lag on.
+
+The env keeps its own account of the episode in its compiled kernel (the ISO 2631-1 Wk
+filter at the CG run step by step, the travel and tyre-load terms of every physics sample);
+``simulate`` computes the replay's metrics from its output arrays with scipy. The two are
+compared here on the same episode, run in the test through the env's own ``step``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium")
+
+from ridelab.envs import SuspensionEnv, evaluate
+from ridelab.sensors import SensorNoise
+
+pytestmark = pytest.mark.filterwarnings("ignore:.*Box observation space.*:UserWarning")
+
+SENSORS = ["zc1_dot", "zc2_dot", "zc3_dot", "zc4_dot"]  # m/s, the corners' body velocities
+C_SKY = 2500.0  # N s/m, skyhook gain: a policy that reacts to what it observes
+SEED = 3
+# m/s noise and bias on the velocities, 3 ms first-order lag: the policy's forces then
+# depend on the env's noise draws and lag states, which the replay must not re-draw
+NOISE = SensorNoise(std=0.02, bias=0.005, tau=3e-3)
+BASE = {"sensors": SENSORS, "episode_s": 2.0, "road_class": "D"}
+
+
+def _skyhook(limit: float):
+    def policy(obs: np.ndarray) -> np.ndarray:  # float64: the env rounds it to float32
+        return np.clip(-C_SKY * np.asarray(obs, dtype=float) / limit, -1.0, 1.0)
+
+    return policy
+
+
+def _env_episode(kw: dict) -> dict[str, float]:
+    """The env's own account of one skyhook episode: its a_w, the largest travel ratio, and
+    the tyre-load term averaged over the same physics samples the kernel averaged."""
+    env = SuspensionEnv("sun2013", **kw)
+    policy = _skyhook(env.spec_.force_limit)
+    obs, _ = env.reset(seed=SEED)
+    travel_max, tyre2_sum, samples, n_sub = 0.0, 0.0, 0, env.spec_.n_sub
+    while True:
+        # as evaluate (and a Gymnasium agent) hands it over: in the float32 action space
+        obs, _, terminated, truncated, info = env.step(policy(obs).astype(np.float32))
+        done = terminated or truncated
+        n = n_sub + (1 if done else 0)  # the last period also samples the final state
+        tyre2_sum += info["tyre2"] * n
+        samples += n
+        travel_max = max(travel_max, info["travel_max"])
+        if done:
+            break
+    assert not terminated, "the scenario must run its whole length"
+    return {"a_w": info["episode_a_w"], "travel_max": travel_max, "tyre2": tyre2_sum / samples}
+
+
+@pytest.mark.parametrize("noise", [None, NOISE], ids=["clean", "noisy-lagged"])
+@pytest.mark.parametrize("delay", [0.0, 5e-3, 10e-3], ids=["0ms", "5ms", "10ms"])
+def test_replay_metrics_are_the_envs_episode(delay, noise):
+    kw = {**BASE, "delay": delay, **({"noise": noise} if noise else {})}
+    env = _env_episode(kw)
+    limit = SuspensionEnv("sun2013", **kw).spec_.force_limit
+    row = evaluate(_skyhook(limit), "ridelab/FullCar-v0", episodes=1, seed=SEED, **kw).iloc[0]
+    # the same env, seed and policy in the same process: evaluate ran this very episode
+    assert row["a_w_env"] == env["a_w"]
+    # rtol 1e-12: the replay integrates the same discretised car under the same held forces,
+    # so its states agree with the env's to round-off; what differs is only how the sums
+    # are taken (the kernel's running Wk filter vs scipy's sosfilt and mean over ~2000
+    # samples), measured at ~1e-14. Before issue 22's fix the replay missed the delay
+    # (a_w off by 2e-2 at 5 ms, 3e-2 at 10 ms) and replayed the policy's float64 actions
+    # where the env had applied them rounded to float32 (1e-10 at 0 ms); and at 10 ms, a
+    # whole control period, the env's last sample took the force that only starts at the
+    # episode's end (3e-7).
+    np.testing.assert_allclose(row["comfort.seats.cg.a_w"], env["a_w"], rtol=1e-12)
+    # evaluate's own check, the replay's car state against the env's at every control
+    # instant: round-off of the same arithmetic (measured ~1e-15)
+    assert row["replay_rel_err"] < 1e-12
+    # travel and tyre load come from the states alone: the same check through another path
+    np.testing.assert_allclose(row["suspension.max_ratio"], env["travel_max"], rtol=1e-12)
+    tyre2 = np.mean([row[f"road_holding.rms_ratio.{i}"] ** 2 for i in range(1, 5)])
+    np.testing.assert_allclose(tyre2, env["tyre2"], rtol=1e-12)
+
+
+def test_a_terminated_episode_is_replayed_to_its_end():
+    """Full force on a class H road: the travel limit ends the episode after a few steps.
+    The replay follows the env's states to the end; its a_w includes the final state,
+    which the env's running account (``a_w_env``) leaves out when an episode terminates."""
+    kw = {"road_class": "H", "delay": 4e-3, "episode_s": 3.0}
+    row = evaluate(lambda obs: np.ones(1), "ridelab/QuarterCar-v0", episodes=1, **kw).iloc[0]
+    assert row["terminated"] and row["length"] < 300
+    assert row["replay_rel_err"] < 1e-12  # round-off, as above
+    assert row["comfort.seats.cg.a_w"] != row["a_w_env"]  # one sample more in the replay
