@@ -7,7 +7,8 @@ Run from the repository root::
 
 Each case builds the road for the paper's full car (V = 20 m/s) with ``t_end = 100 s``,
 ``dt = 1 ms`` and samples ``displacement`` on the 100 001-point grid (4 wheels), i.e. what
-``simulate`` does before integrating. Printed: the median and minimum wall time over the
+``simulate`` does before integrating (the ``band-limited`` road builds its own grid, 1.1 ms
+at 20 m/s for ISO 8608's band, whatever ``dt``). Printed: the median and minimum wall time over the
 repeats, the target beside it, and the ratio to a reference measured in the same run
 (drawing the 4 x 100 001 standard normals a naive per-wheel generator would need), so that
 numbers from different machines can be compared. The first call of each kind (numba
@@ -27,7 +28,7 @@ import numpy as np
 
 from ridelab.config import load_config
 from ridelab.reporting import write_road
-from ridelab.roads import BumpRoad, FileRoad, RandomRoad
+from ridelab.roads import METHODS, BumpRoad, FileRoad, RandomRoad
 from ridelab.vehicles import build_vehicle
 
 TARGET_MS = 20.0
@@ -55,7 +56,7 @@ def main() -> None:
     ref = statistics.median(timed(lambda: rng.standard_normal((4, t.size)), args.repeats))
 
     cases: dict[str, Callable[[], object]] = {}
-    for method in ("white-velocity", "filtered", "harmonic"):
+    for method in METHODS:
         for coherence in ("independent", "isotropic"):
             cases[f"random {method:<14} {coherence:<11}"] = lambda m=method, c=coherence: (
                 RandomRoad(car, t_end=T_END, dt=DT, method=m, coherence=c, seed=1).displacement(t)

@@ -9,6 +9,7 @@ frequency n in 1/m, Gd in m³, n0 = 0.1 1/m; the white-velocity road's velocity 
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -116,10 +117,10 @@ SPEC_NPERSEG = 2**14  # resolution 1.5e-3 1/m, 7 bins below ISO's 0.011
 def _test_band(road: RandomRoad, dn: float) -> tuple[float, float]:
     """The band a generator claims (valid_band), less what Welch cannot resolve: 13 bins
     (the linear detrend and the Hann window bias the first few) at the bottom, and 4 bins
-    (Hann's main lobe is +-2) inside a hard band edge of the harmonic road."""
+    (Hann's main lobe is +-2) inside a hard band edge of the harmonic and band-limited roads."""
     lo, hi = road.valid_band
     hi = min(hi, ISO8608_BAND[1])
-    if road.method == "harmonic":
+    if road.method in ("harmonic", "band-limited"):
         lo, hi = lo + 4 * dn, hi - 4 * dn
     return max(lo, 13 * dn), hi
 
@@ -131,7 +132,8 @@ def test_displacement_psd_matches_iso8608(cars, method, seed, road_class, record
         cars["quarter"], t_end=SPEC_T, dt=SPEC_DT, method=method, road_class=road_class, seed=seed
     )
     z = road.displacement(grid(SPEC_T, SPEC_DT))[:, 0]
-    n, G = profile_psd(z, road.dx, nperseg=SPEC_NPERSEG)
+    # read every SPEC_DT, i.e. V SPEC_DT apart (the band-limited road's own grid is finer)
+    n, G = profile_psd(z, road.V * SPEC_DT, nperseg=SPEC_NPERSEG)
     band = _test_band(road, n[1])
     slope, level = fit_psd(n, G, band)
     G0 = class_G0(road_class)
@@ -198,9 +200,14 @@ def test_rear_wheels_follow_the_front_track_by_the_wheelbase(full, method):
     w = road.displacement(grid(20.0, dt))
     lag = round(full.params.wheelbase_delay / dt)
     assert lag == 130  # (1.2 + 1.4) / 20 s = 0.13 s
-    # Same samples, not similar ones: exact equality.
-    np.testing.assert_array_equal(w[lag:, 2], w[:-lag, 0])
-    np.testing.assert_array_equal(w[lag:, 3], w[:-lag, 1])
+    # Same samples, not similar ones: exact equality. The band-limited road's nodes are not
+    # on the 1 ms grid: there the two reads round t - delay differently (1e-16 s).
+    if method == "band-limited":
+        same = functools.partial(np.testing.assert_allclose, rtol=0, atol=1e-12)
+    else:
+        same = np.testing.assert_array_equal
+    same(w[lag:, 2], w[:-lag, 0])
+    same(w[lag:, 3], w[:-lag, 1])
     assert not np.array_equal(w[:, 0], w[:, 1])  # independent left and right tracks
     np.testing.assert_array_equal(w[0, :2], [0.0, 0.0])  # zero_start: level under the front
     assert np.all(w[: lag + 1, 2:] == 0.0)  # lead_in: level road behind the start line
@@ -208,7 +215,7 @@ def test_rear_wheels_follow_the_front_track_by_the_wheelbase(full, method):
     wb = behind.displacement(grid(20.0, dt))
     np.testing.assert_array_equal(wb[:, :2], w[:, :2])  # the same road ahead ...
     assert np.all(wb[:lag, 2:] != 0.0)  # ... and random road behind
-    np.testing.assert_array_equal(wb[lag:, 2:], wb[:-lag, :2])
+    same(wb[lag:, 2:], wb[:-lag, :2])
 
 
 def test_rear_delay_when_it_is_not_a_whole_number_of_steps():
@@ -227,14 +234,18 @@ def _increment_correlation_expected(road: RandomRoad) -> float:
     """E[corr(diff L, diff R)] = ∫ rho w dn / ∫ w dn, w the increments' spectrum shape.
 
     White-velocity and filtered: increments white up to Nyquist (w = 1). Harmonic: in-band
-    only, with w = sinc²(pi n dx) from differencing an n^-2 spectrum.
+    only, with w = sinc²(pi n dx) from differencing an n^-2 spectrum; band-limited: the
+    same divided by the sinc⁴ its samples are pre-compensated with.
     """
     if road.coherence == "independent":
         return 0.0
-    lo, hi = road.band if road.method == "harmonic" else (0.0, 0.5 / road.dx)
+    banded = road.method in ("harmonic", "band-limited")
+    lo, hi = road.band if banded else (0.0, 0.5 / road.dx)
 
     def w(n):
-        return np.sinc(n * road.dx) ** 2 if road.method == "harmonic" else 1.0
+        if not banded:
+            return 1.0
+        return np.sinc(n * road.dx) ** (2 if road.method == "harmonic" else -2)
 
     def rho_w(n):
         return isotropic_coherence(np.array([n]), road.track_width)[0] * w(n)
@@ -261,7 +272,8 @@ def test_left_right_increment_correlation(two_track_road):
     # Sample correlation of N pairs has std <= 1/sqrt(N_eff); N_eff = N for white
     # increments, N * (band / Nyquist) for the band-limited harmonic road. 5 sigma: a
     # false alarm 1 in 1.7 million.
-    frac = (road.band[1] - road.band[0]) * 2 * road.dx if road.method == "harmonic" else 1.0
+    banded = road.method in ("harmonic", "band-limited")
+    frac = (road.band[1] - road.band[0]) * 2 * road.dx if banded else 1.0
     bound = 5.0 / math.sqrt(frac * (L.size - 1))
     print(f"{road.method}/{road.coherence}: r = {r:.5f}, expected {expected:.5f} +- {bound:.4f}")
     assert abs(r - expected) <= bound

@@ -76,7 +76,8 @@ def _add_road_options(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument("--road-class", metavar="A..H", help="ISO 8608 class of a random road")
     p.add_argument(
         "--road-method", metavar="METHOD",
-        help="random-road generator: white-velocity (paper) | filtered | harmonic",
+        help="random-road generator: white-velocity (paper) | filtered (low-cut only) | "
+        "harmonic | band-limited (ISO 8608 band, the same road at any step)",
     )  # fmt: skip
     p.add_argument("--road-file", metavar="PATH", help="CSV profile for --road file")
     p.add_argument(

@@ -2,8 +2,9 @@
 
 A track's displacement PSD in time at speed V is ``Gq(f) = Gd(f/V) / V`` (one-sided,
 m²/Hz; conventions of :mod:`ridelab.roads._iso8608`), ``Gd(n) = G0 (n/n0)^-2`` (the
-``white-velocity`` and ``harmonic`` generators; the harmonic one only inside its band) or
-``G0 n0² / (n² + n_c²)`` (``filtered``). A rear wheel reads its track's profile ``τ_i``
+``white-velocity``, ``harmonic`` and ``band-limited`` generators; the last two only inside
+their band, zero outside) or ``G0 n0² / (n² + n_c²)`` (``filtered``, low-cut only: the ISO
+line continues up to the grid's Nyquist frequency). A rear wheel reads its track's profile ``τ_i``
 later, so the response of an output to track k is ``Y_k(jω) = Σ_{i on k} G_i(jω) e^{−jω τ_i}``
 with ``G_i`` the per-wheel response (:func:`~ridelab.analysis.wheel_response`). With
 left/right cross-spectrum ``ρ(n) Gd`` (``ρ = 0`` for independent tracks, the
@@ -13,12 +14,16 @@ isotropic-surface coherence otherwise), Parseval gives
 
 The road the engine integrates (``dt``)
 ---------------------------------------
-The engine reads a sampled road piecewise linearly between nodes ``dt`` apart. For the
-white-velocity road that interpolant is exactly a random walk with *held* velocity, whose
-PSD is ``Gq · sinc²(f dt)`` at every frequency (the zero-order hold's). For the harmonic
-road, a sampled sinusoid's linear interpolant keeps ``sinc²(f dt)`` of its amplitude, so the
-PSD is ``Gq · sinc⁴(f dt)`` in the band (images near multiples of 1/dt, above 900 Hz at
-1 kHz, are left out). The filtered road is treated like the white-velocity one (its
+The fast engine reads the road at its integration nodes ``dt`` apart and integrates
+their linear interpolant. For the white-velocity road (built on the same grid) that
+interpolant is exactly a random walk with *held* velocity, whose PSD is ``Gq · sinc²(f dt)``
+at every frequency (the zero-order hold's). For the harmonic road, a sampled sinusoid's
+linear interpolant keeps ``sinc²(f dt)`` of its amplitude, so the PSD is
+``Gq · sinc⁴(f dt)`` in the band (images near multiples of 1/dt, above 900 Hz at 1 kHz, are
+left out). The band-limited road is the ISO line itself in its band, on a grid of its own;
+the engine's interpolant at ``dt`` keeps ``sinc²(f dt)`` of each amplitude again, so its PSD
+is ``Gq · sinc⁴(f dt)`` in the band too (the road's images, at most 0.43 % of its velocity
+variance, are left out). The filtered road is treated like the white-velocity one (its
 increments are nearly independent at the step scale). ``dt=None``: the continuous road.
 """
 
@@ -65,11 +70,12 @@ def random_road_rms(
         Output names (default all); units are those of the response times m.
     method
         The road generator (:data:`ridelab.roads.METHODS`): ``"white-velocity"`` (the
-        paper's), ``"filtered"`` or ``"harmonic"``.
+        paper's), ``"filtered"``, ``"harmonic"`` or ``"band-limited"``.
     G0, road_class
         ``Gd(n0)`` (m³) or an ISO 8608 class; neither: the paper's 256e-6 m³.
     band
-        ``harmonic``: its spatial band (m⁻¹), default ISO 8608's 0.011–2.83.
+        ``harmonic`` and ``band-limited``: the spatial band (m⁻¹), default ISO 8608's
+        0.011–2.83; the PSD is the ISO line inside it and zero outside.
     cutoff
         ``filtered``: the cut-off spatial frequency ``n_c`` (m⁻¹).
     f_range
@@ -81,8 +87,8 @@ def random_road_rms(
         ``"independent"`` or ``"isotropic"`` left/right tracks (``track_width`` m apart,
         default c + d).
     dt
-        Grid step (s) of the road the engine reads piecewise linearly; None: the ideal
-        continuous road.
+        Step (s) at which the engine reads the road piecewise linearly (the fast engine's
+        integration step, ``SimResult.info["dt"]``); None: the ideal continuous road.
     n_freqs
         Points of the log-spaced integration grid.
     track_width
@@ -101,7 +107,7 @@ def random_road_rms(
     >>> round(rms["heave_acc"], 2), round(rms["deflection1"] * 1000, 1)    # m/s², mm
     (0.8, ...)
     """
-    from ridelab.roads import N0, PAPER_G0, class_G0, isotropic_coherence
+    from ridelab.roads import METHODS, N0, PAPER_G0, class_G0, isotropic_coherence
 
     if G0 is not None and road_class is not None:
         raise RidelabError(f"give G0 ({G0}) or road_class ({road_class!r}), not both")
@@ -115,15 +121,15 @@ def random_road_rms(
     )
     car = loop.vehicle
     V = float(car.params.V)
-    if method == "harmonic":
+    if method in ("harmonic", "band-limited"):
         lo, hi = band[0] * V, band[1] * V
-        if dt is not None:
+        if dt is not None and method == "harmonic":
             hi = min(hi, 0.5 / dt)  # the generator keeps only lines below Nyquist
     elif method in ("white-velocity", "filtered"):
         lo, hi = f_range if f_range is not None else (0.01, 1000.0 if dt is None else 20.0 / dt)
     else:
         raise RidelabError(
-            f"unknown random-road method {method!r}; use white-velocity, filtered or harmonic"
+            f"unknown random-road method {method!r}; use one of {', '.join(METHODS)}"
         )
     if not (0 < lo < hi):
         raise RidelabError(f"empty frequency band ({lo:g} .. {hi:g} Hz)")
@@ -148,7 +154,7 @@ def random_road_rms(
         S = g0 * N0**2 * V / f**2
     if dt is not None:
         # np.sinc(x) = sin(pi x)/(pi x); the powers are explained in the module docstring.
-        S = S * np.sinc(f * dt) ** (4 if method == "harmonic" else 2)
+        S = S * np.sinc(f * dt) ** (4 if method in ("harmonic", "band-limited") else 2)
     # ∫ g df = ∫ g f d(ln f): the trapezoid on the log grid resolves every decade alike.
     var = np.trapezoid(power * (S * f)[:, None], np.log(f), axis=0)
     return {name: float(np.sqrt(v)) for name, v in zip(names, var, strict=True)}

@@ -65,7 +65,8 @@ ROADS: dict[str, Callable[..., Road]] = {
 
 Every factory accepts ``t_end`` (s, length of the run the road must cover) and ``dt`` (s, the
 simulation's output grid) even if it does not need them, so callers can treat roads alike.
-``random`` and ``file`` need ``t_end``; ``file`` needs ``path``.
+``random`` and ``file`` need ``t_end``; ``file`` needs ``path``. The ``random`` road's
+``band-limited`` method checks ``dt`` but builds its grid from its band.
 """
 
 _BUILTIN_FACTORIES = dict(ROADS)
@@ -89,9 +90,12 @@ def make_road(
         The car (corner count, geometry, speed V).
     t_end, dt
         Length (s) and sample interval (s) of the run; sampled roads are generated to cover
-        ``[0, t_end]`` on (at least) this grid.
+        ``[0, t_end]`` on (at least) this grid, except the ``band-limited`` random road,
+        whose grid is fixed in space by its band (so its road is the same at any ``dt``).
     **options
-        The road's own keywords (e.g. ``height_left`` for the bump, m).
+        The road's own keywords: those of the road's class (e.g. ``height_left`` for the
+        bump, m; ``method``, ``road_class``, ``seed``, ``band`` ... for ``random``, see
+        :class:`~ridelab.roads.RandomRoad`).
 
     Returns
     -------
@@ -114,6 +118,8 @@ def make_road(
     >>> road = make_road("random", car, t_end=1.0, road_class="C", seed=1)
     >>> road.displacement(np.array([0.0, 0.5])).shape        # (times, wheels)
     (2, 4)
+    >>> make_road("random", car, t_end=1.0, dt=5e-4, method="band-limited").dx   # m
+    0.022084805653710248
     >>> make_road("bump", car, depht=0.1)
     Traceback (most recent call last):
     ...
@@ -225,7 +231,10 @@ def road_from_options(
     road_class
         ``random`` only: ISO 8608 class "A" … "H" (geometric mean ``Gd(n0)``).
     road_method
-        ``random`` only: ``white-velocity`` (default: the paper's), ``filtered``, ``harmonic``.
+        ``random`` only: ``white-velocity`` (default: the paper's), ``filtered`` (low-cut
+        only; its content above the ISO band and its velocity depend on ``dt``),
+        ``harmonic`` (on the ``V dt`` grid) or ``band-limited`` (ISO 8608's band at both
+        ends, the same road at any ``dt``); see :mod:`ridelab.roads._random`.
     seed
         ``random`` only: non-negative int; ``None`` means 0, so that runs of different
         controllers without ``--seed`` meet the same road. Ignored by the other roads (a
