@@ -87,6 +87,7 @@ DOCTEST_MODULES = [
     "ridelab.metrics._iso2631",
     "ridelab.metrics._road_holding",
     "ridelab.metrics._run",
+    "ridelab.metrics._verdict",
     "ridelab.reporting._run_files",
     "ridelab.reporting.road_files",
     "ridelab.reporting.study_summary",

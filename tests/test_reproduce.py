@@ -153,7 +153,8 @@ def test_baseline_comparison_covers_every_controller_on_both_roads(rep, written)
         # the Riccati designs weight comfort: they beat passive on ISO-weighted acceleration
         for name in ("lqr", "lqg"):
             assert by.loc[name, "a_w_cg_vs_passive_pct"] > 10.0, (road, name)
-        assert np.all(by["valid"].str.len() > 0)  # "ok" or the named doubts, never empty
+        assert set(by["verdict"]) <= {"valid", "caution", "invalid"}
+        assert all(v.startswith(lv) for v, lv in zip(by["valid"], by["verdict"], strict=True))
     md = (written / "report.md").read_text()
     assert "Baselines — every controller" in md and "hinf-of" in md
     assert (written / "baselines.md").read_text().count("\n") == 2 + 2 * len(BASELINES)
@@ -254,9 +255,12 @@ def test_real_actuator_comparison(rep, written):
         assert real.loc[("bump", "passive"), key] == pytest.approx(
             paper.loc[("bump", "passive"), key], rel=1e-6
         )
-    # ... and not the same on class D, where the linear tyre would pull wheels down
+    # ... and not the same on class D, where the linear tyre would pull wheels down; the
+    # unilateral one lets them fly instead, for longer than a controller designed on a car
+    # in contact can be judged by: both invalid, for different reasons
     d = ("ISO 8608 class D", "passive")
-    assert paper.loc[d, "valid"] != "ok" and real.loc[d, "valid"] == "ok"
+    assert paper.loc[d, "verdict"] == "invalid" and "tyre pulls" in paper.loc[d, "valid"]
+    assert real.loc[d, "verdict"] == "invalid" and "in the air" in real.loc[d, "valid"]
     assert real.loc[d, "max_tyre_load_rms_ratio"] < paper.loc[d, "max_tyre_load_rms_ratio"]
     # valve tolerances: the paper's ram loses stability within a few per cent of ram area,
     # the real one's ARC nowhere in [0.5, 1.5]; the same bisection as the robustness section

@@ -54,7 +54,8 @@ def test_small_ram_is_refused_then_flagged(sun2013, design, capsys):
     assert main([*argv, "--allow-unstable", "--json"]) == 0
     out = capsys.readouterr()
     assert json.loads(out.out)["sim"]["stable"] is False
-    assert "UNSTABLE" in out.err and "suspension travel beyond y_max" in out.err
+    assert "INVALID" in out.err and "the linearised closed loop is unstable" in out.err
+    assert "suspension travel reaches" in out.err
 
 
 def test_theta1_alone_never_destabilises_arc_over_its_bounds(sun2013, design):

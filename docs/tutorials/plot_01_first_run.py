@@ -32,13 +32,15 @@ runs = {
 
 # %%
 # ``metrics`` is the ``metrics.json`` contract: RMS and peak of the body motion, ISO 2631-1
-# comfort, road holding, actuator effort, and whether the run is valid.
+# comfort, road holding, actuator effort, and the run's validity verdict: ``valid``,
+# ``caution`` (an assumption strained, the result still meaningful) or ``invalid``, each
+# reason with its measured figure in ``m["sim"]["reasons"]``.
 for name, res in runs.items():
     m = res.metrics
     print(
         f"{name:8s} peak heave {m['peak']['z'] * 1e3:6.2f} mm, "
         f"a_w at the CG {m['comfort']['seats']['cg']['a_w']:.3f} m/s^2, "
-        f"valid {m['sim']['valid']}"
+        f"verdict {m['sim']['verdict']}"
     )
 
 # %%

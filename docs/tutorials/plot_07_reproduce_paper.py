@@ -35,6 +35,7 @@ import pandas as pd
 
 import ridelab
 from ridelab.experiments import SYSTEMS
+from ridelab.metrics import verdict_label
 
 cfg = ridelab.load_config("sun2013")
 design = ridelab.load_or_design(cfg)
@@ -84,9 +85,11 @@ for name in SYSTEMS[1:]:
 print(table.to_string(float_format=lambda v: f"{v:.4g}"))
 
 # %%
-# Each run says whether it is a result a car could give (``metrics["sim"]["valid"]``): on
-# this road the paper's linear tyre pulls a wheel down at times. ``reproduce`` reports that
-# next to Table I, and repeats the table over five seeds and on a stationary ISO 8608 road.
+# Each run carries a validity verdict (``metrics["sim"]["verdict"]``): ``valid``,
+# ``caution`` (an assumption strained, the result still meaningful) or ``invalid``, with
+# its reasons measured (``metrics["sim"]["reasons"]``). ``reproduce`` says under each table
+# what the verdicts mean for the comparison, and repeats Table I over five seeds and on a
+# stationary ISO 8608 road.
 for name, res in runs.items():
-    sim, lift = res.metrics["sim"], res.metrics["road_holding"]["lift_off_any"]
-    print(f"{name:13s} stable {sim['stable']}, valid {sim['valid']}, wheel lift-off {lift}")
+    sim = res.metrics["sim"]
+    print(f"{name:13s} stable {sim['stable']}, {verdict_label(sim['verdict'], sim['reasons'])}")

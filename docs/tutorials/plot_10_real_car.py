@@ -32,13 +32,14 @@ for cfg in (paper, real):
     print(f"    spool limit {a.xv_max} m, tyre {v.tyre}, bump stop at {v.bump_stop} m")
 
 # %%
-# The same stationary class C road for both cars (band-limited, with the left and right
-# tracks' isotropic coherence, as ``ridelab reproduce`` makes it), 10 s at 20 m/s.
+# The same stationary class C road for both cars (``band-limited``: the ISO 8608 spectrum
+# inside its band at any integration step, with the left and right tracks' isotropic
+# coherence, as ``ridelab reproduce`` makes it), 10 s at 20 m/s.
 # :func:`~ridelab.experiments.baseline_comparison` reads what tells a buildable actuator
 # from one that is not: peak spool opening, valve flow, supply power and load pressure.
 car = ridelab.build_vehicle(paper)
 road_c = ridelab.make_road(
-    "random", car, t_end=10.0, dt=1e-3, seed=1, method="filtered", road_class="C",
+    "random", car, t_end=10.0, dt=1e-3, seed=1, method="band-limited", road_class="C",
     coherence="isotropic",
 )  # fmt: skip
 rows = []
@@ -82,7 +83,7 @@ print(table[["config", "system", "valid"]].to_string(index=False))
 # tyre (``plant={"vehicle.tyre": "linear"}``), whose "contact force" goes negative.
 # 5 s with ARC.
 road_d = ridelab.make_road(
-    "random", ridelab.build_vehicle(real), t_end=5.0, dt=1e-3, seed=1, method="filtered",
+    "random", ridelab.build_vehicle(real), t_end=5.0, dt=1e-3, seed=1, method="band-limited",
     road_class="D", coherence="isotropic",
 )  # fmt: skip
 flying = ridelab.simulate(real, "arc", road_d, t_end=5.0)

@@ -213,33 +213,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _warn_validity(sim: dict[str, Any]) -> None:
-    """One warning line on stderr for an unstable loop and for every limit exceeded."""
-    if sim.get("stable") is False:
-        start = sim["stability"]["start"]
+    """The run's verdict on stderr when it is not ``valid``: one line for the level, then one
+    per reason with its figure, threshold and what to change."""
+    level = sim.get("verdict", "valid")
+    if level == "valid":
+        return
+    meaning = ("an assumption is strained; the result is still meaningful"
+               if level == "caution" else "not a result a car could give")  # fmt: skip
+    print(f"ridelab: warning: this run is {level.upper()}: {meaning}", file=sys.stderr)
+    for reason in sim.get("reasons", []):
         print(
-            f"ridelab: warning: the linearised closed loop is UNSTABLE (max Re eig "
-            f"{start['max_real']:+.3g} 1/s at {start['frequency_hz']:.3g} Hz): this run is "
-            "not a valid result",
+            f"ridelab:   {reason['level']}: {reason['message']}; {reason['advice']}",
             file=sys.stderr,
         )
-    for name, lim in sim["limits"].items():
-        if lim["exceeded"]:
-            ratio = lim.get("worst_ratio")
-            worst = f", worst {ratio:.3g} x the limit" if ratio is not None else ""
-            print(
-                f"ridelab: warning: {_LIMIT_WORDS.get(name, name)} from t = "
-                f"{lim['first_time']:g} s{worst}",
-                file=sys.stderr,
-            )
-
-
-_LIMIT_WORDS = {
-    "travel": "suspension travel beyond y_max",
-    "force": "actuator force beyond Ps A",
-    "spool": "spool at its travel limit",
-    "lift_off": "wheel lift-off (the linear tyre pulls the wheel down)",
-    "valve_saturation": "valve saturated (no pressure drop left)",
-}
 
 
 def _cmd_controllers(args: argparse.Namespace) -> int:

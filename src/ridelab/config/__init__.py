@@ -22,6 +22,7 @@ from ridelab.config._schema import (
     LQGParams,
     LQRParams,
     SkyhookParams,
+    ValidityParams,
     VehicleParams,
 )
 
@@ -38,6 +39,7 @@ __all__ = [
     "LQGParams",
     "LQRParams",
     "SkyhookParams",
+    "ValidityParams",
     "VehicleParams",
     "apply_overrides",
     "config_from_dict",

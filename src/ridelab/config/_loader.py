@@ -24,6 +24,7 @@ from ridelab.config._schema import (
     LQGParams,
     LQRParams,
     SkyhookParams,
+    ValidityParams,
     VehicleParams,
 )
 from ridelab.errors import ConfigError
@@ -54,6 +55,7 @@ _SECTION_TYPES: dict[str, type] = {
     "lqg": LQGParams,
     "hinf_of": HinfOFParams,
     "arc_robust": ArcRobustParams,
+    "validity": ValidityParams,
 }
 
 PRESETS = ("sun2013", "sun2013-half", "sun2013-quarter", "sun2013-real")
@@ -201,7 +203,8 @@ def load_config(
         A preset name from :data:`PRESETS` or the path of a TOML file with sections
         ``[vehicle] [actuator] [controller] [design]``, for the classical baselines
         ``[skyhook] [groundhook] [hybrid] [lqr] [lqg] [hinf_of]`` and for ``arc-robust``
-        ``[arc_robust]`` (all SI units; a missing section takes its defaults).
+        ``[arc_robust]``, and the thresholds of the validity verdict ``[validity]`` (all SI
+        units; a missing section takes its defaults).
     overrides
         Mapping of dotted keys to values, e.g. ``{"vehicle.M": 1100.0}``. String values are
         parsed as TOML values, so ``{"vehicle.M": "1100"}`` works as from the CLI.

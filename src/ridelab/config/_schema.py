@@ -26,6 +26,7 @@ __all__ = [
     "LQGParams",
     "LQRParams",
     "SkyhookParams",
+    "ValidityParams",
     "VehicleParams",
 ]
 
@@ -521,6 +522,51 @@ class ArcRobustParams:
 
 
 @dataclass(frozen=True)
+class ValidityParams:
+    """Thresholds of a run's validity verdict (:func:`ridelab.metrics.run_verdict`).
+
+    A strained assumption below its threshold makes a run ``caution``; above it,
+    ``invalid``. Fractions are of the run's output samples; each threshold's measured
+    justification is in ``docs/decisions.md`` ("Validity verdict").
+
+    Examples
+    --------
+    >>> ValidityParams().flight_max                 # 5 % of the run with a wheel in the air
+    0.05
+    >>> ValidityParams(flight_max=1.5)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: validity.flight_max must lie in [0, 1] (a fraction of the ...
+    """
+
+    tyre_pull_max: float = field(default=0.05, metadata=_num("-", "nonneg"))
+    """Linear tyre: fraction of the run in which it pulls a wheel down (a load below zero)."""
+    flight_max: float = field(default=0.05, metadata=_num("-", "nonneg"))
+    """Unilateral tyre: fraction of the run with a wheel in the air (the controllers were
+    designed on a car in contact)."""
+    stop_contact_max: float = field(default=0.05, metadata=_num("-", "nonneg"))
+    """Fraction of the run with a suspension on a bump or rebound stop."""
+    valve_saturation_max: float = field(default=0.05, metadata=_num("-", "nonneg"))
+    """Fraction of the run with a valve saturated: no pressure drop left in the commanded
+    direction, or the spool at its travel limit."""
+    limit_cycle_window: float = field(default=2.0, metadata=_num("s"))
+    """Length of the final window searched for a sustained oscillation (assessed where the
+    road is still over it: after a bump, not on a random road)."""
+    limit_cycle_floor: float = field(default=0.01, metadata=_num("m/s^2"))
+    """Smallest RMS body acceleration (at the CG or a corner) counted as an oscillation:
+    about the threshold of human perception of vertical vibration."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "validity")
+        for name in ("tyre_pull_max", "flight_max", "stop_contact_max", "valve_saturation_max"):
+            if getattr(self, name) > 1.0:
+                raise ConfigError(
+                    f"validity.{name} must lie in [0, 1] (a fraction of the run), "
+                    f"got {getattr(self, name)!r}"
+                )
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole parameter set: vehicle, actuator, controller gains and design options, and
     the parameters of the classical baselines (skyhook, groundhook, hybrid, lqr, lqg).
@@ -549,9 +595,10 @@ class Config:
     lqg: LQGParams = field(default_factory=LQGParams)
     hinf_of: HinfOFParams = field(default_factory=HinfOFParams)
     arc_robust: ArcRobustParams = field(default_factory=ArcRobustParams)
+    validity: ValidityParams = field(default_factory=ValidityParams)
     name: str = "custom"
 
     SECTIONS = (
         "vehicle", "actuator", "controller", "design",
-        "skyhook", "groundhook", "hybrid", "lqr", "lqg", "hinf_of", "arc_robust",
+        "skyhook", "groundhook", "hybrid", "lqr", "lqg", "hinf_of", "arc_robust", "validity",
     )  # fmt: skip

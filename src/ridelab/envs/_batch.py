@@ -117,7 +117,7 @@ class EnvSpec:
     preview: int = 0
     preview_dt: float = 0.01
     road_class: str = "C"
-    road_method: str = "filtered"
+    road_method: str = "band-limited"
     force_limit: float | None = None
     reward: RewardWeights = field(default_factory=RewardWeights)
     randomize: Mapping[str, Any] = field(default_factory=dict)

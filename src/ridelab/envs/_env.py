@@ -66,7 +66,7 @@ class SuspensionEnv(gym.Env):
         The fields of :class:`~ridelab.envs.EnvSpec`: ``actuation``, ``control_rate``
         (Hz, default 100), ``physics_rate`` (Hz, default 1000), ``episode_s`` (s, 10),
         ``sensors``, ``noise``, ``preview``, ``preview_dt``, ``road_class`` ("C"),
-        ``road_method`` ("filtered", stationary), ``force_limit`` (N; default
+        ``road_method`` ("band-limited": stationary, ISO 8608's band), ``force_limit`` (N; default
         ``design.force_limit``), ``reward``, ``randomize``, ``terminate_on_travel``,
         ``delay`` (s: the action is applied this long after the control instant, a whole
         number of physics steps up to one control period; the previous force is held),

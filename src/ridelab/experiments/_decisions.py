@@ -130,8 +130,9 @@ DECISIONS = (
         "white_noise",
         "Random-road model",
         "integrated white noise: its displacement has unbounded low-frequency content.",
-        "the paper's model is the replication default; band-limited 'filtered' and "
-        "'harmonic' generators are offered.",
+        "the paper's model is the replication default; a 'band-limited' road (the ISO line "
+        "inside ISO 8608's band at any integration step, used by every stationary table and "
+        "the environments), 'harmonic' and a low-cut 'filtered' generator are offered.",
         "road method",
     ),
     Decision(
@@ -139,17 +140,19 @@ DECISIONS = (
         "Tyre contact",
         "a linear tyre spring k_t (y − w), bilateral: it pulls the wheel down when the dynamic "
         "load exceeds the static load.",
-        "the replication default, with every such instant flagged as lift-off (the run is then "
-        "not valid); a unilateral tyre (no tension: the wheel flies and lands, located as "
-        "events) as an option, on in sun2013-real.",
+        "the replication default; the time it pulls is measured and judged by the validity "
+        "verdict (caution up to 5 % of the run, invalid beyond: validity.tyre_pull_max); a "
+        "unilateral tyre (no tension: the wheel flies and lands, located as events) as an "
+        "option, on in sun2013-real.",
         "vehicle.tyre",
     ),
     Decision(
         "stops",
         "Suspension stops",
         "none: suspension travel is unlimited (y_max only enters the LMIs).",
-        "none by default, travel beyond y_max flagged; progressive bump and rebound stops "
-        "(k p + k3 p³ + ramped damping, never pulling) as options, on in sun2013-real.",
+        "none by default, travel beyond y_max makes a run invalid; progressive bump and "
+        "rebound stops (k p + k3 p³ + ramped damping, never pulling) as options, on in "
+        "sun2013-real, their contact time judged by the validity verdict.",
         "vehicle.bump_stop, rebound_stop, stop_k, stop_k3, stop_c, stop_ramp",
     ),
     Decision(

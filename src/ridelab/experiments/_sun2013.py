@@ -15,6 +15,7 @@ import numpy as np
 from ridelab.config import Config, apply_overrides, theta1_overrides
 from ridelab.controllers import make_controller
 from ridelab.errors import RidelabError, SimulationError
+from ridelab.metrics import verdict_label
 from ridelab.roads import make_road
 from ridelab.simulation import SimResult, simulate
 from ridelab.vehicles import build_vehicle
@@ -62,8 +63,9 @@ class Scenario:
     road_method : generator of the random road (the paper's: white-velocity).
     baseline_road_class : ISO 8608 class of the stationary road: Table I over seeds on it and
         the baseline comparison.
-    stationary_method : generator of the stationary road (band-limited: ``filtered`` or
-        ``harmonic``); its left and right tracks have the isotropic-surface coherence.
+    stationary_method : generator of the stationary road (``band-limited``: the ISO line
+        inside ISO 8608's band whatever the integration step; ``harmonic`` or ``filtered``
+        as options); its left and right tracks have the isotropic-surface coherence.
     real_preset : the preset whose realistically sized actuator is compared with the
         config's (``sun2013-real``); None: no comparison. Made only for a full car.
     real_road_classes : ISO 8608 classes of the stationary roads of that comparison (besides
@@ -84,7 +86,7 @@ class Scenario:
     road_method: str = "white-velocity"
     n_theta: int = 9
     baseline_road_class: str = "C"
-    stationary_method: str = "filtered"
+    stationary_method: str = "band-limited"
     real_preset: str | None = "sun2013-real"
     real_road_classes: tuple[str, ...] = ("C", "D")
 
@@ -152,6 +154,11 @@ def _table1(runs: dict[str, SimResult]) -> pd.DataFrame:
             row[f"rms_{key}"] = rms[key]
             if name != "passive":
                 row[f"improvement_{key}_pct"] = _improvement(rms[key], passive[key])
+        sim = runs[name].metrics["sim"]
+        row["verdict"] = sim["verdict"]
+        row["valid"] = verdict_label(sim["verdict"], sim["reasons"])
+        row["reasons"] = ",".join(r["code"] for r in sim["reasons"])
+        row["status"] = "ok"
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -353,28 +360,6 @@ _VS_PASSIVE = ("rms_z_acc", "a_w_cg", "a_w_pitch", "a_w_roll", "max_tyre_load_rm
 """Columns of :func:`baseline_comparison` that also get a ``*_vs_passive_pct``."""
 
 
-def _validity(res: SimResult) -> str:
-    """What makes a run not a result a car could give: '' when nothing does. A wheel that
-    flies on a unilateral tyre, or a suspension on its stops, is what such a car does and is
-    not flagged; a linear tyre that pulls the wheel down is, and so is travel beyond y_max
-    (where the stops are solid: the same limit as ``sim.limits.travel``)."""
-    m = res.metrics
-    p = res.config.vehicle
-    flags = []
-    if m["suspension"]["max_ratio"] > 1.0:
-        flags.append(f"travel {m['suspension']['max_ratio']:.2f} x y_max")
-    if m["road_holding"]["lift_off_any"] and p.tyre == "linear":
-        flags.append("wheel lift-off (linear tyre pulls)")
-    if m["actuator"]["flow_saturated"]:
-        flags.append("valve saturated")
-    limits = m["sim"]["limits"]
-    if limits["spool"]["exceeded"]:
-        flags.append("spool at its travel limit")
-    if limits["force"]["exceeded"]:
-        flags.append("force beyond Ps A")
-    return "; ".join(flags)
-
-
 def _comparison_row(res: SimResult) -> dict[str, Any]:
     """The numbers a comparison table reads off one run (SI; NaN where a quantity does not
     apply: rotations of a car without them, the spool ratio without a travel limit)."""
@@ -399,7 +384,10 @@ def _comparison_row(res: SimResult) -> dict[str, Any]:
         "peak_supply_power": eff["supply_power_peak"],
         "peak_pressure_ratio": float(np.max(eff["pressure_ratio_peak"])),
         "rms_e1": float(np.sqrt(np.mean(res.e1**2))),
-        "valid": _validity(res) or "ok",
+        # the run's validity verdict, one definition for every table (ridelab.metrics)
+        "verdict": m["sim"]["verdict"],
+        "valid": verdict_label(m["sim"]["verdict"], m["sim"]["reasons"]),
+        "reasons": ",".join(r["code"] for r in m["sim"]["reasons"]),
         "status": "ok",
     }
 
@@ -501,9 +489,11 @@ def baseline_comparison(
     """Every controller of ``controllers`` on every road: ISO 2631-1 a_w at the CG and in
     pitch and roll, dynamic tyre load, RMS body motion and acceleration, suspension use,
     actuator effort (peak force and its ratio to Ps A, spool opening and its ratio to
-    xv_max, valve flow, supply power, load pressure / Ps, RMS force-tracking error), with a
-    ``valid`` column that names what makes a run physically doubtful (travel beyond y_max,
-    lift-off, saturated valves) and ``status`` for runs that could not be made.
+    xv_max, valve flow, supply power, load pressure / Ps, RMS force-tracking error), with
+    the run's validity ``verdict`` (valid / caution / invalid, :func:`ridelab.metrics.
+    run_verdict`), a ``valid`` column that names its reasons with their figures (e.g.
+    ``"caution: tyre pulls 2.9 % of the run"``) and ``status`` for runs that could not be
+    made.
 
     Returns a pandas DataFrame, one row per (road, controller), with ``*_vs_passive_pct``
     improvements (positive = better than passive on that road).
@@ -535,8 +525,8 @@ def baseline_comparison(
     >>> bump = ridelab.make_road("bump", ridelab.build_vehicle(cfg), start=0.1)
     >>> df = baseline_comparison(cfg, {"bump": bump}, t_end=0.5,
     ...                          controllers=("passive", "skyhook", "arc"))
-    >>> df[["road", "system", "valid"]].values.tolist()
-    [['bump', 'passive', 'ok'], ['bump', 'skyhook', 'ok'], ['bump', 'arc', 'ok']]
+    >>> df[["road", "system", "verdict"]].values.tolist()
+    [['bump', 'passive', 'valid'], ['bump', 'skyhook', 'valid'], ['bump', 'arc', 'valid']]
     >>> "a_w_cg_vs_passive_pct" in df
     True
     """
@@ -631,6 +621,7 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
             row["stable"] = sim["stable"]
             row["peak_travel_ratio"] = sim["limits"]["travel"]["worst_ratio"]
             row["limits_exceeded"] = [k for k, v in sim["limits"].items() if v["exceeded"]]
+            row["verdict"] = verdict_label(sim["verdict"], sim["reasons"])
         except SimulationError as exc:  # diverged even when allowed: that is the result
             row.update(stable=False, diverged=str(exc), limits_exceeded=[])
         small[name] = row

@@ -29,11 +29,21 @@ from ridelab.metrics._iso2631 import (
 )
 from ridelab.metrics._road_holding import G_STANDARD, dynamic_tyre_load, road_holding_metrics
 from ridelab.metrics._run import run_metrics
+from ridelab.metrics._verdict import (
+    LEVELS,
+    REASON_NAMES,
+    limit_cycle,
+    run_verdict,
+    verdict_label,
+    worst_level,
+)
 
 __all__ = [
     "COMFORT_REACTIONS",
     "DEFAULT_COMPARISON",
     "G_STANDARD",
+    "LEVELS",
+    "REASON_NAMES",
     "SEAT_ROTATION_FACTORS",
     "WEIGHTINGS",
     "Weighting",
@@ -47,6 +57,7 @@ __all__ = [
     "dynamic_tyre_load",
     "effort_metrics",
     "improvement_table",
+    "limit_cycle",
     "metric_value",
     "mtvv",
     "peak",
@@ -54,8 +65,10 @@ __all__ = [
     "rms",
     "road_holding_metrics",
     "run_metrics",
+    "run_verdict",
     "valve_flow",
     "vdv",
+    "verdict_label",
     "vibration_summary",
     "weight",
     "weighting_error_db",
@@ -63,4 +76,5 @@ __all__ = [
     "weighting_sections",
     "weighting_sos",
     "weighting_valid_to_hz",
+    "worst_level",
 ]

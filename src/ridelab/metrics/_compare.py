@@ -20,14 +20,17 @@ DEFAULT_COMPARISON: dict[str, str] = {
     "rms.phi_acc": "rad/s^2",
     "comfort.seats.cg.a_w": "m/s^2",
     "comfort.seats.cg.vdv": "m/s^1.75",
+    "comfort.seats.cg.mtvv": "m/s^2",
     "comfort.seats.*.a_w": "m/s^2",
     "comfort.rotation.pitch.a_w": "rad/s^2",
     "comfort.rotation.roll.a_w": "rad/s^2",
     "comfort.a_v": "m/s^2",
     "suspension.max_ratio": "-",
+    "suspension.rms": "m",
     "road_holding.max_rms_ratio": "-",
     "road_holding.max_peak_ratio": "-",
     "effort.mech_energy_positive": "J",
+    "effort.mech_power_positive_mean": "W",
     "effort.supply_energy": "J",
 }
 """Metrics compared by default (dotted paths into ``metrics.json``) and their units; all are

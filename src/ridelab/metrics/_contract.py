@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ridelab.metrics._limits import run_limits
+from ridelab.metrics._verdict import run_verdict
 
 __all__ = ["contract_metrics", "peak", "rms"]
 
@@ -63,12 +64,15 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     """The contract keys of ``metrics.json`` (all SI), RMS and peak over the whole output grid.
 
     Returns ``{"rms": {z, theta, phi, z_acc, theta_acc, phi_acc}, "peak": {same},
-    "suspension": {"peak": [m], "limit", "max_ratio"}, "actuator": {"peak_force": [m],
-    "peak_valve": [m], "flow_saturated"}, "theta_hat": {"initial", "final"},
+    "suspension": {"peak": [m], "rms": [m], "limit", "max_ratio", "stop_contact_fraction"},
+    "actuator": {"peak_force": [m], "peak_valve": [m], "flow_saturated"},
+    "theta_hat": {"initial", "final"},
     "sim": {"t_end", "dt", "n_steps", "wall_s", "method", "stable", "stability", "limits",
-    "valid"}}``: ``stable`` is the linearised loop's verdict (None where there is no
-    continuous linear loop), ``limits`` the physical limits of :func:`run_limits`, ``valid``
-    False when the run was unstable or exceeded any of them.
+    "verdict", "reasons", "limit_cycle", "valid"}}``: ``stable`` is the linearised loop's
+    verdict (None where there is no continuous linear loop), ``limits`` the physical limits
+    of :func:`run_limits`, ``verdict`` the run's validity level (``"valid"``, ``"caution"``
+    or ``"invalid"``) with its ``reasons`` (:func:`~ridelab.metrics.run_verdict`), and
+    ``valid`` whether the verdict is not ``"invalid"``.
 
     Parameters
     ----------
@@ -83,8 +87,8 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     >>> m = contract_metrics(res)
     >>> round(m["peak"]["z"], 4), round(m["rms"]["z"], 4)      # m
     (0.0221, 0.0105)
-    >>> m["suspension"]["max_ratio"] < 1, m["sim"]["valid"]     # within the travel limit
-    (True, True)
+    >>> m["suspension"]["max_ratio"] < 1, m["sim"]["verdict"], m["sim"]["valid"]
+    (True, 'valid', True)
     """
     cols = result.columns
     body = np.column_stack([cols[k] for k in _BODY_KEYS])
@@ -92,13 +96,17 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     space = peak(result.deflection)
     limit = float(result.vehicle.params.y_max)
     info = result.info
+    limits = run_limits(result)
+    verdict = run_verdict(result, limits)
     return {
         "rms": {k: float(v) for k, v in zip(_BODY_KEYS, body_rms, strict=True)},
         "peak": {k: float(v) for k, v in zip(_BODY_KEYS, body_peak, strict=True)},
         "suspension": {
             "peak": [float(v) for v in space],
+            "rms": [float(v) for v in rms(result.deflection)],
             "limit": limit,
             "max_ratio": float(np.max(space) / limit),
+            "stop_contact_fraction": limits["stop_contact"]["time_fraction"],
         },
         "actuator": {
             "peak_force": [float(v) for v in peak(result.f)],
@@ -117,17 +125,13 @@ def contract_metrics(result: Any) -> dict[str, Any]:
             "method": str(info.get("method", "")),
             "stable": info.get("stable"),
             "stability": info.get("stability"),
-            "limits": run_limits(result),
-            "valid": _valid(info.get("stable"), result),
+            "limits": limits,
+            "verdict": verdict["level"],
+            "reasons": verdict["reasons"],
+            "limit_cycle": verdict["limit_cycle"],
+            "valid": verdict["level"] != "invalid",
             # a design given to the run (simulate(design=...)): its key and whether it was
             # checked to be the design model's; absent when the controller made its own
             **({"design": dict(info["design"])} if isinstance(info.get("design"), dict) else {}),
         },
     }
-
-
-def _valid(stable: bool | None, result: Any) -> bool:
-    """A run is a result a car could give: not unstable, and no limit exceeded."""
-    from ridelab.metrics._limits import run_limits
-
-    return stable is not False and not any(v["exceeded"] for v in run_limits(result).values())

@@ -86,10 +86,15 @@ def effort_metrics(result: Any) -> dict[str, Any]:
         Per actuator (lists in corner order): ``force_peak``, ``force_rms`` (N);
         ``valve_peak``, ``valve_rms`` (m); ``pressure_peak`` max|P_L| (Pa) and
         ``pressure_ratio_peak`` max|P_L|/Ps; ``flow_peak``, ``flow_rms`` (m³/s). Totals over
-        the actuators: ``mech_power_mean`` (W, net), ``mech_power_peak`` (W, max of
-        |Σ f Δẏ|), ``mech_energy`` (J, net), ``mech_energy_positive`` (J, work done on the
-        car, what a non-regenerative actuator must supply), ``supply_power_mean``,
-        ``supply_power_peak`` (W), ``supply_energy`` (J). Also ``supply_pressure`` Ps (Pa),
+        the actuators: ``mech_power_mean`` (W, **net**: delivered minus absorbed, negative
+        for a loop that mostly damps), ``mech_power_peak`` (W, max of |Σ f Δẏ|),
+        ``mech_energy`` (J, net), ``mech_energy_positive`` and ``mech_power_positive_mean``
+        (J, W: work done on the car, each actuator's positive part: what a non-regenerative
+        actuator must deliver), ``mech_energy_absorbed`` and ``mech_power_absorbed_mean``
+        (J, W, positive numbers: work taken out of the car, what a damper dissipates or a
+        regenerative actuator could recover), ``supply_power_mean``, ``supply_power_peak``
+        (W: the hydraulic power drawn from the supply, valve-driven loops only; 0 without
+        valves), ``supply_energy`` (J). Also ``supply_pressure`` Ps (Pa),
         ``ram_area`` A (m²) and ``hydraulic`` (whether valves were modelled).
 
     Examples
@@ -125,6 +130,9 @@ def effort_metrics(result: Any) -> dict[str, Any]:
 
     e_mech = _trapz(p_mech_total, t)
     e_supply = _trapz(p_supply, t)
+    # each actuator's delivered and absorbed parts apart: one cannot power another
+    e_pos = _trapz(np.sum(np.maximum(p_mech, 0.0), axis=0), t)
+    e_abs = _trapz(np.sum(np.maximum(-p_mech, 0.0), axis=0), t)
     return {
         "hydraulic": hydraulic,
         "supply_pressure": Ps,
@@ -140,7 +148,10 @@ def effort_metrics(result: Any) -> dict[str, Any]:
         "mech_power_mean": e_mech / T if T > 0 else 0.0,
         "mech_power_peak": float(np.max(np.abs(p_mech_total))),
         "mech_energy": e_mech,
-        "mech_energy_positive": _trapz(np.sum(np.maximum(p_mech, 0.0), axis=0), t),
+        "mech_energy_positive": e_pos,
+        "mech_energy_absorbed": e_abs,
+        "mech_power_positive_mean": e_pos / T if T > 0 else 0.0,
+        "mech_power_absorbed_mean": e_abs / T if T > 0 else 0.0,
         "supply_power_mean": e_supply / T if T > 0 else 0.0,
         "supply_power_peak": float(np.max(p_supply)),
         "supply_energy": e_supply,

@@ -1,7 +1,9 @@
 """Physical limits of a run: what a real car and actuator could not have done.
 
 Pure functions of a :class:`~ridelab.simulation.SimResult` (duck-typed). Each limit reports
-whether it was exceeded, the first time it was, and the worst ratio to the limit.
+whether it was exceeded, the first time it was, the fraction of the run's output samples in
+which it was (``time_fraction``) and, for a bound, the worst ratio to it. The validity
+verdict (:func:`~ridelab.metrics.run_verdict`) reads these figures.
 """
 
 from __future__ import annotations
@@ -10,33 +12,80 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["run_limits"]
+__all__ = ["lifted_mask", "run_limits", "stop_contact_mask", "valve_masks"]
+
+
+def _fraction(any_row: np.ndarray) -> float:
+    return float(np.mean(any_row)) if any_row.size else 0.0
 
 
 def _limit(values: np.ndarray, limit: float | None, t: np.ndarray) -> dict[str, Any]:
     """``values`` (N, k) against a positive ``limit`` (None: no limit to exceed)."""
     worst = float(np.max(np.abs(values))) if values.size else 0.0
     if limit is None or not np.isfinite(limit):
-        return {"exceeded": False, "first_time": None, "worst_ratio": None, "limit": None}
+        return {"exceeded": False, "first_time": None, "time_fraction": 0.0,
+                "worst_ratio": None, "limit": None}  # fmt: skip
     over = np.any(np.abs(values) > limit, axis=1) if values.size else np.zeros(len(t), bool)
     first = float(t[np.argmax(over)]) if np.any(over) else None
     return {"exceeded": bool(np.any(over)), "first_time": first,
-            "worst_ratio": worst / limit, "limit": float(limit)}  # fmt: skip
+            "time_fraction": _fraction(over), "worst_ratio": worst / limit,
+            "limit": float(limit)}  # fmt: skip
 
 
 def _first(mask: np.ndarray, t: np.ndarray) -> dict[str, Any]:
     any_row = np.any(mask, axis=1) if mask.ndim == 2 else mask
     hit = bool(np.any(any_row))
-    return {"exceeded": hit, "first_time": float(t[np.argmax(any_row)]) if hit else None}
+    return {"exceeded": hit, "first_time": float(t[np.argmax(any_row)]) if hit else None,
+            "time_fraction": _fraction(any_row)}  # fmt: skip
+
+
+def lifted_mask(result: Any) -> np.ndarray:
+    """(N, m) bool: the wheel's total load ``W + k_t (yo − y)`` is below zero (a linear
+    tyre pulling it down) or, with a unilateral tyre, at zero (the wheel in the air)."""
+    car = result.vehicle
+    load = car.static_wheel_loads() + np.asarray(car.params.k_t) * (-result.tyre_deflection)
+    if getattr(car.params, "tyre", "linear") == "unilateral":
+        return np.asarray(load <= 0.0)
+    return np.asarray(load < 0.0)
+
+
+def stop_contact_mask(result: Any) -> np.ndarray:
+    """(N, m) bool: the suspension is past its bump stop (compression ``T q <= −bump_stop``)
+    or its rebound stop (extension ``T q >= rebound_stop``); all False without stops."""
+    p = result.vehicle.params
+    defl = np.asarray(result.deflection)
+    on = np.zeros(defl.shape, dtype=bool)
+    bump, rebound = getattr(p, "bump_stop", None), getattr(p, "rebound_stop", None)
+    if bump is not None:
+        on |= defl <= -bump
+    if rebound is not None:
+        on |= defl >= rebound
+    return on
+
+
+def valve_masks(result: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(N, m) bool masks ``(no_drop, spool_at_limit)``: no pressure drop left in the
+    commanded direction (``Ps − sgn(u) f / A <= 0`` with ``u != 0``), and the spool at its
+    travel limit ``xv_max`` (all False without one); both all False without valves."""
+    u, f = np.asarray(result.u), np.asarray(result.f)
+    act = result.config.actuator
+    none = np.zeros(u.shape, dtype=bool)
+    if not bool(np.any(u)):
+        return none, none
+    no_drop = ((act.Ps - np.sign(u) * f / act.A) <= 0.0) & (u != 0.0)
+    at = none if act.xv_max is None else np.abs(u) >= act.xv_max * (1 - 1e-12)
+    return no_drop, at
 
 
 def run_limits(result: Any) -> dict[str, dict[str, Any]]:
     """``travel`` (|T q| > y_max), ``force`` (|f| > Ps A), ``spool`` (|u| at the travel limit
     xv_max, where one is set), ``lift_off`` (a wheel's total load W + k_t (w - y) < 0: the
     linear tyre pulls the wheel down; with unilateral tyres the wheel flies instead, which is
-    reported with its time fraction but is not exceeding a limit) and ``valve_saturation``
-    (no pressure drop left in the commanded direction, Ps - sgn(u) f / A <= 0), each with
-    ``exceeded`` and ``first_time`` (s) and, where it is a bound, ``worst_ratio``."""
+    reported with its time fraction but is not exceeding a limit), ``stop_contact`` (a
+    suspension on a modelled stop: reported, not exceeded) and ``valve_saturation`` (no
+    pressure drop left in the commanded direction, Ps - sgn(u) f / A <= 0), each with
+    ``exceeded``, ``first_time`` (s) and ``time_fraction`` (of the output samples with any
+    corner over) and, where it is a bound, ``worst_ratio`` and ``limit``."""
     t = result.t
     car = result.vehicle
     act = result.config.actuator
@@ -45,25 +94,23 @@ def run_limits(result: Any) -> dict[str, dict[str, Any]]:
     active = bool(np.any(result.f))
     out["force"] = _limit(result.f, act.Ps * act.A if active else None, t)
     valve = bool(np.any(result.u))
+    no_drop, at = valve_masks(result)
     if valve and act.xv_max is not None:
-        at = np.abs(result.u) >= act.xv_max * (1 - 1e-12)
         out["spool"] = {**_first(at, t), "worst_ratio": float(np.max(np.abs(result.u))
                                                                / act.xv_max),
                         "limit": act.xv_max}  # fmt: skip
     else:
-        out["spool"] = {"exceeded": False, "first_time": None, "worst_ratio": None,
-                        "limit": None}  # fmt: skip
-    load = car.static_wheel_loads() + np.asarray(car.params.k_t) * (-result.tyre_deflection)
-    lifted = load < 0.0
+        out["spool"] = {"exceeded": False, "first_time": None, "time_fraction": 0.0,
+                        "worst_ratio": None, "limit": None}  # fmt: skip
     tyre = getattr(car.params, "tyre", "linear")
-    first = _first(lifted, t)
+    first = _first(lifted_mask(result), t)
     # flight is what a unilateral tyre models: reported, not a limit the run exceeded
     out["lift_off"] = {**first, "exceeded": first["exceeded"] and tyre == "linear",
-                       "tyre": tyre,
-                       "time_fraction": float(np.mean(np.any(lifted, axis=1)))}  # fmt: skip
+                       "tyre": tyre}  # fmt: skip
+    # a modelled stop is part of the car: contact is reported, the verdict judges how long
+    out["stop_contact"] = {**_first(stop_contact_mask(result), t), "exceeded": False}
     if valve:
-        drop = act.Ps - np.sign(result.u) * result.f / act.A
-        out["valve_saturation"] = _first((drop <= 0.0) & (result.u != 0.0), t)
+        out["valve_saturation"] = _first(no_drop, t)
     else:
-        out["valve_saturation"] = {"exceeded": False, "first_time": None}
+        out["valve_saturation"] = {"exceeded": False, "first_time": None, "time_fraction": 0.0}
     return out

@@ -70,7 +70,8 @@ def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
         ``dynamic_peak`` of ``ΔF`` (N), ``rms_ratio`` = RMS/W and ``peak_ratio`` = peak/W
         (dimensionless), ``min_load`` = min(W + ΔF) (N), ``lift_off`` (bool: W + ΔF < 0 at
         some sample) and ``lift_off_time`` (s spent with W + ΔF < 0); over all wheels
-        ``max_rms_ratio``, ``max_peak_ratio`` and ``lift_off_any``.
+        ``max_rms_ratio``, ``max_peak_ratio``, ``lift_off_any`` and ``lift_off_fraction`` (the
+        fraction of the run's samples with at least one wheel lifted).
 
     Examples
     --------
@@ -107,4 +108,5 @@ def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
         "max_rms_ratio": float(np.max(rms / W)),
         "max_peak_ratio": float(np.max(pk / W)),
         "lift_off_any": bool(np.any(lifted)),
+        "lift_off_fraction": float(np.mean(np.any(lifted, axis=0))) if t.size else 0.0,
     }

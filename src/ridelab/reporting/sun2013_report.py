@@ -111,12 +111,12 @@ def _robustness_blocks(rep: Reproduction, figures: dict[str, list[Path]]) -> lis
     for name, r in rob["small_ram"].items():
         refused = "refused (unstable)" if r.get("refused") else "runs"
         run = ("diverged" if r.get("diverged") else
-               f"stable={r.get('stable')}, travel {_fmt(r.get('peak_travel_ratio'), 3)} x y_max, "
-               f"limits: {', '.join(r.get('limits_exceeded') or []) or 'none'}")  # fmt: skip
+               f"{r.get('verdict', '')} (stable={r.get('stable')})")  # fmt: skip
         rows.append([name, refused, run])
     b.append(("h3", "The ram 8 % smaller than believed"))
     b.append(("p", "Run as a user would: `simulate` refuses an unstable loop; with "
-              "`allow_unstable` the run is flagged, never a result."))  # fmt: skip
+              "`allow_unstable` the run is kept and its verdict is *invalid*, with the "
+              "reasons measured, never a result."))  # fmt: skip
     b.append(("table", ["system", "simulate", "run with allow_unstable"], rows))
     if "robustness_map" in figures:
         b.append(("img", figures["robustness_map"][0],
@@ -152,6 +152,50 @@ _STATIONARY_ROWS = (
     *((f"rms_{key}", f"RMS {label}") for key, label in _LABELS.items()),
 )
 """Rows of Table I on the stationary road: ISO 2631-1 comfort and tyre load first."""
+
+
+def verdict_sentence(table: pd.DataFrame) -> str:
+    """One sentence on what the runs' validity verdicts mean for a table's comparison: how
+    many runs are valid, caution and invalid (naming their reasons), and how many could not
+    be made. ``table`` has one row per run with ``status``, ``verdict`` and ``reasons`` (the
+    reason codes, comma-separated) columns.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = pd.DataFrame({"status": ["ok", "ok", "failed: x"], "verdict": ["valid", "caution",
+    ...                   None], "reasons": ["", "tyre_pull", ""]})
+    >>> print(verdict_sentence(t)[:76])
+    Verdicts of the 3 runs: 1 valid, 1 caution (linear tyre pulling), 0 invalid,
+    """
+    from ridelab.metrics import REASON_NAMES
+
+    made = table[table["status"] == "ok"]
+    counts = {lv: int((made["verdict"] == lv).sum()) for lv in ("valid", "caution", "invalid")}
+    parts = [f"{counts['valid']} valid"]
+    for lv in ("caution", "invalid"):
+        codes: list[str] = []
+        for text in made.loc[made["verdict"] == lv, "reasons"]:
+            codes += [c for c in str(text).split(",") if c and c not in codes]
+        why = f" ({', '.join(REASON_NAMES.get(c, c) for c in codes)})" if codes else ""
+        parts.append(f"{counts[lv]} {lv}{why}")
+    failed = len(table) - len(made)
+    text = f"Verdicts of the {len(table)} runs: {', '.join(parts)}, {failed} not made"
+    if counts["invalid"]:
+        meaning = (
+            "the invalid rows are the model's response outside its assumptions or past "
+            "the car's limits, not what a car would do: read them as such, and compare "
+            "controllers on the rows that are not"
+        )
+    elif counts["caution"]:
+        meaning = (
+            "in the caution rows an assumption is strained for at most its stated "
+            "fraction of the run; their figures still mean what they say, and the "
+            "comparison holds"
+        )
+    else:
+        meaning = "every comparison here is within the model's assumptions and the car's limits"
+    return f"{text}: {meaning}."
 
 
 def random_walk_ms(G0: float, V: float, T: float, n0: float = 0.1) -> float:
@@ -248,8 +292,9 @@ def _stationary_blocks(rep: Reproduction) -> list[tuple]:
     ms = random_walk_ms(PAPER_G0, v.V, T)
     text = (
         f"The same systems on a stationary road: ISO 8608 class {sc.baseline_road_class} from "
-        f"the band-limited `{sc.stationary_method}` generator, left and right tracks with the "
-        f"isotropic-surface coherence, {rep.stationary['seed'].nunique()} seeds × {T:g} s; "
+        f"the `{sc.stationary_method}` generator ({_ROAD_WORDS.get(sc.stationary_method, '')}), "
+        "left and right tracks with the isotropic-surface coherence, "
+        f"{rep.stationary['seed'].nunique()} seeds × {T:g} s; "
         "mean ± standard deviation over seeds, in brackets the change of the mean against "
         "passive (positive = better), led by what a passenger and the road holding feel "
         "(ISO 2631-1 a_w, dynamic tyre load). Displacement RMS on the paper's road is not "
@@ -262,7 +307,19 @@ def _stationary_blocks(rep: Reproduction) -> list[tuple]:
         ("h3", f"Table I on a stationary road (ISO 8608 class {sc.baseline_road_class})"),
         ("p", text),
         ("table", *stationary_rows(rep.stationary)),
+        ("p", verdict_sentence(rep.stationary)),
     ]
+
+
+_ROAD_WORDS = {
+    "band-limited": "the ISO 8608 spectrum inside its band 0.011–2.83 1/m, nothing below, only "
+    "interpolation images above, the same road at any integration step",
+    "harmonic": "a sum of sines inside ISO 8608's band on the 1 ms grid",
+    "filtered": "low-cut filtered white noise: not band-limited above, its velocity depends on "
+    "the integration step",
+    "white-velocity": "the paper's integrated white noise",
+}
+"""What each random-road generator is, in the report's words."""
 
 
 def _pct(table: pd.DataFrame, config: str, road: str, system: str, key: str) -> float:
@@ -298,6 +355,7 @@ def _real_blocks(rep: Reproduction) -> list[tuple]:
         "(Q = kv x_v √(Ps − sgn(x_v) P_L), supply Ps·Σ|Q|)."
     )))  # fmt: skip
     b.append(("table", *real_rows(t)))
+    b.append(("p", verdict_sentence(t)))
     roads = list(dict.fromkeys(t["road"]))
     random_roads = [r for r in roads if r != "bump"]
 
@@ -574,10 +632,12 @@ def _blocks(rep: Reproduction, figures: dict[str, list[Path]], extras: list[tupl
         ("p", f"Seed {sc.seeds[0]}; in brackets the change against passive (positive = better).")
     )
     b.append(("table", *table1_rows(rep.table1)))
+    b.append(("p", verdict_sentence(rep.table1)))
     b.append(("h3", "Table I over seeds"))
     b.append(("p", "Is the ranking robust to the road realisation? Mean ± standard deviation over "
               f"{len(sc.seeds)} seeds, and how often each system was best."))  # fmt: skip
     b.append(("table", *_seed_rows(rep)))
+    b.append(("p", verdict_sentence(rep.table1_seeds)))
     b += _stationary_blocks(rep)
     if rep.robustness is not None:
         b += _robustness_blocks(rep, figures)
@@ -585,6 +645,7 @@ def _blocks(rep: Reproduction, figures: dict[str, list[Path]], extras: list[tupl
         b.append(("h2", "Baselines — every controller on the Table I road and a stationary road"))
         b.append(("p", _BASELINES_TEXT))
         b.append(("table", *baseline_rows(rep.baselines)))
+        b.append(("p", verdict_sentence(rep.baselines)))
     b += _real_blocks(rep)
     for block in extras:
         b.append(block)
