@@ -88,6 +88,7 @@ DOCTEST_MODULES = [
     "ridelab.metrics._road_holding",
     "ridelab.metrics._run",
     "ridelab.metrics._verdict",
+    "ridelab.studies._outcomes",
     "ridelab.reporting._run_files",
     "ridelab.reporting.road_files",
     "ridelab.reporting.study_summary",

@@ -195,9 +195,9 @@ def test_metric_names_are_checked_before_running(tmp_path):
     metric_cols = list(df.columns[df.columns.get_loc("error") + 1 :])
     assert metric_cols[0] == "rms.z" and "suspension.max_ratio" in metric_cols
     # what was asked for, plus the validity columns every table carries
-    validity = {"sim.valid", "sim.stable"} | {
+    validity = {"sim.verdict", "sim.valid", "sim.stable"} | {
         f"sim.limits.{k}.exceeded"
-        for k in ("travel", "force", "spool", "lift_off", "valve_saturation")
+        for k in ("travel", "force", "spool", "lift_off", "stop_contact", "valve_saturation")
     }
     assert validity <= set(metric_cols)
     assert all(c == "rms.z" or c.startswith("suspension.") or c in validity for c in metric_cols)
@@ -237,8 +237,9 @@ def test_injected_failures_are_recorded_and_the_study_completes(tmp_path, run_fa
     assert "## Failures" in summary and "injected failure" in summary
 
 
-def test_a_run_that_cannot_be_made_fails_alone():
-    # vehicle.M ~ N(1200, 2000) kg: some draws are negative masses (a ConfigError in the run)
+def test_a_run_that_cannot_be_made_is_refused_alone():
+    # vehicle.M ~ N(1200, 2000) kg: some draws are negative masses (a ConfigError in the run:
+    # refused, as ridelab declines to simulate such a car; tests/test_studies_every_run.py)
     doc = _study(
         controllers=["passive"], seed=3, random={"n": 8, "vehicle.M": {"normal": [1200.0, 2000.0]}},
         plant_only=["vehicle.M"],
@@ -246,8 +247,9 @@ def test_a_run_that_cannot_be_made_fails_alone():
     df = sweep(doc, workers=2)
     neg = df["vehicle.M"] <= 0
     assert neg.any() and (~neg).any()  # seed 3 draws both kinds (deterministic)
-    assert (df.loc[neg, "status"] == "failed").all()
+    assert (df.loc[neg, "status"] == "refused").all()
     assert df.loc[neg, "error"].str.contains("vehicle.M must be > 0").all()
+    assert set(df.loc[neg, "reason"]) == {"ConfigError: vehicle.M must be > # (kg), got #"}
     assert (df.loc[~neg, "status"] == "ok").all()
 
 

@@ -341,10 +341,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from ridelab.errors import StudyError
     from ridelab.reporting.study_summary import sweep
     from ridelab.studies import load_study
+    from ridelab.studies._outcomes import outcome_line
     from ridelab.studies._runner import all_failed
 
     t0 = time.perf_counter()
-    study = load_study(args.study)  # validated up front: a bad file fails before any run
+    # validated up front: a bad file fails before any run
+    overrides = {"allow_unstable": True} if args.allow_unstable else None
+    study = load_study(args.study, overrides=overrides)
     with _claim_out(args.out), _progress_bar(f"sweep {study.name}") as callback:
         table = sweep(
             study, out=args.out, workers=args.workers, scheduler=args.scheduler,
@@ -354,9 +357,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     problem = all_failed(table)
     if problem is not None:
         raise StudyError(f"{problem}; the table is in {args.out}/results.csv")
-    failed = int((table["status"] != "ok").sum()) if "status" in table else 0
     print(
-        f"{len(table)} runs ({failed} failed) in {time.perf_counter() - t0:.1f} s; "
+        f"{outcome_line(table)} in {time.perf_counter() - t0:.1f} s; "
         f"results in {args.out}/results.parquet, results.csv and summary.md"
     )
     return 0
@@ -529,9 +531,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "sweep",
         help="run a study: parameter sweep or Monte Carlo (TOML file)",
-        description="Run a study. Failed runs are rows of the table (status 'failed', the "
-        "reason in 'error'); if every run failed, the table is still written and the exit "
-        "status is 2. Ctrl-C or SIGTERM stops the workers; what is stored stays, for --resume.",
+        description="Run a study. Every run is a row of the table: status 'ok' (with its "
+        "verdict: valid, caution or invalid), 'refused' or 'failed', a 'reason' without "
+        "per-run numbers and the full message in 'error'; summary.md counts each group's "
+        "runs and lists the refused and failed ones by reason. If every run failed, the table "
+        "is still written and the exit status is 2. Ctrl-C or SIGTERM stops the workers; what "
+        "is stored stays, for --resume.",
     )
     p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/)")
     p.add_argument("--out", metavar="DIR", required=True, type=_out_dir, help="output directory")
@@ -539,6 +544,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", choices=("embedded", "dask"), default="embedded")
     p.add_argument("--address", metavar="tcp://HOST:PORT", help="a running Dask scheduler")
     p.add_argument("--resume", action="store_true", help="skip runs already in DIR")
+    p.add_argument(
+        "--allow-unstable", action="store_true",
+        help="run loops unstable on their plant (each an invalid result, reason 'unstable') "
+        "instead of refusing them; the study file's allow_unstable = true does the same",
+    )  # fmt: skip
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("freq", help="frequency responses (transmissibility), Bode plot + CSV")

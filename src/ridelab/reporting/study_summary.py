@@ -44,6 +44,11 @@ def group_columns(study: Study, df: Any) -> list[str]:
     return cols
 
 
+def _series_columns(study: Study) -> list[str]:
+    """The columns that make a plot's groups: road (if several) and controller."""
+    return (["road"] if len(study.roads) > 1 else []) + ["controller"]
+
+
 def _numeric_params(study: Study, df: Any) -> list[str]:
     import pandas as pd
 
@@ -61,22 +66,25 @@ def _slug(text: str) -> str:
 
 
 def make_plots(study: Study, df: Any, out: Path) -> list[tuple[str, Path]]:
-    """Write the study's figures into ``out``; returns (caption, path) pairs."""
+    """Write the study's figures into ``out``; returns (caption, path) pairs.
+
+    Every run of ``df`` goes to the plots, which count and mark refused, failed and invalid
+    runs (:mod:`ridelab.reporting.study_plots`); none are drawn when no run is ok.
+    """
     from ridelab.reporting.study_plots import plot_metric_boxes, plot_metric_vs
 
     metrics = [m for m in study.summary_metrics if m in df]
-    ok = df[df["status"] == "ok"]
-    if not metrics or ok.empty:
+    if not metrics or not bool((df["status"] == "ok").any()):
         return []
     figures = []
-    by = (["road"] if len(study.roads) > 1 else []) + ["controller"]
+    by = _series_columns(study)
     if study.random:  # distributions over random draws; a grid is drawn against its axis
-        path = plot_metric_boxes(ok, metrics, by, out / "box.png", title=study.name)
+        path = plot_metric_boxes(df, metrics, by, out / "box.png", title=study.name)
         figures.append((f"Distribution of the summary metrics by {' / '.join(by)}", path))
-    for param in _numeric_params(study, ok):
+    for param in _numeric_params(study, df):
         grid_keys = [k for k, _ in study.grid]
         path = plot_metric_vs(
-            ok, param, metrics, by, out / f"vs_{_slug(param)}.png",
+            df, param, metrics, by, out / f"vs_{_slug(param)}.png",
             connect=param in grid_keys, title=study.name,
         )  # fmt: skip
         figures.append((f"Summary metrics against {param}", path))
@@ -103,11 +111,248 @@ def _changes(study: Study, key: str) -> str:
     return "design model and plant"
 
 
+def _cell(text: Any) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _row(cells: list[Any]) -> str:
+    return "| " + " | ".join(_cell(c) for c in cells) + " |"
+
+
+def _table(head: list[str], rows: list[list[Any]]) -> list[str]:
+    return [_row(head), "|" + "---|" * len(head), *(_row(r) for r in rows), ""]
+
+
+def _counted(counter: Any) -> str:
+    return ", ".join(f"{k}: {n}" for k, n in counter.most_common())
+
+
+def _values(study: Study, key: str, values: list[Any]) -> str:
+    """The values of ``key`` the runs of one reason had: those of a grid key, the range of
+    a random one."""
+    import numpy as np
+
+    grid = dict(study.grid)
+    distinct = list(dict.fromkeys(values))
+    numeric = [float(v) for v in distinct if isinstance(v, int | float) and not isinstance(v, bool)]
+    if key in grid or len(distinct) <= 3 or len(numeric) != len(distinct):
+        shown = ", ".join(_fmt(v) for v in distinct[:6]) + (" …" if len(distinct) > 6 else "")
+        return f"`{key}` {shown}"
+    return f"`{key}` {_fmt(float(np.min(numeric)))} … {_fmt(float(np.max(numeric)))}"
+
+
+def _failures(study: Study, df: Any, by: list[str]) -> list[str]:
+    from ridelab.studies._outcomes import UNSTABLE_HINT, by_reason
+
+    swept = [k for k in study.swept_keys if k != "road.seed"]
+    groups = by_reason(df, by, swept=swept)
+    if not groups:
+        return []
+    rows = []
+    for g in groups:
+        params = "; ".join(_values(study, k, v) for k, v in g.values.items()) or "–"
+        ids = ", ".join(str(i) for i in g.run_ids[:8]) + (" …" if g.runs > 8 else "")
+        rows.append([g.kind, g.reason, g.runs, _counted(g.groups), params, ids, g.example or "–"])
+    lines = [
+        "## Failures: refused and failed runs, by reason",
+        "",
+        "Refused: ridelab declined to simulate the run for what its inputs are; failed: the "
+        "run was started and gave no result. Neither has a value in the tables or plots, "
+        "and both are counted in *Runs per group*.",
+        "",
+        *_table(["status", "reason", "runs", "groups", "parameters", "run ids", "example"], rows),
+    ]
+    if any(g.reason == "unstable" for g in groups):
+        lines += [f"Runs refused as `unstable`: {UNSTABLE_HINT}.", ""]
+    return lines
+
+
+def _verdicts(study: Study, df: Any, by: list[str]) -> list[str]:
+    from ridelab.studies._outcomes import by_reason
+
+    swept = [k for k in study.swept_keys if k != "road.seed"]
+    groups = by_reason(df, by, swept=swept, kinds=("invalid", "caution"))
+    if not groups:
+        return []
+    rows = []
+    for g in groups:
+        params = "; ".join(_values(study, k, v) for k, v in g.values.items()) or "–"
+        ids = ", ".join(str(i) for i in g.run_ids[:8]) + (" …" if g.runs > 8 else "")
+        rows.append([g.kind, f"`{g.reason}`", g.runs, _counted(g.groups), params, ids])
+    return [
+        "## Invalid and caution results, by reason",
+        "",
+        "Ok runs whose verdict is not valid (`sim.verdict`; each reason's figure, threshold "
+        "and advice are the `sim.reasons.*` columns of the table, where the study's "
+        "`metrics` keep them). A run counts under each of its reasons. They are in the "
+        "statistics above, and marked in the plots.",
+        "",
+        *_table(["verdict", "reason", "runs", "groups", "parameters", "run ids"], rows),
+    ]
+
+
+def _stats(v: Any) -> list[float | None]:
+    """mean, std (sample, ddof 1), min, median, max of the array ``v``."""
+    import numpy as np
+
+    if not len(v):
+        return [None] * 5
+    std = float(np.std(v, ddof=1)) if len(v) > 1 else None
+    return [float(np.mean(v)), std, float(np.min(v)), float(np.median(v)), float(np.max(v))]
+
+
+def _results(study: Study, df: Any, by: list[str], metrics: list[str]) -> list[str]:
+    import numpy as np
+
+    from ridelab.studies._outcomes import group_index, outcomes, tally
+
+    level = np.array(outcomes(df), dtype=object)
+    has_value = np.isin(level, ["valid", "caution", "invalid"])
+    not_invalid = np.isin(level, ["valid", "caution"])
+    groups = tally(df, by)
+    lines = ["## Results (SI units as in metrics.json)", ""]
+    if all(g.runs == 1 for g in groups):  # one run per group: one table of every run
+        lines += [
+            "One run per group: every run is a row; a refused or failed one has no value.",
+            "",
+        ]
+        head = [*(f"`{c}`" for c in by), "status", "`sim.verdict`", "reason",
+                *(f"`{m}`" for m in metrics)]  # fmt: skip
+        cols = [*by, "status", "sim.verdict", "reason", *metrics]
+        rows = []
+        for i, r in enumerate(df.reindex(columns=cols).itertuples(index=False, name=None)):
+            shown = [v if has_value[i] or j < len(by) + 3 else None for j, v in enumerate(r)]
+            rows.append([_fmt(v) if v is not None else "–" for v in shown])
+        return lines + _table(head, rows)
+    lines += [
+        "Statistics are over the *ok* runs with a value (those that produced a result), "
+        "invalid ones included; `n` is how many of the group's runs each rests on. The "
+        "*not invalid* columns use only the valid and caution ones. Refused and failed "
+        "runs have no value: they are counted in *Runs per group*.",
+        "",
+    ]
+    codes, _ = group_index(df, by)
+    head = [*(f"`{c}`" for c in by), "n", "mean", "std", "min", "median", "max",
+            "n (not invalid)", "mean (not invalid)"]  # fmt: skip
+    for metric in metrics:
+        values = df[metric].astype(float).to_numpy()
+        finite = ~np.isnan(values)
+        rows = []
+        for gi, g in enumerate(groups):
+            mine = (codes == gi) & finite
+            v, w = values[mine & has_value], values[mine & not_invalid]
+            rows.append([
+                *(_fmt(k) for k in g.key), f"{v.size} of {g.runs}", *(_fmt(x) for x in _stats(v)),
+                f"{w.size} of {g.runs}", _fmt(float(w.mean()) if w.size else None),
+            ])  # fmt: skip
+        lines += [f"### `{metric}`", "", *_table(head, rows)]
+    return lines
+
+
+def _paired(study: Study, df: Any, by: list[str], metrics: list[str]) -> list[str]:
+    """Each controller against the first on the same cars and roads: the runs of one car
+    and road differ only in the controller (the controller varies fastest in the run order),
+    so ``run_id // len(controllers)`` pairs them."""
+    import numpy as np
+
+    from ridelab.studies._outcomes import group_index, outcomes, tally
+
+    if len(study.controllers) < 2 or not metrics:
+        return []
+    ref = study.controllers[0]
+    rest = [c for c in by if c != "controller"]
+    n_ctrl = len(study.controllers)
+    # one row per pair, one column per controller (the table holds every run once)
+    pair = df["run_id"].to_numpy() // n_ctrl
+    which = df["controller"].map({c: i for i, c in enumerate(study.controllers)}).to_numpy()
+    n_pairs = int(pair.max()) + 1 if len(df) else 0
+    level = np.full((n_pairs, n_ctrl), "missing", dtype=object)
+    level[pair, which] = outcomes(df)
+    first = np.zeros(n_pairs, dtype=np.intp)  # a row of each pair: all share its group
+    first[pair] = np.arange(len(df))
+    if rest:
+        codes, keys = group_index(df.iloc[first], rest)
+    else:
+        codes, keys = np.zeros(n_pairs, dtype=np.intp), [()]
+    counts = {g.key: g for g in tally(df, [*rest, "controller"])}
+    has = np.isin(level, ["valid", "caution", "invalid"])
+    clean = np.isin(level, ["valid", "caution"])
+    y = {}
+    for m in metrics:
+        y[m] = np.full((n_pairs, n_ctrl), np.nan)
+        y[m][pair, which] = df[m].astype(float).to_numpy()
+    rows = []
+    for gi, gk in enumerate(keys):
+        in_group = codes == gi
+        for ci, c in enumerate(study.controllers[1:], start=1):
+            t_ref, t_c = counts.get((*gk, ref)), counts.get((*gk, c))
+            for m in metrics:
+                a, b = y[m][:, 0], y[m][:, ci]
+                finite = in_group & ~np.isnan(a) & ~np.isnan(b)
+                p = finite & has[:, 0] & has[:, ci]
+                q = finite & clean[:, 0] & clean[:, ci]
+                rows.append([
+                    *(_fmt(k) for k in gk), f"`{c}`", f"`{m}`", _ok_of(t_c), _ok_of(t_ref),
+                    int(p.sum()), _fmt(float(b[p].mean()) if p.any() else None),
+                    _fmt(float(a[p].mean()) if p.any() else None), _change(b[p], a[p]),
+                    int(q.sum()), _change(b[q], a[q]),
+                ])  # fmt: skip
+    head = [*(f"`{c}`" for c in rest), "controller", "metric", "ok runs (this)",
+            f"ok runs (`{ref}`)", "pairs", "mean (this)", f"mean (`{ref}`)", "change",
+            "pairs (neither invalid)", "change (neither invalid)"]  # fmt: skip
+    return [
+        f"## Compared with `{ref}` on the same cars and roads",
+        "",
+        f"Each controller against `{ref}` over the *pairs*: the same car and road driven by "
+        "both, each run ok with a value (invalid ones included; the last two columns leave "
+        "them out). A pair in which either run was refused or failed is not compared; the "
+        f"ok runs of each side are given beside it. change = mean (this) / mean (`{ref}`) "
+        "- 1 over the pairs.",
+        "",
+        *_table(head, rows),
+    ]
+
+
+def _ok_of(t: Any) -> str:
+    return f"{t.ok} of {t.runs}" if t is not None else "0 of 0"
+
+
+def _change(this: Any, ref: Any) -> str:
+    if not len(this) or not float(ref.mean()):
+        return "–"  # nothing to compare, or a reference of zero
+    return f"{100 * (float(this.mean()) / float(ref.mean()) - 1):+.1f} %"
+
+
+def _counts(df: Any, by: list[str]) -> list[str]:
+    from ridelab.studies._outcomes import COUNT_COLUMNS, tally
+
+    groups = tally(df, by)
+    rows = [[*(_fmt(k) for k in g.key), *g.counts().values()] for g in groups]
+    if len(groups) > 1:
+        (total,) = tally(df, [])
+        rows.append(["**all**", *([""] * (len(by) - 1)), *total.counts().values()])
+    return [
+        "## Runs per group",
+        "",
+        "Every run of the study, whatever became of it: ok (a result; its verdict valid, "
+        "caution or invalid) + refused + failed = runs.",
+        "",
+        *_table([*(f"`{c}`" for c in by), *COUNT_COLUMNS], rows),
+    ]
+
+
 def summary_text(study: Study, df: Any, figures: list[tuple[str, Path]]) -> str:
-    """The Markdown summary: what was run, per-group statistics, failures, figures."""
-    n_ok = int((df["status"] == "ok").sum())
-    n_failed = len(df) - n_ok
+    """The Markdown summary: what was run, what became of every run (per group), per-group
+    statistics and the comparison of controllers (each saying how many runs it rests on),
+    refused and failed runs by reason, invalid results by reason, figures."""
+    from ridelab.studies._outcomes import outcome_line
+
     roads = ", ".join(f"`{r.label}` ({r.name})" for r in study.roads)
+    unstable = (
+        "run, each an invalid result (`allow_unstable = true`)"
+        if study.allow_unstable
+        else "refused (`allow_unstable = false`)"
+    )
     lines = [
         f"# Study `{study.name}`",
         "",
@@ -116,71 +361,47 @@ def summary_text(study: Study, df: Any, figures: list[tuple[str, Path]]) -> str:
         f"- base configuration: `{study.config.name}`; controllers: "
         + ", ".join(f"`{c}`" for c in study.controllers)
         + f"; roads: {roads}",
-        f"- runs: {len(df)} ({n_ok} ok, {n_failed} failed); t_end = {study.t_end:g} s, "
+        f"- runs: {outcome_line(df)}; t_end = {study.t_end:g} s, "
         f"output_dt = {study.output_dt:g} s, seed = {study.seed}",
+        f"- closed loops unstable on their plant: {unstable}",
         "",
         "## Swept parameters",
         "",
         *_swept_table(study),
         "",
     ]
+    by = group_columns(study, df)
+    lines += _counts(df, by)
     metrics = [m for m in study.summary_metrics if m in df]
-    ok = df[df["status"] == "ok"]
-    if metrics and not ok.empty:
-        by = group_columns(study, df)
-        lines += ["## Results (ok runs; SI units as in metrics.json)", ""]
-        if ok.groupby(by, sort=False).size().max() == 1:  # one run per group: one table
-            head = " | ".join(f"`{c}`" for c in [*by, *metrics])
-            lines += [f"| {head} |", "|" + "---|" * (len(by) + len(metrics))]
-            for row in ok[[*by, *metrics]].itertuples(index=False):
-                lines.append("| " + " | ".join(_fmt(v) for v in row) + " |")
-            lines.append("")
-            metrics = []
-        for metric in metrics:
-            lines += [f"### `{metric}`", ""]
-            head = " | ".join(f"`{c}`" for c in by)
-            lines += [
-                f"| {head} | n | mean | std | min | median | max |",
-                "|" + "---|" * (len(by) + 6),
-            ]
-            for key, g in ok.groupby(by, sort=False):
-                key = key if isinstance(key, tuple) else (key,)
-                v = g[metric].astype(float).dropna()
-                cells = " | ".join(_fmt(k) for k in key)
-                std = float(v.std()) if len(v) > 1 else None
-                stats = [float(v.mean()), std, float(v.min()), float(v.median()), float(v.max())]
-                lines.append(
-                    f"| {cells} | {len(v)} | " + " | ".join(_fmt(s) for s in stats) + " |"
-                    if len(v)
-                    else f"| {cells} | 0 | – | – | – | – | – |"
-                )
-            lines.append("")
-    if n_failed:
-        failed = df[df["status"] != "ok"]
-        lines += ["## Failures", "", "| reason | runs | first run ids |", "|---|---|---|"]
-        for reason, g in failed.groupby("error", sort=False, dropna=False):
-            ids = ", ".join(str(i) for i in g["run_id"].head(8))
-            text = str(reason).replace("|", "\\|").replace("\n", " ")
-            lines.append(f"| {text} | {len(g)} | {ids} |")
-        lines.append("")
+    if metrics and bool((df["status"] == "ok").any()):
+        lines += _results(study, df, by, metrics)
+        lines += _paired(study, df, by, metrics)
+    lines += _failures(study, df, _series_columns(study))  # the parameters say the rest
+    lines += _verdicts(study, df, _series_columns(study))
     if figures:
         lines += ["## Figures", ""]
         for caption, path in figures:
-            lines += [f"![{caption}]({path.name})", ""]
+            lines += [
+                f"![{caption}]({path.name})",
+                "",
+                f"(what each figure's groups rest on, as data: `{path.with_suffix('.json').name}`)",
+                "",
+            ]
     lines += [
         "The full table is `results.parquet` / `results.csv`: one row per run "
-        "(`status`, `error`, swept values, metrics).",
+        "(`status`, `reason`, `error`, swept values, metrics with `sim.verdict`).",
         "",
     ]
     return "\n".join(lines)
 
 
 def write_summary(study: Study, df: Any, out: str | Path, *, plots: bool = True) -> list[Path]:
-    """Write ``summary.md`` (and, with ``plots``, the PNG figures) into ``out``."""
+    """Write ``summary.md`` (and, with ``plots``, the PNG figures and their JSON sidecars)
+    into ``out``."""
     out = Path(out)
     figures = make_plots(study, df, out) if plots else []
     path = atomic_write_text(out / "summary.md", summary_text(study, df, figures))
-    return [path, *(p for _, p in figures)]
+    return [path, *(q for _, p in figures for q in (p, p.with_suffix(".json")))]
 
 
 def sweep(

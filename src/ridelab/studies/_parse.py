@@ -51,6 +51,7 @@ __all__ = [
     "parse_grid",
     "parse_identity",
     "parse_metrics",
+    "parse_options",
     "parse_plant_only",
     "parse_random",
     "parse_roads",
@@ -115,6 +116,7 @@ def load_study(
     controllers = parse_controllers(doc)
     roads = parse_roads(doc, base_dir)
     t_end, output_dt, dt = parse_timing(doc)
+    allow_unstable = parse_options(doc)
     seed = parse_seed(doc)
     grid = parse_grid(doc)
     random, n = parse_random(doc, grid)
@@ -137,6 +139,7 @@ def load_study(
         dt=dt,
         metrics=metrics,
         summary_metrics=summary_metrics,
+        allow_unstable=allow_unstable,
         source=source,
     )
     if study.n_runs > MAX_STUDY_RUNS:
@@ -293,6 +296,24 @@ def _check_grid(t_end: float, output_dt: float, dt: float | None) -> None:
         _grid(t_end, output_dt, dt)
     except SimulationError as exc:
         raise StudyError(f"t_end / output_dt / dt: {exc}; every run would fail") from None
+
+
+def parse_options(doc: Mapping[str, Any]) -> bool:
+    """``allow_unstable``: true or false (default false), passed to every ``simulate``.
+
+    Examples
+    --------
+    >>> parse_options({"allow_unstable": True}), parse_options({})
+    (True, False)
+    >>> parse_options({"allow_unstable": "yes"})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.StudyError: allow_unstable must be true or false, got 'yes'
+    """
+    value = doc.get("allow_unstable", False)
+    if not isinstance(value, bool):
+        raise StudyError(f"allow_unstable must be true or false, got {value!r}")
+    return value
 
 
 def parse_seed(doc: Mapping[str, Any]) -> int:

@@ -26,8 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from ridelab.errors import RidelabError, StudyError
+from ridelab.errors import DesignError, RidelabError, StudyError
 from ridelab.studies._expand import Run
+from ridelab.studies._outcomes import UNSTABLE_HINT
 from ridelab.studies._parse import load_study
 from ridelab.studies._schema import DEFAULT_SUMMARY_METRICS, matches
 from ridelab.studies._spec import Study
@@ -85,7 +86,9 @@ def prepare_designs(
                 design.key, np.array(design.H, dtype=float), np.array(design.P, dtype=float)
             )
         except RidelabError as exc:
-            designs[key] = DesignFailure(f"{type(exc).__name__}: {exc}")
+            # raised again as a DesignError in the run: name another type, not this one twice
+            own = isinstance(exc, DesignError)
+            designs[key] = DesignFailure(str(exc) if own else f"{type(exc).__name__}: {exc}")
     return designs
 
 
@@ -156,11 +159,11 @@ def _execute(
             retry.extendleft(_Chunk((r,)) for r in reversed(chunk.runs))
         else:
             (run,) = chunk.runs
-            reason = (
+            error = (
                 f"WorkerLost: the worker process died {chunk.attempts} times while running "
                 f"this run alone (last: {chunk.last_error})"
             )
-            sink([failed_row(study, run, reason)])
+            sink([failed_row(study, run, "failed", "worker_lost", error)])
             tick(1)
 
     try:
@@ -245,15 +248,18 @@ def sweep(
     pandas.DataFrame
         One row per run, sorted by ``run_id``: ``run_id, sample, controller, road``, every
         swept key (``vehicle.M``, ``theta1`` ...), ``seed`` (of a random road, else empty),
-        ``status`` (``ok`` / ``failed``), ``error`` (the reason, else empty), then the
-        metrics flattened (``rms.z``, ``suspension.peak.1`` ...; SI units as in
-        ``metrics.json``; ``sim.wall_s`` is left out as it is no result).
+        ``status`` (``ok`` / ``refused`` / ``failed``), ``reason`` (why, without per-run
+        numbers: ``unstable`` ...; for an ok run its verdict's reason codes), ``error`` (the
+        full message of a refused or failed run), then the metrics flattened (``rms.z``,
+        ``suspension.peak.1`` ...; SI units as in ``metrics.json``; ``sim.verdict`` is
+        ``valid`` / ``caution`` / ``invalid``; ``sim.wall_s`` is left out as it is no
+        result). See :mod:`ridelab.studies._outcomes`.
 
     Raises
     ------
     StudyError
-        Invalid study, arguments or output directory. A failing *run* never raises: it is
-        a row with ``status = "failed"``.
+        Invalid study, arguments or output directory. A *run* never raises: one refused or
+        failed is a row with ``status = "refused"`` or ``"failed"``.
 
     Examples
     --------
@@ -357,13 +363,37 @@ def _sweep(
 
 
 def all_failed(df: Any) -> str | None:
-    """If every run of a result table failed: a one-line account (how many, the most common
-    reason); else None. The CLI exits non-zero on it, as no run gave a result."""
+    """If no run of a result table gave a result (each refused or failed): a one-line
+    account (how many, the most common reason); else None. The CLI exits non-zero on it.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"status": ["refused", "refused", "failed"],
+    ...                    "reason": ["unstable", "unstable", "diverged"]})
+    >>> print(all_failed(df))  # doctest: +NORMALIZE_WHITESPACE
+    every run of the study was refused or failed (3 of 3: 2 refused, 1 failed); most common
+    reason (2 runs): unstable; set allow_unstable = true in the study file to run them
+    anyway (each then an invalid result, reason unstable)
+    """
     if len(df) == 0 or "status" not in df or bool((df["status"] == "ok").any()):
         return None
-    reasons = df["error"].fillna("unknown").astype(str) if "error" in df else None
+    n = len(df)
+    refused = int((df["status"] == "refused").sum())
+    if refused == 0:
+        head = f"every run of the study failed ({n} of {n})"
+    elif refused == n:
+        head = f"every run of the study was refused ({n} of {n})"
+    else:
+        head = (
+            f"every run of the study was refused or failed ({n} of {n}: {refused} refused, "
+            f"{n - refused} failed)"
+        )
+    column = "reason" if "reason" in df else "error" if "error" in df else None
     top = ""
-    if reasons is not None and len(reasons):
-        counts = reasons.value_counts()
+    if column is not None:
+        counts = df[column].fillna("unknown").astype(str).value_counts()
         top = f"; most common reason ({int(counts.iloc[0])} runs): {counts.index[0]}"
-    return f"every run of the study failed ({len(df)} of {len(df)}){top}"
+        if counts.index[0] == "unstable":
+            top += f"; {UNSTABLE_HINT}"
+    return head + top

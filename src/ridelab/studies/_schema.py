@@ -11,6 +11,8 @@ A study file is TOML. Top-level keys (all SI units)::
     t_end = 5.0                    # s, length of every run
     output_dt = 1e-3               # s, output grid (metrics are computed on it)
     # dt = 5e-4                    # s, integration step (default output_dt)
+    allow_unstable = false         # run closed loops unstable on their plant (each then an
+                                   # invalid result, reason unstable) instead of refusing them
     seed = 2013                    # study seed: every random draw derives from it
     plant_only = ["vehicle.M"]     # swept keys that change only the simulated car
     metrics = ["rms.*", "suspension.max_ratio"]   # metric columns to keep (default all)
@@ -47,6 +49,12 @@ gain and the force-loop model) and the plant alike, unless it is listed in ``pla
 in which case only the simulated car changes (``simulate(..., plant=...)``): the paper's
 robustness studies. The H-infinity design depends only on ``vehicle.*``,
 ``controller.sigma`` and ``design.*``; it is computed once per distinct value of those.
+
+``allow_unstable`` (true or false, default false) is passed to every ``simulate`` call. A
+run whose closed loop is unstable on its plant is otherwise *refused* (a row with status
+``refused``, reason ``unstable``); with it, the run is simulated and comes back an
+*invalid* result (verdict ``invalid``, reason ``unstable``). Either way it is counted in
+every table and plot (:mod:`ridelab.studies._outcomes`).
 
 Where the rest lives: one parser per section and :func:`~ridelab.studies.load_study` in
 :mod:`ridelab.studies._parse`; the validated :class:`~ridelab.studies.Study` in
@@ -109,6 +117,7 @@ TOP_KEYS = (
     "t_end",
     "output_dt",
     "dt",
+    "allow_unstable",
     "metrics",
     "summary_metrics",
 )
@@ -139,8 +148,9 @@ DESIGN_KEYS = ("controller.sigma",)
 
 ALWAYS_EXCLUDED_METRICS = ("sim.wall_s",)
 """Wall-clock time is not a result: it would make tables of the same study differ."""
-ALWAYS_INCLUDED_METRICS = ("sim.valid", "sim.stable", "sim.limits.*.exceeded")
-"""Whether a run is a result a car could give is a column of every study table."""
+ALWAYS_INCLUDED_METRICS = ("sim.verdict", "sim.valid", "sim.stable", "sim.limits.*.exceeded")
+"""Whether a run is a result a car could give is a column of every study table (the
+verdict's reasons are the table's ``reason`` column, :mod:`ridelab.studies._outcomes`)."""
 
 DEFAULT_SUMMARY_METRICS = ("rms.z", "rms.theta", "rms.phi", "rms.z_acc", "suspension.max_ratio")
 

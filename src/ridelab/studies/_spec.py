@@ -63,6 +63,9 @@ class Study:
         Run length and output grid (s).
     dt : float or None
         Integration step (s); None: ``output_dt``.
+    allow_unstable : bool
+        Passed to every ``simulate`` call: run closed loops unstable on their plant (an
+        invalid result) instead of refusing them.
     metrics : tuple of str
         Patterns of the metric columns kept (``fnmatch``; a group name keeps its members).
     summary_metrics : tuple of str
@@ -99,6 +102,7 @@ class Study:
     dt: float | None
     metrics: tuple[str, ...]
     summary_metrics: tuple[str, ...]
+    allow_unstable: bool = False
     source: Path | None = field(default=None, compare=False)
 
     # -- identity ------------------------------------------------------------------
@@ -118,6 +122,7 @@ class Study:
         if self.dt is not None:
             out["dt"] = self.dt
         out.update(
+            allow_unstable=self.allow_unstable,
             seed=self.seed,
             plant_only=list(self.plant_only),
             metrics=list(self.metrics),

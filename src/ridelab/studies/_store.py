@@ -37,8 +37,10 @@ from ridelab.studies._spec import Study
 
 __all__ = ["ResultStore"]
 
-FORMAT = 1
-"""Version of the store layout; a store of another version is refused."""
+FORMAT = 2
+"""Version of the store layout; a store of another version is refused. 2: rows carry a
+``status`` of ``ok`` / ``refused`` / ``failed`` and a ``reason`` (1 had ``ok`` / ``failed``
+only, so its rows cannot be mixed with new ones)."""
 
 
 def _fsync_dir(path: Path) -> None:

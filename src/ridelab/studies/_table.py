@@ -15,9 +15,12 @@ __all__ = ["FIXED_AFTER", "FIXED_BEFORE", "build_frame", "flatten_metrics", "row
 FIXED_BEFORE = ("run_id", "sample", "controller", "road")
 """Columns ahead of the swept values."""
 
-FIXED_AFTER = ("seed", "status", "error")
-"""Columns after the swept values: the random road's seed (empty for other roads), ``ok`` or
-``failed``, and the reason of a failure (empty when ok). Metric columns follow."""
+FIXED_AFTER = ("seed", "status", "reason", "error")
+"""Columns after the swept values: the random road's seed (empty for other roads), the
+``status`` (``ok``, ``refused`` or ``failed``), the ``reason`` without per-run numbers (why it
+was refused or failed; for an ok run the codes of its verdict's reasons, empty when valid)
+and the full message of a refused or failed run (empty when ok); see
+:mod:`ridelab.studies._outcomes`. Metric columns follow (``sim.verdict`` among them)."""
 
 
 def _plain(v: Any) -> Any:
@@ -90,7 +93,8 @@ def build_frame(study: Study, rows: Iterable[Mapping[str, Any]]) -> Any:
     for col in ("run_id", "sample"):
         df[col] = df[col].astype("int64")
     df["seed"] = df["seed"].astype("Int64")
-    df["error"] = df["error"].astype(object)  # None when ok, whether or not any run failed
+    for col in ("reason", "error"):  # text, None where empty, whatever the other rows hold
+        df[col] = df[col].astype(object).where(df[col].notna(), None)
     for col in columns[len(FIXED_BEFORE) :]:
         seen = kinds.get(col, set())
         if col in FIXED_AFTER or not seen <= {bool, int, float}:

@@ -2,7 +2,8 @@
 
 This module is the unit both schedulers ship (by import path), so embedded and Dask
 execution run the same code on the same inputs and give the same numbers. It never raises
-for a run: a failing run becomes a row with ``status = "failed"`` and the reason.
+for a run: a run ridelab declines or that fails becomes a row with ``status = "refused"`` or
+``"failed"``, its ``reason`` and its message (:mod:`ridelab.studies._outcomes`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ridelab.studies._expand import Run
+from ridelab.studies._outcomes import failure_reason, verdict_reason
 from ridelab.studies._spec import Study
 from ridelab.studies._table import flatten_metrics, non_finite
 
@@ -72,8 +74,10 @@ def base_row(study: Study, run: Run) -> dict[str, Any]:
     return row
 
 
-def failed_row(study: Study, run: Run, reason: str) -> dict[str, Any]:
-    return {**base_row(study, run), "status": "failed", "error": reason}
+def failed_row(study: Study, run: Run, status: str, reason: str, error: str) -> dict[str, Any]:
+    """The row of a run that gave no result: ``status`` ``refused`` or ``failed``, a
+    ``reason`` without per-run numbers and the full ``error`` message."""
+    return {**base_row(study, run), "status": status, "reason": reason, "error": error}
 
 
 def simulate_run(
@@ -117,6 +121,7 @@ def simulate_run(
         dt=study.dt,
         plant=inputs.plant_overrides or None,
         road_options=inputs.road_options,
+        allow_unstable=study.allow_unstable,
     )
 
 
@@ -126,10 +131,14 @@ def _one(study: Study, run: Run, designs: dict, cache: dict) -> dict[str, Any]:
         result = simulate_run(study, run, designs, cache=cache)
         flat = flatten_metrics(result.metrics)
     except Exception as exc:  # every failure of a run is data, never the end of the study
-        return {**row, "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        status, reason = failure_reason(exc)
+        return {**row, "status": status, "reason": reason, "error": f"{type(exc).__name__}: {exc}"}
     bad = non_finite(flat, FINITE_GROUPS)
-    row["status"] = "failed" if bad else "ok"
-    row["error"] = f"non-finite metric(s): {', '.join(bad)}" if bad else None
+    if bad:
+        row.update(status="failed", reason="non_finite",
+                   error=f"non-finite metric(s): {', '.join(bad)}")  # fmt: skip
+    else:
+        row.update(status="ok", reason=verdict_reason(result.metrics.get("sim", {})), error=None)
     row.update((k, v) for k, v in flat.items() if study.keep_metric(k))
     return row
 
