@@ -7,7 +7,8 @@ Build (warnings are errors; tutorials and the validation checks run during the b
 The generated parts come from the code, never from hand lists: the API pages from
 ``__all__`` (``_ext/ridelab_api.py``, written to ``api/generated/``), the CLI page from the
 argparse parser (``_ext/ridelab_cli.py``), the config tables from the schema
-(``_ext/ridelab_config.py``) and the validation page from the numbers the tests record
+(``_ext/ridelab_config.py``), the metrics reference from ``ridelab.metrics.METRIC_KEYS``
+(``_ext/ridelab_metrics.py``) and the validation page from the numbers the tests record
 (``_ext/ridelab_validation.py``, which runs them; ``validation.json`` beside the output).
 The executed tutorials go to ``generated/tutorials/``. Both folders are ignored by git.
 """
@@ -43,6 +44,7 @@ extensions = [
     "ridelab_api",
     "ridelab_cli",
     "ridelab_config",
+    "ridelab_metrics",
     "ridelab_validation",
 ]
 
@@ -109,6 +111,7 @@ html_sidebars = {
     "validation/*": [],
     "api/cli": [],
     "api/config": [],
+    "api/metrics": [],
     "api/changelog": [],
 }
 html_show_sourcelink = False

@@ -87,6 +87,7 @@ DOCTEST_MODULES = [
     "ridelab.metrics._iso2631",
     "ridelab.metrics._road_holding",
     "ridelab.metrics._run",
+    "ridelab.metrics._keys",
     "ridelab.metrics._verdict",
     "ridelab.studies._outcomes",
     "ridelab.reporting._run_files",

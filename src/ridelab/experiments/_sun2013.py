@@ -490,10 +490,10 @@ def baseline_comparison(
     pitch and roll, dynamic tyre load, RMS body motion and acceleration, suspension use,
     actuator effort (peak force and its ratio to Ps A, spool opening and its ratio to
     xv_max, valve flow, supply power, load pressure / Ps, RMS force-tracking error), with
-    the run's validity ``verdict`` (valid / caution / invalid, :func:`ridelab.metrics.
-    run_verdict`), a ``valid`` column that names its reasons with their figures (e.g.
-    ``"caution: tyre pulls 2.9 % of the run"``) and ``status`` for runs that could not be
-    made.
+    the run's validity ``verdict`` (valid / caution / invalid,
+    :func:`ridelab.metrics.run_verdict`), a ``valid`` column that names its reasons with
+    their figures (e.g. ``"caution: tyre pulls 2.9 % of the run"``) and ``status`` for runs
+    that could not be made.
 
     Returns a pandas DataFrame, one row per (road, controller), with ``*_vs_passive_pct``
     improvements (positive = better than passive on that road).

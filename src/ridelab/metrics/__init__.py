@@ -27,6 +27,7 @@ from ridelab.metrics._iso2631 import (
     weighting_sos,
     weighting_valid_to_hz,
 )
+from ridelab.metrics._keys import METRIC_KEYS, MetricKey, metric_key
 from ridelab.metrics._road_holding import G_STANDARD, dynamic_tyre_load, road_holding_metrics
 from ridelab.metrics._run import run_metrics
 from ridelab.metrics._verdict import (
@@ -43,9 +44,11 @@ __all__ = [
     "DEFAULT_COMPARISON",
     "G_STANDARD",
     "LEVELS",
+    "METRIC_KEYS",
     "REASON_NAMES",
     "SEAT_ROTATION_FACTORS",
     "WEIGHTINGS",
+    "MetricKey",
     "Weighting",
     "a_w",
     "comfort_metrics",
@@ -58,6 +61,7 @@ __all__ = [
     "effort_metrics",
     "improvement_table",
     "limit_cycle",
+    "metric_key",
     "metric_value",
     "mtvv",
     "peak",

@@ -217,7 +217,8 @@ def run_verdict(result: Any, limits: dict[str, Any] | None = None) -> dict[str, 
         A :class:`~ridelab.simulation.SimResult` (duck-typed: arrays, ``vehicle``,
         ``config`` with its ``validity`` thresholds, ``info["stable"]``).
     limits
-        :func:`~ridelab.metrics._limits.run_limits` of ``result``, when already computed.
+        The physical limits of ``result`` (``metrics["sim"]["limits"]``), when already
+        computed.
 
     Returns
     -------
