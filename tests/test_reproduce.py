@@ -193,7 +193,7 @@ def test_stationary_table_is_table1_on_the_iso_road_over_seeds(rep, written):
     assert set(table["seed"]) == set(SHORT.seeds)
     cfg = load_config("sun2013")
     road = make_road("random", build_vehicle(cfg), t_end=SHORT.t_random, dt=1e-3,
-                     seed=SHORT.seeds[1], method="filtered", road_class="C",
+                     seed=SHORT.seeds[1], method="band-limited", road_class="C",
                      coherence="isotropic")  # fmt: skip
     res = simulate(cfg, "passive", road, t_end=SHORT.t_random)
     row = table[(table["seed"] == SHORT.seeds[1]) & (table["system"] == "passive")].iloc[0]

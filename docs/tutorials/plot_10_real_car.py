@@ -6,7 +6,7 @@ The paper's actuator cannot be built for its car. Its ram (60 cm^2 at 5 MPa) cou
 30 kN, while the controller asks for about 500 N, so the valve must pass hundreds of litres
 per minute. The ``sun2013-real`` preset keeps the paper's car, its H-infinity design and
 its force-loop gains. It replaces the actuator by one sized for the car: a 1.5 cm^2 ram at
-20 MPa, a 24 L/min servo valve with 1 mm of spool travel and a 100 Hz spool
+20 MPa, a 25 L/min servo valve with 1 mm of spool travel and a 100 Hz spool
 (:doc:`/actuator-sizing`). It also switches on the plant elements a real car has: tyres
 that cannot pull, and bump and rebound stops (:doc:`/plant-elements`).
 
@@ -70,11 +70,14 @@ print(effort.T.to_string(float_format=lambda v: f"{v:.3g}"))
 # %%
 # About the same forces (the gain is the same H-infinity design) for a hundredth of the
 # spool opening, a fortieth of the flow and a tenth of the supply power: the paper's valve
-# would need some 26 mm of spool travel (its model has no limit), the sized one uses a fifth
+# would need some 25 mm of spool travel (its model has no limit), the sized one uses a fifth
 # of its 1 mm. Comfort is the same with either actuator: ARC's gain is in the body's motion
-# (RMS heave a third below passive), while the ISO 2631-1 a_w it gives is about 2 % above
-# passive's. What each run flags (``valid``) is the other difference: the paper's linear tyre
-# pulls the wheels down when they should leave the road, which no real tyre does.
+# (RMS heave two fifths below passive), while the ISO 2631-1 a_w it gives is 2-3 % above
+# passive's. Every run's verdict (``valid``) is ``caution`` and names the other difference:
+# for a fraction of a per cent of the run the paper's linear tyre pulls a wheel down, which
+# no real tyre does, where the real car's wheel leaves the road. Both stay far below the 5 %
+# up to which a linear and a unilateral tyre agree on comfort and road holding
+# (docs/decisions.md), so the comparison holds.
 print(table[["config", "system", "valid"]].to_string(index=False))
 
 # %%

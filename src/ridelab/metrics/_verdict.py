@@ -298,7 +298,7 @@ def run_verdict(result: Any, limits: dict[str, Any] | None = None) -> dict[str, 
             "tyre_pull",
             lift["time_fraction"],
             th.tyre_pull_max,
-            "the linear tyre pulls a wheel down (a negative load)",
+            "the linear tyre pulls a wheel down",
             'use a unilateral tyre (vehicle.tyre = "unilateral"), which lets the wheel '
             "leave the road",
         )
@@ -307,9 +307,9 @@ def run_verdict(result: Any, limits: dict[str, Any] | None = None) -> dict[str, 
             "flight",
             lift["time_fraction"],
             th.flight_max,
-            "a wheel is in the air (the controllers were designed on a car in contact)",
-            "this road is too rough for the car at this speed: a smoother road or a lower "
-            "speed; its road-holding and sizing figures come from flight",
+            "a wheel is in the air",
+            "the controllers were designed on a car in contact, and the road-holding and "
+            "sizing figures come from flight: a smoother road or a lower speed",
         )
     stop = _strain(
         "stop_contact",
@@ -324,9 +324,9 @@ def run_verdict(result: Any, limits: dict[str, Any] | None = None) -> dict[str, 
         "valve_saturation",
         valve_frac,
         th.valve_saturation_max,
-        "a valve is saturated (spool at its travel limit or no pressure drop left)",
-        "a larger valve, ram or supply pressure, or a gentler controller: the force "
-        "asked for is not what the actuator gave",
+        "a valve is saturated (its spool at the travel limit or no pressure drop left)",
+        "the force asked for is not what the actuator gave: a larger valve, ram or supply "
+        "pressure, or a gentler controller",
     )
     reasons += [r for r in (strained, stop, valve) if r is not None]
     reasons.sort(key=lambda r: -LEVELS.index(r["level"]))
