@@ -141,18 +141,29 @@ def _values(study: Study, key: str, values: list[Any]) -> str:
     return f"`{key}` {_fmt(float(np.min(numeric)))} … {_fmt(float(np.max(numeric)))}"
 
 
-def _failures(study: Study, df: Any, by: list[str]) -> list[str]:
-    from ridelab.studies._outcomes import UNSTABLE_HINT, by_reason
+def _reason_groups(
+    study: Study, df: Any, by: list[str], kinds: tuple[str, ...]
+) -> list[tuple[Any, list[Any]]]:
+    """The runs of ``kinds`` grouped by reason, each with its first table cells: kind,
+    reason, runs, groups, the swept values and (the first 8) run ids."""
+    from ridelab.studies._outcomes import by_reason
 
     swept = [k for k in study.swept_keys if k != "road.seed"]
-    groups = by_reason(df, by, swept=swept)
-    if not groups:
-        return []
-    rows = []
-    for g in groups:
+    out = []
+    for g in by_reason(df, by, swept=swept, kinds=kinds):
         params = "; ".join(_values(study, k, v) for k, v in g.values.items()) or "–"
         ids = ", ".join(str(i) for i in g.run_ids[:8]) + (" …" if g.runs > 8 else "")
-        rows.append([g.kind, g.reason, g.runs, _counted(g.groups), params, ids, g.example or "–"])
+        out.append((g, [g.kind, g.reason, g.runs, _counted(g.groups), params, ids]))
+    return out
+
+
+def _failures(study: Study, df: Any, by: list[str]) -> list[str]:
+    from ridelab.studies._outcomes import UNSTABLE_HINT
+
+    groups = _reason_groups(study, df, by, ("refused", "failed"))
+    if not groups:
+        return []
+    rows = [[*cells, g.example or "–"] for g, cells in groups]
     lines = [
         "## Failures: refused and failed runs, by reason",
         "",
@@ -162,23 +173,16 @@ def _failures(study: Study, df: Any, by: list[str]) -> list[str]:
         "",
         *_table(["status", "reason", "runs", "groups", "parameters", "run ids", "example"], rows),
     ]
-    if any(g.reason == "unstable" for g in groups):
+    if any(g.reason == "unstable" for g, _ in groups):
         lines += [f"Runs refused as `unstable`: {UNSTABLE_HINT}.", ""]
     return lines
 
 
 def _verdicts(study: Study, df: Any, by: list[str]) -> list[str]:
-    from ridelab.studies._outcomes import by_reason
-
-    swept = [k for k in study.swept_keys if k != "road.seed"]
-    groups = by_reason(df, by, swept=swept, kinds=("invalid", "caution"))
+    groups = _reason_groups(study, df, by, ("invalid", "caution"))
     if not groups:
         return []
-    rows = []
-    for g in groups:
-        params = "; ".join(_values(study, k, v) for k, v in g.values.items()) or "–"
-        ids = ", ".join(str(i) for i in g.run_ids[:8]) + (" …" if g.runs > 8 else "")
-        rows.append([g.kind, f"`{g.reason}`", g.runs, _counted(g.groups), params, ids])
+    rows = [[cells[0], f"`{cells[1]}`", *cells[2:]] for _, cells in groups]
     return [
         "## Invalid and caution results, by reason",
         "",
