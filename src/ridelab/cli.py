@@ -223,7 +223,7 @@ def _warn_validity(sim: dict[str, Any]) -> None:
     print(f"ridelab: warning: this run is {level.upper()}: {meaning}", file=sys.stderr)
     for reason in sim.get("reasons", []):
         print(
-            f"ridelab:   {reason['level']}: {reason['message']}; {reason['advice']}",
+            f"ridelab: warning:   {reason['level']}: {reason['message']}; {reason['advice']}",
             file=sys.stderr,
         )
 

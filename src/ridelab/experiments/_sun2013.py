@@ -15,7 +15,7 @@ import numpy as np
 from ridelab.config import Config, apply_overrides, theta1_overrides
 from ridelab.controllers import make_controller
 from ridelab.errors import RidelabError, SimulationError
-from ridelab.metrics import verdict_label
+from ridelab.metrics import verdict_label, worst_level
 from ridelab.roads import make_road
 from ridelab.simulation import SimResult, simulate
 from ridelab.vehicles import build_vehicle
@@ -140,6 +140,15 @@ class Reproduction:
 def _improvement(value: float, passive: float) -> float:
     """Per cent reduction relative to passive (positive = better than passive)."""
     return 100.0 * (1.0 - value / passive) if passive else float("nan")
+
+
+def _pair_verdict(*runs: SimResult) -> dict[str, str]:
+    """The worst verdict of a row made of several runs, with all their reasons."""
+    sims = [res.metrics["sim"] for res in runs]
+    level = worst_level(s["verdict"] for s in sims)
+    reasons = [r for s in sims for r in s["reasons"]]
+    codes = list(dict.fromkeys(r["code"] for r in reasons))
+    return {"verdict": level, "valid": verdict_label(level, reasons), "reasons": ",".join(codes)}
 
 
 def _table1(runs: dict[str, SimResult]) -> pd.DataFrame:
@@ -288,6 +297,7 @@ def reproduce_sun2013(
                         "bump_rms_e1": float(np.sqrt(np.mean(b.e1**2))),
                         "random_rms_z_acc": r.metrics["rms"]["z_acc"],
                         "random_rms_e1": float(np.sqrt(np.mean(r.e1**2))),
+                        **_pair_verdict(b, r),
                         "status": "ok",
                     }
                 )

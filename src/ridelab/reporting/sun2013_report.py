@@ -654,9 +654,12 @@ def _blocks(rep: Reproduction, figures: dict[str, list[Path]], extras: list[tupl
         b.append(("img", figures[name][0], caption))
     b.append(("h3", "θ1 mismatch"))
     b.append(("p", effects["_mismatch"] + "."))
-    cols = ["theta1", "system", "bump_peak_z", "random_rms_z_acc", "random_rms_e1", "status"]
+    cols = ["theta1", "system", "bump_peak_z", "random_rms_z_acc", "random_rms_e1", "valid",
+            "status"]  # fmt: skip
     mm = rep.mismatch.reindex(columns=cols)
     b.append(("table", cols, [[_fmt(v) for v in row] for row in mm.itertuples(index=False)]))
+    b.append(("p", verdict_sentence(rep.mismatch.reindex(columns=["verdict", "reasons", "status"]))
+              + " (Each row is the worse of its bump and random-road runs.)"))  # fmt: skip
     b.append(("h2", "Where this differs from the paper"))
     rows = [[dec.title, dec.paper, dec.ridelab, f"`{dec.parameter}`", effects[dec.key]]
             for dec in DECISIONS]  # fmt: skip
