@@ -156,5 +156,5 @@ def random_road_rms(
         # np.sinc(x) = sin(pi x)/(pi x); the powers are explained in the module docstring.
         S = S * np.sinc(f * dt) ** (4 if method in ("harmonic", "band-limited") else 2)
     # ∫ g df = ∫ g f d(ln f): the trapezoid on the log grid resolves every decade alike.
-    var = np.trapezoid(power * (S * f)[:, None], np.log(f), axis=0)
+    var = np.asarray(np.trapezoid(power * (S * f)[:, None], np.log(f), axis=0), dtype=float)
     return {name: float(np.sqrt(v)) for name, v in zip(names, var, strict=True)}
