@@ -11,17 +11,16 @@ from ridelab.analysis._frequency import (
     road_patterns,
     wheel_response,
 )
-from ridelab.analysis._margins import (
-    DERIVED_KEYS,
+from ridelab.analysis._margin_keys import DERIVED_KEYS
+from ridelab.analysis._margin_records import (
     BoxResult,
     Confirmation,
     Crossing,
     ParamMargin,
     StabilityMap,
-    StabilityMargins,
-    stability_map,
-    stability_margins,
 )
+from ridelab.analysis._margin_result import StabilityMargins
+from ridelab.analysis._margins import stability_map, stability_margins
 from ridelab.analysis._random_road import random_road_rms
 
 __all__ = [

@@ -15,13 +15,10 @@ from ridelab.synthesis._api import check_design_model, design_hinf, load_or_desi
 from ridelab.synthesis._cache import DesignCache, default_cache_dir
 from ridelab.synthesis._certify import Certificate, frequency_sweep_peak, hinf_norm
 from ridelab.synthesis._design import JSON_CONTRACT_KEYS, Design, Solution
-from ridelab.synthesis._output_feedback import (
-    GeneralisedPlant,
-    OutputFeedbackDesign,
-    hinf_norm_proper,
-    hinf_output_feedback,
-)
-from ridelab.synthesis._output_feedback import closed_loop as output_feedback_closed_loop
+from ridelab.synthesis._of_loop import closed_loop as output_feedback_closed_loop
+from ridelab.synthesis._of_norm import hinf_norm_proper
+from ridelab.synthesis._of_plant import GeneralisedPlant
+from ridelab.synthesis._output_feedback import OutputFeedbackDesign, hinf_output_feedback
 from ridelab.synthesis._projection import project_to_half_car, unfold_half_car
 from ridelab.synthesis._request import FROM_CONFIG, DesignOptions, DesignRequest
 from ridelab.synthesis._scaling import Scaling
