@@ -9,15 +9,13 @@ either), and bare ``command`` laws (scipy path only).
 from ridelab.controllers._base import (
     CAPABILITIES,
     Controller,
-    ForceLoopCapable,
-    LinearLawCapable,
     SampledCapable,
     ValveDriven,
     controller_kind,
     fast_refusal,
 )
-from ridelab.controllers._laws import ARC, Backstepping, ForceLoop, LawMatrices
-from ridelab.controllers._linear_law import Ideal, LinearController, Passive
+from ridelab.controllers._laws import ARC, Backstepping, ForceLoop, ForceLoopCapable, LawMatrices
+from ridelab.controllers._linear_law import Ideal, LinearController, LinearLawCapable, Passive
 from ridelab.controllers._registry import (
     CONTROLLERS,
     ENTRY_POINT_GROUP,

@@ -19,12 +19,17 @@ the engine can do with it depends on the *capabilities* it offers, never on its 
 A subclass that overrides a method a capability compiles (``command`` of an ``Ideal``, say)
 without overriding the capability itself would run a different law on the fast path than
 its own; :func:`fast_refusal` catches that too.
+
+The protocols the engine reads a capability through live with what they return, so that
+this module, which every controller imports, names none of its subclasses:
+``SampledCapable`` and ``ValveDriven`` here, ``LinearLawCapable`` in ``_linear_law``,
+``ForceLoopCapable`` in ``_laws``.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -32,15 +37,11 @@ from ridelab.errors import SimulationError
 
 if TYPE_CHECKING:
     from ridelab.actuators import ElectroHydraulic
-    from ridelab.controllers._laws import ForceLoop
-    from ridelab.controllers._linear_law import LinearController
     from ridelab.sensors import SensorNoise
 
 __all__ = [
     "CAPABILITIES",
     "Controller",
-    "ForceLoopCapable",
-    "LinearLawCapable",
     "SampledCapable",
     "ValveDriven",
     "controller_kind",
@@ -120,23 +121,6 @@ class Controller(ABC):
 
 
 @runtime_checkable
-class LinearLawCapable(Protocol):
-    """A controller whose law is continuous linear output feedback (``kind == "linear"``).
-
-    Examples
-    --------
-    >>> from ridelab.config import load_config
-    >>> from ridelab.controllers import make_controller
-    >>> isinstance(make_controller("skyhook", load_config("sun2013")), LinearLawCapable)
-    True
-    """
-
-    def linear_law(self) -> LinearController:
-        """The law's matrices and sensors (a :class:`LinearController`)."""
-        ...
-
-
-@runtime_checkable
 class SampledCapable(Protocol):
     """A controller with a sampled law under zero-order hold (``kind == "sampled"``): what
     the engine reads of a :class:`~ridelab.controllers.SampledController`.
@@ -196,24 +180,6 @@ class SampledCapable(Protocol):
 
     def step(self, t: float, y: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One sample: measured ``y`` at ``t`` -> (force u (m,), next state)."""
-        ...
-
-
-@runtime_checkable
-class ForceLoopCapable(Protocol):
-    """A controller that is a hydraulic force loop (``kind == "force_loop"``).
-
-    Examples
-    --------
-    >>> from ridelab.config import load_config
-    >>> from ridelab.controllers import make_controller
-    >>> arc = make_controller("arc", load_config("sun2013"))
-    >>> isinstance(arc, ForceLoopCapable), arc.force_loop().virtual.name
-    (True, 'ideal')
-    """
-
-    def force_loop(self) -> ForceLoop:
-        """The loop: its virtual controller, gains and design actuator."""
         ...
 
 
@@ -330,7 +296,7 @@ def fast_refusal(ctrl: Any) -> str | None:
                 "(any nonlinear law), or use method='scipy'"
             )
     if kind == "force_loop":
-        virtual = cast(ForceLoopCapable, ctrl).force_loop().virtual
+        virtual = ctrl.force_loop().virtual
         if virtual is not None:
             why = fast_refusal(virtual)
             if why is not None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -23,7 +23,7 @@ from ridelab.errors import ConfigError, InvariantError
 from ridelab.sensors import SensorSet
 from ridelab.vehicles import Vehicle
 
-__all__ = ["ARC", "Backstepping", "ForceLoop", "LawMatrices"]
+__all__ = ["ARC", "Backstepping", "ForceLoop", "ForceLoopCapable", "LawMatrices"]
 
 
 @dataclass(frozen=True)
@@ -367,6 +367,24 @@ class ForceLoop(Controller):
             "adaptation_gain": self.adaptation_gain,
             "theta0": self.gains.theta0,
         }
+
+
+@runtime_checkable
+class ForceLoopCapable(Protocol):
+    """A controller that is a hydraulic force loop (``kind == "force_loop"``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> arc = make_controller("arc", load_config("sun2013"))
+    >>> isinstance(arc, ForceLoopCapable), arc.force_loop().virtual.name
+    (True, 'ideal')
+    """
+
+    def force_loop(self) -> ForceLoop:
+        """The loop: its virtual controller, gains and design actuator."""
+        ...
 
 
 @dataclass(frozen=True, eq=False)

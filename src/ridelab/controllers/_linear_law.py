@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -12,7 +12,7 @@ from ridelab.errors import ConfigError, SimulationError
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.vehicles import Vehicle
 
-__all__ = ["Ideal", "LinearController", "Passive", "check_output_names"]
+__all__ = ["Ideal", "LinearController", "LinearLawCapable", "Passive", "check_output_names"]
 
 _CONTRACT = frozenset(
     ["t", "z", "theta", "phi", "theta_hat"]
@@ -201,6 +201,23 @@ class LinearController(Controller):
             "n_states": self.n_states,
             **self.info,
         }
+
+
+@runtime_checkable
+class LinearLawCapable(Protocol):
+    """A controller whose law is continuous linear output feedback (``kind == "linear"``).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> isinstance(make_controller("skyhook", load_config("sun2013")), LinearLawCapable)
+    True
+    """
+
+    def linear_law(self) -> LinearController:
+        """The law's matrices and sensors (a :class:`LinearController`)."""
+        ...
 
 
 class Passive(LinearController):

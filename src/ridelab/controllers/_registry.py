@@ -14,19 +14,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config
 from ridelab.controllers._base import Controller
 from ridelab.controllers._baselines import groundhook, hybrid, lqg, lqr, skyhook
+from ridelab.controllers._design_gain import design_gain
 from ridelab.controllers._hinf_of import hinf_of
 from ridelab.controllers._laws import ARC, Backstepping, ForceLoop
 from ridelab.controllers._linear_law import Ideal, Passive
 from ridelab.controllers._robust import arc_robust
 from ridelab.controllers._user import call_user, is_builtin
 from ridelab.errors import ConfigError, ControllerError, InvariantError
-from ridelab.vehicles import Vehicle, build_vehicle
+from ridelab.vehicles import build_vehicle
 
 __all__ = [
     "CONTROLLERS",
@@ -65,33 +64,12 @@ class ControllerEntry:
     description: str
 
 
-def _design_gain(
-    config: Config, design: Any, use_cache: bool
-) -> tuple[Vehicle, np.ndarray, np.ndarray]:
-    vehicle = build_vehicle(config)
-    if design is None:
-        from ridelab.synthesis import load_or_design
-
-        design = load_or_design(config, use_cache=use_cache)
-    else:  # a given Design must be this model's (another object cannot be checked)
-        from ridelab.synthesis import check_design_model
-
-        check_design_model(design, config)
-    H = np.asarray(design.H, dtype=float)
-    if H.shape != (vehicle.n_corners, vehicle.n_states):
-        raise ConfigError(
-            f"design gain H has shape {H.shape}, the vehicle needs "
-            f"{(vehicle.n_corners, vehicle.n_states)}"
-        )
-    return vehicle, H, np.asarray(design.P, dtype=float)
-
-
 def _passive(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
     return Passive(build_vehicle(config))
 
 
 def _ideal(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
-    vehicle, H, _ = _design_gain(config, design, use_cache)
+    vehicle, H, _ = design_gain(config, design, use_cache)
     return Ideal(vehicle, H)
 
 
@@ -105,7 +83,7 @@ def _force_loop(cls: type[ForceLoop]) -> Callable[..., Controller]:
             )
         if not isinstance(actuator, ElectroHydraulic):
             raise InvariantError("the only non-ideal actuator")
-        vehicle, H, P = _design_gain(config, design, use_cache)
+        vehicle, H, P = design_gain(config, design, use_cache)
         return cls.from_design(vehicle, actuator, config.controller, H, P)
 
     return factory

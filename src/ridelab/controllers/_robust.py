@@ -3,7 +3,7 @@
 Why the paper's loop fails (issue "Robustness..."). Eqs. (8)/(12) cancel the hydraulic
 stiffness ``theta1 A^2 T q'`` with the *design* valve. On a plant whose flow gain differs,
 ``rho = (A_p kv_p sqrt(Ps_p)) / (A_d kv_d sqrt(Ps_d))`` (the valve law linearised at zero load,
-:func:`ridelab.simulation._linear.closed_loop`), the force obeys::
+:func:`ridelab.controllers._linear_loop.linear_loop`), the force obeys::
 
     f' = theta1 [(rho A_d^2 - A_p^2) T q' - rho D (f - Fa) + ...],   D = eps1/theta_hat + c
 
@@ -60,8 +60,10 @@ from numpy.typing import ArrayLike
 from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import ArcRobustParams, Config
 from ridelab.controllers._base import Controller, controller_kind
+from ridelab.controllers._design_gain import design_gain
 from ridelab.controllers._laws import ARC, ForceLoop, LawMatrices
 from ridelab.controllers._linear_law import LinearController
+from ridelab.controllers._linear_loop import linear_loop
 from ridelab.errors import ConfigError, DesignError, InvariantError
 from ridelab.sensors import SensorSet
 from ridelab.vehicles import Vehicle, build_vehicle
@@ -332,11 +334,9 @@ def _spectrum_margins(L: np.ndarray) -> tuple[float, float]:
 def _evaluate(
     loop: ForceLoop, car: Vehicle, plants: Sequence[tuple[BoxPoint, ElectroHydraulic]]
 ) -> tuple[list[float], list[float]]:
-    from ridelab.simulation._linear import closed_loop
-
     re, zeta = [], []
     for pt, act in plants:
-        r, z = _spectrum_margins(closed_loop(car, act, loop, pt.theta_hat).L)
+        r, z = _spectrum_margins(linear_loop(car, act, loop, pt.theta_hat).L)
         re.append(r)
         zeta.append(z)
     return re, zeta
@@ -364,13 +364,11 @@ def certify_box(
 ) -> Certificate:
     """Certify ``loop`` (any force loop: ARC, backstepping, arc-robust) over the tolerance box
     of ``params`` (default ``config.arc_robust``) around the design ``config``: the
-    eigenvalues of the linearised loop (:func:`~ridelab.simulation._linear.closed_loop`, the
-    matrix the fast engine integrates) at every :func:`box_points` plant."""
-    from ridelab.simulation._linear import closed_loop
-
+    eigenvalues of the linearised loop (:func:`~ridelab.controllers._linear_loop.linear_loop`,
+    the matrix the fast engine integrates) at every :func:`box_points` plant."""
     p, car, act, plants = _box(config, params)
     re, zeta = _evaluate(loop, car, plants)
-    nominal = np.linalg.eigvals(closed_loop(car, act, loop, config.controller.theta0).L)
+    nominal = np.linalg.eigvals(linear_loop(car, act, loop, config.controller.theta0).L)
     return Certificate(
         points=tuple(pt for pt, _ in plants), max_real=tuple(re), min_damping=tuple(zeta),
         zeta_min=float(p.zeta_min), kappa=float(getattr(loop, "kappa", 1.0)),
@@ -434,15 +432,13 @@ def arc_robust(config: Config, *, design: Any = None, use_cache: bool = True) ->
         If no kappa (or not the given one) keeps the loop stable with damping ratio at least
         ``arc_robust.zeta_min`` at every point of the box.
     """
-    from ridelab.controllers._registry import _design_gain
-
     actuator = build_actuator(config)
     if not isinstance(actuator, ElectroHydraulic):
         raise ConfigError(
             "controller 'arc-robust' commands hydraulic valves; it needs actuator.kind = "
             f"electrohydraulic, got {config.actuator.kind!r}"
         )
-    vehicle, H, P = _design_gain(config, design, use_cache)
+    vehicle, H, P = design_gain(config, design, use_cache)
     p = config.arc_robust
     base = RobustARC.from_design(vehicle, actuator, config.controller, H, P)
     if not isinstance(base, RobustARC):

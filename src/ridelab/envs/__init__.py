@@ -26,6 +26,7 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
 from ridelab.envs._batch import ACTUATIONS, EnvSpec, RewardWeights
 from ridelab.envs._env import SuspensionEnv, SuspensionVectorEnv
 from ridelab.envs._evaluate import evaluate
+from ridelab.envs._registration import ENV_IDS, register_envs
 
 __all__ = [
     "ACTUATIONS",
@@ -37,37 +38,3 @@ __all__ = [
     "evaluate",
     "register_envs",
 ]
-
-ENV_IDS = {
-    "ridelab/FullCar-v0": "sun2013",
-    "ridelab/HalfCar-v0": "sun2013-half",
-    "ridelab/QuarterCar-v0": "sun2013-quarter",
-}
-"""Registered environment ids and the preset each one drives."""
-
-
-def register_envs() -> None:
-    """Register :data:`ENV_IDS` with Gymnasium (idempotent).
-
-    Examples
-    --------
-    >>> import gymnasium as gym
-    >>> register_envs()                       # again: importing ridelab.envs already did
-    >>> env = gym.make("ridelab/QuarterCar-v0", episode_s=1.0)
-    >>> type(env.unwrapped).__name__, env.action_space.shape
-    ('SuspensionEnv', (1,))
-    """
-    from gymnasium.envs.registration import register, registry
-
-    for env_id, preset in ENV_IDS.items():
-        if env_id in registry:
-            continue
-        register(
-            id=env_id,
-            entry_point="ridelab.envs._env:SuspensionEnv",
-            vector_entry_point="ridelab.envs._env:SuspensionVectorEnv",
-            kwargs={"config": preset},
-        )
-
-
-register_envs()

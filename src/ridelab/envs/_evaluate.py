@@ -249,10 +249,10 @@ def _make_env(env_id: Any, env_kwargs: dict[str, Any]) -> Any:
     Gymnasium cannot make, is refused in one line naming the ridelab ids."""
     import gymnasium as gym
 
-    import ridelab.envs  # (registers the ids)
     from ridelab.envs._env import SuspensionEnv
+    from ridelab.envs._registration import ENV_IDS  # (registers the ids)
 
-    ids = ", ".join(ridelab.envs.ENV_IDS)
+    ids = ", ".join(ENV_IDS)
     if not isinstance(env_id, str):
         raise ConfigError(f"env_id must be an environment id ({ids}), got {env_id!r}")
     try:

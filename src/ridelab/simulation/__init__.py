@@ -8,8 +8,8 @@ from ridelab.simulation._api import (
     METHODS,
     simulate,
 )
+from ridelab.simulation._bounds import stability_limit
 from ridelab.simulation._check import ControllerCheck, check_controller
-from ridelab.simulation._engine import stability_limit
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
 
 __all__ = [

@@ -1,5 +1,6 @@
 """Is the linearised closed loop of a run stable? Eigenvalues of the same matrix the engine
-integrates (:func:`~ridelab.simulation._linear.closed_loop`), and what to blame when not."""
+integrates (:func:`~ridelab.controllers._linear_loop.linear_loop`, which the engine's
+:func:`~ridelab.simulation._linear.closed_loop` extends), and what to blame when not."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any, cast
 import numpy as np
 
 from ridelab.controllers import Controller, ForceLoopCapable, controller_kind, fast_refusal
-from ridelab.simulation._linear import ClosedLoop, closed_loop
+from ridelab.controllers._linear_loop import LinearLoop, linear_loop
 from ridelab.vehicles import Vehicle
 
 __all__ = ["Stability", "loop_stability", "most_responsible", "state_labels"]
@@ -56,7 +57,7 @@ class Stability:
         return f"{'stable' if self.stable else 'UNSTABLE'}: {mode} ({', '.join(self.states)})"
 
 
-def state_labels(car: Vehicle, loop: ClosedLoop) -> list[str]:
+def state_labels(car: Vehicle, loop: LinearLoop) -> list[str]:
     """Names of ``s = [x; f; xc; l; x_v]``."""
     labels = list(car.state_labels)
     labels += [f"f{i + 1}" for i in range(loop.n_f)]
@@ -69,7 +70,7 @@ def state_labels(car: Vehicle, loop: ClosedLoop) -> list[str]:
 _CACHE: dict[bytes, tuple[float, float, tuple[int, ...]]] = {}
 
 
-def _scales(car: Vehicle, loop: ClosedLoop) -> np.ndarray:
+def _scales(car: Vehicle, loop: LinearLoop) -> np.ndarray:
     """Typical magnitudes of the states (m, rad: 1e-2; their rates 1e-1; forces 1e3 N;
     spool 1e-3 m; controller and lag states 1), so 'dominant' does not mean 'largest unit'."""
     n = car.n_dof
@@ -108,7 +109,7 @@ def loop_stability(
         th = float(fl.gains.theta0 if theta_hat is None else theta_hat)
     else:
         th = None
-    loop = closed_loop(car, actuator, controller, th if th is not None else 0.0)
+    loop = linear_loop(car, actuator, controller, th if th is not None else 0.0)
     max_real, freq, top = _eig_summary(loop.L, _scales(car, loop))
     radius = float(np.max(np.abs(np.linalg.eigvals(loop.L)))) if max_real > 0 else 1.0
     stable = not (max_real > STABILITY_RTOL * max(1.0, radius))

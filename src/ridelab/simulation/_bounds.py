@@ -1,0 +1,87 @@
+"""The bounds a run is held to: the largest step the fast engine accepts for a closed loop
+(:func:`stability_limit`), and the force past which a run of either path has diverged
+(:data:`DIVERGENCE_FACTOR`, :func:`divergence_message`)."""
+
+from __future__ import annotations
+
+from typing import cast
+
+import numpy as np
+
+from ridelab.actuators import ElectroHydraulic
+from ridelab.controllers import Controller, ForceLoopCapable, controller_kind
+from ridelab.simulation._linear import closed_loop
+from ridelab.vehicles import Vehicle
+
+__all__ = ["DIVERGENCE_FACTOR", "divergence_message", "stability_limit"]
+
+DIVERGENCE_FACTOR = 100.0
+"""A run whose actuator force exceeds this many times the cylinder's limit Ps A has diverged:
+the model (paper eq. 1) bounds nothing once the valve saturates, so an unstable closed loop
+grows without limit instead of stopping at a physical pressure."""
+
+
+def divergence_message(
+    controller: Controller, plant: Vehicle, actuator: ElectroHydraulic, peak: float
+) -> str:
+    """Why a run stopped: the force reached, the bound, and the linearised loop's stability."""
+    limit = actuator.params.Ps * actuator.params.A
+    loop = closed_loop(plant, actuator, controller, float(controller.init_state()[0]))
+    growth = float(np.max(np.linalg.eigvals(loop.L).real))
+    return (
+        f"the {controller.name} run diverged: actuator force reached {peak:.3g} N, more than "
+        f"{DIVERGENCE_FACTOR:g} x the cylinder limit Ps A = {limit:.3g} N; the closed loop "
+        f"linearised at theta0 has max Re eig {growth:+.3g} 1/s"
+        + (" (unstable for this plant)" if growth > 0 else "")
+    )
+
+
+_LIMIT_CACHE: dict[bytes, float] = {}
+
+
+def _loop_limit(L: np.ndarray) -> float:
+    key = L.tobytes()
+    if key not in _LIMIT_CACHE:
+        if len(_LIMIT_CACHE) >= 64:
+            _LIMIT_CACHE.pop(next(iter(_LIMIT_CACHE)))
+        _LIMIT_CACHE[key] = 2.0 / float(np.max(np.abs(np.linalg.eigvals(L))))
+    return _LIMIT_CACHE[key]
+
+
+def stability_limit(
+    plant: Vehicle, actuator: ElectroHydraulic | None, controller: Controller
+) -> float:
+    """Largest step (s) the fast engine accepts for this closed loop.
+
+    The linear part is integrated exactly, but saturation and the theta_hat drift enter as
+    an explicit (ETD2RK) correction whose stiffness can reach that of the whole force loop;
+    an explicit second-order stage is stable for h |lambda| < 2. The limit is therefore
+    ``2 / max |lambda(L)|``. Without hydraulics (passive, ideal) the step is limited only by
+    how finely the output is wanted, so the limit is infinite.
+
+    Parameters
+    ----------
+    plant
+        The simulated vehicle.
+    actuator
+        The plant's electrohydraulic actuator, or None (ideal force).
+    controller
+        The controller; only a force loop has a finite limit.
+
+    Examples
+    --------
+    >>> from ridelab.actuators import build_actuator
+    >>> from ridelab.config import load_config
+    >>> from ridelab.controllers import make_controller
+    >>> from ridelab.vehicles import build_vehicle
+    >>> cfg = load_config("sun2013")
+    >>> car, act = build_vehicle(cfg), build_actuator(cfg)
+    >>> round(stability_limit(car, act, make_controller("arc", cfg)), 4)     # s: 1 ms is safe
+    0.002
+    >>> stability_limit(car, act, make_controller("passive", cfg))
+    inf
+    """
+    if controller_kind(controller) != "force_loop":
+        return np.inf
+    loop = cast(ForceLoopCapable, controller).force_loop()
+    return _loop_limit(closed_loop(plant, actuator, controller, loop.gains.theta0).L)

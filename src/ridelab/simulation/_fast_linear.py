@@ -1,0 +1,47 @@
+"""The fast runner of a continuous law without hydraulics (passive, ideal force, a linear
+law's own force): the closed loop is linear, so ``run_lti`` steps it exactly; with plant
+elements, ``run_force_loop`` without hydraulic channels adds their residual."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ridelab.simulation import _kernel as K
+from ridelab.simulation._plant_elements import _element_args, element_forces
+from ridelab.simulation._raw import FastStart, Raw, _apply_maps
+
+__all__ = ["fast_linear"]
+
+
+def fast_linear(start: FastStart) -> Raw:
+    """Integrate a continuous law with no hydraulics from ``start``; the force applied is
+    the law's own (``Fa = F``)."""
+    plant, loop, disc, s0 = start.plant, start.loop, start.disc, start.s0
+    W, Wd, t_out = start.W, start.Wd, start.t_out
+    n_steps, sub, h = start.n_steps, start.sub, start.h
+    n_out = len(t_out)
+    out = np.empty((n_out, loop.n_states))
+    facts = dict(start.facts)
+    Wo = W[::sub]
+    if loop.n_p:
+        counters = np.zeros(3, dtype=np.int64)
+        prm = np.zeros(K.N_PRM)
+        prm[[K.P_TH_REF, K.P_TH_MIN, K.P_TH_MAX]] = 1.0
+        out[0] = s0
+        e = np.zeros((0, 0))
+        K.run_force_loop(
+            s0.copy(), np.ones(1), 0, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T,
+            disc.Gn2T, W, Wd, 0, 0, e, prm, np.inf, out, np.empty(n_out),
+            np.zeros((n_out, 0)), counters, loop.n_x, loop.n_x, e, 0, disc.GhT,
+            np.zeros(0), n_steps, *_element_args(plant, loop, h),
+        )  # fmt: skip
+        facts["n_element_steps"] = int(counters[1])
+        facts["n_switch_steps"] = int(counters[2])
+    else:
+        K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
+    F = _apply_maps(loop.F, out, Wo, None)
+    if loop.n_p and loop.Fq is not None and np.any(loop.Fq):
+        F = F + element_forces(plant, out[:, : loop.n_x], Wo) @ loop.Fq.T
+    xc = out[:, loop.n_x : loop.n_x + loop.n_c]
+    return Raw(t_out, out, out[:, : loop.n_x], None, None, None, None, n_steps, 0, facts,
+               Wo, F=F, Fa=F, xc=xc)  # fmt: skip
