@@ -102,36 +102,36 @@ def _footer(fig: Any, lines: list[str]) -> None:
              va="top", ha="left", fontsize=7.5, linespacing=1.35)  # fmt: skip
 
 
-def _save(fig: Any, path: str | Path) -> Path:
-    return atomic_write(Path(path), lambda p: fig.savefig(p, format="png", dpi=100))
-
-
-def _sidecar(
-    path: Path,
+def _facts(
+    name: str,
     statistic: str,
     metrics: Sequence[str],
     groups: list[GroupTally],
     used: dict[str, dict[str, int]],
-) -> Path:
-    """``path`` with ``.json``: what the figure states, per group, as data."""
-    return atomic_write_json(
-        path.with_suffix(".json"),
-        {
-            "figure": path.name,
-            "statistic": statistic,
-            "metrics": list(metrics),
-            "groups": [
-                {
-                    "group": g.label,
-                    **g.counts(),
-                    "in_statistic": used[g.label],
-                    "reasons": {k: dict(v.most_common()) for k, v in g.reasons.items() if v},
-                    "label": g.describe(),
-                }
-                for g in groups
-            ],
-        },
-    )
+) -> dict[str, Any]:
+    """What the figure ``name`` states, per group, as data (its ``.json`` sidecar)."""
+    return {
+        "figure": name,
+        "statistic": statistic,
+        "metrics": list(metrics),
+        "groups": [
+            {
+                "group": g.label,
+                **g.counts(),
+                "in_statistic": used[g.label],
+                "reasons": {k: dict(v.most_common()) for k, v in g.reasons.items() if v},
+                "label": g.describe(),
+            }
+            for g in groups
+        ],
+    }
+
+
+def _write(fig: Any, path: str | Path, facts: dict[str, Any]) -> Path:
+    """Save ``fig`` as the PNG ``path`` and ``facts`` beside it (``path`` with ``.json``)."""
+    out = atomic_write(Path(path), lambda p: fig.savefig(p, format="png", dpi=100))
+    atomic_write_json(out.with_suffix(".json"), facts)
+    return out
 
 
 def _group_rows(df: Any, by: Sequence[str], groups: list[GroupTally]) -> dict[str, Any]:
@@ -245,9 +245,7 @@ def plot_metric_boxes(
     _footer(fig, footer)
     if title:
         fig.suptitle(title, y=0.995)
-    out = _save(fig, path)
-    _sidecar(out, BOX_STATISTIC, metrics, groups, used)
-    return out
+    return _write(fig, path, _facts(Path(path).name, BOX_STATISTIC, metrics, groups, used))
 
 
 def plot_metric_vs(
@@ -358,6 +356,4 @@ def plot_metric_vs(
     _footer(fig, footer)
     if title:
         fig.suptitle(title, y=0.995)
-    out = _save(fig, path)
-    _sidecar(out, SCATTER_STATISTIC, metrics, groups, used)
-    return out
+    return _write(fig, path, _facts(Path(path).name, SCATTER_STATISTIC, metrics, groups, used))

@@ -76,13 +76,14 @@ def make_plots(study: Study, df: Any, out: Path) -> list[tuple[str, Path]]:
     metrics = [m for m in study.summary_metrics if m in df]
     if not metrics or not bool((df["status"] == "ok").any()):
         return []
-    figures = []
     by = _series_columns(study)
+    params = _numeric_params(study, df)
+    grid_keys = [k for k, _ in study.grid]
+    figures = []
     if study.random:  # distributions over random draws; a grid is drawn against its axis
         path = plot_metric_boxes(df, metrics, by, out / "box.png", title=study.name)
         figures.append((f"Distribution of the summary metrics by {' / '.join(by)}", path))
-    for param in _numeric_params(study, df):
-        grid_keys = [k for k, _ in study.grid]
+    for param in params:
         path = plot_metric_vs(
             df, param, metrics, by, out / f"vs_{_slug(param)}.png",
             connect=param in grid_keys, title=study.name,

@@ -1,9 +1,11 @@
-"""The two schedulers behind :func:`ridelab.studies.sweep`: embedded (loky processes) and Dask.
+"""Where the runs of a study run: the :class:`Backend` contract and its two schedulers,
+embedded (loky processes) and Dask.
 
 Both take pickled :class:`~ridelab.studies._worker.ChunkTask` payloads, run
 :func:`~ridelab.studies._worker.run_packed` in a worker process with single-threaded BLAS, and
-hand back futures. The runner (:mod:`ridelab.studies._runner`) owns retries, storage and
-progress, so the two differ only in where the processes live.
+hand back futures. Execution (:mod:`ridelab.studies._execute`) owns retries, the runner
+(:mod:`ridelab.studies._runner`) storage and progress, so the two differ only in where the
+processes live.
 """
 
 from __future__ import annotations
@@ -13,14 +15,63 @@ import logging
 import os
 import uuid
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Protocol
 
 from ridelab.errors import InvariantError, StudyError
 from ridelab.studies._worker import run_packed
 
-__all__ = ["SCHEDULERS", "DaskBackend", "EmbeddedBackend", "check_scheduler", "make_backend"]
+__all__ = [
+    "SCHEDULERS",
+    "Backend",
+    "DaskBackend",
+    "EmbeddedBackend",
+    "check_scheduler",
+    "make_backend",
+]
 
 SCHEDULERS = ("embedded", "dask")
+
+
+class Backend(Protocol):
+    """What execution (:func:`ridelab.studies._execute.execute`) asks of a scheduler.
+
+    Attributes
+    ----------
+    name : the scheduler's name, for messages.
+    attributes_losses : whether a task whose worker died is reported alone (Dask), rather
+        than with every task then in flight (loky), which execution then re-runs one at a
+        time to find the culprit.
+    max_attempts : how often execution runs a chunk whose worker died before it splits it.
+    parallelism : how many runs can run at once (sizes the chunks).
+    max_inflight : how many tasks execution keeps submitted.
+    """
+
+    name: str
+    attributes_losses: bool
+    max_attempts: int
+    parallelism: int
+    max_inflight: int
+
+    def submit(self, payload: bytes) -> Any:
+        """Start :func:`~ridelab.studies._worker.run_packed` on ``payload``: a future."""
+        ...
+
+    def wait(self, futures: Sequence[Any]) -> list[Any]:
+        """Block until at least one of ``futures`` is done; the done ones."""
+        ...
+
+    def is_loss(self, exc: BaseException) -> bool:
+        """Whether a task's error means its worker died (rather than a bug)."""
+        ...
+
+    def abort(self, futures: Sequence[Any]) -> None:
+        """Give up ``futures`` (an error or an interrupt stops the study)."""
+        ...
+
+    def close(self) -> None:
+        """Release the scheduler (the study is done)."""
+        ...
+
 
 WORKER_ENV = {
     "OMP_NUM_THREADS": "1",

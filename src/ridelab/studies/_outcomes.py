@@ -42,6 +42,7 @@ __all__ = [
     "UNSTABLE_HINT",
     "GroupTally",
     "ReasonGroup",
+    "all_failed",
     "by_reason",
     "failure_reason",
     "group_index",
@@ -355,6 +356,43 @@ def outcome_line(df: Any) -> str:
         f"{g.runs} runs: {g.ok} ok ({g.valid} valid, {g.caution} caution, {g.invalid} "
         f"invalid), {g.refused} refused, {g.failed} failed"
     )
+
+
+def all_failed(df: Any) -> str | None:
+    """If no run of a result table gave a result (each refused or failed): a one-line
+    account (how many, the most common reason); else None. The CLI exits non-zero on it.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"status": ["refused", "refused", "failed"],
+    ...                    "reason": ["unstable", "unstable", "diverged"]})
+    >>> print(all_failed(df))  # doctest: +NORMALIZE_WHITESPACE
+    every run of the study was refused or failed (3 of 3: 2 refused, 1 failed); most common
+    reason (2 runs): unstable; set allow_unstable = true in the study file to run them
+    anyway (each then an invalid result, reason unstable)
+    """
+    if len(df) == 0 or "status" not in df or bool((df["status"] == "ok").any()):
+        return None
+    n = len(df)
+    refused = int((df["status"] == "refused").sum())
+    if refused == 0:
+        head = f"every run of the study failed ({n} of {n})"
+    elif refused == n:
+        head = f"every run of the study was refused ({n} of {n})"
+    else:
+        head = (
+            f"every run of the study was refused or failed ({n} of {n}: {refused} refused, "
+            f"{n - refused} failed)"
+        )
+    column = "reason" if "reason" in df else "error" if "error" in df else None
+    top = ""
+    if column is not None:
+        counts = df[column].fillna("unknown").astype(str).value_counts()
+        top = f"; most common reason ({int(counts.iloc[0])} runs): {counts.index[0]}"
+        if counts.index[0] == "unstable":
+            top += f"; {UNSTABLE_HINT}"
+    return head + top
 
 
 @dataclass

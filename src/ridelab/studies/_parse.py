@@ -1,9 +1,11 @@
-"""Reading a study file: one parser per section of :mod:`ridelab.studies._schema`, the
-checks that span sections, and :func:`load_study`, which runs them in order.
+"""Parsing, the first step of a study: a study file (or mapping) in, a validated
+:class:`~ridelab.studies.Study` out, read once.
 
-Every parser takes the study document (a plain dict, TOML already read) and returns the
-section's validated value, or raises a one-line :class:`StudyError` naming the key and what
-would be right.
+One parser per section of :mod:`ridelab.studies._schema`, the checks that span sections, and
+:func:`load_study`, which runs them in order. Every parser takes the study document (a plain
+dict, TOML already read) and returns the section's validated value, or raises a one-line
+:class:`StudyError` naming the key and what would be right. The road check builds the roads
+of the first run, which it takes from the next step (:mod:`ridelab.studies._expand`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from ridelab.config import (
 )
 from ridelab.config._loader import PRESETS
 from ridelab.errors import RidelabError, StudyError
+from ridelab.studies._expand import iter_runs
 from ridelab.studies._schema import (
     DEFAULT_SUMMARY_METRICS,
     MAX_STUDY_RUNS,
@@ -443,7 +446,7 @@ def check_roads(study: Study) -> None:
     from ridelab.vehicles import build_vehicle
 
     car = build_vehicle(study.config)
-    first = dict(next(study.iter_runs()).values) if study.n_runs else {}
+    first = dict(next(iter_runs(study)).values) if study.n_runs else {}
     for road in study.roads:
         opts = dict(road.options)
         for key, value in first.items():

@@ -56,9 +56,13 @@ run whose closed loop is unstable on its plant is otherwise *refused* (a row wit
 *invalid* result (verdict ``invalid``, reason ``unstable``). Either way it is counted in
 every table and plot (:mod:`ridelab.studies._outcomes`).
 
-Where the rest lives: one parser per section and :func:`~ridelab.studies.load_study` in
-:mod:`ridelab.studies._parse`; the validated :class:`~ridelab.studies.Study` in
-:mod:`ridelab.studies._spec`; the runs in :mod:`ridelab.studies._expand`.
+This module is the vocabulary every step of a study shares, and imports none of them. The
+steps, in the order the runner (:mod:`ridelab.studies._runner`) calls them:
+:mod:`ridelab.studies._parse` (one parser per section, :func:`~ridelab.studies.load_study`)
+makes the :class:`~ridelab.studies.Study` of :mod:`ridelab.studies._spec`;
+:mod:`ridelab.studies._expand` turns it into runs; :mod:`ridelab.studies._execute` runs them;
+the store and the table (:mod:`ridelab.studies._store`, :mod:`ridelab.studies._table`) keep
+the results.
 """
 
 from __future__ import annotations

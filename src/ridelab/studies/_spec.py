@@ -1,10 +1,11 @@
-"""The validated study: what it holds, its identity (the resolved study and its hash) and
-its runs.
+"""The study description, the first step's product: a plain, validated, immutable
+:class:`Study`, its identity (the resolved study and its hash) and its size.
 
-:func:`~ridelab.studies.load_study` (:mod:`ridelab.studies._parse`) builds a :class:`Study`
-from a study file, whose format is :mod:`ridelab.studies._schema`; the runs it expands into
-are :mod:`ridelab.studies._expand`.
-"""
+:func:`~ridelab.studies.load_study` (:mod:`ridelab.studies._parse`) builds it from a study
+file, whose format is :mod:`ridelab.studies._schema`. The steps after it read it:
+:mod:`ridelab.studies._expand` turns it into runs, :mod:`ridelab.studies._runner` runs them.
+Its convenience methods (:meth:`Study.runs`, :meth:`Study.inputs` ...) are one call each of
+the expansion step, imported when called: the description does not depend on it."""
 
 from __future__ import annotations
 
@@ -15,10 +16,9 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ridelab.config import Config, config_to_dict
-from ridelab.studies._expand import Run, RunInputs, draws, iter_runs, run_inputs
 from ridelab.studies._schema import (
     DERIVED_PARAMETERS,
     DISTRIBUTIONS,
@@ -27,13 +27,14 @@ from ridelab.studies._schema import (
     keep_metric,
 )
 
+if TYPE_CHECKING:
+    from ridelab.studies._expand import Run, RunInputs
+
 __all__ = [
     "DERIVED_PARAMETERS",
     "DISTRIBUTIONS",
     "Distribution",
     "RoadSpec",
-    "Run",
-    "RunInputs",
     "Study",
     "dumps_toml",
 ]
@@ -43,8 +44,9 @@ __all__ = [
 class Study:
     """A validated study: base configuration, what is varied, and how runs are made.
 
-    Build it with :func:`load_study`. It is immutable; :meth:`runs` expands it, :attr:`hash`
-    identifies its results (a hash of :meth:`to_dict`, the resolved study).
+    Build it with :func:`load_study`. It is immutable plain data: the expansion step turns
+    it into runs (:meth:`runs`), :attr:`hash` identifies its results (a hash of
+    :meth:`to_dict`, the resolved study).
 
     Attributes
     ----------
@@ -152,7 +154,7 @@ class Study:
         )
         return head + dumps_toml(self.to_dict())
 
-    # -- expansion (ridelab.studies._expand) ---------------------------------------
+    # -- size ----------------------------------------------------------------------
     @property
     def swept_keys(self) -> tuple[str, ...]:
         """Every swept key in column order: grid keys, then random keys."""
@@ -166,32 +168,42 @@ class Study:
     def n_runs(self) -> int:
         return self.n_grid_points * self.n * len(self.roads) * len(self.controllers)
 
-    def draws(self, sample: int) -> tuple[tuple[str, Any], ...]:
-        """The random values of sample ``sample``: each key from its own seeded stream."""
-        return draws(self, sample)
-
-    def iter_runs(self) -> Iterator[Run]:
-        """Runs in run-id order: grid point, sample, road, controller (fastest)."""
-        return iter_runs(self)
-
-    def runs(self) -> list[Run]:
-        """All runs (a list of :class:`Run`, index = run id)."""
-        return list(iter_runs(self))
-
-    def road(self, label: str) -> RoadSpec:
-        for r in self.roads:
-            if r.label == label:
-                return r
-        raise KeyError(label)
-
-    def inputs(self, run: Run) -> RunInputs:
-        """Split a run's values into design-model overrides, plant-only overrides and road
-        options (derived parameters expanded)."""
-        return run_inputs(self, run)
-
     def keep_metric(self, name: str) -> bool:
         """Whether the flattened metric ``name`` (e.g. ``rms.z``) is a column of the table."""
         return keep_metric(name, self.metrics)
+
+    # -- conveniences: each one call of the expansion step ---------------------------
+    # The flow calls ridelab.studies._expand itself; these are for users and tests. The
+    # import is inside them so that the description does not depend on its expansion.
+    def runs(self) -> list[Run]:
+        """All runs (a list of :class:`Run`, index = run id): ``expand(study)``."""
+        from ridelab.studies._expand import expand
+
+        return expand(self)
+
+    def iter_runs(self) -> Iterator[Run]:
+        """Runs in run-id order: ``iter_runs(study)``."""
+        from ridelab.studies._expand import iter_runs
+
+        return iter_runs(self)
+
+    def draws(self, sample: int) -> tuple[tuple[str, Any], ...]:
+        """The random values of sample ``sample``: ``draws(study, sample)``."""
+        from ridelab.studies._expand import draws
+
+        return draws(self, sample)
+
+    def inputs(self, run: Run) -> RunInputs:
+        """What ``run`` hands the simulation: ``run_inputs(study, run)``."""
+        from ridelab.studies._expand import run_inputs
+
+        return run_inputs(self, run)
+
+    def road(self, label: str) -> RoadSpec:
+        """The road labelled ``label``: ``road_spec(study, label)``."""
+        from ridelab.studies._expand import road_spec
+
+        return road_spec(self, label)
 
 
 def dumps_toml(doc: Mapping[str, Any]) -> str:

@@ -1,4 +1,10 @@
-"""Rows of the result table: flattening a run's metrics and typing the final DataFrame."""
+"""The result table: what one run's row holds, and the typed DataFrame of all rows.
+
+A row is a run's identity (:data:`FIXED_BEFORE`, the swept values), what became of it
+(:data:`FIXED_AFTER`: ``status``, ``reason``, ``error``, classified by
+:mod:`ridelab.studies._outcomes`) and the metrics the study keeps, flattened. Workers make
+rows (:mod:`ridelab.studies._worker`), the store keeps them, :func:`build_frame` types them.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +14,24 @@ from typing import Any
 
 import numpy as np
 
+from ridelab.studies._expand import Run, run_inputs
+from ridelab.studies._outcomes import failure_reason, verdict_reason
+from ridelab.studies._schema import keep_metric
 from ridelab.studies._spec import Study
 
-__all__ = ["FIXED_AFTER", "FIXED_BEFORE", "build_frame", "flatten_metrics", "row_columns"]
+__all__ = [
+    "FINITE_GROUPS",
+    "FIXED_AFTER",
+    "FIXED_BEFORE",
+    "base_row",
+    "build_frame",
+    "error_row",
+    "failed_row",
+    "flatten_metrics",
+    "non_finite",
+    "result_row",
+    "row_columns",
+]
 
 FIXED_BEFORE = ("run_id", "sample", "controller", "road")
 """Columns ahead of the swept values."""
@@ -21,6 +42,10 @@ FIXED_AFTER = ("seed", "status", "reason", "error")
 was refused or failed; for an ok run the codes of its verdict's reasons, empty when valid)
 and the full message of a refused or failed run (empty when ok); see
 :mod:`ridelab.studies._outcomes`. Metric columns follow (``sim.verdict`` among them)."""
+
+FINITE_GROUPS = ("rms", "peak", "suspension")
+"""Metric groups defined for every controller: a NaN or infinity there fails the run (other
+metrics may legitimately be undefined, e.g. a ratio for the passive car, and stay NaN)."""
 
 
 def _plain(v: Any) -> Any:
@@ -63,6 +88,50 @@ def non_finite(flat: Mapping[str, Any], groups: Iterable[str]) -> list[str]:
         for k, v in flat.items()
         if k.startswith(prefixes) and isinstance(v, float) and not math.isfinite(v)
     ]
+
+
+def base_row(study: Study, run: Run) -> dict[str, Any]:
+    """The identifying columns of a run's row (metrics and status are added to it)."""
+    row: dict[str, Any] = {
+        "run_id": run.run_id,
+        "sample": run.sample,
+        "controller": run.controller,
+        "road": run.road,
+    }
+    row.update(run.values)
+    row["seed"] = run_inputs(study, run).seed
+    return row
+
+
+def failed_row(study: Study, run: Run, status: str, reason: str, error: str) -> dict[str, Any]:
+    """The row of a run that gave no result: ``status`` ``refused`` or ``failed``, a
+    ``reason`` without per-run numbers and the full ``error`` message."""
+    return {**base_row(study, run), "status": status, "reason": reason, "error": error}
+
+
+def error_row(study: Study, run: Run, exc: BaseException) -> dict[str, Any]:
+    """The row of a run that raised ``exc``: refused or failed, by
+    :func:`~ridelab.studies._outcomes.failure_reason`."""
+    status, reason = failure_reason(exc)
+    return failed_row(study, run, status, reason, f"{type(exc).__name__}: {exc}")
+
+
+def result_row(
+    study: Study, run: Run, flat: Mapping[str, Any], sim: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The row of a simulated run: ``flat`` its metrics flattened (:func:`flatten_metrics`),
+    ``sim`` their ``sim`` group (verdict and reasons). ``ok`` with the verdict's reason, or
+    ``failed`` (``non_finite``) where a metric of :data:`FINITE_GROUPS` is NaN or infinite;
+    then the metric columns the study keeps."""
+    row = base_row(study, run)
+    bad = non_finite(flat, FINITE_GROUPS)
+    if bad:
+        row.update(status="failed", reason="non_finite",
+                   error=f"non-finite metric(s): {', '.join(bad)}")  # fmt: skip
+    else:
+        row.update(status="ok", reason=verdict_reason(sim), error=None)
+    row.update((k, v) for k, v in flat.items() if keep_metric(k, study.metrics))
+    return row
 
 
 def row_columns(study: Study) -> list[str]:

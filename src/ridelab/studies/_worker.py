@@ -3,7 +3,7 @@
 This module is the unit both schedulers ship (by import path), so embedded and Dask
 execution run the same code on the same inputs and give the same numbers. It never raises
 for a run: a run ridelab declines or that fails becomes a row with ``status = "refused"`` or
-``"failed"``, its ``reason`` and its message (:mod:`ridelab.studies._outcomes`).
+``"failed"``, its ``reason`` and its message (the rows are :mod:`ridelab.studies._table`'s).
 """
 
 from __future__ import annotations
@@ -14,24 +14,18 @@ from typing import Any
 
 import numpy as np
 
-from ridelab.studies._expand import Run
-from ridelab.studies._outcomes import failure_reason, verdict_reason
+from ridelab.studies._expand import Run, run_inputs
 from ridelab.studies._spec import Study
-from ridelab.studies._table import flatten_metrics, non_finite
+from ridelab.studies._table import error_row, flatten_metrics, result_row
 
 __all__ = [
     "ChunkTask",
     "DesignFailure",
     "ShippedDesign",
-    "failed_row",
     "run_chunk",
     "run_packed",
     "simulate_run",
 ]
-
-FINITE_GROUPS = ("rms", "peak", "suspension")
-"""Metric groups defined for every controller: a NaN or infinity there fails the run (other
-metrics may legitimately be undefined, e.g. a ratio for the passive car, and stay NaN)."""
 
 
 @dataclass(frozen=True)
@@ -61,25 +55,6 @@ class ChunkTask:
     designs: dict[tuple[tuple[str, Any], ...], ShippedDesign | DesignFailure]
 
 
-def base_row(study: Study, run: Run) -> dict[str, Any]:
-    """The identifying columns of a run's row (metrics and status are added to it)."""
-    row: dict[str, Any] = {
-        "run_id": run.run_id,
-        "sample": run.sample,
-        "controller": run.controller,
-        "road": run.road,
-    }
-    row.update(run.values)
-    row["seed"] = study.inputs(run).seed
-    return row
-
-
-def failed_row(study: Study, run: Run, status: str, reason: str, error: str) -> dict[str, Any]:
-    """The row of a run that gave no result: ``status`` ``refused`` or ``failed``, a
-    ``reason`` without per-run numbers and the full ``error`` message."""
-    return {**base_row(study, run), "status": status, "reason": reason, "error": error}
-
-
 def simulate_run(
     study: Study,
     run: Run,
@@ -99,7 +74,7 @@ def simulate_run(
     from ridelab.simulation import simulate
 
     cache = {} if cache is None else cache
-    inputs = study.inputs(run)
+    inputs = run_inputs(study, run)
     dkey = tuple(sorted(inputs.design_overrides.items()))
     if ("cfg", dkey) not in cache:
         cache[("cfg", dkey)] = apply_overrides(study.config, inputs.design_overrides)
@@ -126,21 +101,12 @@ def simulate_run(
 
 
 def _one(study: Study, run: Run, designs: dict, cache: dict) -> dict[str, Any]:
-    row = base_row(study, run)
     try:
-        result = simulate_run(study, run, designs, cache=cache)
-        flat = flatten_metrics(result.metrics)
+        metrics = simulate_run(study, run, designs, cache=cache).metrics
+        flat = flatten_metrics(metrics)
     except Exception as exc:  # every failure of a run is data, never the end of the study
-        status, reason = failure_reason(exc)
-        return {**row, "status": status, "reason": reason, "error": f"{type(exc).__name__}: {exc}"}
-    bad = non_finite(flat, FINITE_GROUPS)
-    if bad:
-        row.update(status="failed", reason="non_finite",
-                   error=f"non-finite metric(s): {', '.join(bad)}")  # fmt: skip
-    else:
-        row.update(status="ok", reason=verdict_reason(result.metrics.get("sim", {})), error=None)
-    row.update((k, v) for k, v in flat.items() if study.keep_metric(k))
-    return row
+        return error_row(study, run, exc)
+    return result_row(study, run, flat, metrics.get("sim", {}))
 
 
 def run_chunk(task: ChunkTask) -> list[dict[str, Any]]:
