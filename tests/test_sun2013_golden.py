@@ -21,9 +21,9 @@ Three checks, each as strict as the machines allow:
   (recovered from its ``ideal`` runs, where f = H x, by least squares: the bump and the
   random road give the same H to 1e-14), which moved the runs by up to 2.7e-7 of a column's
   peak. So the design is held to ``H_RTOL`` = 1e-6 of max|H| (ten times the measured move)
-  and gamma to 1e-6 relative, and the runs on the freshly solved design to ``SOLVED_RTOL_OF_PEAK`` = 1e-5
-  of each column's peak (37 times the measured 2.7e-7; LQG's Riccati solve moved its runs
-  by 1.8e-10, within the engine's 1e-8).
+  and gamma to 1e-6 relative, and the runs on the freshly solved design to
+  ``SOLVED_RTOL_OF_PEAK`` = 1e-5 of each column's peak (37 times the measured 2.7e-7;
+  LQG's Riccati solve moved its runs by 1.8e-10, within the engine's 1e-8).
 * **Bit for bit, within one process** (one machine): two runs of the same call are
   identical, and so are a run and the same run after other runs (no state leaks between
   runs). Digests are never compared across machines: sha256 of float arrays is not portable.
