@@ -23,6 +23,10 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "ActuatorParams": "ridelab.config",
+    "BenchError": "ridelab.errors",
+    "Scorecard": "ridelab.benchmark",
+    "bench": "ridelab.reporting.scorecard",
+    "load_suite": "ridelab.benchmark",
     "CONTROLLERS": "ridelab.controllers",
     "Config": "ridelab.config",
     "ConfigError": "ridelab.errors",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 __all__ = [
+    "BenchError",
     "ConfigError",
     "ControllerError",
     "DesignError",
@@ -111,6 +112,19 @@ class StudyError(RidelabError, ValueError):
     Traceback (most recent call last):
     ...
     ridelab.errors.StudyError: unknown study key 'grdi'; known keys: name, description, ...
+    """
+
+
+class BenchError(RidelabError, ValueError):
+    """A bench suite, a controller given to the bench, or a scorecard to compare is invalid.
+
+    Examples
+    --------
+    >>> from ridelab.benchmark import load_suite
+    >>> load_suite({"suite": "mine", "version": 1, "scenarios": {}})
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.BenchError: suite 'mine': scenarios is empty; give at least one ...
     """
 
 

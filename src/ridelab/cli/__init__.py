@@ -12,8 +12,8 @@ Every command that writes (``--out DIR``) claims DIR first, before computing any
 path is checked and DIR locked, so a second writer into the same DIR fails at once.
 
 Each family of commands has its module, with its options (``_run``: simulate, road;
-``_design``: controllers, design; ``_studies``: reproduce, sweep; ``_analysis``: freq,
-robustness), the options they share are in ``_options``, and ``_parser`` assembles them into
+``_design``: controllers, design; ``_studies``: reproduce, sweep; ``_bench``: bench; ``_analysis``:
+freq, robustness), the options they share are in ``_options``, and ``_parser`` assembles them into
 ``build_parser()``. This module is the dispatch: ``main`` parses, runs the command, and
 decides the exit code.
 """

@@ -7,6 +7,7 @@ import argparse
 
 from ridelab import __version__
 from ridelab.cli._analysis import add_freq, add_robustness
+from ridelab.cli._bench import add_bench
 from ridelab.cli._design import add_controllers, add_design
 from ridelab.cli._options import _Parser
 from ridelab.cli._run import add_road, add_simulate
@@ -42,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_reproduce(sub)
     add_design(sub)
     add_sweep(sub)
+    add_bench(sub)
     add_freq(sub)
     add_robustness(sub)
     add_road(sub)

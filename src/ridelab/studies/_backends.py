@@ -169,6 +169,13 @@ class EmbeddedBackend:
     def submit(self, payload: bytes) -> cf.Future:
         return self._executor().submit(run_packed, payload)
 
+    def submit_call(self, fn: Any, payload: bytes) -> cf.Future:
+        """Run ``fn(payload)`` (a module-level function) in a worker: the same processes and
+        environment as the runs, so that work done there (the bench writing the files of
+        its runs) gives the runs' numbers bit for bit (a process with multi-threaded BLAS
+        differs in the last digits)."""
+        return self._executor().submit(fn, payload)
+
     def wait(self, futures: Sequence[cf.Future]) -> list[cf.Future]:
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
         return list(done)

@@ -19,9 +19,8 @@ is split at once. Any other error of a whole task (not of a run) stops the study
 from __future__ import annotations
 
 import math
-import pickle
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -32,7 +31,14 @@ from ridelab.studies._expand import Run, run_inputs
 from ridelab.studies._schema import DEFAULT_SUMMARY_METRICS, keep_metric, matches
 from ridelab.studies._spec import Study
 from ridelab.studies._table import failed_row, flatten_metrics
-from ridelab.studies._worker import ChunkTask, DesignFailure, ShippedDesign, simulate_run
+from ridelab.studies._worker import (
+    ChunkTask,
+    ControllerFactory,
+    DesignFailure,
+    ShippedDesign,
+    pack,
+    simulate_run,
+)
 
 if TYPE_CHECKING:
     from ridelab.studies._backends import Backend
@@ -59,29 +65,43 @@ Sink = Callable[[list[dict[str, Any]]], object]
 """Where finished rows go (a chunk's rows at a time): the store, or a list's ``extend``."""
 
 
-def _needs_design(controller: str) -> bool:
+Factories = Mapping[str, ControllerFactory]
+"""Caller-supplied controllers by name (:data:`ridelab.studies._worker.ControllerFactory`)."""
+
+
+def _needs_design(controller: str, factories: Factories) -> bool:
     from ridelab.controllers import needs_design
 
-    return needs_design(controller)
+    # a caller's factory makes its own controller from the design model
+    return controller not in factories and needs_design(controller)
 
 
-def _design_keys(study: Study, runs: Sequence[Run]) -> list[tuple[tuple[str, Any], ...]]:
+def _design_keys(
+    study: Study, runs: Sequence[Run], factories: Factories
+) -> list[tuple[tuple[str, Any], ...]]:
     """The distinct design keys of the runs whose controller needs a design, in run order."""
-    keys = (run_inputs(study, r).design_key for r in runs if _needs_design(r.controller))
+    keys = (run_inputs(study, r).design_key for r in runs if _needs_design(r.controller, factories))
     return list(dict.fromkeys(keys))
 
 
-def prepare_designs(study: Study, runs: Sequence[Run], *, use_cache: bool = True) -> Designs:
+def prepare_designs(
+    study: Study,
+    runs: Sequence[Run],
+    *,
+    use_cache: bool = True,
+    factories: Factories | None = None,
+) -> Designs:
     """One H-infinity design per distinct design-relevant override set of ``runs``.
 
     Computed here, in the parent (~0.3 s each, or a cache hit), and shipped with the chunks,
-    so workers never solve LMIs. A design that cannot be made fails only its runs.
+    so workers never solve LMIs. A design that cannot be made fails only its runs. Runs of
+    a controller in ``factories`` need none.
     """
     from ridelab.config import apply_overrides
     from ridelab.synthesis import load_or_design
 
     designs: Designs = {}
-    for key in _design_keys(study, runs):
+    for key in _design_keys(study, runs, factories or {}):
         try:
             design = load_or_design(apply_overrides(study.config, dict(key)), use_cache=use_cache)
             designs[key] = ShippedDesign(
@@ -94,7 +114,9 @@ def prepare_designs(study: Study, runs: Sequence[Run], *, use_cache: bool = True
     return designs
 
 
-def check_metric_names(study: Study, run: Run, designs: Designs) -> None:
+def check_metric_names(
+    study: Study, run: Run, designs: Designs, factories: Factories | None = None
+) -> None:
     """Refuse ``metrics`` / ``summary_metrics`` names that match no metric, before any run.
 
     The metric names are those of a short probe of ``run`` (20 output steps); if the probe
@@ -103,7 +125,7 @@ def check_metric_names(study: Study, run: Run, designs: Designs) -> None:
     if study.metrics == ("*",) and set(study.summary_metrics) <= set(DEFAULT_SUMMARY_METRICS):
         return  # the defaults are contract keys, present in every run's metrics
     try:
-        res = simulate_run(study, run, designs, t_end=20 * study.output_dt)
+        res = simulate_run(study, run, designs, t_end=20 * study.output_dt, factories=factories)
         names = list(flatten_metrics(res.metrics))
     except Exception:
         return
@@ -140,6 +162,7 @@ def execute(
     *,
     tick: Callable[[int], None] | None = None,
     chunk_size: int | None = None,
+    factories: Factories | None = None,
 ) -> None:
     """Run ``runs`` of ``study`` on ``backend``: every run's row goes to ``sink`` exactly once.
 
@@ -158,10 +181,12 @@ def execute(
     chunk_size
         Runs per chunk (an integer >= 1); default about :data:`CHUNKS_PER_WORKER` chunks per
         unit of the backend's parallelism, at most :data:`MAX_CHUNK` runs each.
+    factories
+        Caller-supplied controllers by name, shipped with every chunk.
     """
     size = _chunk_size(len(runs), backend.parallelism, chunk_size)
     chunks = [_Chunk(tuple(runs[i : i + size])) for i in range(0, len(runs), size)]
-    _run_chunks(backend, study, chunks, designs, sink, tick or (lambda n: None))
+    _run_chunks(backend, study, chunks, designs, sink, tick or (lambda n: None), factories or {})
 
 
 @dataclass
@@ -178,16 +203,17 @@ def _run_chunks(
     designs: Designs,
     sink: Sink,
     tick: Callable[[int], None],
+    factories: Factories | None = None,
 ) -> None:
     """Run ``chunks`` on ``backend``; every run ends up in ``sink`` exactly once."""
+    factories = factories or {}
     queue: deque[_Chunk] = deque(chunks)
     suspects: deque[_Chunk] = deque()  # lost with others in flight: re-run one at a time
     inflight: dict[Any, tuple[_Chunk, bool]] = {}
 
     def payload(chunk: _Chunk) -> bytes:
-        shipped = {k: designs[k] for k in _design_keys(study, chunk.runs)}
-        task = ChunkTask(study, chunk.runs, shipped)
-        return pickle.dumps(task, protocol=pickle.HIGHEST_PROTOCOL)
+        shipped = {k: designs[k] for k in _design_keys(study, chunk.runs, factories)}
+        return pack(ChunkTask(study, chunk.runs, shipped, factories))
 
     def lost(chunk: _Chunk, exc: BaseException, attributable: bool) -> None:
         chunk.last_error = f"{type(exc).__name__}: {exc}"

@@ -24,8 +24,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ridelab.config import Config, theta1_overrides
-from ridelab.studies._schema import DESIGN_KEYS, DESIGN_PREFIXES, Distribution, RoadSpec
+from ridelab.config import Config
+from ridelab.studies._schema import (
+    DESIGN_KEYS,
+    DESIGN_PREFIXES,
+    Distribution,
+    RoadSpec,
+    derived_overrides,
+)
 
 __all__ = [
     "Run",
@@ -182,16 +188,14 @@ def run_inputs(study: RunSpace, run: Run) -> RunInputs:
     plant: dict[str, Any] = {}
     road = road_spec(study, run.road)
     options = dict(road.options)
+    swept = dict(run.values)
     for key, value in run.values:
         if key.startswith("road."):
             opt = key[len("road.") :]
             if opt != "seed" or road.takes_seed:
                 options[opt] = value
             continue
-        if key == "theta1":
-            expanded = theta1_overrides(study.config, value)
-        else:
-            expanded = {key: value}
+        expanded = derived_overrides(study.config, key, value, swept)
         (plant if key in study.plant_only else design).update(expanded)
     design_key = tuple(
         sorted(

@@ -11,7 +11,7 @@ of the first run, which it takes from the next step (:mod:`ridelab.studies._expa
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,18 +22,19 @@ from ridelab.config import (
     config_from_dict,
     load_config,
     parse_value,
-    theta1_overrides,
 )
 from ridelab.config._loader import PRESETS
 from ridelab.errors import RidelabError, StudyError
 from ridelab.studies._expand import iter_runs
 from ridelab.studies._schema import (
     DEFAULT_SUMMARY_METRICS,
+    DERIVED_PARAMETERS,
     MAX_STUDY_RUNS,
     TOP_KEYS,
     Distribution,
     RoadSpec,
     check_key,
+    derived_overrides,
     is_int,
     is_number,
     matches,
@@ -70,6 +71,7 @@ def load_study(
     path_or_mapping: str | Path | Mapping[str, Any],
     *,
     overrides: Mapping[str, Any] | None = None,
+    extra_controllers: Collection[str] = (),
 ) -> Study:
     """Read and validate a study (TOML file or mapping); see :mod:`ridelab.studies._schema`.
 
@@ -83,6 +85,10 @@ def load_study(
         Dotted study keys to set before validation, e.g. ``{"random.n": 20, "t_end": 2.0,
         "controllers": ["arc"]}`` (``grid.vehicle.M`` sets the key ``vehicle.M`` of
         ``[grid]``). String values are parsed as TOML values, as from a command line.
+    extra_controllers
+        Controller names the study may list besides the registered ones: controllers that
+        the caller supplies as factories (``sweep(..., factories={name: factory})``), such
+        as the bench's user controllers.
 
     Returns
     -------
@@ -116,7 +122,7 @@ def load_study(
         raise StudyError(f"unknown study key {unknown[0]!r}; known keys: {', '.join(TOP_KEYS)}")
     name, description = parse_identity(doc, default_name)
     config = parse_config(doc, base_dir)
-    controllers = parse_controllers(doc)
+    controllers = parse_controllers(doc, extra_controllers)
     roads = parse_roads(doc, base_dir)
     t_end, output_dt, dt = parse_timing(doc)
     allow_unstable = parse_options(doc)
@@ -220,12 +226,15 @@ def _base_config(spec: Any, base_dir: Path) -> Config:
         raise StudyError(f"config: {exc}") from None
 
 
-def parse_controllers(doc: Mapping[str, Any]) -> tuple[str, ...]:
-    """``controllers``: known names (built-ins, baselines, plugins), none repeated."""
+def parse_controllers(doc: Mapping[str, Any], extra: Collection[str] = ()) -> tuple[str, ...]:
+    """``controllers``: known names (built-ins, baselines, plugins, or one of ``extra``, the
+    names the caller supplies factories for), none repeated."""
     from ridelab.controllers import needs_design
 
     controllers = string_list("controllers", doc.get("controllers", ["arc"]), allow_empty=False)
     for i, c in enumerate(controllers):
+        if c in extra:
+            continue
         try:
             needs_design(c)  # resolves built-ins, baselines and plugins; says what is known
         except RidelabError as exc:
@@ -387,6 +396,8 @@ def parse_plant_only(doc: Mapping[str, Any], grid: Grid, random: Random) -> tupl
         raise StudyError(
             f"theta1 sets actuator.alpha and actuator.mu; do not also sweep {sorted(clash)[0]}"
         )
+    if "kv" in swept and "actuator.mu" in swept:
+        raise StudyError("kv sets actuator.mu; do not also sweep actuator.mu")
     plant_only = string_list("plant_only", doc.get("plant_only", []), allow_empty=True)
     for i, key in enumerate(plant_only):
         where = f"plant_only[{i}]"
@@ -395,10 +406,10 @@ def parse_plant_only(doc: Mapping[str, Any], grid: Grid, random: Random) -> tupl
                 f"{where}: {key!r} is not swept; plant_only names keys of [grid] or [random] "
                 f"(swept: {', '.join(swept) or 'none'})"
             )
-        if not (key.startswith(("vehicle.", "actuator.")) or key == "theta1"):
+        if not (key.startswith(("vehicle.", "actuator.")) or key in DERIVED_PARAMETERS):
             raise StudyError(
-                f"{where}: {key!r} is not a property of the car; only vehicle.*, actuator.* "
-                "and theta1 can change the plant alone (controller and design keys act on "
+                f"{where}: {key!r} is not a property of the car; only vehicle.*, actuator.*, "
+                "theta1 and kv can change the plant alone (controller and design keys act on "
                 "the controller; road keys on the road)"
             )
     return plant_only
@@ -430,9 +441,10 @@ def _check_values(study: Study, where: str, key: str, values: Sequence[Any]) -> 
     for v in values:
         if key.startswith("road."):
             continue  # checked when the roads are built (check_roads)
-        overrides = theta1_overrides(study.config, v) if key == "theta1" else {key: v}
-        if key == "theta1" and not (is_number(v) and v > 0):
-            raise StudyError(f"{where}: theta1 must be a number > 0 (N/m^5), got {v!r}")
+        if key in DERIVED_PARAMETERS and not (is_number(v) and v > 0):
+            unit = "N/m^5" if key == "theta1" else "m^3/(s m sqrt(Pa))"
+            raise StudyError(f"{where}: {key} must be a number > 0 ({unit}), got {v!r}")
+        overrides = derived_overrides(study.config, key, v, {})
         try:
             apply_overrides(study.config, overrides)
         except RidelabError as exc:

@@ -53,6 +53,8 @@ def sweep(
     progress: Callable[[int, int], None] | None = None,
     chunk_size: int | None = None,
     use_cache: bool = True,
+    factories: Mapping[str, Callable[[Any], Any]] | None = None,
+    backend: Any = None,
 ) -> Any:
     """Run every run of a study and return the tidy result table.
 
@@ -83,6 +85,15 @@ def sweep(
         Runs per task; default about 16 tasks per worker, at most 100 runs each.
     use_cache
         Whether designs may come from the on-disk design cache.
+    factories
+        Controllers the caller supplies, by name: ``factory(design_config) -> Controller``
+        for each name the study lists that is not a registered controller (load the study
+        with ``load_study(..., extra_controllers=names)``). Shipped to the workers with
+        cloudpickle; a controller of a factory needs no design from the study.
+    backend
+        A started backend (:func:`ridelab.studies._backends.make_backend`) to run on instead
+        of starting one from ``scheduler``, ``workers`` and ``address``; it is left open, so
+        that several studies share one pool or cluster (the bench).
 
     Returns
     -------
@@ -130,11 +141,20 @@ def sweep(
         store = ResultStore(out, study) if out is not None else None
         done = store.check(resume=resume) if store is not None else set()
         pending = [r for r in runs if r.run_id not in done]
-        designs = prepare_designs(study, pending, use_cache=use_cache)
-        check_metric_names(study, runs[0], designs)
+        factories = dict(factories or {})
+        unknown = sorted(set(factories) - set(study.controllers))
+        if unknown:
+            raise StudyError(
+                f"factories name {unknown[0]!r}, which the study does not list; "
+                f"its controllers: {', '.join(study.controllers)}"
+            )
+        designs = prepare_designs(study, pending, use_cache=use_cache, factories=factories)
+        check_metric_names(study, runs[0], designs, factories)
         # The scheduler is started (a Dask cluster connected) before the store is: a failed
         # connection leaves no store behind that would refuse the next plain run.
-        backend = make_backend(scheduler, workers, address) if pending else None
+        own_backend = backend is None
+        if own_backend:
+            backend = make_backend(scheduler, workers, address) if pending else None
         memory: list[dict[str, Any]] = []
         count = [0]
 
@@ -152,7 +172,14 @@ def sweep(
                 sink: Sink = store.write if store is not None else memory.extend
                 try:
                     execute(
-                        study, pending, backend, designs, sink, tick=tick, chunk_size=chunk_size
+                        study,
+                        pending,
+                        backend,
+                        designs,
+                        sink,
+                        tick=tick,
+                        chunk_size=chunk_size,
+                        factories=factories,
                     )
                 except OutputError as exc:
                     raise OutputError(
@@ -160,7 +187,7 @@ def sweep(
                         "room, then run the study again with resume (--resume)"
                     ) from None
         finally:
-            if backend is not None:
+            if backend is not None and own_backend:
                 backend.close()
 
         rows = store.rows() if store is not None else memory

@@ -93,6 +93,7 @@ __all__ = [
     "Distribution",
     "RoadSpec",
     "check_key",
+    "derived_overrides",
     "keep_metric",
     "matches",
     "normalise",
@@ -143,8 +144,38 @@ DERIVED_PARAMETERS = {
         "actuator.mu = theta1 * kv (a bulk-modulus change; sweeping actuator.alpha alone "
         "would also change kv)"
     ),
+    "kv": (
+        "valve constant kv = mu / alpha (m^3/(s m sqrt(Pa))) with theta1 = alpha held: sets "
+        "actuator.mu = alpha * kv, with the swept theta1 as alpha when theta1 is swept too "
+        "(a valve of another size at the same oil and volume)"
+    ),
 }
 """Sweepable names that set several configuration keys at once."""
+
+
+def derived_overrides(config: Config, key: str, value: Any, values: Mapping[str, Any]) -> dict:
+    """The configuration overrides that swept ``key = value`` stands for.
+
+    ``values`` are all swept values of the run (``kv`` reads the swept ``theta1``).
+    A plain configuration key stands for itself.
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> cfg = load_config("sun2013")
+    >>> derived_overrides(cfg, "kv", 2 * cfg.actuator.kv, {})["actuator.mu"] / cfg.actuator.mu
+    2.0
+    >>> derived_overrides(cfg, "kv", cfg.actuator.kv, {"theta1": 1e12})   # mu = theta1 kv
+    {'actuator.mu': 100869565.21739131}
+    """
+    if key == "theta1":
+        kv = values.get("kv", config.actuator.kv)
+        return {"actuator.alpha": float(value), "actuator.mu": float(value) * float(kv)}
+    if key == "kv":
+        alpha = values.get("theta1", config.actuator.alpha)
+        return {"actuator.mu": float(alpha) * float(value)}
+    return {key: value}
+
 
 DESIGN_PREFIXES = ("vehicle.", "design.")
 DESIGN_KEYS = ("controller.sigma",)

@@ -9,7 +9,8 @@ for a run: a run ridelab declines or that fails becomes a row with ``status = "r
 from __future__ import annotations
 
 import pickle
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -20,8 +21,10 @@ from ridelab.studies._table import error_row, flatten_metrics, result_row
 
 __all__ = [
     "ChunkTask",
+    "ControllerFactory",
     "DesignFailure",
     "ShippedDesign",
+    "pack",
     "run_chunk",
     "run_packed",
     "simulate_run",
@@ -45,14 +48,21 @@ class DesignFailure:
     message: str
 
 
+ControllerFactory = Callable[[Any], Any]
+"""A caller-supplied controller: ``factory(design_config) -> Controller``, called in the
+worker with the run's design model (a :class:`ridelab.config.Config`). It must be picklable
+by cloudpickle (a module-level function or class, a lambda, a closure)."""
+
+
 @dataclass(frozen=True)
 class ChunkTask:
     """One unit of work: runs of one study and the designs they use (keyed by
-    :attr:`RunInputs.design_key`)."""
+    :attr:`RunInputs.design_key`), plus the factories of caller-supplied controllers."""
 
     study: Study
     runs: tuple[Run, ...]
     designs: dict[tuple[tuple[str, Any], ...], ShippedDesign | DesignFailure]
+    factories: Mapping[str, ControllerFactory] = field(default_factory=dict)
 
 
 def simulate_run(
@@ -62,11 +72,13 @@ def simulate_run(
     *,
     cache: dict | None = None,
     t_end: float | None = None,
+    factories: Mapping[str, ControllerFactory] | None = None,
 ) -> Any:
     """Simulate one run (a :class:`ridelab.simulation.SimResult`); raises on failure.
 
     ``cache`` (a dict kept across the runs of a chunk) holds design models and controllers,
-    which only depend on the design-model overrides.
+    which only depend on the design-model overrides. A controller named in ``factories`` is
+    made by its factory from the design model; any other by ``make_controller``.
     """
     from ridelab.config import apply_overrides
     from ridelab.controllers import make_controller, needs_design
@@ -80,6 +92,8 @@ def simulate_run(
         cache[("cfg", dkey)] = apply_overrides(study.config, inputs.design_overrides)
     design_cfg = cache[("cfg", dkey)]
     ckey = ("ctrl", run.controller, dkey)
+    if ckey not in cache and factories and run.controller in factories:
+        cache[ckey] = factories[run.controller](design_cfg)
     if ckey not in cache:
         design = None
         if needs_design(run.controller):
@@ -100,9 +114,11 @@ def simulate_run(
     )
 
 
-def _one(study: Study, run: Run, designs: dict, cache: dict) -> dict[str, Any]:
+def _one(
+    study: Study, run: Run, designs: dict, cache: dict, factories: Mapping[str, Any]
+) -> dict[str, Any]:
     try:
-        metrics = simulate_run(study, run, designs, cache=cache).metrics
+        metrics = simulate_run(study, run, designs, cache=cache, factories=factories).metrics
         flat = flatten_metrics(metrics)
     except Exception as exc:  # every failure of a run is data, never the end of the study
         return error_row(study, run, exc)
@@ -112,13 +128,25 @@ def _one(study: Study, run: Run, designs: dict, cache: dict) -> dict[str, Any]:
 def run_chunk(task: ChunkTask) -> list[dict[str, Any]]:
     """Rows of every run of ``task``, in the task's order."""
     cache: dict = {}
-    return [_one(task.study, run, task.designs, cache) for run in task.runs]
+    return [_one(task.study, run, task.designs, cache, task.factories) for run in task.runs]
 
 
 def run_packed(payload: bytes) -> list[dict[str, Any]]:
     """:func:`run_chunk` on a pickled :class:`ChunkTask`.
 
     Both schedulers ship this bytes payload rather than the objects, so that neither
-    inspects or rebuilds the study on the way (Dask traverses dataclass arguments).
+    inspects or rebuilds the study on the way (Dask traverses dataclass arguments). A task
+    with controller factories is pickled by cloudpickle (:func:`pack`), which plain
+    ``pickle.loads`` reads back.
     """
     return run_chunk(pickle.loads(payload))
+
+
+def pack(task: ChunkTask) -> bytes:
+    """The payload of ``task`` for :func:`run_packed`: plain pickle, or cloudpickle when the
+    task carries controller factories (which may be lambdas or classes of ``__main__``)."""
+    if task.factories:
+        import cloudpickle
+
+        return bytes(cloudpickle.dumps(task, protocol=pickle.HIGHEST_PROTOCOL))
+    return pickle.dumps(task, protocol=pickle.HIGHEST_PROTOCOL)
