@@ -667,6 +667,9 @@ def test_a_reference_in_the_list_runs_once() -> None:
     card = run_bench(["arc", "lqr"], TINY, workers=1)
     assert sorted(card.ranking) == ["arc", "lqr", "passive"]
     assert card.controller("arc")["reference"] is True
+    # a reference under another name is made in the worker from the cached design: the same
+    renamed = run_bench({"my-arc": "arc"}, TINY, workers=1)
+    assert renamed.controller("my-arc")["scenarios"] == renamed.controller("arc")["scenarios"]
 
 
 def test_index_rules_by_hand() -> None:
@@ -695,3 +698,66 @@ def test_index_rules_by_hand() -> None:
         assert c["index"] == pytest.approx(index, abs=1e-12), c["name"]
     passive = card.controller("passive")["components"]
     assert passive["comfort"] == passive["travel"] == passive["road_holding"] == 0.0
+
+
+# -- the rules on synthetic entries ---------------------------------------------------------
+
+
+def _entry(name: str, index: float, valid: float, robust: float | None) -> dict:
+    rob = {} if robust is None else {"real": {"draws": 10, "fraction": robust}}
+    return {"name": name, "index": index, "valid_fraction": valid, "robustness": rob}
+
+
+def test_rank_demotes_the_invalid_heavy_and_the_fragile() -> None:
+    from ridelab.benchmark._score import rank
+
+    entries = [
+        _entry("passive", 0.0, 0.8, 1.0),
+        _entry("good", 0.3, 0.8, 1.0),
+        _entry("invalid-heavy", 0.9, 0.5, 1.0),  # 0.5 < 0.8 x passive's 0.8
+        _entry("fragile", 0.8, 0.8, 0.7),  # 70 % of the draws stable and valid
+        _entry("slightly-less-valid", 0.2, 0.7, 0.95),  # 0.7 >= 0.8 x 0.8: not demoted
+    ]
+    rank(entries, 0.8, 0.9)
+    order = [e["name"] for e in sorted(entries, key=lambda e: e["rank"])]
+    assert order == ["good", "slightly-less-valid", "passive", "invalid-heavy", "fragile"]
+    by = {e["name"]: e for e in entries}
+    assert "valid on 50%" in by["invalid-heavy"]["demoted"]
+    assert "70% of the tolerance draws" in by["fragile"]["demoted"]
+    assert by["good"]["demoted"] == "" == by["slightly-less-valid"]["demoted"]
+
+
+def _synthetic(a_w: float, travel: float, tyre: float, loss: bool = False) -> dict:
+    return {"loss": loss, "criteria": {"a_w": a_w, "travel_rms": travel, "tyre_rms": tyre,
+                                       "lift_off": 0.0}}  # fmt: skip
+
+
+def test_beats_needs_comfort_at_no_worse_travel_and_tyre_load() -> None:
+    from ridelab.benchmark._score import _beats
+
+    arc = _synthetic(1.0, 0.10, 0.30)
+    assert _beats(_synthetic(0.9, 0.10, 0.30), arc, 0.02)
+    assert _beats(_synthetic(0.9, 0.102, 0.306), arc, 0.02)  # within 2 %: no worse
+    assert not _beats(_synthetic(0.9, 0.103, 0.30), arc, 0.02)  # travel 3 % worse
+    assert not _beats(_synthetic(0.9, 0.10, 0.31), arc, 0.02)  # tyre load 3 % worse
+    assert not _beats(_synthetic(1.0, 0.05, 0.10), arc, 0.02)  # no comfort gain
+    assert not _beats(_synthetic(0.5, 0.05, 0.10, loss=True), arc, 0.02)  # a loss never
+    assert _beats(_synthetic(1.5, 0.2, 0.5), _synthetic(1.0, 0.1, 0.3, loss=True), 0.02)
+
+
+def test_the_suite_format_on_the_docs_page_loads() -> None:
+    """docs/bench.md shows a user's suite: it must be one ridelab accepts."""
+    import re
+    import tomllib
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "bench.md").read_text("utf-8")
+    (block,) = re.findall(r"```toml\n(.*?)```", page, re.S)
+    s = load_suite(tomllib.loads(block))
+    assert s.name == "mine" and s.tolerance is not None and s.cars[0].tolerance
+
+
+def test_bench_on_dask_gives_the_embedded_scorecard() -> None:
+    pytest.importorskip("dask.distributed")
+    on_dask = run_bench(["lqr"], TINY, scheduler="dask", workers=2)
+    embedded = run_bench(["lqr"], TINY, workers=2)
+    assert on_dask.to_json() == embedded.to_json()

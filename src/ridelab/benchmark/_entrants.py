@@ -267,7 +267,7 @@ def entrants(controllers: Any, suite: Suite) -> list[Entrant]:
         if isinstance(thing, str):
             name = given or thing
             try:
-                design = needs_design(thing)
+                needs_design(thing)  # resolves the name; says what is known
             except RidelabError as exc:
                 raise BenchError(str(exc)) from None
             if thing in CONTROLLERS:
@@ -276,11 +276,11 @@ def entrants(controllers: Any, suite: Suite) -> list[Entrant]:
                 source = "module:factory" if ":" in thing else "plugin"
             if thing in suite.references and given is None:
                 continue  # a reference: it runs anyway
-            factory = (
-                None
-                if (source == "registered" and given is None) or design
-                else _Named(thing, suite.sensing)
-            )
+            # a registered name under its own name is made by the study (with its shipped
+            # design); anything else by a factory in the worker, which applies the sensing
+            # (and loads its design from the cache the parent filled)
+            plain = given is None and source == "registered"
+            factory = None if plain else _Named(thing, suite.sensing)
             out.append(Entrant(name, source, False, factory))
         elif _is_controller(thing):
             name = given or str(getattr(thing, "name", "") or type(thing).__name__.lower())

@@ -255,8 +255,8 @@ class Scorecard:
     data: dict[str, Any]
     table: Any = field(default=None, repr=False)
     studies: Any = field(default=None, repr=False)
-    """The bench's studies (:class:`~ridelab.benchmark._run.BenchStudy`) and the factories
-    of its controllers, to run any of its runs again (:func:`~ridelab.benchmark.replay`)."""
+    """The bench's studies and the factories of its controllers, to run any of its runs
+    again (:func:`~ridelab.benchmark.replay`); None for a scorecard read from a file."""
 
     @property
     def controllers(self) -> list[dict[str, Any]]:

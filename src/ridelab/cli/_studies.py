@@ -65,14 +65,27 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if args.quick
         else Scenario()
     )
+    suite = "quick" if args.quick else "standard"
     with _claim_out(args.out):  # checked and locked before the runs (about 90; 60 with --quick)
         with _progress_bar("reproduce") as callback:
             rep = reproduce_sun2013(
                 config, scenario, progress=callback, use_cache=not args.no_cache
             )
-        written = write_reproduction(rep, args.out)
+        card = None
+        if not args.no_bench:
+            from ridelab.benchmark import run_bench
+
+            # the paper's controllers (ARC, a reference, and backstepping) on the bench
+            with _progress_bar(f"bench {suite}") as callback:
+                card = run_bench(
+                    "backstepping", suite, use_cache=not args.no_cache,
+                    progress=lambda done, total: callback(done, total),
+                )  # fmt: skip
+        written = write_reproduction(rep, args.out, scorecard=card)
     print(f"wrote {len(written)} files to {args.out} in {time.perf_counter() - t0:.1f} s")
     print(f"report: {args.out}/report.md (and report.html)")
+    if card is not None:
+        print(f"bench: {args.out}/bench/scorecard.md (suite {suite}; and .json, .html)")
     return 0
 
 
@@ -113,7 +126,14 @@ def add_reproduce(sub: Subcommands) -> None:
     p.add_argument(
         "--out", metavar="DIR", default="results", type=_out_dir, help="output folder (results)"
     )
-    p.add_argument("--quick", action="store_true", help="a shortened scenario (seconds)")
+    p.add_argument(
+        "--quick", action="store_true",
+        help="a shortened scenario (seconds), and the quick bench suite",
+    )  # fmt: skip
+    p.add_argument(
+        "--no-bench", action="store_true",
+        help="skip the scorecard of the paper's controllers on the bench suite (bench/)",
+    )  # fmt: skip
     _add_config_options(p)
     p.set_defaults(func=_cmd_reproduce)
 

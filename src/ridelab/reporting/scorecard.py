@@ -18,7 +18,14 @@ from typing import Any
 
 from ridelab.benchmark import Scorecard, compare, replay, replay_runs, run_bench
 
-__all__ = ["bench", "scorecard_markdown", "write_leaderboard", "write_scorecard"]
+__all__ = [
+    "bench",
+    "scorecard_blocks",
+    "scorecard_markdown",
+    "write_leaderboard",
+    "write_scorecard",
+    "write_scorecard_files",
+]
 
 FIGURES = ("criteria.png", "pareto.png", "robustness.png")
 SHOWN = (
@@ -97,13 +104,8 @@ def write_scorecard(
     with ``keep_runs`` every run's files) into ``out``, all together or none."""
     from ridelab._files import staged_output
 
-    figures = _figures(card)
     with staged_output(out, writer="ridelab bench", config_hash=card.data["suite"]["hash"]) as st:
-        (st.dir / "scorecard.json").write_text(card.to_json())
-        (st.dir / "scorecard.md").write_text(scorecard_markdown(card, figures=FIGURES))
-        (st.dir / "scorecard.html").write_text(scorecard_html(card, figures))
-        for name, png in figures.items():
-            (st.dir / name).write_bytes(png)
+        write_scorecard_files(card, st.dir)
         if keep_runs:
             if card.studies is None:
                 from ridelab.errors import BenchError
@@ -111,6 +113,36 @@ def write_scorecard(
                 raise BenchError("keep_runs needs a scorecard from a bench run, not from a file")
             _keep_runs(card, st.dir / "runs", workers=workers, use_cache=use_cache)
     return st.published
+
+
+def write_scorecard_files(card: Scorecard, folder: Path) -> list[Path]:
+    """``scorecard.json``, ``.md``, ``.html`` and the figures into ``folder`` (a staging
+    folder: the caller publishes them together)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = _figures(card)
+    written = [folder / "scorecard.json", folder / "scorecard.md", folder / "scorecard.html"]
+    written[0].write_text(card.to_json())
+    written[1].write_text(scorecard_markdown(card, figures=FIGURES))
+    written[2].write_text(scorecard_html(card, figures))
+    for name, png in figures.items():
+        (folder / name).write_bytes(png)
+        written.append(folder / name)
+    return written
+
+
+def scorecard_blocks(card: Scorecard, link: str) -> list[tuple[Any, ...]]:
+    """Report blocks (:mod:`ridelab.reporting.report_render`) of a scorecard: the suite,
+    every controller's headline and the ranking, with the path of the full page."""
+    s = card.data["suite"]
+    blocks: list[tuple[Any, ...]] = [
+        ("h2", f"Bench: the controllers on suite {s['name']} v{s['version']} ({s['hash']})"),
+        ("p", f"{s['description']} Invalid, refused and failed runs count as losses; the "
+              f"rules and every scenario are on the scorecard (`{link}`, with "
+              "`scorecard.json` and `scorecard.md` beside it)."),
+        ("table", RANK_HEAD, _ranking_rows(card)),
+    ]  # fmt: skip
+    blocks += [("p", c["headline"]) for c in card.controllers]
+    return blocks
 
 
 def _keep_runs(card: Scorecard, folder: Path, *, workers: int | None, use_cache: bool) -> None:

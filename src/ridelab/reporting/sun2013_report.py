@@ -44,7 +44,11 @@ OUTPUT_FILES = (
 
 
 def write_reproduction(
-    rep: Any, out_dir: str | Path, *, extras: list[tuple[Any, ...]] | None = None
+    rep: Any,
+    out_dir: str | Path,
+    *,
+    extras: list[tuple[Any, ...]] | None = None,
+    scorecard: Any = None,
 ) -> list[Path]:
     """Write tables, figures, ``report.md`` and ``report.html`` of a reproduction.
 
@@ -60,6 +64,9 @@ def write_reproduction(
     rep : Reproduction
     out_dir : output folder (created).
     extras : further report blocks (e.g. a comfort table), inserted after Table I.
+    scorecard : a bench :class:`~ridelab.benchmark.Scorecard` (``ridelab reproduce``: the
+        paper's controllers on the standard suite): its files go to ``bench/`` with the
+        rest, and the report gains its headlines and ranking.
 
     Returns
     -------
@@ -70,7 +77,15 @@ def write_reproduction(
     with staged_output(
         out_dir, writer="ridelab reproduce", config_hash=reproduction_hash(rep)
     ) as stage:
-        written = _write_reproduction_files(rep, stage.dir, extras)
+        blocks = list(extras or [])
+        if scorecard is not None:
+            from ridelab.reporting.scorecard import scorecard_blocks, write_scorecard_files
+
+            blocks += scorecard_blocks(scorecard, "bench/scorecard.html")
+            written_bench = write_scorecard_files(scorecard, stage.dir / "bench")
+        else:
+            written_bench = []
+        written = _write_reproduction_files(rep, stage.dir, blocks) + written_bench
     return [stage.final(p) for p in written]
 
 

@@ -91,7 +91,7 @@ def sweep(
         with ``load_study(..., extra_controllers=names)``). Shipped to the workers with
         cloudpickle; a controller of a factory needs no design from the study.
     backend
-        A started backend (:func:`ridelab.studies._backends.make_backend`) to run on instead
+        A started backend (``ridelab.studies._backends.make_backend``) to run on instead
         of starting one from ``scheduler``, ``workers`` and ``address``; it is left open, so
         that several studies share one pool or cluster (the bench).
 
