@@ -463,34 +463,52 @@ def _colours(card: Scorecard) -> dict[str, Any]:
     return {c["name"]: cmap(i % 10) for i, c in enumerate(card.controllers)}
 
 
+def _common_scenarios(card: Scorecard) -> set[tuple[str, str]]:
+    """The (car, scenario) pairs every controller ran without a loss: the set on which their
+    means compare like with like (a controller's own non-lost set would leave out exactly
+    the hard roads it lost)."""
+    sets = [
+        {(e["car"], e["scenario"]) for e in c["scenarios"] if not e["loss"]}
+        for c in card.controllers
+    ]
+    return set.intersection(*sets) if sets else set()
+
+
 def _criteria_bars(card: Scorecard) -> Any:
-    """Per criterion, each controller's mean ratio to passive over the scenarios it ran
-    (losses counted above the bar, not averaged in)."""
+    """Per criterion, each controller's geometric-mean ratio to passive over the scenarios no
+    controller lost (the peak force, which passive does not have, as a mean in N); each
+    controller's losses are counted above its bar."""
     import matplotlib.pyplot as plt
 
     keys = ("a_w", "a_w_seat", "vdv", "travel_rms", "tyre_rms", "force_peak")
     fig, axes = plt.subplots(2, 3, figsize=(13, 7), constrained_layout=True)
     colours = _colours(card)
     names = [c["name"] for c in card.controllers]
+    common = _common_scenarios(card)
     for ax, key in zip(axes.flat, keys, strict=True):
         unit = card.data["criteria"][key]["unit"]
+        ratio = key != "force_peak"
         for i, c in enumerate(card.controllers):
-            vals = [
-                e["criteria"][key]
-                for e in c["scenarios"]
-                if not e["loss"] and e["criteria"][key] is not None
-            ]
+            cells = [e for e in c["scenarios"] if (e["car"], e["scenario"]) in common]
+            if ratio:
+                vals = [e["vs_passive"][key] for e in cells if e["vs_passive"][key]]
+                value = math.exp(sum(math.log(v) for v in vals) / len(vals)) if vals else 0.0
+            else:
+                vals = [e["criteria"][key] for e in cells if e["criteria"][key] is not None]
+                value = sum(vals) / len(vals) if vals else 0.0
             losses = sum(e["loss"] for e in c["scenarios"])
-            mean = sum(vals) / len(vals) if vals else 0.0
-            ax.bar(i, mean, color=colours[c["name"]], hatch="//" if losses else None)
+            ax.bar(i, value, color=colours[c["name"]])
             if losses:
-                ax.annotate(
-                    f"{losses} lost", (i, mean), ha="center", va="bottom", fontsize=7, color="red"
-                )
+                ax.annotate(f"{losses} lost", (i, value), ha="center", va="bottom", fontsize=7,
+                            color="red")  # fmt: skip
+        if ratio:
+            ax.axhline(1.0, color="grey", lw=0.8)
         ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=8)
-        ax.set_title(f"{key} ({unit}), mean over scenarios run", fontsize=9)
+        what = f"{key} / passive's" if ratio else f"{key} ({unit})"
+        ax.set_title(what, fontsize=9)
     fig.suptitle(
-        "Criteria by controller (lower is better; hatched: some scenarios lost, not averaged in)"
+        f"Criteria by controller on the {len(common)} scenarios no controller lost (lower is "
+        "better; ratios: geometric mean; red: each controller's lost scenarios, not shown)"
     )
     return fig
 
@@ -540,6 +558,13 @@ def _robustness_hist(card: Scorecard) -> Any:
     fig, ax = plt.subplots(figsize=(10, 5), constrained_layout=True)
     colours = _colours(card)
     any_draws = False
+    every = [v for c in card.controllers for r in c["robustness"].values() for v in r["a_w"]
+             if v is not None]  # fmt: skip
+    bins: Any = 20
+    if every and max(every) > min(every):
+        import numpy as np
+
+        bins = np.linspace(min(every), max(every), 41)  # one set of bins: comparable counts
     for c in card.controllers:
         for car, r in c["robustness"].items():
             vals = [v for v in r["a_w"] if v is not None]
@@ -547,7 +572,7 @@ def _robustness_hist(card: Scorecard) -> Any:
             any_draws = True
             ax.hist(
                 vals,
-                bins=20,
+                bins=bins,
                 histtype="step",
                 lw=1.5,
                 color=colours[c["name"]],
