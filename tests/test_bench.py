@@ -633,6 +633,8 @@ def test_suite_sensing_reaches_sampled_controllers() -> None:
     card = run_bench({"pol": policy}, tiny, workers=1)
     info = card.controller("pol")["sensing"]["q"]
     assert info["suite_noise"] is True and info["delay_s"] == pytest.approx(2e-3)
+    # the suite's noise is no reason to judge a run invalid: no limit cycle after the bump
+    assert all("limit_cycle" not in e["reasons"] for e in card.controller("pol")["scenarios"])
     clean = run_bench({"pol": policy}, TINY, workers=1)
     assert card.controller("pol")["scenarios"] != clean.controller("pol")["scenarios"]
     assert card.controller("arc")["scenarios"] == clean.controller("arc")["scenarios"]
@@ -761,3 +763,32 @@ def test_bench_on_dask_gives_the_embedded_scorecard() -> None:
     on_dask = run_bench(["lqr"], TINY, scheduler="dask", workers=2)
     embedded = run_bench(["lqr"], TINY, workers=2)
     assert on_dask.to_json() == embedded.to_json()
+
+
+def test_cli_benches_a_module_of_the_current_directory(tmp_path, monkeypatch, capsys) -> None:
+    """``ridelab bench mylaws:make`` from the folder of ``mylaws.py``, as a user would."""
+    import sys
+
+    (tmp_path / "mylaws.py").write_text(
+        "import numpy as np\n"
+        "from ridelab.controllers import SampledController\n\n"
+        "class Sky(SampledController):\n"
+        "    def step(self, t, y, state):\n"
+        "        return -3000.0 * y, state\n\n"
+        "def make(config, *, design=None, use_cache=True):\n"
+        "    m = config.vehicle.n_corners\n"
+        "    return Sky(200.0, [f'zc{i + 1}_dot' for i in range(m)], m, name='mysky')\n"
+    )
+    suite = tmp_path / "tiny.toml"
+    import tomli_w
+
+    suite.write_text(tomli_w.dumps(TINY))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    code = main(["bench", "mylaws:make", "--suite", str(suite), "--out", str(tmp_path / "o")])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    data = json.loads((tmp_path / "o" / "scorecard.json").read_text())
+    (entry,) = [c for c in data["controllers"] if c["name"] == "mylaws:make"]
+    assert entry["source"] == "module:factory" and entry["counts"]["failed"] == 0
+    assert entry["sensing"]["q"]["suite_noise"] is False  # TINY has no sensing

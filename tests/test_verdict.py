@@ -131,13 +131,21 @@ class _NegativeDamper(SampledController):
 
 
 class _Relay(SampledController):
+    def __init__(self, *args, amp=200.0, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.amp = amp
+
     def step(self, t, y, state):
-        return -200.0 * np.sign(y), state
+        return -self.amp * np.sign(y), state
 
 
 class _NoisySkyhook(SampledController):
+    def __init__(self, *args, gain=2500.0, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.gain = gain
+
     def step(self, t, y, state):
-        return np.clip(-2500.0 * y, -500.0, 500.0), state
+        return np.clip(-self.gain * y, -500.0, 500.0), state
 
 
 @pytest.mark.parametrize(
@@ -145,6 +153,7 @@ class _NoisySkyhook(SampledController):
     [
         (_NegativeDamper(rate=1000.0, sensors=CORNER_RATES, n_corners=4), True),
         (_Relay(rate=200.0, sensors=CORNER_RATES, n_corners=4, delay=5e-3), True),
+        (_Relay(rate=200.0, sensors=CORNER_RATES, n_corners=4, delay=5e-3, amp=50.0), True),
         # sustained but broadband: the sensor noise drives it, it is not a limit cycle
         (
             _NoisySkyhook(
@@ -152,14 +161,27 @@ class _NoisySkyhook(SampledController):
             ),
             False,
         ),
+        # the bench's sensing on a 200 Hz law: the hold shapes the noise (18 % of the power
+        # in the 10 strongest bins, against 48 % for the weakest relay above)
+        (
+            _NoisySkyhook(
+                rate=200.0,
+                sensors=CORNER_RATES,
+                n_corners=4,
+                delay=1e-3,
+                noise=SensorNoise(std=1e-3),
+                gain=3000.0,
+            ),
+            False,
+        ),
     ],
-    ids=["negative-damper", "relay", "noise-driven"],
+    ids=["negative-damper", "relay", "weak-relay", "noise-driven", "noise-driven-200Hz"],
 )
 def test_limit_cycles_on_a_quiet_road_are_invalid(ctrl, detected):
     res = ridelab.simulate("sun2013", ctrl, "bump", t_end=6.0, seed=1)
     lc = res.metrics["sim"]["limit_cycle"]
     assert lc["assessed"] and lc["detected"] is detected
-    assert lc["rms"] > 0.05  # all three move well above the floor: the check decides
+    assert lc["rms"] > 0.01  # all move above the floor: the periodicity test decides
     if detected:
         assert res.metrics["sim"]["verdict"] == "invalid"
         assert _codes(res)["limit_cycle"]["threshold"] == 0.01

@@ -48,15 +48,41 @@ class Entrant:
 
 
 class _Named:
-    """Factory of a name (a plugin or ``module:factory``) with the suite's sensing."""
+    """Factory of a name (a plugin or ``module:factory``) with the suite's sensing.
+
+    A ``module:factory`` module found where this process found it (the current directory
+    of the ``ridelab`` command, say) is found there by the worker too, even one started
+    before that folder was on this process's ``sys.path``."""
 
     def __init__(self, name: str, sensing: Sensing) -> None:
         self.name, self.sensing = name, sensing
+        self.folder = _module_folder(name)
 
     def __call__(self, config: Config) -> Any:
+        import sys
+
         from ridelab.controllers import make_controller
 
+        if self.folder is not None and self.folder not in sys.path:
+            sys.path.append(self.folder)
         return sensed(make_controller(self.name, config), config, self.sensing)
+
+
+def _module_folder(name: str) -> str | None:
+    """The ``sys.path`` entry a top-level ``module:factory`` module was found in, if it is a
+    plain file of a folder (None for packages, plugins and registered names)."""
+    import importlib.util
+    from pathlib import Path
+
+    if ":" not in name or "." in name.split(":", 1)[0]:
+        return None
+    try:
+        spec = importlib.util.find_spec(name.split(":", 1)[0])
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin or spec.submodule_search_locations is not None:
+        return None
+    return str(Path(spec.origin).resolve().parent)
 
 
 class _Made:

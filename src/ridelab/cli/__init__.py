@@ -76,6 +76,16 @@ def _raise_terminated(signum: int, frame: Any) -> None:
     raise _Terminated()
 
 
+def _importable_cwd() -> None:
+    """Let ``module:factory`` name a module of the current directory, as ``python -m`` and
+    most command-line tools do (the ``ridelab`` script's own folder is on ``sys.path``
+    instead). Appended, so a local file never shadows an installed package; the worker
+    processes of a study inherit the parent's ``sys.path``."""
+    cwd = os.getcwd()
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.append(cwd)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ridelab`` console script; returns the exit code.
 
@@ -101,6 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    _importable_cwd()
     # read here, when the command runs, so that setting them on ridelab.cli takes effect
     args.long_run_rows, args.seconds_per_row = LONG_RUN_ROWS, SECONDS_PER_ROW
     in_main = threading.current_thread() is threading.main_thread()

@@ -35,7 +35,7 @@ __all__ = ["LEVELS", "REASON_NAMES", "limit_cycle", "run_verdict", "verdict_labe
 LEVELS = ("valid", "caution", "invalid")
 """Verdict levels, from best to worst."""
 
-_PERIODIC = 0.15  # share of the power in the strongest bins: periodic (limit_cycle's docs)
+_PERIODIC = 0.35  # share of the power in the strongest bins: periodic (limit_cycle's docs)
 _TOP_BINS = 10
 _SUSTAINED = 0.8  # RMS of the window's second half over its first: not decaying
 _QUIET = 1e-9  # m: road displacement change counted as none
