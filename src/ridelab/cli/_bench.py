@@ -78,7 +78,8 @@ def add_bench(sub: Subcommands) -> None:
     p.add_argument("--out", metavar="DIR", required=True, type=_out_dir, help="output folder")
     p.add_argument(
         "--keep-runs", action="store_true",
-        help="also write every run's timeseries.csv and metrics.json under DIR/runs/",
+        help="also write every run's timeseries.csv and metrics.json under DIR/runs/ "
+        "(about 0.3 MB per simulated second of a run: 2.7 GB for the standard suite)",
     )  # fmt: skip
     p.add_argument(
         "--compare", nargs="+", metavar="SCORECARD.json",
