@@ -114,6 +114,7 @@ DOCTEST_MODULES = [
     "ridelab.envs._checks",
     "ridelab.envs._registration",
     "ridelab.benchmark",
+    "ridelab.controllers._mlp",
     "ridelab.benchmark._suite",
     "ridelab.benchmark._entrants",
     "ridelab.benchmark._run",

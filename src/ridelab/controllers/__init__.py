@@ -41,6 +41,7 @@ __all__ = [
     "LawMatrices",
     "LinearController",
     "LinearLawCapable",
+    "MLPController",
     "Passive",
     "SampledCapable",
     "SampledController",
@@ -48,7 +49,18 @@ __all__ = [
     "available_controllers",
     "controller_kind",
     "fast_refusal",
+    "load_mlp",
     "make_controller",
     "needs_design",
     "register_controller",
 ]
+
+
+def __getattr__(name: str) -> object:
+    # the MLP's law is a numba function: loaded when first asked for, so that importing
+    # ridelab (and the CLI's --help) does not load numba
+    if name in ("MLPController", "load_mlp"):
+        from ridelab.controllers import _mlp
+
+        return getattr(_mlp, name)
+    raise AttributeError(f"module 'ridelab.controllers' has no attribute {name!r}")
