@@ -72,6 +72,10 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
 
+# Commands are copied from the pages: "--road" must not become an en dash ("–road"), nor
+# quotes curly, in help texts, tables or prose.
+smartquotes = False
+
 # -- MyST ---------------------------------------------------------------------------------
 myst_enable_extensions = ["colon_fence", "deflist", "dollarmath"]
 myst_heading_anchors = 3
