@@ -487,6 +487,15 @@ def test_scorecard_files_and_schema(benched) -> None:
     for c in card.controllers:
         assert c["headline"] in md and c["name"] in page
     assert page.count("data:image/png;base64,") == 3  # self-contained: the figures inside
+    from ridelab.reporting.scorecard import verdict_matrix
+
+    head, rows = verdict_matrix(card)
+    cells = {r[0]: dict(zip(head[1:], r[1:], strict=True)) for r in rows}
+    assert cells["pin"]["real/iso-C-20"] == "I"  # a loss: the verdict, no ratio
+    assert cells["arc"]["real/bump"] == "V 1.00"  # the baseline against itself
+    fragile = _cell(card, "fragile", "bump")
+    assert cells["fragile"]["real/bump"] == f"V {fragile['vs_baseline']['a_w']:.2f}"
+    assert "Verdicts at a glance" in md and "Verdicts at a glance" in page
     assert "<script" not in page and "src='http" not in page
     for name in ("criteria.png", "pareto.png", "robustness.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -289,6 +289,8 @@ def scorecard_markdown(
     ]
     if figures:
         lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
+    head, rows = verdict_matrix(card)
+    lines += ["", "## Verdicts at a glance", "", MATRIX_KEY, "", *_md_table(head, rows)]
     lines += ["", "## Criteria (all better lower)", ""]
     lines += _md_table(
         ["key", "unit", "meaning", "from metrics.json"],
@@ -380,6 +382,9 @@ def scorecard_html(card: Scorecard, figures: dict[str, bytes], title: str = "Sco
         parts.append(
             f"<h2>{esc(name[:-4])}</h2><img alt='{esc(name)}' src='data:image/png;base64,{b64}'>"
         )
+    head, rows = verdict_matrix(card)
+    parts.append("<h2>Verdicts at a glance</h2><p>" + esc(MATRIX_KEY) + "</p>"
+                 "<div style='overflow-x:auto'>" + _html_table(head, rows) + "</div>")  # fmt: skip
     parts.append("<h2>Verdicts per scenario</h2>")
     for c in card.controllers:
         parts.append(f"<h3>{c['rank']}. {esc(c['name'])}</h3><p>{esc(c['headline'])}</p>")
@@ -420,6 +425,40 @@ def scorecard_html(card: Scorecard, figures: dict[str, bytes], title: str = "Sco
     )
     parts.append("</body></html>\n")
     return "".join(parts)
+
+
+MATRIX_KEY = (
+    "Each cell: the scenario's verdict (V valid, C caution, I invalid, R refused, F failed; "
+    "the worst of its seeds), a_w relative to the baseline's on the same car and road, and "
+    "* where the controller beats the baseline (lower a_w at no worse travel and tyre load)."
+)
+_LETTER = {"valid": "V", "caution": "C", "invalid": "I", "refused": "R", "failed": "F"}
+
+
+def verdict_matrix(card: Scorecard) -> tuple[list[str], list[list[str]]]:
+    """Controllers by rank down, every (car, scenario) across: the verdict at a glance."""
+    columns: list[tuple[str, str]] = []
+    for c in card.controllers:
+        for e in c["scenarios"]:
+            if (e["car"], e["scenario"]) not in columns:
+                columns.append((e["car"], e["scenario"]))
+    head = ["controller", *[f"{car}/{scenario}" for car, scenario in columns]]
+    rows = []
+    for c in card.controllers:
+        cells = {(e["car"], e["scenario"]): e for e in c["scenarios"]}
+        row = [c["name"]]
+        for key in columns:
+            e = cells.get(key)
+            if e is None:
+                row.append("–")  # not made for this car
+                continue
+            ratio = e["vs_baseline"]["a_w"]
+            text = _LETTER.get(e["verdict"], "?")
+            if ratio is not None and not e["loss"]:
+                text += f" {ratio:.2f}"
+            row.append(text + ("*" if e["beats_baseline"] else ""))
+        rows.append(row)
+    return head, rows
 
 
 def _html_table(
