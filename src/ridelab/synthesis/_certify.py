@@ -410,7 +410,12 @@ def certify(
             lam, floor = _lambda_max(block)
             residuals[name] = lam
             if not lam < -floor:
-                failures.append(f"LMI block {name!r} is not negative definite: max eig {lam:.3g}")
+                # every block is held in its "< 0" form (X > 0 as -X < 0): say so, and the
+                # threshold, rather than call a positivity condition "not negative definite"
+                failures.append(
+                    f"LMI block {name!r} does not hold: the largest eigenvalue of its '< 0' "
+                    f"form is {lam:.3g}, it must be below {-floor:.3g}"
+                )
 
     space_margins = _margins(request.y_max, request.C2, X, request.sigma) if finite else ()
     force_margins = _margins(request.force_limit, H, X, request.sigma) if finite else ()
