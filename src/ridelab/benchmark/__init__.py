@@ -97,6 +97,7 @@ def run_bench(
     (['passive', 'arc'], 1)
     """
     import json
+    from contextlib import nullcontext
 
     from ridelab._files import atomic_write_text, output_lock, prepare_out_dir
     from ridelab.benchmark._entrants import entrants
@@ -105,38 +106,29 @@ def run_bench(
 
     s = load_suite(suite)
     entries = entrants(controllers, s)
-    folder = Path(out) if out is not None else None
-    if folder is None:
-        if resume:
-            from ridelab.errors import BenchError
+    folder = prepare_out_dir(out) if out is not None else None
+    if folder is None and resume:
+        from ridelab.errors import BenchError
 
-            raise BenchError("resume needs out, the folder holding the bench to continue")
+        raise BenchError("resume needs out, the folder holding the bench to continue")
+    with output_lock(folder) if folder is not None else nullcontext():
+        if folder is not None:
+            identity = bench_identity(s, entries)
+            check_folder(folder, identity, resume)
+            atomic_write_text(folder / "bench.json", json.dumps(identity, indent=1) + "\n")
+        # in a folder, the studies' stores always resume: check_folder has refused a
+        # folder holding runs unless resume was asked for
         table, studies = run_suite(
             s,
             entries,
+            out=folder,
             workers=workers,
             scheduler=scheduler,
             address=address,
+            resume=folder is not None,
             progress=progress,
             use_cache=use_cache,
         )
-    else:
-        identity = bench_identity(s, entries)
-        folder = prepare_out_dir(folder)
-        with output_lock(folder):
-            check_folder(folder, identity, resume)
-            atomic_write_text(folder / "bench.json", json.dumps(identity, indent=1) + "\n")
-            table, studies = run_suite(
-                s,
-                entries,
-                out=folder,
-                workers=workers,
-                scheduler=scheduler,
-                address=address,
-                resume=True,
-                progress=progress,
-                use_cache=use_cache,
-            )
     card = score(s, entries, table.frame, table.sensing, table.not_made)
     card.studies = (studies, table.factories)
     return card

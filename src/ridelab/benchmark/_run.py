@@ -145,7 +145,7 @@ def made_for(
         for e in entries:
             try:
                 if e.factory is None:
-                    ctrl = make_controller(e.name, car.config)
+                    ctrl = make_controller(e.name, car.config, use_cache=use_cache)
                 else:
                     ctrl = e.factory(car.config)
                 if ctrl.n_corners != car.n_corners:

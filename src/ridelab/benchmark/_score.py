@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ridelab.benchmark._entrants import Entrant
-from ridelab.benchmark._suite import Suite
+from ridelab.benchmark._suite import TOLERANCE_KEYS, Suite
 
 __all__ = [
     "CRITERIA",
@@ -174,7 +174,7 @@ def criteria(row: Mapping[str, Any]) -> dict[str, float]:
     forces = [_num(v) for k, v in row.items() if k.startswith("effort.force_peak.")]
     forces = [f for f in forces if not math.isnan(f)]
     a_w = _num(row.get("comfort.seats.cg.a_w"))
-    hydraulic = str(row.get("effort.hydraulic")).lower() in ("true", "1", "1.0")
+    hydraulic = row.get("effort.hydraulic") is True or row.get("effort.hydraulic") == 1
     return {
         "a_w": a_w,
         "a_w_seat": max(seats) if seats else a_w,
@@ -323,18 +323,14 @@ def score(
     scen_rows = [r for r in rows if r["part"] == "scenarios"]
     tol_rows = [r for r in rows if r["part"] == "tolerance"]
 
+    grouped: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in scen_rows:  # one pass, in run order
+        grouped.setdefault((r["controller"], r["car"], r["scenario"]), []).append(r)
     cells: dict[tuple[str, str, str], dict[str, Any]] = {}
-    for car in suite.cars:
+    for car in suite.cars:  # the suite's order: cars, their scenarios, the entrants
         for label in car.scenarios:
             for e in entries:
-                mine = [
-                    r
-                    for r in scen_rows
-                    if r["car"] == car.label
-                    and r["scenario"] == label
-                    and r["controller"] == e.name
-                ]
-                if mine:
+                if (mine := grouped.get((e.name, car.label, label))) is not None:
                     cells[(e.name, car.label, label)] = _cell(mine)
 
     out_controllers = []
@@ -513,7 +509,7 @@ def _robustness(name: str, tol_rows: list[dict[str, Any]]) -> dict[str, dict[str
             continue
         good = [r for r in mine if r["_verdict"] in ("valid", "caution")]
         bad = [r for r in mine if r["_verdict"] not in ("valid", "caution")]
-        params = [k for k in mine[0] if k in _TOL_COLUMNS]
+        params = [k for k in mine[0] if k in TOLERANCE_KEYS]
         if bad:
             worst = bad[0]
         else:
@@ -535,17 +531,6 @@ def _robustness(name: str, tol_rows: list[dict[str, Any]]) -> dict[str, dict[str
             "a_w": [r["_crit"]["a_w"] for r in mine],
         }
     return out
-
-
-_TOL_COLUMNS = (
-    "actuator.Ps",
-    "actuator.A",
-    "kv",
-    "theta1",
-    "vehicle.M",
-    "vehicle.Ix",
-    "vehicle.Iy",
-)
 
 
 def demoted(
@@ -611,6 +596,8 @@ def headline(baseline: str, c: Mapping[str, Any]) -> str:
     bad = k["refused"] + k["failed"]
     if c.get("flights"):
         first += f" (its wheels left the road on {c['flights']} of them)"
+    if c.get("not_made_for"):  # its index rests on fewer scenarios than the others'
+        first += f" (not made for car {', '.join(c['not_made_for'])}: not benched there)"
     return (
         f"{first}; valid on {k['valid'] + k['caution']} of {k['runs']} runs "
         f"({k['caution']} caution, {k['invalid']} invalid, {bad} refused or failed); "

@@ -382,9 +382,7 @@ def _parse(doc: dict[str, Any], base: Path, source: str) -> Suite:
     if not isinstance(name, str) or not name.strip():
         raise BenchError(f"suite must be the suite's name (a non-empty string), got {name!r}")
     where = f"suite {name!r}"
-    unknown = [k for k in doc if k not in TOP_KEYS]
-    if unknown:
-        raise BenchError(f"{where}: unknown key {unknown[0]!r}; known keys: {', '.join(TOP_KEYS)}")
+    _refuse_unknown(where, doc, TOP_KEYS, known="known keys")
     version = doc.get("version")
     if isinstance(version, bool) or not isinstance(version, int) or version < 1:
         raise BenchError(f"{where}: version must be an integer >= 1, got {version!r}")
@@ -466,6 +464,16 @@ def _parse(doc: dict[str, Any], base: Path, source: str) -> Suite:
     return suite
 
 
+def _refuse_unknown(
+    where: str, table: Mapping[str, Any], keys: Sequence[str], *, what: str = "key",
+    known: str = "known",
+) -> None:  # fmt: skip
+    """One line naming the first key of ``table`` that is not one of ``keys``."""
+    unknown = [k for k in table if k not in keys]
+    if unknown:
+        raise BenchError(f"{where}: unknown {what} {unknown[0]!r}; {known}: {', '.join(keys)}")
+
+
 def _number(where: str, key: str, value: Any, *, low: float, strict: bool = True) -> float:
     ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or (value <= low if strict else value < low):
@@ -493,9 +501,7 @@ def _references(where: str, doc: Mapping[str, Any]) -> tuple[str, ...]:
 def _weights(where: str, table: Any) -> tuple[tuple[str, float], ...]:
     if not isinstance(table, Mapping):
         raise BenchError(f"{where}: [weights] must be a table of {', '.join(WEIGHT_KEYS)}")
-    unknown = [k for k in table if k not in WEIGHT_KEYS]
-    if unknown:
-        raise BenchError(f"{where}: unknown weight {unknown[0]!r}; known: {', '.join(WEIGHT_KEYS)}")
+    _refuse_unknown(where, table, WEIGHT_KEYS, what="weight")
     default = {"comfort": 0.4, "road_holding": 0.25, "travel": 0.15, "robustness": 0.2}
     out = []
     for k in WEIGHT_KEYS:
@@ -522,9 +528,7 @@ def _scenarios(where: str, table: Any) -> tuple[ScenarioSpec, ...]:
             raise BenchError(f"{w}: a label has letters, digits, '-' and '_' only")
         if not isinstance(spec, Mapping):
             raise BenchError(f"{w} must be a table with road = NAME")
-        unknown = [k for k in spec if k not in SCENARIO_KEYS]
-        if unknown:
-            raise BenchError(f"{w}: unknown key {unknown[0]!r}; known: {', '.join(SCENARIO_KEYS)}")
+        _refuse_unknown(w, spec, SCENARIO_KEYS)
         road = spec.get("road")
         if road not in ROADS or road == "file":
             known = ", ".join(r for r in ROADS if r != "file")
@@ -572,9 +576,7 @@ def _cars(where: str, table: Any, scenarios: Sequence[str], base: Path) -> tuple
         w = f"{where}: cars.{label}"
         if not isinstance(spec, Mapping):
             raise BenchError(f"{w} must be a table with config = PRESET")
-        unknown = [k for k in spec if k not in CAR_KEYS]
-        if unknown:
-            raise BenchError(f"{w}: unknown key {unknown[0]!r}; known: {', '.join(CAR_KEYS)}")
+        _refuse_unknown(w, spec, CAR_KEYS)
         source = spec.get("config")
         if not isinstance(source, str):
             raise BenchError(f"{w}: config must be a preset name or a TOML file")
@@ -602,9 +604,7 @@ def _tolerance(where: str, table: Any, scenarios: Sequence[str]) -> Tolerance | 
     w = f"{where}: tolerance"
     if not isinstance(table, Mapping):
         raise BenchError(f"{w} must be a table with n, scenario and [tolerance.parameters]")
-    unknown = [k for k in table if k not in ("n", "scenario", "parameters")]
-    if unknown:
-        raise BenchError(f"{w}: unknown key {unknown[0]!r}; known: n, scenario, parameters")
+    _refuse_unknown(w, table, ("n", "scenario", "parameters"))
     n = table.get("n")
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise BenchError(f"{w}.n must be an integer >= 1, got {n!r}")
@@ -646,9 +646,7 @@ def _sensing(where: str, table: Any) -> Sensing:
     w = f"{where}: sensing"
     if not isinstance(table, Mapping):
         raise BenchError(f"{w} must be a table (delay, noise, bias)")
-    unknown = [k for k in table if k not in ("delay", "noise", "bias")]
-    if unknown:
-        raise BenchError(f"{w}: unknown key {unknown[0]!r}; known: delay, noise, bias")
+    _refuse_unknown(w, table, ("delay", "noise", "bias"))
     delay = _number(w, "delay (s)", table.get("delay", 0.0), low=0.0, strict=False)
     parts = {}
     for key in ("noise", "bias"):

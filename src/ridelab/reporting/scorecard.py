@@ -301,30 +301,7 @@ def scorecard_markdown(
         if c["not_made_for"]:
             lines += [f"Not benched on car {car}: {why}" for car, why in c["not_made_for"].items()]
             lines.append("")
-        head = [
-            "car",
-            "scenario",
-            "verdict",
-            "runs ok",
-            *[f"{k}" for k in SHOWN],
-            "a_w / passive",
-            f"a_w / {base}",
-            f"beats {base}",
-        ]
-        rows = []
-        for e in c["scenarios"]:
-            rows.append(
-                [
-                    e["car"],
-                    e["scenario"],
-                    _verdict_text(e),
-                    f"{e['ok']}/{e['runs']}",
-                    *[_f(e["criteria"][k]) for k in SHOWN],
-                    _f(e["vs_passive"]["a_w"]),
-                    _f(e["vs_baseline"]["a_w"]),
-                    _f(e["beats_baseline"]),
-                ]
-            )
+        head, rows = _scenario_table(c, base)
         lines += _md_table(head, rows)
         for car, r in c["robustness"].items():
             w = r["worst"]
@@ -338,6 +315,19 @@ def scorecard_markdown(
                 + f", a_w {_f(w['a_w'])} m/s^2, at {params}.",
             ]
     return "\n".join(lines) + "\n"
+
+
+def _scenario_table(c: dict[str, Any], base: str) -> tuple[list[str], list[list[str]]]:
+    """A controller's scenarios, one row each: verdict, runs, the shown criteria, ratios."""
+    head = ["car", "scenario", "verdict", "runs ok", *SHOWN, "a_w / passive", f"a_w / {base}",
+            f"beats {base}"]  # fmt: skip
+    rows = [
+        [e["car"], e["scenario"], _verdict_text(e), f"{e['ok']}/{e['runs']}",
+         *[_f(e["criteria"][k]) for k in SHOWN], _f(e["vs_passive"]["a_w"]),
+         _f(e["vs_baseline"]["a_w"]), _f(e["beats_baseline"])]
+        for e in c["scenarios"]
+    ]  # fmt: skip
+    return head, rows
 
 
 def _verdict_text(e: dict[str, Any]) -> str:
@@ -388,33 +378,11 @@ def scorecard_html(card: Scorecard, figures: dict[str, bytes], title: str = "Sco
     parts.append("<h2>Verdicts per scenario</h2>")
     for c in card.controllers:
         parts.append(f"<h3>{c['rank']}. {esc(c['name'])}</h3><p>{esc(c['headline'])}</p>")
-        head = [
-            "car",
-            "scenario",
-            "verdict",
-            "runs ok",
-            *SHOWN,
-            "a_w / passive",
-            f"a_w / {s['baseline']}",
-            f"beats {s['baseline']}",
+        head, rows = _scenario_table(c, s["baseline"])
+        classes = [
+            "loss" if e["loss"] else ("caution" if e["verdict"] == "caution" else "")
+            for e in c["scenarios"]
         ]
-        rows, classes = [], []
-        for e in c["scenarios"]:
-            rows.append(
-                [
-                    e["car"],
-                    e["scenario"],
-                    e["verdict"],
-                    f"{e['ok']}/{e['runs']}",
-                    *[_f(e["criteria"][k]) for k in SHOWN],
-                    _f(e["vs_passive"]["a_w"]),
-                    _f(e["vs_baseline"]["a_w"]),
-                    _f(e["beats_baseline"]),
-                ]
-            )
-            classes.append(
-                "loss" if e["loss"] else ("caution" if e["verdict"] == "caution" else "")
-            )
         parts.append(_html_table(head, rows, classes))
     parts.append("<h2>Criteria (all better lower)</h2>")
     parts.append(
@@ -479,6 +447,8 @@ def _figures(card: Scorecard) -> dict[str, bytes]:
     import matplotlib
 
     matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     out = {}
     for name, draw in (
         ("criteria.png", _criteria_bars),
@@ -488,8 +458,6 @@ def _figures(card: Scorecard) -> dict[str, bytes]:
         fig = draw(card)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
-        import matplotlib.pyplot as plt
-
         plt.close(fig)
         out[name] = buf.getvalue()
     return out
