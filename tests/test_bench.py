@@ -801,3 +801,27 @@ def test_cli_benches_a_module_of_the_current_directory(tmp_path, monkeypatch, ca
     (entry,) = [c for c in data["controllers"] if c["name"] == "mylaws:make"]
     assert entry["source"] == "module:factory" and entry["counts"]["failed"] == 0
     assert entry["sensing"]["q"]["suite_noise"] is False  # TINY has no sensing
+
+
+def test_sensed_gives_each_signal_the_suites_level_of_its_unit() -> None:
+    """The suite's noise and bias go by the sensor's SI unit, the delay is the longer of the
+    law's and the suite's, at most one sample period; a continuous law is left as it is."""
+    from ridelab.benchmark._entrants import sensed
+    from ridelab.benchmark._suite import Sensing
+    from ridelab.controllers import SampledController
+
+    class Law(SampledController):
+        def step(self, t, y, state):
+            return np.zeros(4), state
+
+    cfg = load_config("sun2013")
+    sensing = Sensing(noise=(("m", 1e-4), ("m/s^2", 0.02)), bias=(("m/s^2", 0.01),), delay=2e-3)
+    law = sensed(Law(200.0, ["s1", "zc1_acc", "f1"], 4, delay=1e-3), cfg, sensing)
+    std, bias, _ = law.noise.resolve(law.sensors)
+    assert std.tolist() == [1e-4, 0.02, 0.0]  # m, m/s^2, N (no level for N)
+    assert bias.tolist() == [0.0, 0.01, 0.0]
+    assert law.delay == 2e-3
+    slow = sensed(Law(200.0, ["s1"], 4, delay=4e-3), cfg, Sensing(delay=1e-2))
+    assert slow.delay == pytest.approx(5e-3)  # capped at the 200 Hz period
+    linear = skyhook(1000.0)(cfg)
+    assert sensed(linear, cfg, sensing) is linear
