@@ -59,6 +59,8 @@ DOCTEST_MODULES = [
     "ridelab.roads._registry",
     "ridelab.roads._sampled",
     "ridelab.controllers._base",
+    "ridelab.controllers._capability",
+    "ridelab.simulation._prepared",
     "ridelab.controllers._laws",
     "ridelab.controllers._linear_law",
     "ridelab.controllers._registry",

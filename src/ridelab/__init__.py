@@ -62,6 +62,8 @@ _EXPORTS = {
     "make_road": "ridelab.roads",
     "run_metrics": "ridelab.metrics",
     "simulate": "ridelab.simulation",
+    "prepare": "ridelab.simulation",
+    "PreparedLoop": "ridelab.simulation",
     "Study": "ridelab.studies",
     "load_study": "ridelab.studies",
     "sweep": "ridelab.reporting.study_summary",

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -53,7 +53,7 @@ from ridelab.errors import InvariantError, RidelabError
 if TYPE_CHECKING:
     import pandas as pd
 
-    from ridelab.config import Config
+    from ridelab.simulation._prepared import PreparedLoop
 
 __all__ = [
     "DEFAULT_FREQS",
@@ -180,10 +180,22 @@ class LinearLoop:
         return ev[np.argsort(ev.real)]
 
 
-def _as_config(config: Any) -> Config:
-    from ridelab.config import Config, load_config
+def prepared_loop(
+    config: Any, controller: Any, plant: Any, design: Any, use_cache: bool
+) -> PreparedLoop:
+    """``config`` if it is a :class:`~ridelab.simulation.PreparedLoop` (then ``controller``
+    must be left at its default and ``plant`` and ``design`` at None), else the loop
+    resolved from the arguments as ``simulate`` resolves them."""
+    from ridelab.simulation._prepared import PreparedLoop, check_no_loop_parts, prepared_of
+    from ridelab.simulation._setup import setup_loop
 
-    return config if isinstance(config, Config) else load_config(config)
+    if isinstance(config, PreparedLoop):
+        given = controller if controller != "passive" else None
+        check_no_loop_parts(config, controller=given, plant=plant, design=design)
+        return config
+    return prepared_of(
+        setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
+    )
 
 
 def linear_loop(
@@ -200,7 +212,9 @@ def linear_loop(
     Parameters
     ----------
     config
-        Design model (:class:`~ridelab.config.Config`, preset name or TOML path).
+        Design model (:class:`~ridelab.config.Config`, preset name or TOML path), or a
+        :class:`~ridelab.simulation.PreparedLoop` (:func:`ridelab.prepare`), which holds
+        the controller, plant and design (pass none of them with it).
     controller
         ``"passive" | "ideal" | "backstepping" | "arc"`` or a controller object.
     plant
@@ -221,31 +235,29 @@ def linear_loop(
     >>> bool((loop.poles.real < 0).all())
     True
     """
+    from ridelab.controllers import ForceLoopLaw, SampledLaw
     from ridelab.simulation._linear import closed_loop
-    from ridelab.simulation._setup import setup_loop
 
-    parts = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
-    from ridelab.controllers import ForceLoopCapable, controller_kind, fast_refusal
-    from ridelab.simulation._engine import sampled_law_of
-
-    ctrl, car, actuator = parts.controller, parts.vehicle, parts.hydraulics
-    why = fast_refusal(ctrl)
+    prepared = prepared_loop(config, controller, plant, design, use_cache)
+    ctrl, car, actuator = prepared.controller, prepared.vehicle, prepared.hydraulics
+    why = prepared.fast_refusal
     if why is not None:
         raise RidelabError(f"no linear closed loop to analyse: {why}")
-    if sampled_law_of(ctrl) is not None:
+    offer = prepared.law
+    if isinstance(offer.virtual if isinstance(offer, ForceLoopLaw) else offer, SampledLaw):
         raise RidelabError(
             f"controller {ctrl.name!r} is sampled (zero-order hold): its loop is not a "
             "continuous linear system; simulate it instead"
         )
-    if controller_kind(ctrl) == "force_loop":
-        th0 = cast(ForceLoopCapable, ctrl).force_loop().gains.theta0
+    if isinstance(offer, ForceLoopLaw):
+        th0 = offer.loop.gains.theta0
         th = float(th0 if theta_hat is None else theta_hat)
         if not (np.isfinite(th) and th > 0):
             raise RidelabError(f"theta_hat must be a finite value > 0 N/m^5, got {theta_hat!r}")
-        loop = closed_loop(car, actuator, ctrl, th)
+        loop = prepared.closed if th == prepared.theta0 else closed_loop(car, actuator, ctrl, th)
     else:
         th = None
-        loop = closed_loop(car, None, ctrl, 0.0)
+        loop = prepared.closed
     L, Bw = loop.L, loop.Bw
     ns, m, nd, nb = loop.n_states, car.n_corners, car.n_dof, car.n_body
     k_t = np.asarray(car.params.k_t, dtype=float)
@@ -470,7 +482,8 @@ def frequency_response(
     Parameters
     ----------
     config
-        Design model (:class:`~ridelab.config.Config`, preset name or TOML path).
+        Design model (:class:`~ridelab.config.Config`, preset name or TOML path), or a
+        :class:`~ridelab.simulation.PreparedLoop` (as for :func:`linear_loop`).
     controller
         ``"passive"``, ``"ideal"`` (``L = Ap + Bp H``), ``"backstepping"`` or ``"arc"`` (the
         valve loop linearised at zero load pressure, see the module docstring), or a
@@ -495,10 +508,8 @@ def frequency_response(
     >>> fr.magnitude("heave", "heave").round(2).tolist()
     [1.9, 0.13]
     """
-    cfg = _as_config(config)
-    loop = linear_loop(
-        cfg, controller, plant=plant, design=design, theta_hat=theta_hat, use_cache=use_cache
-    )
+    prepared = prepared_loop(config, controller, plant, design, use_cache)
+    loop = linear_loop(prepared, theta_hat=theta_hat)
     f = _check_freqs(freqs)
     pats = _resolve_inputs(inputs, loop.vehicle)
     if outputs is None:
@@ -524,7 +535,7 @@ def frequency_response(
         wheel=G,
         patterns=pats,
         controller=loop.controller,
-        config=cfg.name,
+        config=prepared.design_config.name,
         theta_hat=loop.theta_hat,
         poles=loop.poles,
     )

@@ -96,14 +96,15 @@ class _Evaluator:
     replaced (validated dataclasses) and the vehicle rebuilt (memoised)."""
 
     def __init__(self, setup: Any, theta_points: int) -> None:
-        from ridelab.controllers import controller_kind
+        from ridelab.controllers import ForceLoopLaw, law_of
         from ridelab.simulation._stability import loop_stability
 
         self.setup = setup
         self.ctrl = setup.controller
         self.plant_cfg = setup.plant_config
         self.design_cfg = setup.design_config
-        self.valve = self.ctrl.actuation == "valve"
+        offer = law_of(self.ctrl)
+        self.valve = offer.hydraulic
         st = loop_stability(setup.vehicle, setup.hydraulics, self.ctrl)
         if not st.assessed:
             raise RidelabError(
@@ -111,8 +112,8 @@ class _Evaluator:
                 "by eigenvalues; simulate it over the box instead"
             )
         self.thetas: tuple[float, ...] = ()
-        if controller_kind(self.ctrl) == "force_loop":
-            loop = self.ctrl.force_loop()
+        if isinstance(offer, ForceLoopLaw):
+            loop = offer.loop
             g = loop.gains
             if loop.adaptation_gain > 0.0:
                 n = int(theta_points)
@@ -217,8 +218,13 @@ class _Evaluator:
 def _evaluator(
     config: Any, controller: Any, plant: Any, design: Any, theta_points: int, use_cache: bool
 ) -> _Evaluator:
+    from ridelab.simulation._prepared import PreparedLoop, check_no_loop_parts
     from ridelab.simulation._setup import setup_loop
 
+    if isinstance(config, PreparedLoop):
+        given = None if controller is None or controller is config.controller else controller
+        check_no_loop_parts(config, controller=given, plant=plant, design=design)
+        return _Evaluator(config.setup, theta_points)
     setup = setup_loop(config, controller, plant=plant, design=design, use_cache=use_cache)
     return _Evaluator(setup, theta_points)
 
@@ -226,9 +232,13 @@ def _evaluator(
 def _precheck(config: Any, plant: Any, keys: Sequence[str]) -> None:
     """Every key checked on the plant before the controller is built (a design may take
     seconds to solve)."""
+    from ridelab.simulation._prepared import PreparedLoop
     from ridelab.simulation._setup import resolve_configs
 
-    _, plant_cfg = resolve_configs(config, plant)
+    if isinstance(config, PreparedLoop):
+        plant_cfg = config.plant_config
+    else:
+        _, plant_cfg = resolve_configs(config, plant)
     for k in keys:
         _resolve(k, plant_cfg, True)
 
@@ -268,7 +278,9 @@ def stability_margins(
     Parameters
     ----------
     config
-        Design model (Config, preset name or TOML path): the controller is designed on it.
+        Design model (Config, preset name or TOML path): the controller is designed on it;
+        or a :class:`~ridelab.simulation.PreparedLoop` (:func:`ridelab.prepare`), with
+        ``controller`` None (or its own controller) and no ``plant`` or ``design``.
     controller
         A name or a :class:`~ridelab.controllers.Controller` with a continuous linear loop
         (linear laws, force loops with a linear virtual law); a sampled or bare law raises

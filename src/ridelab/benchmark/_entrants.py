@@ -146,19 +146,19 @@ def describe_sensing(ctrl: Any, config: Config) -> dict[str, Any]:
     """What a controller reads on ``config``'s car: its kind, signals, the privileged ones
     (not measurable on a car), its sample rate (None: continuous) and whether the suite's
     noise reached it."""
-    from ridelab.controllers import controller_kind
+    from ridelab.controllers import CommandLaw, ForceLoopLaw, law_of
     from ridelab.sensors import sensor_set
     from ridelab.vehicles import build_vehicle
 
     car = build_vehicle(config)
-    kind = controller_kind(ctrl)
-    names = getattr(ctrl, "sensors", None)
-    if names is None:  # a force loop reads the state and its forces
-        names = ("x",) if kind == "force_loop" else ()
+    offer = law_of(ctrl)
+    reader = offer.virtual if isinstance(offer, ForceLoopLaw) else offer
+    # a bare command() reads the whole state; a force loop, its virtual law's sensors
+    names = ("x",) if isinstance(reader, CommandLaw) else reader.law.sensors
     signals = sensor_set(car, tuple(names)) if names else None
     noise = getattr(ctrl, "noise", None)
     return {
-        "kind": kind,
+        "kind": offer.label,
         "signals": list(signals.names) if signals is not None else [],
         "privileged": [n for n, p in zip(signals.names, signals.privileged, strict=True) if p]
         if signals is not None

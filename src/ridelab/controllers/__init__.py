@@ -6,13 +6,16 @@ zero-order hold), :class:`ForceLoop` (ARC / backstepping tracking a virtual forc
 either), and bare ``command`` laws (scipy path only).
 """
 
-from ridelab.controllers._base import (
-    CAPABILITIES,
-    Controller,
-    SampledCapable,
-    ValveDriven,
+from ridelab.controllers._base import CAPABILITIES, Controller, SampledCapable, ValveDriven
+from ridelab.controllers._capability import (
+    CommandLaw,
+    ForceLoopLaw,
+    Law,
+    LinearLaw,
+    SampledLaw,
     controller_kind,
     fast_refusal,
+    law_of,
 )
 from ridelab.controllers._laws import ARC, Backstepping, ForceLoop, ForceLoopCapable, LawMatrices
 from ridelab.controllers._linear_law import Ideal, LinearController, LinearLawCapable, Passive
@@ -33,22 +36,28 @@ __all__ = [
     "CONTROLLERS",
     "ENTRY_POINT_GROUP",
     "Backstepping",
+    "CommandLaw",
     "Controller",
     "ControllerEntry",
     "ForceLoop",
     "ForceLoopCapable",
+    "ForceLoopLaw",
     "Ideal",
+    "Law",
     "LawMatrices",
     "LinearController",
+    "LinearLaw",
     "LinearLawCapable",
     "MLPController",
     "Passive",
     "SampledCapable",
     "SampledController",
+    "SampledLaw",
     "ValveDriven",
     "available_controllers",
     "controller_kind",
     "fast_refusal",
+    "law_of",
     "load_mlp",
     "make_controller",
     "needs_design",

@@ -16,9 +16,12 @@ the engine can do with it depends on the *capabilities* it offers, never on its 
     arbitrary Python function inside its exact step, so such a controller runs on
     ``method="scipy"`` only; ``method="fast"`` refuses it and says what is missing.
 
+The engine reads these through the typed law the controller offers
+(:func:`ridelab.controllers.law_of`, in ``_capability``), and matches on its type.
+
 A subclass that overrides a method a capability compiles (``command`` of an ``Ideal``, say)
 without overriding the capability itself would run a different law on the fast path than
-its own; :func:`fast_refusal` catches that too.
+its own; :func:`~ridelab.controllers.fast_refusal` catches that too.
 
 The protocols the engine reads a capability through live with what they return, so that
 this module, which every controller imports, names none of its subclasses:
@@ -39,14 +42,7 @@ if TYPE_CHECKING:
     from ridelab.actuators import ElectroHydraulic
     from ridelab.sensors import SensorNoise
 
-__all__ = [
-    "CAPABILITIES",
-    "Controller",
-    "SampledCapable",
-    "ValveDriven",
-    "controller_kind",
-    "fast_refusal",
-]
+__all__ = ["CAPABILITIES", "Controller", "SampledCapable", "ValveDriven", "offered"]
 
 ACTUATIONS = ("none", "force", "valve")
 
@@ -77,8 +73,8 @@ class Controller(ABC):
     ...     def command(self, t, x, f, state):
     ...         return np.array([-1000.0 * x[2]]), state     # N, from body velocity (m/s)
     >>> u, _ = Hold().command(0.0, np.array([0.0, 0.0, 0.1, 0.0]), np.zeros(1), np.zeros(0))
-    >>> u.tolist(), controller_kind(Hold())
-    ([-100.0], 'continuous')
+    >>> u.tolist(), offered(Hold())          # no fast capability: a CommandLaw
+    ([-100.0], None)
     """
 
     name: str
@@ -117,7 +113,9 @@ class Controller(ABC):
         return np.zeros(np.shape(state)[:-1])
 
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "actuation": self.actuation, "kind": controller_kind(self)}
+        from_kind = {"force_loop": "force_loop", "linear_law": "linear", "step": "sampled"}
+        return {"name": self.name, "actuation": self.actuation,
+                "kind": from_kind.get(offered(self) or "", "continuous")}  # fmt: skip
 
 
 @runtime_checkable
@@ -212,93 +210,16 @@ def _owner(cls: type, attr: str) -> type | None:
     return None
 
 
-def controller_kind(ctrl: Any) -> str:
-    """``"force_loop" | "linear" | "sampled" | "continuous"``: the capability the engine uses
-    (the first offered, in that order); ``"continuous"`` means only ``command``.
+def _is_sampled(ctrl: Any) -> bool:
+    return callable(getattr(ctrl, "step", None)) and hasattr(ctrl, "rate")
 
-    Parameters
-    ----------
-    ctrl
-        Any controller object.
 
-    Examples
-    --------
-    >>> from ridelab.config import load_config
-    >>> from ridelab.controllers import make_controller
-    >>> cfg = load_config("sun2013")
-    >>> [controller_kind(make_controller(n, cfg)) for n in ("passive", "arc")]
-    ['linear', 'force_loop']
-    """
+def offered(ctrl: Any) -> str | None:
+    """The capability method ``ctrl`` offers first (``"force_loop"``, ``"linear_law"`` or
+    ``"step"``, in :data:`CAPABILITIES`), None for a bare ``command()``: the detection
+    :func:`ridelab.controllers.law_of` types, here for the modules below it."""
     if callable(getattr(ctrl, "force_loop", None)):
         return "force_loop"
     if callable(getattr(ctrl, "linear_law", None)):
-        return "linear"
-    if callable(getattr(ctrl, "step", None)) and hasattr(ctrl, "rate"):
-        return "sampled"
-    return "continuous"
-
-
-def _capability_name(kind: str) -> str:
-    return {"force_loop": "force_loop", "linear": "linear_law", "sampled": "step"}[kind]
-
-
-def fast_refusal(ctrl: Any) -> str | None:
-    """Why the compiled engine cannot run ``ctrl`` as it defines itself, or None if it can.
-
-    The fast path runs a capability; it refuses an object with none, and an object whose
-    class overrides a method of ``law_methods`` below the class that defined the
-    capability (it would silently run the inherited law instead of the overriding one).
-
-    Parameters
-    ----------
-    ctrl
-        Any controller object.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from ridelab.config import load_config
-    >>> from ridelab.controllers import make_controller
-    >>> fast_refusal(make_controller("passive", load_config("sun2013"))) is None
-    True
-    >>> class Bare(Controller):
-    ...     name, n_corners = "bare", 1
-    ...     def command(self, t, x, f, state):
-    ...         return np.zeros(1), state
-    >>> fast_refusal(Bare())
-    "controller 'bare' (Bare) offers none of linear_law() ... use method='scipy' or ..."
-    """
-    kind = controller_kind(ctrl)
-    cls = type(ctrl)
-    if kind == "continuous":
-        return (
-            f"controller {getattr(ctrl, 'name', cls.__name__)!r} ({cls.__name__}) offers none "
-            "of linear_law() (a LinearController), step() with rate and sensors (a "
-            "SampledController) or force_loop(): the fast engine cannot run a bare "
-            "command(); use method='scipy' or express the law as one of those"
-        )
-    cap = _capability_name(kind)
-    if kind == "sampled":
-        # a Python step() is called as it is; only a compiled_step() stands in for step()
-        if getattr(cls, "compiled_step", None) is None:
-            return None
-        cap = "compiled_step"
-    cap_owner = _owner(cls, cap)
-    if cap_owner is None:  # an attribute set on the instance: nothing to compare
-        return None
-    for method in getattr(ctrl, "law_methods", ()):
-        owner = _owner(cls, method)
-        if owner is not None and owner is not cap_owner and issubclass(owner, cap_owner):
-            return (
-                f"{cls.__name__} overrides {method}() but inherits {cap}() from "
-                f"{cap_owner.__name__}: the fast engine runs {cap}(), which would not be "
-                f"your law. Override {cap}() to match, write the law as a SampledController "
-                "(any nonlinear law), or use method='scipy'"
-            )
-    if kind == "force_loop":
-        virtual = ctrl.force_loop().virtual
-        if virtual is not None:
-            why = fast_refusal(virtual)
-            if why is not None:
-                return f"the virtual force of {getattr(ctrl, 'name', cls.__name__)!r}: {why}"
-    return None
+        return "linear_law"
+    return "step" if _is_sampled(ctrl) else None

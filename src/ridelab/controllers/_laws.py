@@ -8,7 +8,6 @@ for it (``ForceLoop(..., virtual=ctrl)``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -16,7 +15,7 @@ from numpy.typing import ArrayLike
 
 from ridelab.actuators import ElectroHydraulic
 from ridelab.config import ControllerParams
-from ridelab.controllers._base import Controller, controller_kind
+from ridelab.controllers._base import Controller, offered
 from ridelab.controllers._linear_law import Ideal, LinearController
 from ridelab.controllers._user import real_array
 from ridelab.errors import ConfigError, InvariantError
@@ -160,12 +159,13 @@ class ForceLoop(Controller):
                     f"{type(self).__name__}: {field} must be a {want.__name__}, got "
                     f"{type(value).__name__} {value!r:.60}"
                 )
-        kind = controller_kind(self.virtual)
-        if kind not in ("linear", "sampled") or self.virtual.actuation != "force":
+        cap = offered(self.virtual)
+        if cap not in ("linear_law", "step") or self.virtual.actuation != "force":
             raise ConfigError(
                 f"the virtual force of a force loop must be a force controller with "
                 f"linear_law() or step(); {getattr(self.virtual, 'name', self.virtual)!r} "
-                f"is {kind!r} with actuation {self.virtual.actuation!r}"
+                f"offers {f'{cap}()' if cap else 'only command()'} with actuation "
+                f"{self.virtual.actuation!r}"
             )
         if self.virtual.n_corners != self.vehicle.n_corners:
             raise ConfigError(
@@ -294,30 +294,14 @@ class ForceLoop(Controller):
         return u, self.theta_rate(th, e1, phi)[..., None]
 
     def law_matrices(self, sensors: SensorSet | None = None) -> LawMatrices:
-        """The law as matrices on ``s = [x; f; xc]`` (see :class:`LawMatrices`).
+        """The law as matrices on ``s = [x; f; xc]`` (see :class:`LawMatrices`), for any
+        virtual law: the paper's ``Fa = H x`` is the static linear one on the sensors
+        ``("x",)`` (its matrices are those of eqs. (8)-(11) exactly, to the bit).
 
         ``sensors`` are the virtual controller's sensors measured on the *plant* (default:
-        on the design car); the paper's ``Fa = H x`` needs none.
+        on the design car).
         """
-        if self.H is not None:
-            return self._law
         return self._general_law(sensors)
-
-    @cached_property
-    def _law(self) -> LawMatrices:
-        car, p, g = self.vehicle, self.actuator.params, self.gains
-        m = car.n_corners
-        I = np.eye(m)
-        H = self.H
-        if H is None or self.P is None:
-            raise InvariantError("H is not None and self.P is not None")
-        K2 = 2.0 * car.Bp.T @ self.P
-        c = self.robust_gain
-        K1 = np.hstack([H @ car.Ap - K2 + g.eps1 * H, H @ car.Bp - g.eps1 * I])
-        Ks = np.hstack([c * H, -c * I])
-        K0 = np.hstack([p.A**2 * car.C2dot, p.Ctp * I]) + Ks
-        E1 = np.hstack([-H, I])
-        return LawMatrices(K0=K0, K1=K1, Ks=Ks, E1=E1)
 
     def _general_law(self, plant_sensors: SensorSet | None) -> LawMatrices:
         car, p, g = self.vehicle, self.actuator.params, self.gains

@@ -15,20 +15,21 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
-from ridelab.controllers._base import (
-    Controller,
-    SampledCapable,
-    ValveDriven,
-    controller_kind,
+from ridelab.controllers._base import Controller, SampledCapable
+from ridelab.controllers._capability import (
+    CommandLaw,
+    ForceLoopLaw,
+    Law,
+    LinearLaw,
+    SampledLaw,
     fast_refusal,
+    law_of,
 )
-from ridelab.controllers._laws import ForceLoop, ForceLoopCapable, LawMatrices
-from ridelab.controllers._linear_law import LinearController, LinearLawCapable
+from ridelab.controllers._laws import LawMatrices
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.vehicles import Vehicle, plant_elements
@@ -101,7 +102,7 @@ class LinearLoop:
     F : (Fs, Fw, Fh) the force applied to the car ``F = Fs s + Fw w + Fh hv`` (N).
     Fa : (As, Aw, Ah) the virtual force a force loop tracks, or the law's own force.
     Y : (Ys, Yw, Yh) a sampled law's sensors before noise and bias (lagged ones read l).
-    kind : controller kind (see :func:`~ridelab.controllers.controller_kind`).
+    closes : the typed law the loop closes (:func:`~ridelab.controllers.law_of`).
     n_p : number of plant-element residual channels (2m with tyre contact or stops, else
         0): the last ``n_p`` columns of ``Bn``, fed ``[p_t; p_s]``
         (:class:`ridelab.vehicles.PlantElements`).
@@ -123,7 +124,7 @@ class LinearLoop:
     F: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     Fa: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     Y: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    kind: str = "linear"
+    closes: Law | None = None
     n_p: int = 0
     Fq: np.ndarray | None = None
     Yq: np.ndarray | None = None
@@ -153,9 +154,10 @@ def valve_law_cancels(actuator: ElectroHydraulic | None, controller: Controller)
     delivered flow equals the command at every load (unsaturated) and the fast engine's
     residual is only the theta_hat drift and d; otherwise the load dependence of the square
     roots is in the residual too."""
-    if controller.actuation != "valve" or actuator is None:
+    law = law_of(controller)
+    if not isinstance(law, ForceLoopLaw) or actuator is None:
         return True
-    design = cast(ValveDriven, controller).actuator
+    design = law.loop.actuator
     pd_, pp = design.params, actuator.params
     # to 1e-12: kv = mu / alpha of a plant built with theta1_overrides differs from the
     # design's by one rounding for some theta1, which is the same valve
@@ -195,13 +197,13 @@ def linear_loop(
     residual channels (``n_p`` columns of ``Bn``, see :func:`_with_elements`); the linear
     part is the model in contact and off the stops.
     """
-    loop = _linear_loop(plant, actuator, controller, theta_ref)
+    loop = _linear_loop(plant, actuator, law_of(controller), theta_ref)
     if not plant_elements(plant).active:
         return loop
-    return _with_elements(plant, controller, loop)
+    return _with_elements(plant, loop)
 
 
-def _with_elements(plant: Vehicle, controller: Controller, loop: LinearLoop) -> LinearLoop:
+def _with_elements(plant: Vehicle, loop: LinearLoop) -> LinearLoop:
     """``loop`` with the residual columns of the plant elements ``p = [p_t; p_s]``: they act
     on the car through ``Bq``, and on whatever reads the accelerometers through ``Dq``
     (a linear law's output and state, a sampled law's lagged sensors and read-out)."""
@@ -213,54 +215,46 @@ def _with_elements(plant: Vehicle, controller: Controller, loop: LinearLoop) -> 
     Bq[:n_x] = pe.Bq
     Fq = np.zeros((m, n_p))
     Yq = None
-    if loop.kind == "linear":
-        law = cast(LinearLawCapable, controller).linear_law()
+    offer = loop.closes
+    if offer is None:
+        raise InvariantError("_linear_loop sets closes")
+    sampled = offer.virtual if isinstance(offer, ForceLoopLaw) else offer
+    if isinstance(offer, LinearLaw):
+        law = offer.law
         sens = law.sensor_set(plant)
-        if controller.actuation != "none" and sens.uses_residual:
-            if sens.uses_force and controller.actuation == "force":
-                Ku_q = _solve_algebraic(law.D, sens.DF, controller.name) @ law.D @ sens.Dq
+        if offer.applies_force and sens.uses_residual:
+            if sens.uses_force:
+                Ku_q = _solve_algebraic(law.D, sens.DF, law.name) @ law.D @ sens.Dq
             else:
                 Ku_q = law.D @ sens.Dq
             Bq[:n_x] += plant.Bp @ Ku_q
             if loop.n_c:
                 Bq[n_x:] = law.B @ (sens.Dq + sens.DF @ Ku_q)
             Fq = Ku_q
-    else:
-        sampled_law = (
-            controller
-            if loop.kind == "sampled"
-            else cast(ForceLoopCapable, controller).force_loop().virtual
+    elif isinstance(sampled, SampledLaw):
+        sens = sensor_set(plant, sampled.law.sensors)
+        _, _, tau, lagged = _lag_layout(sampled.law, sens)
+        l_off = loop.n_read if isinstance(offer, ForceLoopLaw) else n_x
+        for r, j in enumerate(lagged):
+            Bq[l_off + r] = sens.Dq[j] / tau[j]
+        Yq = sens.Dq.copy()
+        Yq[lagged] = 0.0
+    elif isinstance(sampled, LinearLaw) and sampled.law.sensor_set(plant).uses_residual:
+        raise SimulationError(
+            f"controller {offer.controller.name!r}: the fast engine cannot yet run a force "
+            "loop whose linear virtual law reads accelerometers on a plant with tyre "
+            "contact or stops (its tracking law would need their forces' rates); "
+            "use method='scipy'"
         )
-        if controller_kind(sampled_law) == "sampled":
-            sl = cast(SampledCapable, sampled_law)
-            sens = sensor_set(plant, sl.sensors)
-            _, _, tau, lagged = _lag_layout(sl, sens)
-            l_off = loop.n_read if loop.kind == "force_loop" else n_x
-            for r, j in enumerate(lagged):
-                Bq[l_off + r] = sens.Dq[j] / tau[j]
-            Yq = sens.Dq.copy()
-            Yq[lagged] = 0.0
-        elif loop.kind == "force_loop":
-            virtual = cast(ForceLoopCapable, controller).force_loop().virtual
-            if (
-                controller_kind(virtual) == "linear"
-                and cast(LinearLawCapable, virtual).linear_law().sensor_set(plant).uses_residual
-            ):
-                raise SimulationError(
-                    f"controller {controller.name!r}: the fast engine cannot yet run a force "
-                    "loop whose linear virtual law reads accelerometers on a plant with tyre "
-                    "contact or stops (its tracking law would need their forces' rates); "
-                    "use method='scipy'"
-                )
     return dataclasses.replace(loop, Bn=np.hstack([loop.Bn, Bq]), n_p=n_p, Fq=Fq, Yq=Yq)
 
 
 def _linear_loop(
-    plant: Vehicle, actuator: ElectroHydraulic | None, controller: Controller, theta_ref: float
+    plant: Vehicle, actuator: ElectroHydraulic | None, offer: Law, theta_ref: float
 ) -> LinearLoop:
     """The closed loop on the linear model (see :func:`linear_loop`).
 
-    Dispatches on what the controller offers (:func:`~ridelab.controllers.controller_kind`):
+    Matches on the typed law the controller offers (:func:`~ridelab.controllers.law_of`):
     a linear law is closed with the car exactly; a sampled law contributes a held input; a
     force loop adds the hydraulics, its virtual law's state and the valve law linearised at
     zero load pressure: command ``u = c_d eta`` with ``c_d = 1 / (A_d kv_d sqrt(Ps_d))``
@@ -268,29 +262,22 @@ def _linear_loop(
     actuator). Where design and plant actuator agree and the valve is unsaturated, the true
     flow equals the command and the residual is exactly the theta_hat-drift term plus d.
     """
-    kind = controller_kind(controller)
     n_x, m = plant.n_states, plant.n_corners
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
-    if kind == "force_loop":
+    if isinstance(offer, ForceLoopLaw):
         if actuator is None:
             raise InvariantError("actuator is not None")
-        loop = cast(ForceLoopCapable, controller).force_loop()
-        return _force_loop(plant, actuator, loop, theta_ref)
-    if controller.actuation == "valve":
-        raise SimulationError(
-            f"controller {controller.name!r} drives valves but offers no force_loop(): the "
-            "engine has no model of its law"
-        )
-    if kind == "linear":
-        law = cast(LinearLawCapable, controller).linear_law()
+        return _force_loop(plant, actuator, offer, theta_ref)
+    if isinstance(offer, LinearLaw):
+        law = offer.law
         sens = law.sensor_set(plant)
         k = law.n_states
-        if sens.uses_force and controller.actuation == "force":
-            Minv = _solve_algebraic(law.D, sens.DF, controller.name)
+        if sens.uses_force and offer.applies_force:
+            Minv = _solve_algebraic(law.D, sens.DF, law.name)
             Ku_x, Ku_c, Ku_w = (Minv @ law.D @ sens.Cx, Minv @ law.C, Minv @ law.D @ sens.Dw)
         else:
             Ku_x, Ku_c, Ku_w = law.D @ sens.Cx, law.C, law.D @ sens.Dw
-        if controller.actuation == "none":
+        if not offer.applies_force:
             L, Bw_s = Ap.copy(), Bw.copy()
             Fs, Fw = np.zeros((m, n_x)), np.zeros((m, m))
         else:
@@ -311,9 +298,9 @@ def _linear_loop(
         empty = np.zeros((m, 0))
         F = (Fs, Fw, empty)
         return LinearLoop(L, Bw_s, np.zeros((L.shape[0], 0)), n_x, 0, 0, 0.0, n_c=k,
-                          F=F, Fa=F, kind="linear")  # fmt: skip
-    if kind == "sampled":
-        sampled = cast(SampledCapable, controller)
+                          F=F, Fa=F, closes=offer)  # fmt: skip
+    if isinstance(offer, SampledLaw):
+        sampled = offer.law
         sens = sensor_set(plant, sampled.sensors)
         _, _, tau, lagged = _lag_layout(sampled, sens)
         n_l = len(lagged)
@@ -333,8 +320,10 @@ def _linear_loop(
         Ys, Yw, Yh = _sampled_readout(sens, lagged, n_x, ns, sens.DF)
         F = (np.zeros((m, ns)), np.zeros((m, m)), np.eye(m))
         return LinearLoop(L, Bw_s, np.zeros((ns, 0)), n_x, 0, 0, 0.0, n_l=n_l, Bh=Bh,
-                          F=F, Fa=F, Y=(Ys, Yw, Yh), kind="sampled")  # fmt: skip
-    raise SimulationError(fast_refusal(controller) or "no fast capability")
+                          F=F, Fa=F, Y=(Ys, Yw, Yh), closes=offer)  # fmt: skip
+    if not isinstance(offer, CommandLaw):
+        raise InvariantError("a Law is one of four types")
+    raise SimulationError(fast_refusal(offer.controller) or "no fast capability")
 
 
 def _sampled_readout(
@@ -356,26 +345,18 @@ def _sampled_readout(
 
 
 def _force_loop(
-    plant: Vehicle, actuator: ElectroHydraulic, loop: ForceLoop, theta_ref: float
+    plant: Vehicle, actuator: ElectroHydraulic, offer: ForceLoopLaw, theta_ref: float
 ) -> LinearLoop:
     n_x, m = plant.n_states, plant.n_corners
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
-    virtual = loop.virtual
-    vkind = controller_kind(virtual)
-    # a force loop's virtual law is a LinearController or a sampled one (ForceLoop checks)
-    sens = (
-        sensor_set(plant, cast(LinearController | SampledCapable, virtual).sensors)
-        if loop.H is None
-        else None
-    )
+    loop, virtual = offer.loop, offer.virtual
+    sens = sensor_set(plant, virtual.law.sensors)
     law = loop.law_matrices(sens)
-    n_c = cast(LinearController, virtual).n_states if vkind == "linear" and loop.H is None else 0
+    n_c = virtual.law.n_states if isinstance(virtual, LinearLaw) else 0
     lagged = np.zeros(0, dtype=int)
     tau = np.zeros(0)
-    if vkind == "sampled":
-        if sens is None:
-            raise InvariantError("sens is not None")
-        _, _, tau, lagged = _lag_layout(cast(SampledCapable, virtual), sens)
+    if isinstance(virtual, SampledLaw):
+        _, _, tau, lagged = _lag_layout(virtual.law, sens)
     n_l = len(lagged)
     pd_, pp = loop.actuator.params, actuator.params
     c_d = 1.0 / (pd_.A * loop.actuator.kv * math.sqrt(pd_.Ps))
@@ -426,25 +407,18 @@ def _force_loop(
     Fs[:, n_x : n_x + m] = np.eye(m)
     F = (Fs, np.zeros((m, m)), np.zeros((m, n_h)))
     Y = None
-    if loop.H is not None:
-        As = np.zeros((m, ns))
-        As[:, :n_x] = loop.H
-        Fa = (As, np.zeros((m, m)), np.zeros((m, 0)))
-    elif vkind == "linear":
-        if not (isinstance(virtual, LinearController) and sens is not None):
-            raise InvariantError("isinstance(virtual, LinearController) and sens is not None")
+    if isinstance(virtual, LinearLaw):
+        v = virtual.law
         ys = np.zeros((sens.size, ns))
         ys[:, :n_x] = sens.Cx
         ys[:, n_x : n_x + m] = sens.DF
-        L[n_x + m : n_read, :] = virtual.B @ ys
-        L[n_x + m : n_read, n_x + m : n_read] += virtual.A
-        Bw_s[n_x + m : n_read] = virtual.B @ sens.Dw
-        As = virtual.D @ ys
-        As[:, n_x + m : n_read] += virtual.C
-        Fa = (As, virtual.D @ sens.Dw, np.zeros((m, 0)))
+        L[n_x + m : n_read, :] = v.B @ ys
+        L[n_x + m : n_read, n_x + m : n_read] += v.A
+        Bw_s[n_x + m : n_read] = v.B @ sens.Dw
+        As = v.D @ ys
+        As[:, n_x + m : n_read] += v.C
+        Fa = (As, v.D @ sens.Dw, np.zeros((m, 0)))
     else:
-        if sens is None:
-            raise InvariantError("sens is not None")
         l_off = n_read
         for r, j in enumerate(lagged):
             L[l_off + r, :n_x] = sens.Cx[j] / tau[j]
@@ -468,4 +442,4 @@ def _force_loop(
         matched=valve_law_cancels(actuator, loop),
     )  # fmt: skip
     return LinearLoop(L, Bw_s, Bn, n_x, m, n_v, float(theta_ref), n_c=n_c, n_l=n_l, Bh=Bh,
-                      law=law, F=F, Fa=Fa, Y=Y, kind="force_loop", scalars=scalars)  # fmt: skip
+                      law=law, F=F, Fa=Fa, Y=Y, closes=offer, scalars=scalars)  # fmt: skip

@@ -302,7 +302,7 @@ def make_controller(
     Returns
     -------
     Controller
-        Immutable; its capability (``controller_kind``) decides how the engine runs it.
+        Immutable; the typed law it offers (``law_of``) decides how the engine runs it.
 
     Examples
     --------

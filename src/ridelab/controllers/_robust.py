@@ -59,7 +59,8 @@ from numpy.typing import ArrayLike
 
 from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import ArcRobustParams, Config
-from ridelab.controllers._base import Controller, controller_kind
+from ridelab.controllers._base import Controller
+from ridelab.controllers._capability import controller_kind
 from ridelab.controllers._design_gain import design_gain
 from ridelab.controllers._laws import ARC, ForceLoop, LawMatrices
 from ridelab.controllers._linear_law import LinearController

@@ -10,6 +10,7 @@ from ridelab.simulation._api import (
 )
 from ridelab.simulation._bounds import stability_limit
 from ridelab.simulation._check import ControllerCheck, check_controller
+from ridelab.simulation._prepared import Fast, PreparedLoop, Scipy, prepare
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
 
 __all__ = [
@@ -20,8 +21,12 @@ __all__ = [
     "MAX_SCIPY_SAMPLES",
     "METHODS",
     "ControllerCheck",
+    "Fast",
+    "PreparedLoop",
+    "Scipy",
     "SimResult",
     "check_controller",
+    "prepare",
     "simulate",
     "stability_limit",
 ]

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
 from ridelab.config import Config
-from ridelab.controllers import Controller, ForceLoopCapable
+from ridelab.controllers import Controller, ForceLoopLaw, law_of
 from ridelab.controllers._user import is_builtin
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.roads import Road, make_road
@@ -29,10 +28,22 @@ from ridelab.simulation._engine import (
     run_scipy,
     sampled_law_of,
 )
-from ridelab.simulation._linear import valve_law_cancels
+from ridelab.simulation._prepared import (
+    STIFF_RATE_LIMIT,
+    Fast,
+    PreparedLoop,
+    Scipy,
+    Solver,
+    check_design_argument,
+    check_no_loop_parts,
+    check_stiffness,
+    prepared_of,
+    resolve_loop_configs,
+    solver_of,
+)
 from ridelab.simulation._result import SimResult
 from ridelab.simulation._setup import setup_loop
-from ridelab.simulation._stability import Stability, loop_stability, most_responsible
+from ridelab.simulation._stability import most_responsible
 from ridelab.vehicles import Vehicle
 
 __all__ = [
@@ -50,14 +61,12 @@ __all__ = [
 METHODS = ("fast", "scipy")
 
 
-def _stability_facts(
-    start: Stability, raw: Raw, car: Vehicle, hyd: ElectroHydraulic | None, ctrl: Controller
-) -> dict[str, Any]:
+def _stability_facts(prepared: PreparedLoop, raw: Raw) -> dict[str, Any]:
     """``stable`` (None: not assessed) and the linearised loop at the start and, for an
     adaptive force loop, at the final estimate."""
-    final = start
+    start = final = prepared.stability
     if start.assessed and raw.theta_hat is not None and raw.theta_hat[-1] != start.theta_hat:
-        final = loop_stability(car, hyd, ctrl, float(raw.theta_hat[-1]))
+        final = prepared.stability_at(float(raw.theta_hat[-1]))
     stable = None if not start.assessed else bool(start.stable and final.stable)
     return {"stable": stable, "stability": {"start": start.as_dict(), "final": final.as_dict()}}
 
@@ -83,12 +92,6 @@ RUN_COLUMNS_PER_STATE = 8
 """Columns of 8 bytes held per output row and car state: the state histories of the path,
 their derivatives, the output columns and the metrics' temporaries (measured: about 120
 columns per row for the full car's 14 states)."""
-
-STIFF_RATE_LIMIT = 1e8
-"""Fastest mode (1/s) a car's model (``Ap``) may have; a car's fastest, the wheel hop, is
-about 1e2 1/s. Beyond it (a mass of micrograms, a stiffness of 1e15 N/m) the model is
-numerically stiff: double precision cannot integrate it, so ``simulate`` refuses it, saying
-so (it is not an instability)."""
 
 
 def max_run_bytes() -> int:
@@ -135,81 +138,30 @@ def check_run_memory(
     return need
 
 
-@functools.lru_cache(maxsize=256)
-def _fastest_rate(car: Vehicle) -> float:
-    """Spectral radius of the car's Ap (1/s), inf if it has non-finite entries; vehicles are
-    immutable and shared, so this is computed once per parameter set."""
-    with np.errstate(all="ignore"):
-        if not np.all(np.isfinite(car.Ap)):
-            return math.inf
-        return float(np.max(np.abs(np.linalg.eigvals(car.Ap))))
+def _solver(method: Any, dt: Any, rtol: Any) -> Solver:
+    """The solver of ``method`` (a name or a solver object) with ``dt`` / ``rtol``, each
+    option checked; an option given both on a solver object and as an argument is refused."""
+    if isinstance(method, Fast | Scipy):
+        if dt is not None or rtol is not None:
+            given = ", ".join(n for n, v in (("dt", dt), ("rtol", rtol)) if v is not None)
+            raise SimulationError(
+                f"method is a {type(method).__name__} solver: give {given} as its option "
+                f"({type(method).__name__}(...)), not as an argument of simulate"
+            )
+        dt = method.dt if isinstance(method, Fast) else None
+        rtol = method.rtol if isinstance(method, Scipy) else None
+    solver = solver_of(method, None, 1e-9)
+    if dt is not None:
+        dt = _check_positive("dt", dt, "s")
+    rtol = _check_positive("rtol", 1e-9 if rtol is None else rtol, "(-)")
+    return Fast(dt) if isinstance(solver, Fast) else Scipy(rtol)
 
 
-def _check_stiffness(cfg: Config, role: str) -> None:
-    """Refuse a car whose model no integrator can resolve (see STIFF_RATE_LIMIT), naming the
-    implausible parameters, before a controller is designed for it."""
-    from ridelab.config._loader import implausible_parameters
-    from ridelab.vehicles import build_vehicle
-
-    car = build_vehicle(cfg)
-    rate = _fastest_rate(car)
-    finite = math.isfinite(rate)
-    if finite and math.isfinite(rate) and rate <= STIFF_RATE_LIMIT:
-        return
-    found = implausible_parameters(cfg)
-    cause = (
-        f"physically implausible: {'; '.join(found)}"
-        if found
-        else "check the parameters and their units"
-    )
-    speed = f"a rate of {rate:.3g} 1/s" if math.isfinite(rate) else "a rate beyond double precision"
-    raise SimulationError(
-        f"the {role} is numerically stiff, not unstable: its fastest mode has {speed} (a "
-        f"car's is about 1e2 1/s; the limit is {STIFF_RATE_LIMIT:.0e} 1/s), which cannot be "
-        f"integrated in double precision; {cause}"
-    )
-
-
-def _check_arguments(
-    config: Any,
-    road: Any,
-    plant: Any,
-    design: Any,
-    road_options: Any,
-    method: Any,
-    rtol: Any,
-    seed: Any,
-) -> tuple[Config, Config]:
-    """Refuse arguments of the wrong kind with one line each (no AttributeError from deep
-    inside), and resolve ``config`` and ``plant`` to the design model and plant configs."""
-    import os
-
-    from ridelab.config import apply_overrides, load_config
+def _check_run_arguments(road: Any, road_options: Any, seed: Any) -> None:
+    """Refuse a road, road options or seed of the wrong kind with one line each (no
+    AttributeError from deep inside)."""
     from ridelab.roads import ROADS
 
-    if method not in METHODS:
-        raise SimulationError(f"unknown method {method!r}; known methods: {', '.join(METHODS)}")
-    if isinstance(config, Config):
-        design_cfg = config
-    elif isinstance(config, str | os.PathLike):
-        design_cfg = load_config(os.fspath(config))
-    else:
-        raise SimulationError(
-            f"config must be a Config, a preset name or a TOML path, got {type(config).__name__}"
-        )
-    if plant is None:
-        plant_cfg = design_cfg
-    elif isinstance(plant, Config):
-        plant_cfg = plant
-    elif isinstance(plant, str | os.PathLike):  # a preset or file is a plant config too
-        plant_cfg = load_config(os.fspath(plant))
-    elif isinstance(plant, Mapping) and all(isinstance(k, str) for k in plant):
-        plant_cfg = apply_overrides(design_cfg, plant)
-    else:
-        raise SimulationError(
-            "plant must be a Config, a preset name or TOML path, or a mapping of dotted "
-            f"overrides such as {{'vehicle.M': 1300.0}}; got {type(plant).__name__} {plant!r}"
-        )
     if not isinstance(road, str | Road):
         raise SimulationError(
             f"road must be a road name ({', '.join(sorted(ROADS))}) or a ridelab.roads.Road, "
@@ -225,34 +177,10 @@ def _check_arguments(
                 "road_options apply to a road given by name; this road is already built "
                 f"({type(road).__name__})"
             )
-    if design is not None:
-        try:
-            H = np.asarray(design.H, dtype=float)
-            P = np.asarray(design.P, dtype=float)
-        except AttributeError:
-            raise SimulationError(
-                "design must be a ridelab.synthesis.Design (or any object with the gain H "
-                f"and the Lyapunov matrix P), got {type(design).__name__}"
-            ) from None
-        except (TypeError, ValueError):
-            raise SimulationError("design.H and design.P must be arrays of numbers") from None
-        if H.ndim != 2 or P.ndim != 2 or P.shape != (H.shape[1], H.shape[1]):
-            raise SimulationError(
-                f"design.H must be (m, 2n) and design.P (2n, 2n), got {H.shape} and {P.shape}"
-            )
-        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(P))):
-            raise SimulationError("design.H and design.P must be finite")
-    _check_positive("rtol", rtol, "(-)")
     if seed is not None and (
         isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer) or seed < 0
     ):
         raise SimulationError(f"seed must be None or a non-negative integer, got {seed!r}")
-    if plant_cfg is design_cfg:
-        _check_stiffness(design_cfg, "car")
-    else:
-        _check_stiffness(design_cfg, "design model")
-        _check_stiffness(plant_cfg, "plant")
-    return design_cfg, plant_cfg
 
 
 def _initial(name: str, value: Any, shape: tuple[int]) -> np.ndarray:
@@ -364,21 +292,21 @@ def _grid(
 
 
 def simulate(
-    config: Config | str | Path = "sun2013",
-    controller: str | Controller = "passive",
+    config: Config | str | Path | PreparedLoop = "sun2013",
+    controller: str | Controller | None = None,
     road: str | Road = "bump",
     *,
     t_end: float = 5.0,
     output_dt: float = 1e-3,
     dt: float | None = None,
-    method: str = "fast",
+    method: str | Solver = "fast",
     plant: Config | Mapping[str, Any] | None = None,
     design: Any = None,
     road_options: Mapping[str, Any] | None = None,
     x0: np.ndarray | None = None,
     f0: np.ndarray | None = None,
     use_cache: bool = True,
-    rtol: float = 1e-9,
+    rtol: float | None = None,
     seed: int | None = None,
     allow_unstable: bool = False,
 ) -> SimResult:
@@ -388,10 +316,13 @@ def simulate(
     ----------
     config
         The design model (a :class:`Config`, preset name or TOML path): what the controller
-        is designed for and believes about the car.
+        is designed for and believes about the car; or a
+        :class:`~ridelab.simulation.PreparedLoop` (:func:`ridelab.prepare`), which already
+        holds the controller, the plant and the design (pass none of them with it).
     controller
-        A registered name (``"passive"``, ``"ideal"``, ``"arc"``, ``"lqr"``, ...; see
-        :func:`ridelab.controllers.available_controllers`), a plugin ``"module:factory"``, or
+        Default ``"passive"``. A registered name (``"passive"``, ``"ideal"``, ``"arc"``,
+        ``"lqr"``, ...; see :func:`ridelab.controllers.available_controllers`), a plugin
+        ``"module:factory"``, or
         a :class:`Controller`: a :class:`LinearController`, a :class:`SampledController`, a
         :class:`ForceLoop` tracking either, or any object with ``command`` (scipy only).
     road
@@ -409,7 +340,9 @@ def simulate(
         tyre contact or stops, the steps on which one is active are split further
         (``simulation._engine.ELEMENT_SUBSTEPS``).
     method
-        ``"fast"`` (compiled exponential integrator) or ``"scipy"`` (LSODA reference).
+        ``"fast"`` (compiled exponential integrator) or ``"scipy"`` (LSODA reference), or a
+        solver object with its options: :class:`~ridelab.simulation.Fast` (``dt``) or
+        :class:`~ridelab.simulation.Scipy` (``rtol``).
     plant
         The simulated car if it differs from the design model: a :class:`Config`, or a
         mapping of dotted overrides applied to ``config`` (e.g. ``{"vehicle.M": 1300}``).
@@ -420,7 +353,7 @@ def simulate(
     use_cache
         Whether a needed design may come from the on-disk design cache.
     rtol
-        Relative tolerance of the scipy path.
+        Relative tolerance of the scipy path (default 1e-9).
     seed
         Seed of a sampled law's random streams (its ``reset(rng)`` and the sensor noise); the
         same seed gives the same run on both paths.
@@ -450,18 +383,29 @@ def simulate(
     (True, 'fast')
     """
     # Every argument is checked before anything is designed or allocated.
-    design_cfg, plant_cfg = _check_arguments(
-        config, road, plant, design, road_options, method, rtol, seed
-    )
+    solver = _solver(method, dt, rtol)
+    prepared = config if isinstance(config, PreparedLoop) else None
+    if prepared is not None:
+        check_no_loop_parts(prepared, controller=controller, plant=plant, design=design)
+        _check_run_arguments(road, road_options, seed)
+    else:
+        design_cfg, plant_cfg = resolve_loop_configs(config, plant)
+        _check_run_arguments(road, road_options, seed)
+        check_design_argument(design)
+        check_stiffness(design_cfg, plant_cfg)
+    method = solver.name
+    dt = solver.dt if isinstance(solver, Fast) else None
     t_end = _check_positive("t_end", t_end, "s")
     output_dt = _check_positive("output_dt", output_dt, "s")
-    if dt is not None:
-        dt = _check_positive("dt", dt, "s")
     _grid(t_end, output_dt, dt)  # the output grid, before a design is solved
-    parts = setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
+    if prepared is None:
+        prepared = prepared_of(setup_loop(design_cfg, "passive" if controller is None
+                                          else controller, plant=plant_cfg, design=design,
+                                          use_cache=use_cache))  # fmt: skip
+    parts = prepared.setup
     design_cfg, plant_cfg = parts.design_config, parts.plant_config
     car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
-    exact = valve_law_cancels(hyd, ctrl)
+    exact = prepared.valve_exact
     sampled = sampled_law_of(ctrl)
     if sampled is not None:
         _check_samples(sampled, t_end, method)
@@ -493,7 +437,7 @@ def simulate(
             f"x0 must have shape ({car.n_states},) and f0 ({car.n_corners},), "
             f"got {x0.shape} and {f0.shape}"
         )
-    start = loop_stability(car, hyd, ctrl)
+    start = prepared.stability
     if start.stable is False and not allow_unstable:
         blame = most_responsible(design_cfg, plant_cfg, ctrl)
         raise SimulationError(
@@ -501,14 +445,18 @@ def simulate(
             + (f"; most responsible: {blame}" if blame else "")
             + "; pass allow_unstable=True (--allow-unstable) to run it anyway, flagged"
         )
-    if method == "fast":
+    if isinstance(solver, Fast):
+        if prepared.fast_refusal is not None:
+            raise SimulationError(prepared.fast_refusal)
         compile_seconds()  # compile / load the kernels outside the timed run
     wall0 = time.perf_counter()
-    if method == "fast":
-        raw = run_fast(car, hyd, ctrl, road_obj, n_out=n_out, sub=sub, h=h, x0=x0, f0=f0, seed=seed)
+    if isinstance(solver, Fast):
+        raw = run_fast(car, hyd, ctrl, road_obj, n_out=n_out, sub=sub, h=h, x0=x0, f0=f0,
+                       seed=seed, loop=prepared.closed)  # fmt: skip
     else:
         t_out = np.linspace(0.0, t_end, n_out)
-        raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=rtol, seed=seed)
+        raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=solver.rtol,
+                        seed=seed)  # fmt: skip
     wall = time.perf_counter() - wall0
     facts = {
         "method": method,
@@ -519,7 +467,7 @@ def simulate(
         "design_config": design_cfg.name,
         "seed": seed,
         **({"design": parts.design_facts} if parts.design_facts is not None else {}),
-        **_stability_facts(start, raw, car, hyd, ctrl),
+        **_stability_facts(prepared, raw),
     }
     result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj, facts)
     if not np.all(np.isfinite(result.x)):
@@ -553,7 +501,8 @@ def assemble(
     m = car.n_corners
     n_dof, n_x = car.n_dof, car.n_states
     N = len(t)
-    valve = ctrl.actuation == "valve"
+    offer = law_of(ctrl)
+    valve = offer.hydraulic
     if valve:
         f, th = raw.f, raw.theta_hat
         u = raw.xv if raw.xv is not None else raw.u  # with spool lag the opening is the state
@@ -564,14 +513,12 @@ def assemble(
         u = np.zeros((N, m))
         f = raw.F if raw.F is not None else np.zeros((N, m))
     rows = slice(n_dof, n_x)
-    H_static = None
-    if raw.Fa is None:  # the paper's Fa = H x, computed with the state
-        H_static = ctrl.force_loop().H if hasattr(ctrl, "force_loop") else None
-    H = np.ascontiguousarray(H_static if H_static is not None else np.zeros((0, n_x)))
+    # a virtual force of the car state alone (the paper's Fa = H x) is computed with x_dot
+    H = raw.Fa_state if raw.Fa is None and raw.Fa_state is not None else np.zeros((0, n_x))
     fa = np.zeros((N, m))
     x_dot = np.empty((N, n_x))
     Wc = np.ascontiguousarray(w)
-    if ctrl.actuation == "force":
+    if offer.applies_force and not valve:  # the applied force is not a state
         K.output_products_applied(
             raw.S, np.ascontiguousarray(f), Wc, np.ascontiguousarray(car.Ap[rows]),
             np.ascontiguousarray(car.Bp[rows]), np.ascontiguousarray(car.Bw[rows]), x_dot,
@@ -586,7 +533,7 @@ def assemble(
         )  # fmt: skip
     if car.params.nonlinear:  # the tyre's lift-off and the stops accelerate the car too
         element_forces(car, x, Wc, x_dot)
-    if raw.Fa is not None and ctrl.actuation != "none":
+    if raw.Fa is not None and offer.applies_force:
         fa = raw.Fa
     extra = _extra_columns(raw, ctrl)
     info = {
@@ -616,10 +563,8 @@ def assemble(
 
 def _extra_columns(raw: Raw, ctrl: Controller) -> dict[str, np.ndarray]:
     """The output columns a controller declared, from the path's own state histories."""
-    from ridelab.controllers import controller_kind
-
-    kind = controller_kind(ctrl)
-    law = cast(ForceLoopCapable, ctrl).force_loop().virtual if kind == "force_loop" else ctrl
+    offer = law_of(ctrl)
+    law = offer.virtual.controller if isinstance(offer, ForceLoopLaw) else ctrl
     out: dict[str, np.ndarray] = {}
     rows = getattr(law, "extra_outputs", None)
     if rows and raw.xc is not None and raw.xc.shape[1]:

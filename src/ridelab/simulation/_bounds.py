@@ -4,12 +4,10 @@
 
 from __future__ import annotations
 
-from typing import cast
-
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
-from ridelab.controllers import Controller, ForceLoopCapable, controller_kind
+from ridelab.controllers import Controller, ForceLoopLaw, law_of
 from ridelab.simulation._linear import closed_loop
 from ridelab.vehicles import Vehicle
 
@@ -81,7 +79,7 @@ def stability_limit(
     >>> stability_limit(car, act, make_controller("passive", cfg))
     inf
     """
-    if controller_kind(controller) != "force_loop":
+    offer = law_of(controller)
+    if not isinstance(offer, ForceLoopLaw):
         return np.inf
-    loop = cast(ForceLoopCapable, controller).force_loop()
-    return _loop_limit(closed_loop(plant, actuator, controller, loop.gains.theta0).L)
+    return _loop_limit(closed_loop(plant, actuator, controller, offer.loop.gains.theta0).L)

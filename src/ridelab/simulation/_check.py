@@ -5,18 +5,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
 from ridelab.config import Config, load_config
-from ridelab.controllers import (
-    Controller,
-    LinearLawCapable,
-    SampledCapable,
-    controller_kind,
-    fast_refusal,
-)
+from ridelab.controllers import Controller, Law, LinearLaw, SampledLaw, fast_refusal, law_of
 from ridelab.errors import ControllerError, RidelabError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation._api import simulate
@@ -33,7 +27,8 @@ class ControllerCheck:
 
     Attributes
     ----------
-    kind : the capability the engine uses (``linear | sampled | force_loop | continuous``).
+    kind : the label of the typed law the engine runs (``linear | sampled | force_loop |
+        continuous``; ``invalid`` for a law it has no model of, see ``problems``).
     fast : whether the compiled engine runs the controller as it defines itself.
     fast_vs_reference : worst difference of any output column between the fast and the
         scipy path, relative to that column's peak (nan if not compared).
@@ -123,10 +118,15 @@ def check_controller(
     """
     cfg = config if isinstance(config, Config) else load_config(config)
     car = build_vehicle(cfg)
-    kind = controller_kind(controller)
     why = fast_refusal(controller)
-    report = ControllerCheck(kind=kind, fast=why is None)
-    if why is not None:
+    try:
+        offer: Law | None = law_of(controller)
+    except SimulationError:  # a law the engine has no model of: the refusal says which
+        offer = None
+    report = ControllerCheck(kind=offer.label if offer else "invalid", fast=why is None)
+    if offer is None and why is not None:
+        report.problems.append(why)
+    elif why is not None:
         report.notes.append(f"fast path refused: {why}")
     if controller.n_corners != car.n_corners:
         report.problems.append(
@@ -136,16 +136,16 @@ def check_controller(
     if sensors is not None and not report.problems:
         try:
             s = sensor_set(car, sensors)
-            if kind == "linear":
-                cast(LinearLawCapable, controller).linear_law().sensor_set(car)
+            if isinstance(offer, LinearLaw):
+                offer.law.sensor_set(car)
             report.notes.append(f"sensors: {', '.join(s.names)}")
             if any(s.privileged):
                 priv = [n for n, p in zip(s.names, s.privileged, strict=True) if p]
                 report.notes.append(f"privileged (not measurable on a car): {', '.join(priv)}")
         except RidelabError as exc:
             report.problems.append(str(exc))
-    if kind == "sampled" and not report.problems:
-        sampled = cast(SampledCapable, controller)
+    if isinstance(offer, SampledLaw) and not report.problems:
+        sampled = offer.law
         try:
             state = user_reset(sampled, np.random.default_rng(seed))
             for y in (np.zeros(s.size), np.random.default_rng(seed).normal(size=s.size)):

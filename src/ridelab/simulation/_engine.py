@@ -1,6 +1,6 @@
 """The fast engine's dispatch: :func:`run_fast` prepares the closed loop, its step and
 the road once (a :class:`~ridelab.simulation._raw.FastStart`) and hands it to the runner
-of what the controller offers (``controllers.controller_kind``, never its class).
+of the typed law the controller offers (``controllers.law_of``), never its class.
 
 The rooms of the two integration paths, each with one job:
 
@@ -23,12 +23,10 @@ them from.
 
 from __future__ import annotations
 
-from typing import cast
-
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
-from ridelab.controllers import Controller, ForceLoopCapable, controller_kind, fast_refusal
+from ridelab.controllers import Controller, ForceLoopLaw, SampledLaw, fast_refusal, law_of
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.roads import Road
 from ridelab.sensors import sensor_set
@@ -42,7 +40,7 @@ from ridelab.simulation._fast_force_loop import _law_arrays as _law_arrays
 from ridelab.simulation._fast_force_loop import fast_force_loop
 from ridelab.simulation._fast_linear import fast_linear
 from ridelab.simulation._fast_sampled import fast_sampled
-from ridelab.simulation._linear import closed_loop, discretise
+from ridelab.simulation._linear import ClosedLoop, closed_loop, discretise
 from ridelab.simulation._plant_elements import ELEMENT_SUBSTEPS as ELEMENT_SUBSTEPS
 from ridelab.simulation._plant_elements import SWITCH_SUBSTEPS as SWITCH_SUBSTEPS
 from ridelab.simulation._plant_elements import element_forces as element_forces
@@ -88,11 +86,13 @@ def run_fast(
     x0: np.ndarray,
     f0: np.ndarray,
     seed: int | None = None,
+    loop: ClosedLoop | None = None,
 ) -> Raw:
     """Integrate with the compiled exponential integrator: ``n_out - 1`` output intervals of
-    ``sub`` steps of length ``h`` (s). Raises :class:`SimulationError` if ``h`` exceeds
-    :func:`stability_limit`, or if the controller offers nothing the engine can run as
-    defined (:func:`ridelab.controllers.fast_refusal`)."""
+    ``sub`` steps of length ``h`` (s), from the closed ``loop`` at the law's linearisation
+    point (a prepared loop's; built here when None). Raises :class:`SimulationError` if
+    ``h`` exceeds :func:`stability_limit`, or if the controller offers nothing the engine
+    can run as defined (:func:`ridelab.controllers.fast_refusal`)."""
     why = fast_refusal(controller)
     if why is not None:
         raise SimulationError(why)
@@ -101,9 +101,11 @@ def run_fast(
     t_nodes = np.arange(n_steps + 1) * h
     W, Wd = _road_nodes(road, t_nodes)
     t_out = t_nodes[::sub]
-    valve = controller_kind(controller) == "force_loop"
-    theta = float(cast(ForceLoopCapable, controller).force_loop().gains.theta0) if valve else 0.0
-    loop = closed_loop(plant, actuator, controller, theta)
+    offer = law_of(controller)
+    valve = isinstance(offer, ForceLoopLaw)
+    theta = float(offer.loop.gains.theta0) if isinstance(offer, ForceLoopLaw) else 0.0
+    if loop is None:
+        loop = closed_loop(plant, actuator, controller, theta)
     if valve and h > (limit := _loop_limit(loop.L)):
         raise SimulationError(
             f"integration step {h:g} s is too large for this closed loop: the fast engine "
@@ -113,7 +115,8 @@ def run_fast(
     disc = discretise(loop, h)
     s0 = np.concatenate([x0, f0 if loop.n_f else [], np.zeros(loop.n_c + loop.n_l + loop.n_v)])
     pe = plant_elements(plant)
-    law = sampled_law_of(controller)
+    sampled = offer.virtual if isinstance(offer, ForceLoopLaw) else offer
+    law = sampled.law if isinstance(sampled, SampledLaw) else None
     if law is not None and loop.n_l:
         # lagged sensors start settled on their initial signal
         if loop.Y is None:

@@ -6,16 +6,14 @@ goes on from there."""
 
 from __future__ import annotations
 
-from typing import cast
-
 import numpy as np
 
-from ridelab.controllers import ForceLoopCapable, LawMatrices
+from ridelab.controllers import LawMatrices
 from ridelab.errors import InvariantError
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._linear import closed_loop, discretise
 from ridelab.simulation._plant_elements import _element_args
-from ridelab.simulation._raw import FastStart, Raw, _apply_maps
+from ridelab.simulation._raw import FastStart, Raw, _apply_maps, state_map
 
 __all__ = ["RELIN_TOL", "fast_force_loop"]
 
@@ -65,12 +63,12 @@ def fast_force_loop(start: FastStart) -> Raw:
         facts["n_element_steps"] = int(counters[1])
         facts["n_switch_steps"] = int(counters[2])
     Wo = W[::sub]
-    static_h = cast(ForceLoopCapable, controller).force_loop().H is not None
-    Fa = None if static_h else _apply_maps(loop.Fa, out, Wo, None)
+    H = state_map(loop.Fa, nx)
+    Fa = None if H is not None else _apply_maps(loop.Fa, out, Wo, None)
     return Raw(
         t_out, out, out[:, :nx], out[:, nx : nx + m], xv, out_th, out_u, n_steps,
         int(counters[0]), facts, Wo, F=out[:, nx : nx + m], Fa=Fa,
-        xc=out[:, nx + m : loop.n_read],
+        xc=out[:, nx + m : loop.n_read], Fa_state=H,
     )  # fmt: skip
 
 

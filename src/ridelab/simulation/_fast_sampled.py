@@ -46,7 +46,7 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
     W, Wd, t_out = start.W, start.Wd, start.t_out
     n_steps, sub, h, seed = start.n_steps, start.sub, start.h, start.seed
     facts = dict(start.facts)
-    valve = loop.kind == "force_loop"
+    valve = loop.n_f > 0  # a force loop: the hydraulic forces are states
     sens = sensor_set(plant, law.sensors)
     sps = _event_steps("sample period", law.period, h)
     d_steps = _event_steps("computation delay", law.delay, h)

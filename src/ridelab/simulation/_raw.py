@@ -66,9 +66,24 @@ class Raw:
     extra: dict
     road: np.ndarray | None = None
     F: np.ndarray | None = None  # (N, m) force applied to the car (N)
-    Fa: np.ndarray | None = None  # (N, m) virtual force (N), None: the paper's H x
+    Fa: np.ndarray | None = None  # (N, m) virtual force (N), None: ``Fa_state`` x
+    Fa_state: np.ndarray | None = None  # (m, 2n) a virtual force H x of the car state alone,
+    # left to assemble (computed with the outputs: the paper's H x); see state_map
     xc: np.ndarray | None = None  # (N, k) continuous state of a linear law (own or virtual)
     held_state: np.ndarray | None = None  # (N, k) a sampled law's state, held per sample
+
+
+def state_map(
+    maps: tuple[np.ndarray, np.ndarray, np.ndarray] | None, n_x: int
+) -> np.ndarray | None:
+    """The block ``H`` (m, n_x) of an output map that reads the car state alone
+    (``Fa = H x``: no other state, no road, no held input), or None."""
+    if maps is None:
+        return None
+    Ms, Mw, Mh = maps
+    if np.any(Ms[:, n_x:]) or np.any(Mw) or np.any(Mh):
+        return None
+    return np.ascontiguousarray(Ms[:, :n_x])
 
 
 def _apply_maps(

@@ -6,11 +6,11 @@ seeded streams and sensor-noise draws."""
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
-from ridelab.controllers import Controller, ForceLoopCapable, SampledCapable, controller_kind
+from ridelab.controllers import Controller, ForceLoopLaw, SampledCapable, SampledLaw, law_of
 from ridelab.controllers._user import (
     call_user,
     is_builtin,
@@ -27,14 +27,9 @@ __all__ = ["sample_noise", "sampled_law_of", "user_record", "user_reset", "user_
 
 def sampled_law_of(controller: Controller) -> SampledCapable | None:
     """The sampled law of a controller (itself, or a force loop's virtual law), or None."""
-    kind = controller_kind(controller)
-    if kind == "sampled":
-        return cast(SampledCapable, controller)
-    if kind == "force_loop":
-        v = cast(ForceLoopCapable, controller).force_loop().virtual
-        if controller_kind(v) == "sampled":
-            return cast(SampledCapable, v)
-    return None
+    offer = law_of(controller)
+    law = offer.virtual if isinstance(offer, ForceLoopLaw) else offer
+    return law.law if isinstance(law, SampledLaw) else None
 
 
 def _rngs(seed: int | None) -> tuple[np.random.Generator, np.random.Generator]:

@@ -493,11 +493,6 @@ def run_scipy(
     extra = {"rtol": rtol, "n_fev": n_fev}
     if sampled is not None:
         extra["n_samples"] = len(samples)
-    static_h = (
-        valve
-        and fast_refusal(controller) is None
-        and cast(ForceLoopCapable, controller).force_loop().H is not None
-    )
     kind = controller_kind(controller)
     xc = None
     if fast_refusal(controller) is None and kind in ("linear", "force_loop"):
@@ -515,7 +510,7 @@ def run_scipy(
         extra,
         w_o,
         F=F_o,
-        Fa=None if static_h or (valve and kind == "continuous") else Fa_o,
+        Fa=None if valve and kind == "continuous" else Fa_o,
         xc=xc,
         held_state=st_out if sampled is not None else None,
     )

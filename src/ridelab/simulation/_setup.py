@@ -13,7 +13,7 @@ from typing import Any
 
 from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config, apply_overrides, load_config
-from ridelab.controllers import Controller, make_controller
+from ridelab.controllers import Controller, law_of, make_controller
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.vehicles import Vehicle, build_vehicle
 
@@ -87,13 +87,14 @@ def setup_loop(
             f"the controller is for {ctrl.n_corners} corners, the plant has {car.n_corners}"
         )
     actuator = build_actuator(plant_cfg)
-    if ctrl.actuation == "valve" and actuator.is_ideal:
+    hydraulic = law_of(ctrl).hydraulic
+    if hydraulic and actuator.is_ideal:
         raise SimulationError(
             f"controller {ctrl.name!r} drives hydraulic valves; the plant's actuator.kind is "
             "'ideal'. Use controller 'ideal' for an ideal force actuator."
         )
     hyd: ElectroHydraulic | None = None
-    if ctrl.actuation == "valve":
+    if hydraulic:
         if not isinstance(actuator, ElectroHydraulic):
             raise InvariantError("an ideal one was refused above")
         hyd = actuator

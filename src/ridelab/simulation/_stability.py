@@ -5,15 +5,15 @@ integrates (:func:`~ridelab.controllers._linear_loop.linear_loop`, which the eng
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
-from ridelab.controllers import Controller, ForceLoopCapable, controller_kind, fast_refusal
+from ridelab.controllers import Controller, ForceLoopLaw, LinearLaw, fast_refusal, law_of
 from ridelab.controllers._linear_loop import LinearLoop, linear_loop
 from ridelab.vehicles import Vehicle
 
-__all__ = ["Stability", "loop_stability", "most_responsible", "state_labels"]
+__all__ = ["Stability", "loop_stability", "most_responsible", "stability_of", "state_labels"]
 
 STABILITY_RTOL = 1e-9
 """A mode counts as unstable when its real part exceeds this fraction of the spectral
@@ -99,17 +99,22 @@ def loop_stability(
 ) -> Stability:
     """Stability of the closed loop linearised at ``theta_hat`` (force loops; default the
     controller's initial estimate), or ``assessed=False`` with the reason."""
-    kind = controller_kind(controller)
-    if fast_refusal(controller) is not None or kind in ("continuous", "sampled"):
-        return Stability(False, None, reason=f"{kind} law: no continuous linear loop")
-    if kind == "force_loop":
-        fl = cast(ForceLoopCapable, controller).force_loop()
-        if controller_kind(fl.virtual) == "sampled":
+    offer = law_of(controller)
+    if fast_refusal(controller) is not None or not isinstance(offer, LinearLaw | ForceLoopLaw):
+        return Stability(False, None, reason=f"{offer.label} law: no continuous linear loop")
+    th = None
+    if isinstance(offer, ForceLoopLaw):
+        if not isinstance(offer.virtual, LinearLaw):
             return Stability(False, None, reason="sampled virtual law: no continuous loop")
-        th = float(fl.gains.theta0 if theta_hat is None else theta_hat)
-    else:
-        th = None
+        th = float(offer.loop.gains.theta0 if theta_hat is None else theta_hat)
     loop = linear_loop(car, actuator, controller, th if th is not None else 0.0)
+    return stability_of(car, loop, th)
+
+
+def stability_of(car: Vehicle, loop: LinearLoop, theta_hat: float | None) -> Stability:
+    """The verdict on ``loop`` (the continuous loop of a linear law or of a force loop over
+    one, linearised at ``theta_hat``), from the eigenvalues of its ``L``."""
+    th = theta_hat
     max_real, freq, top = _eig_summary(loop.L, _scales(car, loop))
     radius = float(np.max(np.abs(np.linalg.eigvals(loop.L)))) if max_real > 0 else 1.0
     stable = not (max_real > STABILITY_RTOL * max(1.0, radius))
@@ -126,7 +131,7 @@ def most_responsible(design_cfg: Any, plant_cfg: Any, controller: Controller) ->
 
     d, p = config_to_dict(design_cfg), config_to_dict(plant_cfg)
     best: tuple[float, str] | None = None
-    hydraulic = controller.actuation == "valve"
+    hydraulic = law_of(controller).hydraulic
     for section in ("vehicle", "actuator"):
         for key, pv in p[section].items():
             dv = d[section][key]

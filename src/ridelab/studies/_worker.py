@@ -77,13 +77,15 @@ def simulate_run(
     """Simulate one run (a :class:`ridelab.simulation.SimResult`); raises on failure.
 
     ``cache`` (a dict kept across the runs of a chunk) holds design models and controllers,
-    which only depend on the design-model overrides. A controller named in ``factories`` is
-    made by its factory from the design model; any other by ``make_controller``.
+    which only depend on the design-model overrides, and the prepared loops
+    (:func:`ridelab.prepare`) of each controller on each plant, shared by the runs that
+    differ only in their road. A controller named in ``factories`` is made by its factory
+    from the design model; any other by ``make_controller``.
     """
     from ridelab.config import apply_overrides
     from ridelab.controllers import make_controller, needs_design
     from ridelab.errors import DesignError
-    from ridelab.simulation import simulate
+    from ridelab.simulation import prepare, simulate
 
     cache = {} if cache is None else cache
     inputs = run_inputs(study, run)
@@ -101,14 +103,15 @@ def simulate_run(
             if isinstance(design, DesignFailure):
                 raise DesignError(design.message)
         cache[ckey] = make_controller(run.controller, design_cfg, design=design)
+    lkey = ("loop", ckey, repr(sorted(inputs.plant_overrides.items())))
+    if lkey not in cache:
+        cache[lkey] = prepare(design_cfg, cache[ckey], plant=inputs.plant_overrides or None)
     return simulate(
-        design_cfg,
-        cache[ckey],
-        inputs.road.name,
+        cache[lkey],
+        road=inputs.road.name,
         t_end=study.t_end if t_end is None else t_end,
         output_dt=study.output_dt,
         dt=study.dt,
-        plant=inputs.plant_overrides or None,
         road_options=inputs.road_options,
         allow_unstable=study.allow_unstable,
     )
