@@ -8,7 +8,11 @@ The rooms of the two integration paths, each with one job:
 - ``_fast_linear``, ``_fast_force_loop``, ``_fast_sampled``: the fast runners of a
   continuous law without hydraulics, of a force loop tracking a continuous law, and of a
   sampled law (alone or as a force loop's virtual law).
-- ``_scipy_reference``: the scipy LSODA path on the readable numpy model.
+- ``_scipy_reference``: the scipy LSODA path on the readable numpy model: ``run_scipy``,
+  the driver that wires ``_scipy_rhs`` (the readable law of each capability kind and the
+  state derivative), ``_scipy_events`` (where the integration restarts: kinks, samples,
+  plant-element switches) and ``_scipy_sampler`` (a sampled law measured, stepped and held
+  at its instants).
 - ``_raw``: what the fast runners are given (``FastStart``) and what every runner returns
   (``Raw``: state histories, which ``simulation._api.assemble`` turns into a SimResult).
 - ``_sampled_law``: a sampled law as both paths call it (the user-code boundary, seeded
