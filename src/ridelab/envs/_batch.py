@@ -312,7 +312,6 @@ class CarMatrices:
     GhT: np.ndarray
     acc_row: np.ndarray
     T: np.ndarray
-    dT: np.ndarray
     tyre: np.ndarray
     W0: np.ndarray
     y_max: float
@@ -345,7 +344,7 @@ def car_matrices(spec: EnvSpec, config: Config) -> CarMatrices:
     return CarMatrices(
         PhiT=disc.PhiT, GT=disc.GT, GhT=disc.GhT,
         acc_row=np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]]),
-        T=np.ascontiguousarray(car.T), dT=np.ascontiguousarray(car.T),
+        T=np.ascontiguousarray(car.T),
         tyre=np.asarray(car.params.k_t, dtype=float), W0=car.static_wheel_loads(),
         y_max=float(car.params.y_max),
         YsT=np.ascontiguousarray(Ys.T), YwT=np.ascontiguousarray(Yw.T),
@@ -354,7 +353,7 @@ def car_matrices(spec: EnvSpec, config: Config) -> CarMatrices:
     )  # fmt: skip
 
 
-_MATRIX_FIELDS = ("PhiT", "GT", "GhT", "acc_row", "T", "dT", "tyre", "W0", "YsT", "YwT", "YhT")
+_MATRIX_FIELDS = ("PhiT", "GT", "GhT", "acc_row", "T", "tyre", "W0", "YsT", "YwT", "YhT")
 
 
 class Batch:
@@ -475,7 +474,7 @@ class Batch:
         M = self.mats
         self.kernel(
             self.S, self.Z, self.K, self._n_sub, self._h, self.W, self.Wd, M["PhiT"], M["GT"],
-            M["GhT"], self.hv, M["acc_row"], M["T"], M["tyre"], M["W0"], M["dT"],
+            M["GhT"], self.hv, M["acc_row"], M["T"], M["tyre"], M["W0"],
             M["y_max"], self.sos, self.terms, M["YsT"], M["YwT"], M["YhT"], self._preview,
             self.noise, self.obs, active, a, self._limit, self._weights, self.prev,
             self.rewards, self.terminated, self.truncated, self.aw2_sum, self.samples,

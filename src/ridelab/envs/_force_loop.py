@@ -16,7 +16,7 @@ from ridelab.envs._batch import EnvSpec, _Policy
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
-from ridelab.simulation._engine import RELIN_TOL, _law_arrays
+from ridelab.simulation._engine import law_record
 from ridelab.simulation._linear import closed_loop, discretise
 from ridelab.vehicles import build_vehicle
 
@@ -26,7 +26,7 @@ __all__ = ["ForceLoopCar"]
 @njit(cache=True, nogil=True)
 def _terms_from_rows(
     out: np.ndarray, W: np.ndarray, rows: int, f_off: int, m: int, acc_row: np.ndarray,
-    T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray, y_max: float,
+    T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, y_max: float,
     sos: np.ndarray, Z: np.ndarray, terms: np.ndarray,
 ) -> None:  # fmt: skip
     """Reward terms of the physics samples ``rows`` of ``out`` (the force is the state f)."""
@@ -34,7 +34,7 @@ def _terms_from_rows(
         terms[j] = 0.0
     terms[EK.T_FINITE] = 1.0
     for k in range(rows):
-        EK._sample_terms(out[k], out[k, f_off : f_off + m], W[k], acc_row, T, tyre, W0, dT,
+        EK._sample_terms(out[k], out[k, f_off : f_off + m], W[k], acc_row, T, tyre, W0,
                          y_max, sos, Z, terms)  # fmt: skip
     for j in (EK.T_AW2, EK.T_TRAVEL2, EK.T_TYRE2, EK.T_POWER):
         terms[j] /= rows
@@ -108,15 +108,14 @@ class ForceLoopCar:
         self.rows = {
             "acc": np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]]),
             "T": np.ascontiguousarray(car.T),
-            "dT": np.ascontiguousarray(car.T),
             "tyre": np.asarray(car.params.k_t, dtype=float), "W0": car.static_wheel_loads(),
         }  # fmt: skip
         self._noise()
 
     def _form(self, theta: float) -> None:
         self.loop = closed_loop(self.car, self.hyd, self.controller, theta)
-        self.disc = discretise(self.loop, self.spec.h)
-        self.KT, self.KET = _law_arrays(self.loop.law)
+        self.step_rec = discretise(self.loop, self.spec.h).step(self.spec.h)
+        self.law = law_record(self.loop)
         if self.loop.Y is None:
             raise InvariantError("the agent is a sampled virtual law: Y is its read-out")
         Ys, Yw, Yh = self.loop.Y
@@ -149,30 +148,25 @@ class ForceLoopCar:
         d_steps = spec.delay_steps
         final = k0 + n_sub >= spec.n_steps
         W = np.ascontiguousarray(self.W[k0 : k0 + n_sub + 1])
-        Wd = np.zeros((0, self.m))
+        road = K.Road(W, np.zeros((0, self.m)))
         out = np.empty((n_sub + 1, self.loop.n_states))
         out[0] = self.s
-        out_th, out_u = np.empty(n_sub + 1), np.empty((n_sub + 1, self.m))
         counters = np.zeros(3, dtype=np.int64)
+        outs = K.Outputs(1, out, np.empty(n_sub + 1), np.empty((n_sub + 1, self.m)), counters)
         k = 0
         # the first d_steps still track the previous action (the actuation delay)
         for stop, held in ((d_steps, old), (n_sub, self.hv)):
             while k < stop:
-                d, lp = self.disc, self.loop
-                if lp.law is None or lp.prm is None:
-                    raise InvariantError("a force loop's ClosedLoop")
                 k = K.run_force_loop(
-                    self.s, self.th, k, stop, 1, k0 * spec.h, spec.h, d.PhiT, d.GT, d.Gn1T,
-                    d.Gn2T, W, Wd, self.m, lp.n_read, self.KT, lp.prm, RELIN_TOL, out, out_th,
-                    out_u, counters, lp.n_x, lp.v_off, self.KET, lp.law.n_road, d.GhT, held,
-                    n_sub, *K.no_elements(lp.n_states, self.m),
+                    self.s, self.th, k, stop, n_sub, k0 * spec.h, self.step_rec, road,
+                    self.law, K.no_elements(self.loop.n_states, self.m), outs, held,
                 )  # fmt: skip
                 if k < stop:  # theta_hat drifted: re-linearise and go on
                     self._form(float(self.th[0]))
         rows = n_sub + (1 if final else 0)
         r = self.rows
         _terms_from_rows(out, W, rows, self.loop.n_x, self.m, r["acc"], r["T"], r["tyre"],
-                         r["W0"], r["dT"], float(self.car.params.y_max), self.sos, self.Z,
+                         r["W0"], float(self.car.params.y_max), self.sos, self.Z,
                          self.terms[0])  # fmt: skip
         self.aw2_sum += self.terms[0, EK.T_AW2] * rows
         self.samples += rows

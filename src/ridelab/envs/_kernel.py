@@ -47,12 +47,12 @@ def _sos_step(sos: np.ndarray, z: np.ndarray, x: float) -> float:
 @njit(cache=True, nogil=True)
 def _sample_terms(
     s: np.ndarray, hv: np.ndarray, w: np.ndarray, acc_row: np.ndarray, T: np.ndarray,
-    tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray, y_max: float, sos: np.ndarray,
+    tyre: np.ndarray, W0: np.ndarray, y_max: float, sos: np.ndarray,
     z: np.ndarray, terms: np.ndarray,
 ) -> None:  # fmt: skip
     """Reward terms of one physics sample (state ``s``, force ``hv``, road ``w``); ``T``
     maps the coordinates q to the deflections, so ``T q`` and ``T q_dot`` are the travel
-    and its rate (``dT`` is unused: kept for the call's shape)."""
+    and its rate."""
     n = T.shape[1]
     nx = 2 * n
     m = hv.shape[0]
@@ -107,7 +107,7 @@ def _road_step_linear(k: int, W: np.ndarray, GT: np.ndarray, s_out: np.ndarray) 
 def _advance_one(
     c: int, S: np.ndarray, Z: np.ndarray, K: np.ndarray, n_sub: int, h: float, W: np.ndarray,
     Wd: np.ndarray, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray, hv: np.ndarray,
-    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray,
+    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray,
     y_max: np.ndarray, sos: np.ndarray, terms: np.ndarray, final: bool, nxt: np.ndarray,
     gh: np.ndarray, hv_old: np.ndarray, d_steps: int, gh_old: np.ndarray,
 ) -> None:  # fmt: skip
@@ -130,7 +130,7 @@ def _advance_one(
         late = k - k0 < d_steps
         force = hv_old[c] if late else hv[c]
         g = gh_old if late else gh
-        _sample_terms(s, force, W[c, k], acc_row[pc], T[pc], tyre[pc], W0[pc], dT[pc],
+        _sample_terms(s, force, W[c, k], acc_row[pc], T[pc], tyre[pc], W0[pc],
                       y_max[pc], sos, Z[c], terms[c])  # fmt: skip
         n_samples += 1
         _matvec_t(PhiT[pc], s, nxt)
@@ -144,7 +144,7 @@ def _advance_one(
         # the force of the last physics step: a delay of a whole period moves the new one to
         # the episode's end, where it never acts (simulate's last output row agrees)
         last = hv_old[c] if d_steps >= n_sub else hv[c]
-        _sample_terms(s, last, W[c, k0 + n_sub], acc_row[pc], T[pc], tyre[pc], W0[pc], dT[pc],
+        _sample_terms(s, last, W[c, k0 + n_sub], acc_row[pc], T[pc], tyre[pc], W0[pc],
                       y_max[pc], sos, Z[c], terms[c])  # fmt: skip
         n_samples += 1
     for j in (T_AW2, T_TRAVEL2, T_TYRE2, T_POWER):
@@ -186,7 +186,7 @@ def _observe_one(
 def step_cars(
     S: np.ndarray, Z: np.ndarray, K: np.ndarray, n_sub: int, h: float, W: np.ndarray,
     Wd: np.ndarray, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray, hv: np.ndarray,
-    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, dT: np.ndarray,
+    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray,
     y_max: np.ndarray, sos: np.ndarray, terms: np.ndarray, YsT: np.ndarray, YwT: np.ndarray,
     YhT: np.ndarray, preview: np.ndarray, noise: np.ndarray, obs: np.ndarray,
     active: np.ndarray, actions: np.ndarray, limit: float, weights: np.ndarray,
@@ -221,7 +221,7 @@ def step_cars(
         nxt = np.empty(ns)
         gh = np.empty(ns)
         gh_old = np.empty(ns)
-        _advance_one(c, S, Z, K, n_sub, h, W, Wd, PhiT, GT, GhT, hv, acc_row, T, tyre, W0, dT,
+        _advance_one(c, S, Z, K, n_sub, h, W, Wd, PhiT, GT, GhT, hv, acc_row, T, tyre, W0,
                      y_max, sos, terms, final, nxt, gh, hv_old, d_steps, gh_old)  # fmt: skip
         _observe_one(c, S, K, W, hv, YsT, YwT, YhT, preview, noise, obs)
         t = terms[c]

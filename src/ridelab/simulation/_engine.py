@@ -38,8 +38,8 @@ from ridelab.simulation._bounds import _loop_limit
 from ridelab.simulation._bounds import divergence_message as divergence_message
 from ridelab.simulation._bounds import stability_limit as stability_limit
 from ridelab.simulation._fast_force_loop import RELIN_TOL as RELIN_TOL
-from ridelab.simulation._fast_force_loop import _law_arrays as _law_arrays
 from ridelab.simulation._fast_force_loop import fast_force_loop
+from ridelab.simulation._fast_force_loop import law_record as law_record
 from ridelab.simulation._fast_linear import fast_linear
 from ridelab.simulation._fast_sampled import fast_sampled
 from ridelab.simulation._linear import closed_loop, discretise

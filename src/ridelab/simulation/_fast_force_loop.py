@@ -13,11 +13,11 @@ import numpy as np
 from ridelab.controllers import ForceLoopCapable, LawMatrices
 from ridelab.errors import InvariantError
 from ridelab.simulation import _kernel as K
-from ridelab.simulation._linear import closed_loop, discretise
+from ridelab.simulation._linear import ClosedLoop, closed_loop, discretise
 from ridelab.simulation._plant_elements import _element_args
 from ridelab.simulation._raw import FastStart, Raw, _apply_maps
 
-__all__ = ["RELIN_TOL", "fast_force_loop"]
+__all__ = ["RELIN_TOL", "fast_force_loop", "law_record"]
 
 RELIN_TOL = 1e-2
 """Relative drift of theta_hat from the linearisation point after which the fast engine
@@ -40,17 +40,13 @@ def fast_force_loop(start: FastStart) -> Raw:
     out[0], out_th[0] = s0, theta
     s, th = s0.copy(), np.array([theta])
     counters = np.zeros(3, dtype=np.int64)
+    outs = K.Outputs(sub, out, out_th, out_u, counters)
+    road = K.Road(W, Wd)
     k, n_relin = 0, 0
     while True:
-        law_m = loop.law
-        if law_m is None or loop.prm is None:
-            raise InvariantError("a force loop's ClosedLoop has both")
-        KT, KET = _law_arrays(law_m)
         k = K.run_force_loop(
-            s, th, k, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T, disc.Gn2T, W, Wd,
-            loop.n_f, loop.n_read, KT, loop.prm, RELIN_TOL, out, out_th, out_u,
-            counters, loop.n_x, loop.v_off, KET, law_m.n_road, disc.GhT, np.zeros(0), n_steps,
-            *_element_args(plant, loop, h),
+            s, th, k, n_steps, n_steps, 0.0, disc.step(h), road, law_record(loop),
+            _element_args(plant, loop, h), outs, np.zeros(0),
         )  # fmt: skip
         if k >= n_steps:
             break
@@ -72,6 +68,17 @@ def fast_force_loop(start: FastStart) -> Raw:
         int(counters[0]), facts, Wo, F=out[:, nx : nx + m], Fa=Fa,
         xc=out[:, nx + m : loop.n_read],
     )  # fmt: skip
+
+
+def law_record(loop: ClosedLoop) -> K.Law:
+    """The kernels' :class:`~ridelab.simulation._kernel.Law` of a force loop's closed loop
+    (re-linearised at :data:`RELIN_TOL`)."""
+    law = loop.law
+    if law is None or loop.prm is None:
+        raise InvariantError("a force loop's ClosedLoop carries its law and parameters")
+    KT, KET = _law_arrays(law)
+    return K.Law(loop.n_f, loop.n_read, KT, KET, law.n_road, loop.prm, loop.n_x, loop.v_off,
+                 RELIN_TOL)  # fmt: skip
 
 
 def _law_arrays(law: LawMatrices | None) -> tuple[np.ndarray, np.ndarray]:

@@ -25,20 +25,16 @@ def fast_linear(start: FastStart) -> Raw:
     Wo = W[::sub]
     if loop.n_p:
         counters = np.zeros(3, dtype=np.int64)
-        prm = np.zeros(K.N_PRM)
-        prm[[K.P_TH_REF, K.P_TH_MIN, K.P_TH_MAX]] = 1.0
         out[0] = s0
-        e = np.zeros((0, 0))
+        outs = K.Outputs(sub, out, np.empty(n_out), np.zeros((n_out, 0)), counters)
         K.run_force_loop(
-            s0.copy(), np.ones(1), 0, n_steps, sub, 0.0, h, disc.PhiT, disc.GT, disc.Gn1T,
-            disc.Gn2T, W, Wd, 0, 0, e, prm, np.inf, out, np.empty(n_out),
-            np.zeros((n_out, 0)), counters, loop.n_x, loop.n_x, e, 0, disc.GhT,
-            np.zeros(0), n_steps, *_element_args(plant, loop, h),
+            s0.copy(), np.ones(1), 0, n_steps, n_steps, 0.0, disc.step(h), K.Road(W, Wd),
+            K.no_law(), _element_args(plant, loop, h), outs, np.zeros(0),
         )  # fmt: skip
         facts["n_element_steps"] = int(counters[1])
         facts["n_switch_steps"] = int(counters[2])
     else:
-        K.run_lti(s0, n_steps, sub, h, disc.PhiT, disc.GT, W, Wd, out)
+        K.run_lti(s0, n_steps, sub, disc.step(h), K.Road(W, Wd), out)
     F = _apply_maps(loop.F, out, Wo, None)
     if loop.n_p and loop.Fq is not None and np.any(loop.Fq):
         F = F + element_forces(plant, out[:, : loop.n_x], Wo) @ loop.Fq.T

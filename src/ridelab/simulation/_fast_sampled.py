@@ -14,7 +14,7 @@ from ridelab.controllers._user import short_repr
 from ridelab.errors import ControllerError, InvariantError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
-from ridelab.simulation._fast_force_loop import RELIN_TOL, _law_arrays
+from ridelab.simulation._fast_force_loop import law_record
 from ridelab.simulation._linear import closed_loop, discretise
 from ridelab.simulation._plant_elements import _element_args
 from ridelab.simulation._raw import FastStart, Raw
@@ -77,54 +77,41 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
     out_th = np.full(n_out, theta)
     out_u = np.zeros((n_out, m))
     s, th = s0.copy(), np.array([theta])
-    hv, pending = np.zeros(m), np.zeros(m)
-    y, ucmd = np.zeros(sens.size), np.zeros(m)
+    if not valve and loop.n_p:  # no hydraulics: run_force_loop with no_law for the elements
+        th[0] = 1.0
     ist = np.array([0, 0, -1, 0], dtype=np.int64)
+    ss = K.SampledState(st, ist, np.zeros(m), np.zeros(m), np.zeros(sens.size), np.zeros(m),
+                        np.zeros(2 * m), out_h, out_st)  # fmt: skip
     counters = np.zeros(3, dtype=np.int64)
+    outs = K.Outputs(sub, out, out_th, out_u if valve else np.zeros((n_out, 0)), counters)
     if loop.Y is None:
         raise InvariantError("a sampled law's ClosedLoop carries its sensor read-out")
     Ys, Yw, Yh = loop.Y
     YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
-    uses_fl = valve or loop.n_p > 0  # plant elements need run_force_loop's residual
     YqT = (
         np.ascontiguousarray(loop.Yq.T)
         if loop.Yq is not None and np.any(loop.Yq)
         else np.zeros((0, sens.size))
     )
+    # plant elements need run_force_loop's residual
+    smp = K.Sampling(sps, d_steps, valve or loop.n_p > 0, YsT, YwT, YhT, YqT, bias, std, noise)
+    road = K.Road(W, Wd)
     n_relin = 0
-    m3 = 3 * m
     while True:
-        if valve:
-            if loop.law is None or loop.prm is None:
-                raise InvariantError("loop.law is not None and loop.prm is not None")
-            KT, KET = _law_arrays(loop.law)
-            n_road = loop.law.n_road
-            prm = loop.prm
-        elif loop.n_p:  # no hydraulics: run_force_loop with m = 0 for the elements
-            KT, KET, n_road, prm = np.zeros((0, 0)), np.zeros((0, 0)), 0, np.zeros(K.N_PRM)
-            prm[[K.P_TH_REF, K.P_TH_MIN, K.P_TH_MAX]] = 1.0
-            th[0] = 1.0
-        else:
-            KT, KET, n_road, prm = np.zeros((0, m3)), np.zeros((0, m3)), 0, np.zeros(K.N_PRM)
-        k = driver(
-            step_fn, st, ist, s, th, n_steps, sub, sps, d_steps, 0.0, h, disc.PhiT, disc.GT,
-            disc.GhT, disc.Gn1T, disc.Gn2T, W, Wd, YsT, YwT, YhT, bias, std, noise, hv,
-            pending, y, ucmd, out, out_h, out_st, uses_fl, m if valve else 0,
-            loop.n_read if valve else 0, KT, prm, RELIN_TOL, out_th,
-            out_u if valve else np.zeros((n_out, 0)), counters, loop.n_x, loop.v_off, KET,
-            n_road, *_element_args(plant, loop, h), YqT, np.zeros(2 * m),
-        )  # fmt: skip
+        law_rec = law_record(loop) if valve else K.no_law()
+        k = driver(step_fn, smp, ss, s, th, n_steps, disc.step(h), road, law_rec,
+                   _element_args(plant, loop, h), outs)  # fmt: skip
         if k < 0:
             raise ControllerError(
                 f"controller {law.name!r}: compiled_step(t={(-k - 1) * h:.6g} s, y, state, u) "
-                f"wrote non-finite forces {short_repr(ucmd)}; the force must be finite (N)"
+                f"wrote non-finite forces {short_repr(ss.ucmd)}; the force must be finite (N)"
             )
         if k >= n_steps:
             break
         loop = closed_loop(plant, actuator, controller, float(th[0]))
         disc = discretise(loop, h)
         n_relin += 1
-    facts.update(n_samples=int(ist[3]), compiled_step=compiled is not None)
+    facts.update(n_samples=int(ss.ist[3]), compiled_step=compiled is not None)
     if loop.n_p:
         facts["n_element_steps"] = int(counters[1])
         facts["n_switch_steps"] = int(counters[2])

@@ -20,6 +20,7 @@ on which a stop is engaged.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from collections.abc import Callable
 
 import numpy as np
@@ -56,32 +57,103 @@ P_CROB = 16  # robust gain c = h / (4 theta_min) of eta_s = -c e1 (0: none)
 P_MATCHED = 17  # 1: design and plant valve identical, no lag, no travel limit
 N_PRM = 18
 
+# The kernels' arguments, grouped into records (module-level namedtuples: numba types them
+# field by field, and its cache finds them by name). Each is built in one place: ``Step``
+# by ``Discrete.step``, ``Law`` by ``_fast_force_loop.law_record`` (none: :func:`no_law`),
+# ``Elements`` by ``_plant_elements._element_args`` (none: :func:`no_elements`), ``Sampling``
+# and ``SampledState`` by ``_fast_sampled``; ``Scratch`` inside :func:`run_force_loop`.
+
+Step = namedtuple("Step", ["h", "PhiT", "GT", "Gn1T", "Gn2T", "GhT"])
+Step.__doc__ = """The exact discretisation of one step of length ``h`` (s), transposed as the
+kernels read it (``simulation._linear.Discrete``): ``PhiT = e^{hL}^T`` (ns x ns); ``GT``
+(m x 4 x ns) the road's response, ``GT[i, j] = j! phi_{j+1}(hL) h Bw[:, i]``; ``Gn1T``,
+``Gn2T`` (na x ns) the residual's ``(phi_1 h Bn)^T`` and ``(phi_2 h Bn)^T``; ``GhT``
+(n_h x ns) the response to an input held over the step."""
+
+Road = namedtuple("Road", ["W", "Wd"])
+Road.__doc__ = """The road under the wheels at the step nodes: ``W`` (n_nodes x m) its values,
+``Wd`` its slopes (same shape; zero rows: linear between nodes)."""
+
+Law = namedtuple(
+    "Law", ["m", "n_read", "KT", "KET", "n_road", "prm", "f_off", "v_off", "relin_tol"]
+)
+Law.__doc__ = """A force loop's law as :func:`_residual` reads it: ``m`` hydraulic channels (0:
+none, :func:`no_law`); ``KT = [K0; K1; E1]^T`` (n_read x 3m) on the first ``n_read`` states
+(x, f and a linear virtual law's state); ``KET`` (n_e x 3m) on the exogenous inputs, the
+first ``n_road`` of which are the road under the wheels and the rest the held input;
+``prm`` the scalar parameters (``P_*``, ``N_PRM``); ``f_off``, ``v_off`` the offsets of the
+forces and the spool states in ``s``; ``relin_tol`` the relative drift of theta_hat from
+``prm[P_TH_REF]`` at which :func:`run_force_loop` returns to be re-linearised."""
+
+Elements = namedtuple(
+    "Elements", ["PE", "TT", "nb", "p_off", "PhiA", "GA", "Gn1A", "Gn2A", "GhA", "n1", "n2"]
+)
+Elements.__doc__ = """The plant elements (:func:`plant_residual`): ``PE`` the table, one row
+per corner (none: zero rows, :func:`no_elements`); ``TT`` (m x n) the deflection map; ``nb``
+the body coordinates; ``p_off`` the offset of their residual channels; ``PhiA``, ``GA``,
+``Gn1A``, ``Gn2A``, ``GhA`` the :class:`Step` matrices per level (3: ``h``, ``h / n1``,
+``h / (n1 n2)``) and flight pattern (``2^m`` with unilateral tyres, else 1); ``n1``, ``n2``
+the sub-steps of a step and of a sub-step over which an element switches."""
+
+Outputs = namedtuple("Outputs", ["sub", "out", "out_th", "out_u", "counters"])
+Outputs.__doc__ = """What a run records every ``sub`` steps: the state ``out``, theta_hat
+``out_th``, the valve command ``out_u`` (m columns; none without hydraulics); ``counters``
+(int64, 3): steps with a saturated valve, steps redone in sub-steps, sub-steps redone over
+a switch."""
+
+Sampling = namedtuple(
+    "Sampling",
+    ["sps", "d_steps", "force_loop", "YsT", "YwT", "YhT", "YqT", "bias", "std", "noise"],
+)
+Sampling.__doc__ = """A sampled law's events and sensors (:func:`drive_sampled`): a sample every
+``sps`` steps, applied ``d_steps`` later; ``force_loop``: the plant is advanced by
+:func:`run_force_loop` (a force loop, or plant elements) instead of :func:`run_lti_held`;
+the read-out ``y = Ys s + Yw w + Yh hv + Yq p + bias + std * noise[n]`` (maps transposed;
+``YqT`` zero rows where the sensors do not feel the plant elements' forces ``p``)."""
+
+SampledState = namedtuple(
+    "SampledState", ["st", "ist", "hv", "pending", "y", "ucmd", "pq", "out_h", "out_st"]
+)
+SampledState.__doc__ = """What a sampled run carries between calls and samples: the law's state
+``st``; ``ist`` (int64) = [k, next sample step, step at which ``pending`` applies (-1:
+none), sample count]; the held input ``hv`` and the command ``pending`` until it applies;
+scratch for the measurement ``y``, the command ``ucmd`` and the elements' forces ``pq``
+(2m); the records of the held input ``out_h`` and of the law's state ``out_st``."""
+
+Scratch = namedtuple(
+    "Scratch",
+    ["nu0", "nu1", "dnu", "u", "acc", "a", "corr", "ev", "gh", "ghA", "C", "D", "wab"],
+)
+Scratch.__doc__ = """Per-run work arrays of :func:`run_force_loop`: the residuals at the two
+stages and their difference (na); the valve command ``u`` (m); ``acc`` (3m); the state after
+the step and a correction (ns); the law's exogenous inputs ``ev``; the held input's response
+``gh`` (ns) and per element level and pattern ``ghA``; the road polynomials ``C``, ``D``
+(m x 4) and their end values ``wab`` (2 x m)."""
+
 
 @njit(cache=True, nogil=True)
 def _residual(
-    d: float, s: np.ndarray, th: float, m: int, nxf: int, KT: np.ndarray, prm: np.ndarray,
-    nu: np.ndarray, u_out: np.ndarray, acc: np.ndarray, want_u: bool, f_off: int, v_off: int,
-    KET: np.ndarray, ev: np.ndarray,
-) -> tuple[float, bool]:  # fmt: skip
+    d: float, s: np.ndarray, th: float, law: Law, nu: np.ndarray, scr: Scratch, want_u: bool
+) -> tuple[float, bool]:
     """Actuator residual nu (written in place) and theta_hat rate; returns (rate, saturated).
 
-    ``KT`` is ``[K0; K1; E1]^T`` (nxf x 3m), so the three products are one pass of axpys
-    over contiguous rows (``nxf`` rows: x, f and a linear virtual law's state). ``KET``
-    (n_e x 3m) maps the exogenous law inputs ``ev`` (road under the wheels, held virtual
-    force; n_e = 0 for the paper's law). ``f_off``/``v_off``: offsets of the forces and the
-    spool states in ``s``. nu[:m] is the force channel, nu[m:2m] the spool channel (spool lag
-    only); the valve command is written to ``u_out`` (if ``want_u``). ``d`` is the
-    disturbance (N/s), passed
-    as its mean over the step: both ETD2 stages see the same value, so it is integrated
-    exactly as a constant and the corrector cancels it. ``acc`` is scratch (3m,).
+    The three products of ``law.KT`` are one pass of axpys over its contiguous rows, then
+    ``law.KET`` on the exogenous inputs ``scr.ev``. nu[:m] is the force channel, nu[m:2m]
+    the spool channel (spool lag only); the valve command is written to ``scr.u`` (if
+    ``want_u``). ``d`` is the disturbance (N/s), passed as its mean over the step: both ETD2
+    stages see the same value, so it is integrated exactly as a constant and the corrector
+    cancels it.
     """
+    m, KT, KET, prm = law.m, law.KT, law.KET, law.prm
+    f_off, v_off = law.f_off, law.v_off
+    ev, acc, u_out = scr.ev, scr.acc, scr.u
     theta1 = prm[P_THETA1]
     inv_th, inv_ref = 1.0 / th, 1.0 / prm[P_TH_REF]
     c_rob = prm[P_CROB]
     lag = prm[P_TAU] > 0.0
     matched = prm[P_MATCHED] != 0.0
     acc[:] = 0.0
-    for j in range(nxf):
+    for j in range(law.n_read):
         sj = s[j]
         for i in range(3 * m):
             acc[i] += KT[j, i] * sj
@@ -316,18 +388,15 @@ def _road_poly(GT: np.ndarray, D: np.ndarray, s_out: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
-def run_lti(
-    s0: np.ndarray, n_steps: int, sub: int, h: float, PhiT: np.ndarray, GT: np.ndarray,
-    W: np.ndarray, Wd: np.ndarray, out: np.ndarray,
-) -> int:  # fmt: skip
+def run_lti(s0: np.ndarray, n_steps: int, sub: int, step: Step, road: Road, out: np.ndarray) -> int:
     """Linear closed loop (passive, ideal): s_{k+1} = Phi s_k + road term. Stores every
     ``sub`` steps into ``out`` (row 0 = s0)."""
     s = s0.copy()
     nxt = np.empty_like(s)
     out[0, :] = s
     for k in range(n_steps):
-        _matvec_t(PhiT, s, nxt)
-        _road_step(k, h, W, Wd, GT, nxt)
+        _matvec_t(step.PhiT, s, nxt)
+        _road_step(k, step.h, road.W, road.Wd, step.GT, nxt)
         s[:] = nxt
         if (k + 1) % sub == 0:
             out[(k + 1) // sub, :] = s
@@ -336,18 +405,17 @@ def run_lti(
 
 @njit(cache=True, nogil=True)
 def run_lti_held(
-    s: np.ndarray, k_start: int, k_stop: int, sub: int, h: float, PhiT: np.ndarray,
-    GT: np.ndarray, GhT: np.ndarray, W: np.ndarray, Wd: np.ndarray, hv: np.ndarray,
+    s: np.ndarray, k_start: int, k_stop: int, sub: int, step: Step, road: Road, hv: np.ndarray,
     out: np.ndarray, nxt: np.ndarray, gh: np.ndarray,
 ) -> int:  # fmt: skip
-    """Linear closed loop with a held input ``hv`` (exact response ``GhT``, n_h x ns) from
-    step ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps.
-    ``nxt`` and ``gh`` are scratch vectors (ns,), so a call per sample allocates nothing."""
+    """Linear closed loop with a held input ``hv`` (exact response ``step.GhT``) from step
+    ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps. ``nxt``
+    and ``gh`` are scratch vectors (ns,), so a call per sample allocates nothing."""
     ns = s.shape[0]
-    _matvec_t(GhT, hv, gh)
+    _matvec_t(step.GhT, hv, gh)
     for k in range(k_start, k_stop):
-        _matvec_t(PhiT, s, nxt)
-        _road_step(k, h, W, Wd, GT, nxt)
+        _matvec_t(step.PhiT, s, nxt)
+        _road_step(k, step.h, road.W, road.Wd, step.GT, nxt)
         for r in range(ns):
             s[r] = nxt[r] + gh[r]
         if (k + 1) % sub == 0:
@@ -387,35 +455,27 @@ def _record(
 
 
 def drive_sampled(
-    step_fn: Callable[[float, np.ndarray, np.ndarray, np.ndarray], None], st: np.ndarray,
-    ist: np.ndarray, s: np.ndarray, th: np.ndarray, n_steps: int, sub: int, sps: int,
-    d_steps: int, t0: float, h: float, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray,
-    Gn1T: np.ndarray, Gn2T: np.ndarray, W: np.ndarray, Wd: np.ndarray, YsT: np.ndarray,
-    YwT: np.ndarray, YhT: np.ndarray, bias: np.ndarray, std: np.ndarray, noise: np.ndarray,
-    hv: np.ndarray, pending: np.ndarray, y: np.ndarray, ucmd: np.ndarray, out: np.ndarray,
-    out_h: np.ndarray, out_st: np.ndarray, valve: bool, m: int, nxf: int, KT: np.ndarray,
-    prm: np.ndarray, relin_tol: float, out_th: np.ndarray, out_u: np.ndarray,
-    counters: np.ndarray, f_off: int, v_off: int, KET: np.ndarray, n_road: int,
-    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, PhiA: np.ndarray, GA: np.ndarray,
-    Gn1A: np.ndarray, Gn2A: np.ndarray, GhA: np.ndarray, n1: int, n2: int, YqT: np.ndarray,
-    pq: np.ndarray,
+    step_fn: Callable[[float, np.ndarray, np.ndarray, np.ndarray], None], smp: Sampling,
+    ss: SampledState, s: np.ndarray, th: np.ndarray, n_steps: int, step: Step, road: Road,
+    law: Law, el: Elements, outs: Outputs,
 ) -> int:  # fmt: skip
-    """Sampled law under zero-order hold, from step ``ist[0]`` to ``n_steps``.
+    """Sampled law under zero-order hold, from step ``ss.ist[0]`` to ``n_steps``.
 
-    Every ``sps`` steps the sensors are measured and ``step_fn(t, y, st, ucmd)`` writes a
-    new command, which becomes the held input ``hv`` ``d_steps`` steps later (``pending``
-    holds it meanwhile). Between events the plant is advanced by :func:`run_lti_held` or,
-    for a force loop tracking the held force, :func:`run_force_loop`. ``ist`` = [k, next
-    sample step, step at which ``pending`` applies (-1: none), sample count] makes the run
-    resumable when the force loop returns early to be re-linearised; returns the step
-    reached, or ``-(k + 1)`` if the law wrote a non-finite force at step ``k``. ``out_st``
-    records the law's state ``st`` at the output rows, like ``out_h``.
-    The same source runs compiled (``step_fn`` a numba function) or as plain
-    Python (``drive_sampled_py``: ``step_fn`` any Python callable). With plant elements
-    (``PE``, see :func:`run_force_loop`; ``valve`` is then set, with ``m = 0`` for a law
-    without hydraulics), the sensors ``YqT`` (2m x p) feel their residual forces (``pq``:
-    scratch, 2m).
+    Every ``smp.sps`` steps the sensors are measured and ``step_fn(t, y, st, ucmd)`` writes
+    a new command, which becomes the held input ``hv`` ``smp.d_steps`` steps later
+    (``pending`` holds it meanwhile). Between events the plant is advanced by
+    :func:`run_lti_held` or, for a force loop tracking the held force (or a plant with
+    elements, ``law`` then :func:`no_law`), :func:`run_force_loop`. ``ss.ist`` makes the
+    run resumable when the force loop returns early to be re-linearised; returns the step
+    reached, or ``-(k + 1)`` if the law wrote a non-finite force at step ``k``. The law's
+    state is recorded at the output rows, like the held input. The same source runs
+    compiled (``step_fn`` a numba function) or as plain Python (``drive_sampled_py``:
+    ``step_fn`` any Python callable).
     """
+    ist, hv, pending, y, ucmd = ss.ist, ss.hv, ss.pending, ss.y, ss.ucmd
+    out_h, out_st, st = ss.out_h, ss.out_st, ss.st
+    sub, sps, d_steps, h, W = outs.sub, smp.sps, smp.d_steps, step.h, road.W
+    YqT = smp.YqT
     k, next_sample, next_apply, n = ist[0], ist[1], ist[2], ist[3]
     nxt = np.empty(s.shape[0])
     gh = np.empty(s.shape[0])
@@ -425,13 +485,13 @@ def drive_sampled(
                 hv[i] = pending[i]
             next_apply = -1
         if k == next_sample:
-            measure(s, W[k], hv, YsT, YwT, YhT, bias, std, noise[n], y)
+            measure(s, W[k], hv, smp.YsT, smp.YwT, smp.YhT, smp.bias, smp.std, smp.noise[n], y)
             if YqT.shape[0] > 0:
-                plant_residual(s, W, k, PE, TT, nb, pq, 0, 0)
+                plant_residual(s, W, k, el.PE, el.TT, el.nb, ss.pq, 0, 0)
                 for c in range(YqT.shape[0]):
                     for i in range(y.shape[0]):
-                        y[i] += YqT[c, i] * pq[c]
-            step_fn(t0 + k * h, y, st, ucmd)
+                        y[i] += YqT[c, i] * ss.pq[c]
+            step_fn(k * h, y, st, ucmd)
             for i in range(ucmd.shape[0]):
                 if not np.isfinite(ucmd[i]):  # the law's bug: stop here, the caller says so
                     ist[0], ist[1], ist[2], ist[3] = k, next_sample, next_apply, n
@@ -450,15 +510,10 @@ def drive_sampled(
         k_stop = min(next_sample, n_steps)
         if next_apply >= 0:
             k_stop = min(k_stop, next_apply)
-        if valve:
-            k_new = run_force_loop(
-                s, th, k, k_stop, sub, t0, h, PhiT, GT, Gn1T, Gn2T, W, Wd,
-                m, nxf, KT, prm, relin_tol, out, out_th, out_u, counters,
-                f_off, v_off, KET, n_road, GhT, hv, n_steps, PE, TT, nb, p_off, PhiA, GA,
-                Gn1A, Gn2A, GhA, n1, n2,
-            )  # fmt: skip
+        if smp.force_loop:
+            k_new = run_force_loop(s, th, k, k_stop, n_steps, 0.0, step, road, law, el, outs, hv)
         else:
-            k_new = run_lti_held(s, k, k_stop, sub, h, PhiT, GT, GhT, W, Wd, hv, out, nxt, gh)
+            k_new = run_lti_held(s, k, k_stop, sub, step, road, hv, outs.out, nxt, gh)
         # outputs strictly inside (k, k_new] were written by the advance; record the held
         # input for those output rows too
         for kk in range(k + 1, k_new):
@@ -479,35 +534,35 @@ drive_sampled = njit(nogil=True)(drive_sampled)
 
 @njit(cache=True, nogil=True)
 def _etd2(
-    s: np.ndarray, theta: float, hs: float, ds: float, PhiT: np.ndarray, GT: np.ndarray,
-    Gn1T: np.ndarray, Gn2T: np.ndarray, gh: np.ndarray, D: np.ndarray, wab: np.ndarray,
-    m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, f_off: int, v_off: int,
-    KET: np.ndarray, ev: np.ndarray, n_road: int, PE: np.ndarray, TT: np.ndarray, nb: int,
-    p_off: int, nu0: np.ndarray, nu1: np.ndarray, dnu: np.ndarray, u: np.ndarray,
-    acc: np.ndarray, want_u: bool, a: np.ndarray, corr: np.ndarray, P: int,
+    s: np.ndarray, theta: float, hs: float, ds: float, lv: int, P: int, law: Law, el: Elements,
+    scr: Scratch,
 ) -> tuple[float, int, int, bool]:  # fmt: skip
-    """One ETD2RK step of length ``hs`` from ``s`` into ``a`` (``s`` unchanged), with the
-    road polynomial ``D`` (values ``wab`` at the ends), the held input's response
-    ``gh`` and the actuator and plant-element residuals (matrices of flight pattern ``P``).
-    Returns (theta_hat after the step,
-    the elements' regime codes at both stages, saturated)."""
+    """One ETD2RK step of length ``hs`` from ``s`` into ``scr.a`` (``s`` unchanged), with the
+    matrices of element level ``lv`` and flight pattern ``P``, the road polynomial
+    ``scr.D`` (values ``scr.wab`` at the ends), the held input's response and the actuator
+    and plant-element residuals. Returns (theta_hat after the step, the elements' regime
+    codes at both stages, saturated)."""
+    PhiT, GT, Gn1T, Gn2T = el.PhiA[lv, P], el.GA[lv, P], el.Gn1A[lv, P], el.Gn2A[lv, P]
+    gh, wab, a, corr = scr.ghA[lv, P], scr.wab, scr.a, scr.corr
+    nu0, nu1, dnu, ev = scr.nu0, scr.nu1, scr.dnu, scr.ev
     ns = s.shape[0]
     na = Gn1T.shape[0]
+    prm = law.prm
     lo, hi = prm[P_TH_MIN], prm[P_TH_MAX]
-    for c in range(n_road):
+    for c in range(law.n_road):
         ev[c] = wab[0, c]
-    r0, sa = _residual(ds, s, theta, m, nxf, KT, prm, nu0, u, acc, want_u, f_off, v_off, KET, ev)
-    code0, _ = plant_residual(s, wab, 0, PE, TT, nb, nu0, p_off, P)
+    r0, sa = _residual(ds, s, theta, law, nu0, scr, False)
+    code0, _ = plant_residual(s, wab, 0, el.PE, el.TT, el.nb, nu0, el.p_off, P)
     _matvec_t(PhiT, s, a)
     _matvec_t(Gn1T, nu0, corr)
     for r in range(ns):
         a[r] += corr[r] + gh[r]
-    _road_poly(GT, D, a)
+    _road_poly(GT, scr.D, a)
     th_a = _clip(theta + hs * r0, lo, hi)
-    for c in range(n_road):
+    for c in range(law.n_road):
         ev[c] = wab[1, c]
-    r1, sb = _residual(ds, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev)
-    code1, _ = plant_residual(a, wab, 1, PE, TT, nb, nu1, p_off, P)
+    r1, sb = _residual(ds, a, th_a, law, nu1, scr, False)
+    code1, _ = plant_residual(a, wab, 1, el.PE, el.TT, el.nb, nu1, el.p_off, P)
     for c in range(na):
         dnu[c] = nu1[c] - nu0[c]
     _matvec_t(Gn2T, dnu, corr)
@@ -518,90 +573,79 @@ def _etd2(
 
 @njit(cache=True, nogil=True)
 def run_force_loop(
-    s: np.ndarray, th: np.ndarray, k_start: int, n_steps: int, sub: int, t0: float, h: float,
-    PhiT: np.ndarray, GT: np.ndarray, Gn1T: np.ndarray, Gn2T: np.ndarray, W: np.ndarray,
-    Wd: np.ndarray, m: int, nxf: int, KT: np.ndarray, prm: np.ndarray, relin_tol: float,
-    out: np.ndarray, out_th: np.ndarray, out_u: np.ndarray, counters: np.ndarray, f_off: int,
-    v_off: int, KET: np.ndarray, n_road: int, GhT: np.ndarray, hv: np.ndarray, k_final: int,
-    PE: np.ndarray, TT: np.ndarray, nb: int, p_off: int, PhiA: np.ndarray, GA: np.ndarray,
-    Gn1A: np.ndarray, Gn2A: np.ndarray, GhA: np.ndarray, n1: int, n2: int,
+    s: np.ndarray, th: np.ndarray, k_start: int, n_steps: int, k_final: int, t0: float,
+    step: Step, road: Road, law: Law, el: Elements, outs: Outputs, hv: np.ndarray,
 ) -> int:  # fmt: skip
     """Valve-controlled closed loop from step ``k_start``; state ``s`` and the one-element
     ``th`` are advanced in place. Returns the step index reached: ``n_steps`` when done, or
-    earlier when theta_hat drifted more than ``relin_tol`` (relative) from the theta_ref of
-    ``L`` (the caller re-forms the matrices and calls again). Outputs every ``sub`` steps:
-    state, theta_hat and the valve command at that state. ``counters[0]`` counts steps with a
-    saturated valve.
+    earlier when theta_hat drifted more than ``law.relin_tol`` (relative) from the theta_ref
+    of ``L`` (the caller re-forms the matrices and calls again). Outputs every ``outs.sub``
+    steps: state, theta_hat and the valve command at that state; ``t0`` is the time of step
+    0 (the disturbance's clock).
 
-    General virtual forces: ``KET`` with ``n_road`` road rows then the rows of the held input
-    ``hv`` (the force of a sampled virtual law), whose exact response is ``GhT`` (n_h x ns).
-    The run stops at ``n_steps`` (a sample instant, say); ``k_final`` is the last step of the
-    whole run, where the command at the final state is stored.
+    General virtual forces: ``law.KET`` with ``n_road`` road rows then the rows of the held
+    input ``hv`` (the force of a sampled virtual law), whose exact response is
+    ``step.GhT``. The run stops at ``n_steps`` (a sample instant, say); ``k_final`` is the
+    last step of the whole run, where the command at the final state is stored.
 
-    Plant elements (``PE`` with one row per corner; none: zero rows): their residual forces
-    (:func:`plant_residual`) are the residual channels from ``p_off`` on. Each step uses the
-    matrices of its flight pattern (the wheels off the road at its start): ``PhiA[l, P]``,
-    ``GA``, ``Gn1A``, ``Gn2A``, ``GhA`` for level l = 0 (step ``h``), 1 (``h / n1``), 2
-    (``h / (n1 n2)``), in which a flying wheel's tyre is removed exactly, so the residual is
-    zero (in contact, off the stops) or constant (``-N0`` of a flying wheel) and the step
-    exact. A step over which an element switches, or on which a stop is engaged (an
-    explicit residual), is redone as ``n1`` sub-steps, and a sub-step over which one
-    switches as ``n2`` finer ones, the road re-parametrised on each; ``counters[1]`` and
-    ``counters[2]`` count them. With ``m = 0`` the loop has no hydraulics (a linear law or
-    a passive car with elements).
+    Plant elements (``el``; none: :func:`no_elements`): their residual forces
+    (:func:`plant_residual`) are the residual channels from ``el.p_off`` on. Each step uses
+    the matrices of its flight pattern (the wheels off the road at its start) at level 0,
+    in which a flying wheel's tyre is removed exactly, so the residual is zero (in contact,
+    off the stops) or constant (``-N0`` of a flying wheel) and the step exact. A step over
+    which an element switches, or on which a stop is engaged (an explicit residual), is
+    redone as ``el.n1`` sub-steps, and a sub-step over which one switches as ``el.n2``
+    finer ones, the road re-parametrised on each (:func:`_element_step`). With
+    ``law.m = 0`` (:func:`no_law`) the loop has no hydraulics (a linear law or a passive
+    car with elements).
     """
+    h, W, Wd, sub = step.h, road.W, road.Wd, outs.sub
+    out, out_th, out_u, counters = outs.out, outs.out_th, outs.out_u, outs.counters
+    prm, m, n_road = law.prm, law.m, law.n_road
+    PE, nb = el.PE, el.nb
     ns = s.shape[0]
-    na = Gn1T.shape[0]
-    ne = KET.shape[0]
-    nh = GhT.shape[0]
+    na = step.Gn1T.shape[0]
+    ne = law.KET.shape[0]
+    nh = step.GhT.shape[0]
     npe = PE.shape[0]
-    ev = np.zeros(ne)
-    gh = np.zeros(ns)
+    mw = W.shape[1]
+    n_pat = el.PhiA.shape[1]
+    scr = Scratch(
+        np.zeros(na), np.zeros(na), np.zeros(na), np.zeros(m), np.zeros(3 * m), np.empty(ns),
+        np.empty(ns), np.zeros(ne), np.zeros(ns), np.zeros((3, n_pat, ns)), np.zeros((mw, 4)),
+        np.zeros((mw, 4)), np.zeros((2, mw)),
+    )  # fmt: skip
+    ev, gh, ghA, a, corr = scr.ev, scr.gh, scr.ghA, scr.a, scr.corr
+    nu0, nu1, dnu = scr.nu0, scr.nu1, scr.dnu
     for c in range(ne - n_road):
         ev[n_road + c] = hv[c]
     if nh > 0:
-        _matvec_t(GhT, hv, gh)
-    nu0 = np.zeros(na)
-    nu1 = np.zeros(na)
-    dnu = np.zeros(na)
-    u = np.zeros(m)
-    acc = np.zeros(3 * m)
-    a = np.empty(ns)
-    corr = np.empty(ns)
+        _matvec_t(step.GhT, hv, gh)
     lo, hi = prm[P_TH_MIN], prm[P_TH_MAX]
     th_ref = prm[P_TH_REF]
     theta = th[0]
-    # plant elements: road polynomials, the held input's response per level and pattern
-    mw = W.shape[1]
-    C = np.zeros((mw, 4))
-    D = np.zeros((mw, 4))
-    wab = np.zeros((2, mw))
-    n_pat = PhiA.shape[1]
-    ghA = np.zeros((3, n_pat, ns))
     if npe > 0 and nh > 0:
         for lv in range(3):
             for q in range(n_pat):
-                _matvec_t(GhA[lv, q], hv, ghA[lv, q])
+                _matvec_t(el.GhA[lv, q], hv, ghA[lv, q])
     k = k_start
     while k < n_steps:
         t = t0 + k * h
-        Phi_u, GT_u, Gn1_u, Gn2_u, gh_u = PhiT, GT, Gn1T, Gn2T, gh
+        Phi_u, GT_u, Gn1_u, Gn2_u, gh_u = step.PhiT, step.GT, step.Gn1T, step.Gn2T, gh
         P = 0
         if npe > 0:
             P = flight_mask(s, W, k, PE, nb)
-            Phi_u, GT_u, Gn1_u, Gn2_u = PhiA[0, P], GA[0, P], Gn1A[0, P], Gn2A[0, P]
+            Phi_u, GT_u, Gn1_u, Gn2_u = el.PhiA[0, P], el.GA[0, P], el.Gn1A[0, P], el.Gn2A[0, P]
             gh_u = ghA[0, P]
         d = disturbance_mean_scalar(t, t + h, prm[P_DAMP])
         for c in range(n_road):
             ev[c] = W[k, c]
-        rate0, sat0 = _residual(
-            d, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev
-        )
+        rate0, sat0 = _residual(d, s, theta, law, nu0, scr, True)
         code0, stop0, code1, stop1 = 0, False, 0, False
         if npe > 0:
-            code0, stop0 = plant_residual(s, W, k, PE, TT, nb, nu0, p_off, P)
+            code0, stop0 = plant_residual(s, W, k, PE, el.TT, nb, nu0, el.p_off, P)
         if k % sub == 0:
-            out_u[k // sub, :] = u
+            out_u[k // sub, :] = scr.u
         _matvec_t(Phi_u, s, a)
         _matvec_t(Gn1_u, nu0, corr)
         for r in range(ns):
@@ -613,11 +657,9 @@ def run_force_loop(
         th_a = _clip(theta + h * rate0, lo, hi)
         for c in range(n_road):
             ev[c] = W[k + 1, c]
-        rate1, sat1 = _residual(
-            d, a, th_a, m, nxf, KT, prm, nu1, u, acc, False, f_off, v_off, KET, ev
-        )
+        rate1, sat1 = _residual(d, a, th_a, law, nu1, scr, False)
         if npe > 0:
-            code1, stop1 = plant_residual(a, W, k + 1, PE, TT, nb, nu1, p_off, P)
+            code1, stop1 = plant_residual(a, W, k + 1, PE, el.TT, nb, nu1, el.p_off, P)
         if code0 == code1 and not (stop0 or stop1):
             for c in range(na):
                 dnu[c] = nu1[c] - nu0[c]
@@ -628,12 +670,8 @@ def run_force_loop(
         else:
             # an element switches over the step, or a stop is engaged (its force is an
             # explicit residual): redo the step from s in sub-steps
-            _road_coeffs(k, h, W, Wd, C)
-            sat1 = _element_step(
-                s, theta, t, h, C, D, wab, prm, n1, n2, PhiA, GA, Gn1A, Gn2A, ghA, m, nxf,
-                KT, f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu, u, acc,
-                a, corr, th, counters,
-            ) or sat1  # fmt: skip
+            _road_coeffs(k, h, W, Wd, scr.C)
+            sat1 = _element_step(s, theta, t, h, law, el, scr, th, counters) or sat1
             theta = th[0]
         if sat0 or sat1:
             counters[0] += 1
@@ -641,34 +679,31 @@ def run_force_loop(
         if k % sub == 0:
             out[k // sub, :] = s
             out_th[k // sub] = theta
-            if abs(theta - th_ref) > relin_tol * th_ref:
+            if abs(theta - th_ref) > law.relin_tol * th_ref:
                 break
     th[0] = theta
     if k == k_final:  # the command at the final state
         for c in range(n_road):
             ev[c] = W[k, c]
-        _residual(0.0, s, theta, m, nxf, KT, prm, nu0, u, acc, True, f_off, v_off, KET, ev)
-        out_u[k // sub, :] = u
+        _residual(0.0, s, theta, law, nu0, scr, True)
+        out_u[k // sub, :] = scr.u
     return k
 
 
 @njit(cache=True, nogil=True)
 def _element_step(
-    s: np.ndarray, theta: float, t: float, h: float, C: np.ndarray, D: np.ndarray,
-    wab: np.ndarray, prm: np.ndarray, n1: int, n2: int, PhiA: np.ndarray, GA: np.ndarray,
-    Gn1A: np.ndarray, Gn2A: np.ndarray, ghA: np.ndarray, m: int, nxf: int, KT: np.ndarray,
-    f_off: int, v_off: int, KET: np.ndarray, ev: np.ndarray, n_road: int, PE: np.ndarray,
-    TT: np.ndarray, nb: int, p_off: int, nu0: np.ndarray, nu1: np.ndarray, dnu: np.ndarray,
-    u: np.ndarray, acc: np.ndarray, a: np.ndarray, corr: np.ndarray, th: np.ndarray,
-    counters: np.ndarray,
+    s: np.ndarray, theta: float, t: float, h: float, law: Law, el: Elements, scr: Scratch,
+    th: np.ndarray, counters: np.ndarray,
 ) -> bool:  # fmt: skip
     """A step of :func:`run_force_loop` over which a plant element switches or a stop is
-    engaged, as ``n1`` sub-steps (level 1), each split into ``n2`` (level 2) where an element
-    switches over it; every sub-step with the matrices of its own flight pattern (road
-    polynomial ``C`` of the step). ``s`` is advanced in place and theta_hat written to
-    ``th[0]``; returns whether the valve saturated."""
+    engaged, as ``el.n1`` sub-steps (level 1), each split into ``el.n2`` (level 2) where an
+    element switches over it; every sub-step with the matrices of its own flight pattern
+    (road polynomial ``scr.C`` of the step). ``s`` is advanced in place and theta_hat
+    written to ``th[0]``; returns whether the valve saturated."""
     ns = s.shape[0]
-    damp = prm[P_DAMP]
+    n1, n2 = el.n1, el.n2
+    C, D, wab, a = scr.C, scr.D, scr.wab, scr.a
+    damp = law.prm[P_DAMP]
     sat = False
     counters[1] += 1
     h1, dr1 = h / n1, 1.0 / n1
@@ -677,12 +712,8 @@ def _element_step(
         _road_sub(C, r0, dr1, D, wab)
         t1 = t + j * h1
         d = disturbance_mean_scalar(t1, t1 + h1, damp)
-        P = flight_mask(s, wab, 0, PE, nb)
-        th_new, c0, c1, sat1 = _etd2(
-            s, theta, h1, d, PhiA[1, P], GA[1, P], Gn1A[1, P], Gn2A[1, P], ghA[1, P], D, wab,
-            m, nxf, KT, prm, f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0, nu1, dnu,
-            u, acc, False, a, corr, P,
-        )  # fmt: skip
+        P = flight_mask(s, wab, 0, el.PE, el.nb)
+        th_new, c0, c1, sat1 = _etd2(s, theta, h1, d, 1, P, law, el, scr)
         if c0 == c1:
             for r in range(ns):
                 s[r] = a[r]
@@ -695,12 +726,8 @@ def _element_step(
             _road_sub(C, r0 + i * dr2, dr2, D, wab)
             t2 = t1 + i * h2
             d = disturbance_mean_scalar(t2, t2 + h2, damp)
-            P = flight_mask(s, wab, 0, PE, nb)
-            theta, c0, c1, sat2 = _etd2(
-                s, theta, h2, d, PhiA[2, P], GA[2, P], Gn1A[2, P], Gn2A[2, P], ghA[2, P], D,
-                wab, m, nxf, KT, prm, f_off, v_off, KET, ev, n_road, PE, TT, nb, p_off, nu0,
-                nu1, dnu, u, acc, False, a, corr, P,
-            )  # fmt: skip
+            P = flight_mask(s, wab, 0, el.PE, el.nb)
+            theta, c0, c1, sat2 = _etd2(s, theta, h2, d, 2, P, law, el, scr)
             for r in range(ns):
                 s[r] = a[r]
             sat = sat or sat2
@@ -768,28 +795,20 @@ def output_products_applied(
             out_xdot[k, na + j] = acc
 
 
-ElementArgs = tuple[
-    np.ndarray,
-    np.ndarray,
-    int,
-    int,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    int,
-    int,
-]
-"""(PE, TT, nb, p_off, PhiA, GA, Gn1A, Gn2A, GhA, n1, n2) of :func:`run_force_loop`: the
-matrices per level (3) and flight pattern (``2^m`` with unilateral tyres, else 1)."""
+def no_law() -> Law:
+    """The :class:`Law` of a loop without hydraulics (a linear law, a passive car with
+    plant elements): no channels, theta_hat fixed at 1."""
+    prm = np.zeros(N_PRM)
+    prm[[P_TH_REF, P_TH_MIN, P_TH_MAX]] = 1.0
+    z = np.zeros((0, 0))
+    return Law(0, 0, z, z, 0, prm, 0, 0, math.inf)
 
 
-def no_elements(ns: int, m: int) -> ElementArgs:
-    """The trailing arguments of :func:`run_force_loop` for a plant without elements."""
+def no_elements(ns: int, m: int) -> Elements:
+    """The :class:`Elements` of a plant without elements (``ns`` states, ``m`` corners)."""
     z = np.zeros((3, 1, 0, ns))
-    return (np.zeros((0, N_E)), np.zeros((0, 1)), 0, 0, np.zeros((3, 1, ns, ns)),
-            np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1)  # fmt: skip
+    return Elements(np.zeros((0, N_E)), np.zeros((0, 1)), 0, 0, np.zeros((3, 1, ns, ns)),
+                    np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1)  # fmt: skip
 
 
 def warm_up() -> float:
@@ -798,22 +817,20 @@ def warm_up() -> float:
 
     t0 = time.perf_counter()
     ns, m = 3, 1
-    PhiT = np.eye(ns)
-    GT = np.zeros((m, 4, ns))
     W = np.zeros((3, m))
+    GnT = np.zeros((m, ns))
+    step = Step(1e-3, np.eye(ns), np.zeros((m, 4, ns)), GnT, GnT, np.zeros((0, ns)))
+    road = Road(W, W)
     out = np.zeros((3, ns))
-    run_lti(np.zeros(ns), 2, 1, 1e-3, PhiT, GT, W, W, out)
+    run_lti(np.zeros(ns), 2, 1, step, road, out)
     prm = np.zeros(N_PRM)
     prm[[P_THETA1, P_A_D, P_KV_D, P_PS_D, P_A_P, P_KV_P, P_PS_P, P_TH_REF]] = 1.0
     prm[P_XV_MAX] = math.inf
     prm[P_TH_MIN], prm[P_TH_MAX] = 0.5, 2.0
-    GnT = np.zeros((m, ns))
-    run_force_loop(
-        np.zeros(ns), np.ones(1), 0, 2, 1, 0.0, 1e-3, PhiT, GT, GnT, GnT, W, W,
-        m, ns, np.zeros((ns, 3 * m)), prm, 1e-2, out, np.zeros(3), np.zeros((3, m)),
-        np.zeros(3, dtype=np.int64), ns - m, ns, np.zeros((0, 3 * m)), 0, np.zeros((0, ns)),
-        np.zeros(0), 2, *no_elements(ns, m),
-    )  # fmt: skip
+    law = Law(m, ns, np.zeros((ns, 3 * m)), np.zeros((0, 3 * m)), 0, prm, ns - m, ns, 1e-2)
+    outs = Outputs(1, out, np.zeros(3), np.zeros((3, m)), np.zeros(3, dtype=np.int64))
+    run_force_loop(np.zeros(ns), np.ones(1), 0, 2, 2, 0.0, step, road, law,
+                   no_elements(ns, m), outs, np.zeros(0))  # fmt: skip
     x = np.zeros((2, 2))
     output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, x, x)
     output_products_applied(x, x, x, np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), x)

@@ -107,6 +107,11 @@ class Discrete:
     def Phi(self) -> np.ndarray:
         return self.PhiT.T
 
+    def step(self, h: float) -> K.Step:
+        """These matrices as the kernels' record of a step of length ``h`` (the one this
+        discretisation was formed for)."""
+        return K.Step(h, self.PhiT, self.GT, self.Gn1T, self.Gn2T, self.GhT)
+
 
 _DISCRETE_CACHE: dict[bytes, Discrete] = {}
 _DISCRETE_CACHE_SIZE = 256  # a plant with tyre contact has 3 x 2^m (48) per loop

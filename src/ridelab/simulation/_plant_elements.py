@@ -25,8 +25,8 @@ SWITCH_SUBSTEPS = 16
 (lift-off, landing, a stop's contact): the kink then costs ``1 / 16^2`` of its error."""
 
 
-def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
-    """The trailing arguments of ``run_force_loop`` for the plant's elements: their table,
+def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.Elements:
+    """The kernels' :class:`~ridelab.simulation._kernel.Elements` of the plant: their table,
     the deflection map, the residual offset, and the matrices of every flight pattern
     (:func:`flight_loop`) at the three step levels (``h``; ``h / ELEMENT_SUBSTEPS`` where a
     stop is engaged or an element switches; a further ``/ SWITCH_SUBSTEPS`` over a switch)."""
@@ -48,7 +48,7 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
     def stack(name: str) -> np.ndarray:
         return np.ascontiguousarray(np.array([[getattr(d, name) for d in lv] for lv in discs]))
 
-    args: K.ElementArgs = (
+    args = K.Elements(
         np.ascontiguousarray(pe.table), np.ascontiguousarray(plant.T), plant.n_body,
         loop.Bn.shape[1] - loop.n_p, stack("PhiT"), stack("GT"), stack("Gn1T"), stack("Gn2T"),
         stack("GhT"), ELEMENT_SUBSTEPS, SWITCH_SUBSTEPS,
@@ -59,7 +59,7 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.ElementArgs:
     return args
 
 
-_ELEMENT_ARGS: dict[bytes, K.ElementArgs] = {}
+_ELEMENT_ARGS: dict[bytes, K.Elements] = {}
 """Memo of :func:`_element_args` on the loop's matrices (a study re-runs one loop often)."""
 
 
