@@ -309,6 +309,8 @@ class CarMatrices:
 
     PhiT: np.ndarray
     GT: np.ndarray
+    Gn1T: np.ndarray
+    Gn2T: np.ndarray
     GhT: np.ndarray
     acc_row: np.ndarray
     T: np.ndarray
@@ -342,7 +344,7 @@ def car_matrices(spec: EnvSpec, config: Config) -> CarMatrices:
         raise InvariantError("a sampled law's ClosedLoop carries its sensor read-out")
     Ys, Yw, Yh = loop.Y
     return CarMatrices(
-        PhiT=disc.PhiT, GT=disc.GT, GhT=disc.GhT,
+        PhiT=disc.PhiT, GT=disc.GT, Gn1T=disc.Gn1T, Gn2T=disc.Gn2T, GhT=disc.GhT,
         acc_row=np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]]),
         T=np.ascontiguousarray(car.T),
         tyre=np.asarray(car.params.k_t, dtype=float), W0=car.static_wheel_loads(),
@@ -353,7 +355,20 @@ def car_matrices(spec: EnvSpec, config: Config) -> CarMatrices:
     )  # fmt: skip
 
 
-_MATRIX_FIELDS = ("PhiT", "GT", "GhT", "acc_row", "T", "tyre", "W0", "YsT", "YwT", "YhT")
+_MATRIX_FIELDS = (
+    "PhiT",
+    "GT",
+    "Gn1T",
+    "Gn2T",
+    "GhT",
+    "acc_row",
+    "T",
+    "tyre",
+    "W0",
+    "YsT",
+    "YwT",
+    "YhT",
+)
 
 
 class Batch:
@@ -362,6 +377,7 @@ class Batch:
     def __init__(self, spec: EnvSpec, n: int, *, serial: bool = False) -> None:
         from ridelab.envs import _kernel as EK
         from ridelab.metrics._iso2631 import weighting_sos
+        from ridelab.simulation._kernel import Road, Step
 
         if spec.actuation != "force":
             raise ConfigError(
@@ -415,6 +431,17 @@ class Batch:
         self._stop_on_travel = bool(spec.terminate_on_travel)
         self._delay_steps = spec.delay_steps
         self._noisy = bool(np.any(base.std > 0))
+        M = self.mats
+        self._cars = EK.Cars(self.S, self.Z, self.K, self.hv, self.hv_old, self.prev,
+                             self.terms, self.aw2_sum, self.samples)  # fmt: skip
+        self._steps = Step(spec.h, M["PhiT"], M["GT"], M["Gn1T"], M["Gn2T"], M["GhT"])
+        self._road = Road(self.W, self.Wd)
+        self._rows = EK.TermRows(M["acc_row"], M["T"], M["tyre"], M["W0"], M["y_max"], self.sos)
+        self._sensing = EK.Sensing(M["YsT"], M["YwT"], M["YhT"], self._preview, self.noise,
+                                   self.obs)  # fmt: skip
+        self._control = EK.Control(self._n_sub, self._n_steps, self._delay_steps, self._limit,
+                                   self._weights, self._stop_on_travel)  # fmt: skip
+        self._outcome = EK.Outcome(self.rewards, self.terminated, self.truncated)
 
     # -- episodes ------------------------------------------------------------------------
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
@@ -460,9 +487,7 @@ class Batch:
             self.noise[c] = base.bias
 
     def observe_all(self, active: np.ndarray) -> None:
-        M = self.mats
-        self.observe(self.S, self.K, self.W, self.hv, M["YsT"], M["YwT"], M["YhT"],
-                     self._preview, self.noise, self.obs, active)  # fmt: skip
+        self.observe(self._cars, self.W, self._sensing, active)
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
         """Apply the scaled ``actions`` (n, m) in [-1, 1] to the cars with ``active`` and
@@ -471,15 +496,8 @@ class Batch:
         if self._noisy:
             for c in np.flatnonzero(active):
                 self._draw_noise(int(c))  # the measurement at the end of this period
-        M = self.mats
-        self.kernel(
-            self.S, self.Z, self.K, self._n_sub, self._h, self.W, self.Wd, M["PhiT"], M["GT"],
-            M["GhT"], self.hv, M["acc_row"], M["T"], M["tyre"], M["W0"],
-            M["y_max"], self.sos, self.terms, M["YsT"], M["YwT"], M["YhT"], self._preview,
-            self.noise, self.obs, active, a, self._limit, self._weights, self.prev,
-            self.rewards, self.terminated, self.truncated, self.aw2_sum, self.samples,
-            self._n_steps, self._stop_on_travel, self.hv_old, self._delay_steps,
-        )  # fmt: skip
+        self.kernel(self._cars, self._steps, self._road, self._rows, self._sensing,
+                    self._control, active, a, self._outcome)  # fmt: skip
         return self.rewards
 
     def status(self) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ from ridelab.envs._batch import EnvSpec, _Policy
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
-from ridelab.simulation._engine import law_record
+from ridelab.simulation._engine import DIVERGENCE_FACTOR, law_record
 from ridelab.simulation._linear import closed_loop, discretise
 from ridelab.vehicles import build_vehicle
 
@@ -25,21 +25,21 @@ __all__ = ["ForceLoopCar"]
 
 @njit(cache=True, nogil=True)
 def _terms_from_rows(
-    out: np.ndarray, W: np.ndarray, rows: int, f_off: int, m: int, acc_row: np.ndarray,
-    T: np.ndarray, tyre: np.ndarray, W0: np.ndarray, y_max: float,
-    sos: np.ndarray, Z: np.ndarray, terms: np.ndarray,
+    out: np.ndarray, W: np.ndarray, n_rows: int, f_off: int, rows: EK.TermRows, Z: np.ndarray,
+    terms: np.ndarray,
 ) -> None:  # fmt: skip
-    """Reward terms of the physics samples ``rows`` of ``out`` (the force is the state f)."""
+    """Reward terms of the physics samples ``n_rows`` of ``out`` (the force is the state f,
+    ``f_off`` on), with the term rows of :func:`ridelab.envs._kernel.sample_terms`."""
+    m = W.shape[1]
     for j in range(terms.shape[0]):
         terms[j] = 0.0
     terms[EK.T_FINITE] = 1.0
-    for k in range(rows):
-        EK._sample_terms(out[k], out[k, f_off : f_off + m], W[k], acc_row, T, tyre, W0,
-                         y_max, sos, Z, terms)  # fmt: skip
+    for k in range(n_rows):
+        EK.sample_terms(out[k], out[k, f_off : f_off + m], W[k], rows, 0, Z, terms)
     for j in (EK.T_AW2, EK.T_TRAVEL2, EK.T_TYRE2, EK.T_POWER):
-        terms[j] /= rows
+        terms[j] /= n_rows
     for r in range(out.shape[1]):
-        if not np.isfinite(out[rows - 1, r]):
+        if not np.isfinite(out[n_rows - 1, r]):
             terms[EK.T_FINITE] = 0.0
 
 
@@ -72,6 +72,8 @@ class ForceLoopCar:
         self.roads: list[Any] = [None]
         self.configs: list[Config] = [spec.config]
         self.terms = np.zeros((1, EK.N_TERMS))
+        w = spec.reward
+        self.weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
 
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
         from ridelab.roads import make_road
@@ -105,11 +107,11 @@ class ForceLoopCar:
         self.Z = np.zeros((self.sos.shape[0], 2))
         self.aw2_sum, self.samples = 0.0, 0
         z_acc = sensor_set(car, ["z_acc"])
-        self.rows = {
-            "acc": np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]]),
-            "T": np.ascontiguousarray(car.T),
-            "tyre": np.asarray(car.params.k_t, dtype=float), "W0": car.static_wheel_loads(),
-        }  # fmt: skip
+        self.rows = EK.TermRows(
+            np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]])[None],
+            np.ascontiguousarray(car.T)[None], np.asarray(car.params.k_t, dtype=float)[None],
+            car.static_wheel_loads()[None], np.array([float(car.params.y_max)]), self.sos,
+        )  # fmt: skip
         self._noise()
 
     def _form(self, theta: float) -> None:
@@ -164,26 +166,20 @@ class ForceLoopCar:
                 if k < stop:  # theta_hat drifted: re-linearise and go on
                     self._form(float(self.th[0]))
         rows = n_sub + (1 if final else 0)
-        r = self.rows
-        _terms_from_rows(out, W, rows, self.loop.n_x, self.m, r["acc"], r["T"], r["tyre"],
-                         r["W0"], float(self.car.params.y_max), self.sos, self.Z,
-                         self.terms[0])  # fmt: skip
+        _terms_from_rows(out, W, rows, self.loop.n_x, self.rows, self.Z, self.terms[0])
         self.aw2_sum += self.terms[0, EK.T_AW2] * rows
         self.samples += rows
         self.k = k0 + n_sub
         self._noise()
         self.observe_all(active)
-        w = spec.reward
         t = self.terms[0]
         t[EK.T_RATE] = np.mean((a - self.prev) ** 2)
-        rew = -(w.comfort * t[EK.T_AW2] + w.travel * t[EK.T_TRAVEL2] + w.tyre * t[EK.T_TYRE2]
-                + w.power * t[EK.T_POWER] / 1e3 + w.rate * t[EK.T_RATE])  # fmt: skip
-        return np.array([rew])
+        return np.array([EK.reward(t, self.weights)])
 
     def status(self) -> tuple[np.ndarray, np.ndarray]:
         finite = self.terms[0, EK.T_FINITE] > 0.5 and np.all(np.isfinite(self.s))
         over = self.spec.terminate_on_travel and self.terms[0, EK.T_TRAVEL_MAX] > 1.0
-        f_max = 100.0 * self.hyd.params.Ps * self.hyd.params.A  # the engine's divergence bound
+        f_max = DIVERGENCE_FACTOR * self.hyd.params.Ps * self.hyd.params.A
         diverged = bool(np.max(np.abs(self.s[self.loop.n_x : self.loop.n_x + self.m])) > f_max)
         terminated = (not finite) or bool(over) or diverged
         truncated = (not terminated) and self.k >= self.spec.n_steps

@@ -1,23 +1,44 @@
 """Compiled stepping of N cars under held forces: the batched core of the environments.
 
 Each car is the exact discretisation of the engine's closed loop of a sampled law with
-ideal actuators (:func:`ridelab.simulation._linear.closed_loop`): ``s_{k+1} = Phi s_k +
-road term + Gh u`` with the road linear (or cubic Hermite) between nodes and the action
-``u`` held over the control period. The same arithmetic as the engine's
-``run_lti_held``, so a policy in the environment and the same law in ``simulate`` give the
-same trajectory. Per physics step the kernel also advances the ISO 2631-1 Wk filter of the
-vertical acceleration at the CG (direct form II transposed second-order sections, as
-``scipy.signal.sosfilt``) and accumulates the reward terms.
+ideal actuators (:func:`ridelab.simulation._linear.closed_loop`), advanced by the engine's
+own step (:func:`ridelab.simulation._kernel.held_step`, the step of ``run_lti_held``), so a
+policy in the environment and the same law in ``simulate`` give the same trajectory. Per
+physics step the kernel also advances the ISO 2631-1 Wk filter of the vertical
+acceleration at the CG (direct form II transposed second-order sections, as
+``scipy.signal.sosfilt``) and accumulates the reward terms; :func:`reward` combines them,
+for these cars and for the force-loop car (``envs._force_loop``) alike.
+
+The arguments are records (module-level namedtuples, each field documented once below);
+matrices with a leading axis of 1 are shared by all cars (no domain randomisation of the
+car), else indexed by the car.
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit, prange
 
-from ridelab.simulation._kernel import _matvec_t, _road_step
+from ridelab.simulation._kernel import Road, Step, _matvec_t, held_step
 
-__all__ = ["N_TERMS", "T_AW2", "T_POWER", "T_TRAVEL2", "T_TRAVEL_MAX", "T_TYRE2", "step_cars"]
+__all__ = [
+    "N_TERMS",
+    "T_AW2",
+    "T_POWER",
+    "T_TRAVEL2",
+    "T_TRAVEL_MAX",
+    "T_TYRE2",
+    "Cars",
+    "Control",
+    "Outcome",
+    "Sensing",
+    "TermRows",
+    "observe_cars",
+    "reward",
+    "step_cars",
+]
 
 # layout of the per-car reward terms accumulated over one control period
 T_AW2 = 0  # mean of the squared Wk-weighted CG vertical acceleration ((m/s^2)^2)
@@ -29,6 +50,33 @@ T_LIFT = 5  # 1 if a wheel's total load went negative in the period
 T_FINITE = 6  # 0 if the state stopped being finite
 T_RATE = 7  # mean over corners of the squared change of the scaled action
 N_TERMS = 8
+
+TermRows = namedtuple("TermRows", ["acc_row", "T", "tyre", "W0", "y_max", "sos"])
+TermRows.__doc__ = """What the reward terms read, per car (leading axis): ``acc_row`` the CG
+vertical acceleration's row on ``[s; force; road]``; ``T`` (m x n) the deflection map;
+``tyre`` the tyre stiffnesses; ``W0`` the static wheel loads; ``y_max`` the travel limit;
+and, shared, ``sos`` the Wk filter's second-order sections."""
+
+Cars = namedtuple("Cars", ["S", "Z", "K", "hv", "hv_old", "prev", "terms", "aw2_sum", "samples"])
+Cars.__doc__ = """The cars' episode state (leading axis: the car): ``S`` the loop states,
+``Z`` the Wk filter's, ``K`` the physics step reached; ``hv`` the force held now, ``hv_old``
+the one before (acting during the actuation delay), ``prev`` that one scaled to [-1, 1];
+``terms`` (N_TERMS) of the last period; ``aw2_sum`` and ``samples``: the episode's sum of
+squared Wk accelerations and its sample count."""
+
+Sensing = namedtuple("Sensing", ["YsT", "YwT", "YhT", "preview", "noise", "obs"])
+Sensing.__doc__ = """The observation ``obs`` (float32) = ``Ys s + Yw w + Yh hv + noise`` (maps
+transposed, per car), then the road ``preview`` steps ahead of each wheel."""
+
+Control = namedtuple(
+    "Control", ["n_sub", "n_steps", "d_steps", "limit", "weights", "stop_on_travel"]
+)
+Control.__doc__ = """The control period: ``n_sub`` physics steps of an episode's ``n_steps``,
+the action applied ``d_steps`` late and scaled by ``limit`` (N); the reward ``weights``
+(comfort, travel, tyre, power, rate); ``stop_on_travel``: terminate beyond the travel."""
+
+Outcome = namedtuple("Outcome", ["rewards", "terminated", "truncated"])
+Outcome.__doc__ = """Per car after a period: its reward, termination and truncation."""
 
 
 @njit(cache=True, nogil=True)
@@ -45,14 +93,14 @@ def _sos_step(sos: np.ndarray, z: np.ndarray, x: float) -> float:
 
 
 @njit(cache=True, nogil=True)
-def _sample_terms(
-    s: np.ndarray, hv: np.ndarray, w: np.ndarray, acc_row: np.ndarray, T: np.ndarray,
-    tyre: np.ndarray, W0: np.ndarray, y_max: float, sos: np.ndarray,
-    z: np.ndarray, terms: np.ndarray,
+def sample_terms(
+    s: np.ndarray, hv: np.ndarray, w: np.ndarray, rows: TermRows, pc: int, z: np.ndarray,
+    terms: np.ndarray,
 ) -> None:  # fmt: skip
-    """Reward terms of one physics sample (state ``s``, force ``hv``, road ``w``); ``T``
-    maps the coordinates q to the deflections, so ``T q`` and ``T q_dot`` are the travel
-    and its rate."""
+    """Add the reward terms of one physics sample (state ``s``, force ``hv``, road ``w``) of
+    the car with rows ``pc`` to ``terms``; ``z`` is its Wk filter's state."""
+    acc_row, T, tyre, W0 = rows.acc_row[pc], rows.T[pc], rows.tyre[pc], rows.W0[pc]
+    y_max = rows.y_max[pc]
     n = T.shape[1]
     nx = 2 * n
     m = hv.shape[0]
@@ -62,7 +110,7 @@ def _sample_terms(
         a += acc_row[c] * s[c]
     for i in range(m):
         a += acc_row[nx + i] * hv[i] + acc_row[nx + m + i] * w[i]
-    aw = _sos_step(sos, z, a)
+    aw = _sos_step(rows.sos, z, a)
     terms[T_AW2] += aw * aw
     tr2 = 0.0
     ty2 = 0.0
@@ -89,82 +137,72 @@ def _sample_terms(
 
 
 @njit(cache=True, nogil=True)
-def _road_step_linear(k: int, W: np.ndarray, GT: np.ndarray, s_out: np.ndarray) -> None:
-    """The engine's road step for a road without slopes (linear between nodes): the same
-    sums without the two cubic terms, which are exact zeros there."""
-    m = W.shape[1]
-    ns = s_out.shape[0]
-    for i in range(m):
-        c0 = W[k, i]
-        c1 = W[k + 1, i] - c0
-        if c0 == 0.0 and c1 == 0.0:
-            continue
-        for r in range(ns):
-            s_out[r] += GT[i, 0, r] * c0 + GT[i, 1, r] * c1
+def reward(terms: np.ndarray, weights: np.ndarray) -> float:
+    """The reward of a control period from its accumulated ``terms`` and the ``weights``
+    (comfort, travel, tyre, power per kW, action rate)."""
+    return -(weights[0] * terms[T_AW2] + weights[1] * terms[T_TRAVEL2]
+             + weights[2] * terms[T_TYRE2] + weights[3] * terms[T_POWER] / 1e3
+             + weights[4] * terms[T_RATE])  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
 def _advance_one(
-    c: int, S: np.ndarray, Z: np.ndarray, K: np.ndarray, n_sub: int, h: float, W: np.ndarray,
-    Wd: np.ndarray, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray, hv: np.ndarray,
-    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray,
-    y_max: np.ndarray, sos: np.ndarray, terms: np.ndarray, final: bool, nxt: np.ndarray,
-    gh: np.ndarray, hv_old: np.ndarray, d_steps: int, gh_old: np.ndarray,
+    c: int, cars: Cars, steps: Step, road: Road, rows: TermRows, ctl: Control, final: bool,
+    nxt: np.ndarray, gh: np.ndarray, gh_old: np.ndarray,
 ) -> None:  # fmt: skip
-    """Car ``c``: ``n_sub`` physics steps from step ``K[c]`` under the held force ``hv[c]``
-    (the first ``d_steps`` still under the previous force ``hv_old[c]``: the actuation
-    delay); the reward terms of the samples at the start of each step (and of the final
-    state if ``final``) are averaged into ``terms[c]``."""
-    s = S[c]
+    """Car ``c``: ``ctl.n_sub`` physics steps from step ``K[c]`` under the held force
+    ``hv[c]`` (the first ``ctl.d_steps`` still under the previous force ``hv_old[c]``: the
+    actuation delay); the reward terms of the samples at the start of each step (and of the
+    final state if ``final``) are averaged into ``terms[c]``. ``nxt``, ``gh``, ``gh_old``
+    are scratch (ns)."""
+    n_sub, d_steps = ctl.n_sub, ctl.d_steps
+    hv, hv_old, terms = cars.hv, cars.hv_old, cars.terms
+    s = cars.S[c]
+    z = cars.Z[c]
     ns = s.shape[0]
-    pc = c if PhiT.shape[0] > 1 else 0
+    pc = c if steps.PhiT.shape[0] > 1 else 0
+    step = Step(steps.h, steps.PhiT[pc], steps.GT[pc], steps.Gn1T[pc], steps.Gn2T[pc],
+                steps.GhT[pc])  # fmt: skip
+    car_road = Road(road.W[c], road.Wd[c])
+    W = road.W[c]
     for j in range(terms.shape[1]):
         terms[c, j] = 0.0
     terms[c, T_FINITE] = 1.0
-    _matvec_t(GhT[pc], hv[c], gh)
+    _matvec_t(step.GhT, hv[c], gh)
     if d_steps > 0:
-        _matvec_t(GhT[pc], hv_old[c], gh_old)
-    k0 = K[c]
+        _matvec_t(step.GhT, hv_old[c], gh_old)
+    k0 = cars.K[c]
     n_samples = 0
     for k in range(k0, k0 + n_sub):
         late = k - k0 < d_steps
         force = hv_old[c] if late else hv[c]
         g = gh_old if late else gh
-        _sample_terms(s, force, W[c, k], acc_row[pc], T[pc], tyre[pc], W0[pc],
-                      y_max[pc], sos, Z[c], terms[c])  # fmt: skip
+        sample_terms(s, force, W[k], rows, pc, z, terms[c])
         n_samples += 1
-        _matvec_t(PhiT[pc], s, nxt)
-        if Wd.shape[1] == 0:
-            _road_step_linear(k, W[c], GT[pc], nxt)
-        else:
-            _road_step(k, h, W[c], Wd[c], GT[pc], nxt)
-        for r in range(ns):
-            s[r] = nxt[r] + g[r]
+        held_step(s, k, step, car_road, g, nxt)
     if final:
         # the force of the last physics step: a delay of a whole period moves the new one to
         # the episode's end, where it never acts (simulate's last output row agrees)
         last = hv_old[c] if d_steps >= n_sub else hv[c]
-        _sample_terms(s, last, W[c, k0 + n_sub], acc_row[pc], T[pc], tyre[pc], W0[pc],
-                      y_max[pc], sos, Z[c], terms[c])  # fmt: skip
+        sample_terms(s, last, W[k0 + n_sub], rows, pc, z, terms[c])
         n_samples += 1
     for j in (T_AW2, T_TRAVEL2, T_TYRE2, T_POWER):
         terms[c, j] /= n_samples
     for r in range(ns):
         if not np.isfinite(s[r]):
             terms[c, T_FINITE] = 0.0
-    K[c] = k0 + n_sub
+    cars.K[c] = k0 + n_sub
 
 
 @njit(cache=True, nogil=True)
-def _observe_one(
-    c: int, S: np.ndarray, K: np.ndarray, W: np.ndarray, hv: np.ndarray, YsT: np.ndarray,
-    YwT: np.ndarray, YhT: np.ndarray, preview: np.ndarray, noise: np.ndarray, obs: np.ndarray,
-) -> None:  # fmt: skip
+def _observe_one(c: int, cars: Cars, W: np.ndarray, sen: Sensing) -> None:
     """Sensors of car ``c`` at its current step (the force held so far in ``hv``), plus the
     road ``preview`` steps ahead of each wheel, into ``obs[c]`` (float32)."""
+    YsT, YwT, YhT, noise, obs = sen.YsT, sen.YwT, sen.YhT, sen.noise, sen.obs
+    hv = cars.hv
     pc = c if YsT.shape[0] > 1 else 0
-    s = S[c]
-    k = K[c]
+    s = cars.S[c]
+    k = cars.K[c]
     p = YsT.shape[2]
     m = hv.shape[1]
     for i in range(p):
@@ -176,7 +214,7 @@ def _observe_one(
         obs[c, i] = v
     j = p
     n_nodes = W.shape[1]
-    for d in preview:
+    for d in sen.preview:
         kk = min(k + d, n_nodes - 1)
         for r in range(m):
             obs[c, j] = W[c, kk, r]
@@ -184,30 +222,24 @@ def _observe_one(
 
 
 def step_cars(
-    S: np.ndarray, Z: np.ndarray, K: np.ndarray, n_sub: int, h: float, W: np.ndarray,
-    Wd: np.ndarray, PhiT: np.ndarray, GT: np.ndarray, GhT: np.ndarray, hv: np.ndarray,
-    acc_row: np.ndarray, T: np.ndarray, tyre: np.ndarray, W0: np.ndarray,
-    y_max: np.ndarray, sos: np.ndarray, terms: np.ndarray, YsT: np.ndarray, YwT: np.ndarray,
-    YhT: np.ndarray, preview: np.ndarray, noise: np.ndarray, obs: np.ndarray,
-    active: np.ndarray, actions: np.ndarray, limit: float, weights: np.ndarray,
-    prev: np.ndarray, rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
-    aw2_sum: np.ndarray, samples: np.ndarray, n_steps: int, stop_on_travel: bool,
-    hv_old: np.ndarray, d_steps: int,
+    cars: Cars, steps: Step, road: Road, rows: TermRows, sen: Sensing, ctl: Control,
+    active: np.ndarray, actions: np.ndarray, res: Outcome,
 ) -> None:  # fmt: skip
     """Advance every car with ``active[c]`` by one control period under its scaled action
-    (clipped to [-1, 1], times ``limit`` N; applied ``d_steps`` physics steps late, the
-    previous force held until then), observe it, and write its reward (``weights``
-    = comfort, travel, tyre, power, rate), termination and truncation; cars run in parallel
-    (numba ``prange``). Matrices with a leading axis of 1 are shared by all cars (no domain
-    randomisation of the car)."""
-    n = S.shape[0]
-    ns = S.shape[1]
+    (clipped to [-1, 1], times ``ctl.limit`` N; applied ``ctl.d_steps`` physics steps late,
+    the previous force held until then), observe it, and write its reward, termination and
+    truncation into ``res``; cars run in parallel (numba ``prange``). ``steps`` holds the
+    cars' :class:`~ridelab.simulation._kernel.Step` matrices with a leading car axis."""
+    hv, hv_old, prev, K = cars.hv, cars.hv_old, cars.prev, cars.K
+    n = cars.S.shape[0]
+    ns = cars.S.shape[1]
     m = hv.shape[1]
+    limit = ctl.limit
     for c in prange(n):
         if not active[c]:
-            rewards[c] = 0.0
-            terminated[c] = False
-            truncated[c] = False
+            res.rewards[c] = 0.0
+            res.terminated[c] = False
+            res.truncated[c] = False
             continue
         rate = 0.0
         for i in range(m):
@@ -217,36 +249,29 @@ def step_cars(
             hv[c, i] = a * limit
             rate += (a - prev[c, i]) ** 2
         rate /= m
-        final = K[c] + n_sub >= n_steps
+        final = K[c] + ctl.n_sub >= ctl.n_steps
         nxt = np.empty(ns)
         gh = np.empty(ns)
         gh_old = np.empty(ns)
-        _advance_one(c, S, Z, K, n_sub, h, W, Wd, PhiT, GT, GhT, hv, acc_row, T, tyre, W0,
-                     y_max, sos, terms, final, nxt, gh, hv_old, d_steps, gh_old)  # fmt: skip
-        _observe_one(c, S, K, W, hv, YsT, YwT, YhT, preview, noise, obs)
-        t = terms[c]
-        n_samp = n_sub + (1 if final else 0)
-        aw2_sum[c] += t[T_AW2] * n_samp
-        samples[c] += n_samp
+        _advance_one(c, cars, steps, road, rows, ctl, final, nxt, gh, gh_old)
+        _observe_one(c, cars, road.W, sen)
+        t = cars.terms[c]
+        n_samp = ctl.n_sub + (1 if final else 0)
+        cars.aw2_sum[c] += t[T_AW2] * n_samp
+        cars.samples[c] += n_samp
         t[T_RATE] = rate
-        rewards[c] = -(weights[0] * t[T_AW2] + weights[1] * t[T_TRAVEL2]
-                       + weights[2] * t[T_TYRE2] + weights[3] * t[T_POWER] / 1e3
-                       + weights[4] * rate)  # fmt: skip
-        term = t[T_FINITE] < 0.5 or (stop_on_travel and t[T_TRAVEL_MAX] > 1.0)
-        terminated[c] = term
-        truncated[c] = (not term) and K[c] >= n_steps
+        res.rewards[c] = reward(t, ctl.weights)
+        term = t[T_FINITE] < 0.5 or (ctl.stop_on_travel and t[T_TRAVEL_MAX] > 1.0)
+        res.terminated[c] = term
+        res.truncated[c] = (not term) and K[c] >= ctl.n_steps
 
 
 @njit(cache=True, nogil=True)
-def observe_cars(
-    S: np.ndarray, K: np.ndarray, W: np.ndarray, hv: np.ndarray, YsT: np.ndarray,
-    YwT: np.ndarray, YhT: np.ndarray, preview: np.ndarray, noise: np.ndarray, obs: np.ndarray,
-    active: np.ndarray,
-) -> None:  # fmt: skip
-    """Observe the cars with ``active[c]`` (after a reset)."""
-    for c in range(S.shape[0]):
+def observe_cars(cars: Cars, W: np.ndarray, sen: Sensing, active: np.ndarray) -> None:
+    """Observe the cars with ``active[c]`` (after a reset) on their roads ``W``."""
+    for c in range(cars.S.shape[0]):
         if active[c]:
-            _observe_one(c, S, K, W, hv, YsT, YwT, YhT, preview, noise, obs)
+            _observe_one(c, cars, W, sen)
 
 
 step_car = njit(cache=True, nogil=True)(step_cars)

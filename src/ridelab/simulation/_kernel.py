@@ -220,24 +220,28 @@ def _road_step(
     """Add the exact response to the road on step k to s_out (in place).
 
     ``GT[i, j]`` (m x 4 x ns) holds ``j! phi_{j+1}(hL) h Bw[:, i]``, the exact response to
-    wheel i's input ``r^j`` on ``r in [0, 1]``.
+    wheel i's input ``r^j`` on ``r in [0, 1]``. A road without slopes (``Wd`` empty) is
+    linear between nodes: the two cubic terms, exact zeros there, are not summed.
     """
     m = W.shape[1]
     ns = s_out.shape[0]
+    if Wd.shape[0] == 0:
+        for i in range(m):
+            c0 = W[k, i]
+            c1 = W[k + 1, i] - c0
+            if c0 == 0.0 and c1 == 0.0:
+                continue
+            for r in range(ns):
+                s_out[r] += GT[i, 0, r] * c0 + GT[i, 1, r] * c1
+        return
     for i in range(m):
         w0, w1 = W[k, i], W[k + 1, i]
-        # w(t_k + h r) = c0 + c1 r + c2 r^2 + c3 r^3: cubic Hermite through values and
-        # slopes, or linear when no slopes are given (Wd empty).
+        # w(t_k + h r) = c0 + c1 r + c2 r^2 + c3 r^3: cubic Hermite through values and slopes
         c0 = w0
-        if Wd.shape[0] == 0:
-            c1 = w1 - w0
-            c2 = 0.0
-            c3 = 0.0
-        else:
-            v0, v1 = Wd[k, i], Wd[k + 1, i]
-            c1 = h * v0
-            c2 = 3.0 * (w1 - w0) - h * (2.0 * v0 + v1)
-            c3 = h * (v0 + v1) - 2.0 * (w1 - w0)
+        v0, v1 = Wd[k, i], Wd[k + 1, i]
+        c1 = h * v0
+        c2 = 3.0 * (w1 - w0) - h * (2.0 * v0 + v1)
+        c3 = h * (v0 + v1) - 2.0 * (w1 - w0)
         if c0 == 0.0 and c1 == 0.0 and c2 == 0.0 and c3 == 0.0:
             continue  # the road is flat here (most of a bump run): nothing to add
         for r in range(ns):
@@ -411,16 +415,25 @@ def run_lti_held(
     """Linear closed loop with a held input ``hv`` (exact response ``step.GhT``) from step
     ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps. ``nxt``
     and ``gh`` are scratch vectors (ns,), so a call per sample allocates nothing."""
-    ns = s.shape[0]
     _matvec_t(step.GhT, hv, gh)
     for k in range(k_start, k_stop):
-        _matvec_t(step.PhiT, s, nxt)
-        _road_step(k, step.h, road.W, road.Wd, step.GT, nxt)
-        for r in range(ns):
-            s[r] = nxt[r] + gh[r]
+        held_step(s, k, step, road, gh, nxt)
         if (k + 1) % sub == 0:
             out[(k + 1) // sub, :] = s
     return k_stop
+
+
+@njit(cache=True, nogil=True)
+def held_step(
+    s: np.ndarray, k: int, step: Step, road: Road, gh: np.ndarray, nxt: np.ndarray
+) -> None:
+    """Step ``k`` of the linear closed loop under a held input whose exact response over
+    the step is ``gh`` (ns): ``s <- Phi s + road term + gh`` in place (``nxt``: scratch, ns).
+    The one copy of this step: :func:`run_lti_held` and the environments' cars take it."""
+    _matvec_t(step.PhiT, s, nxt)
+    _road_step(k, step.h, road.W, road.Wd, step.GT, nxt)
+    for r in range(s.shape[0]):
+        s[r] = nxt[r] + gh[r]
 
 
 @njit(cache=True, nogil=True)
