@@ -74,15 +74,14 @@ def main() -> None:
         return
     repeats = 30 if args.quick else 100
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    rounds = 1 if args.quick else 3
+    rounds = 1 if args.quick else 6
     mine: dict[str, list[float]] = {}
     ref: dict[str, list[float]] = {}
-    for _ in range(rounds):
-        for k, v in _in_tree(here, repeats).items():
-            mine.setdefault(k, []).append(v)
-        if args.reference:
-            for k, v in _in_tree(args.reference, repeats).items():
-                ref.setdefault(k, []).append(v)
+    trees = [(here, mine), (args.reference, ref)] if args.reference else [(here, mine)]
+    for r in range(rounds):
+        for tree, into in trees if r % 2 == 0 else trees[::-1]:  # ABBA: drift falls on both
+            for k, v in _in_tree(tree, repeats).items():
+                into.setdefault(k, []).append(v)
     print(f"simulate overhead: full car, t_end = 10 ms, median of {repeats} calls x {rounds}")
     for k, vs in mine.items():
         t = statistics.median(vs) * 1e3

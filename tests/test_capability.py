@@ -134,3 +134,21 @@ def test_the_virtual_force_of_the_papers_arc_is_H_x_on_both_paths(method):
     assert np.max(np.abs(want)) > 0
     # rounding only: the products are summed in another order (reassociated kernel)
     np.testing.assert_allclose(res.fa, want, rtol=0, atol=1e-12 * np.max(np.abs(want)))
+
+
+def test_the_law_is_remembered_per_object_and_a_copy_gets_its_own():
+    """law_of is memoised on the controller (the engine asks for it a dozen times a run);
+    a copy (the bench copies a sampled law to give it the suite's sensing) must not read
+    its original's law, and the memo must not keep a controller alive."""
+    import copy
+    import gc
+    import weakref
+
+    sky = _Sky(rate=500.0, sensors=["zc1_dot"], n_corners=1)
+    assert law_of(sky) is law_of(sky)
+    twin = copy.copy(sky)
+    assert law_of(twin).law is twin and law_of(sky).law is sky
+    ref = weakref.ref(sky)
+    del sky
+    gc.collect()
+    assert ref() is None

@@ -131,6 +131,12 @@ Each says ``applies_force`` (False: no actuator, the passive car) and ``hydrauli
 plant's electrohydraulic actuator is in the loop: a force loop, or a valve command)."""
 
 
+_MEMO = "_ridelab_law"
+"""Where :func:`law_of` keeps a controller's law, in the controller's own ``__dict__`` (a
+controller is immutable, so its law is too); valid only while ``law.controller`` is that
+object, so a copy recomputes its own."""
+
+
 def law_of(ctrl: Any) -> Law:
     """The one typed law ``ctrl`` offers, the first of ``force_loop()``, ``linear_law()``,
     ``step()`` with ``rate``, else a bare ``command()``; the engine matches on its type.
@@ -150,6 +156,17 @@ def law_of(ctrl: Any) -> Law:
     >>> [type(law_of(make_controller(n, cfg))).__name__ for n in ("passive", "arc")]
     ['LinearLaw', 'ForceLoopLaw']
     """
+    memo = getattr(ctrl, "__dict__", None)
+    hit = memo.get(_MEMO) if memo is not None else None
+    if hit is not None and hit.controller is ctrl:
+        return hit
+    law = _law_of(ctrl)
+    if memo is not None:
+        memo[_MEMO] = law
+    return law
+
+
+def _law_of(ctrl: Any) -> Law:
     actuation = getattr(ctrl, "actuation", "force")
     if callable(getattr(ctrl, "force_loop", None)):
         loop = ctrl.force_loop()

@@ -8,6 +8,7 @@ for it (``ForceLoop(..., virtual=ctrl)``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -299,9 +300,23 @@ class ForceLoop(Controller):
         ``("x",)`` (its matrices are those of eqs. (8)-(11) exactly, to the bit).
 
         ``sensors`` are the virtual controller's sensors measured on the *plant* (default:
-        on the design car).
+        on the design car). Memoised per sensor matrices: the engine asks for the law of the
+        same plant at every run and re-linearisation.
         """
-        return self._general_law(sensors)
+        key = b"" if sensors is None else b"|".join(
+            np.ascontiguousarray(a).tobytes() + repr(a.shape).encode()
+            for a in (sensors.Cx, sensors.DF, sensors.Dw)
+        )
+        law = self._laws.get(key)
+        if law is None:
+            if len(self._laws) >= 64:  # plants of a tolerance study: keep the newest
+                self._laws.pop(next(iter(self._laws)))
+            law = self._laws[key] = self._general_law(sensors)
+        return law
+
+    @cached_property
+    def _laws(self) -> dict[bytes, LawMatrices]:
+        return {}
 
     def _general_law(self, plant_sensors: SensorSet | None) -> LawMatrices:
         car, p, g = self.vehicle, self.actuator.params, self.gains
