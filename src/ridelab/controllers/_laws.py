@@ -303,9 +303,13 @@ class ForceLoop(Controller):
         on the design car). Memoised per sensor matrices: the engine asks for the law of the
         same plant at every run and re-linearisation.
         """
-        key = b"" if sensors is None else b"|".join(
-            np.ascontiguousarray(a).tobytes() + repr(a.shape).encode()
-            for a in (sensors.Cx, sensors.DF, sensors.Dw)
+        key = (
+            b""
+            if sensors is None
+            else b"|".join(
+                np.ascontiguousarray(a).tobytes() + repr(a.shape).encode()
+                for a in (sensors.Cx, sensors.DF, sensors.Dw)
+            )
         )
         law = self._laws.get(key)
         if law is None:
