@@ -108,6 +108,31 @@ def test_vector_env_equals_independent_single_envs_with_autoreset():
     assert ends == 2 * n
 
 
+@pytest.mark.parametrize("actuation", ["arc", "backstepping"])
+def test_vector_env_drives_force_loops_as_independent_single_envs(actuation):
+    """The vector env with the paper's force loop on every car: each sub-env equals a
+    single env of the same seed, step for step (the same kernel and arithmetic per car),
+    through autoresets and with the plant's supply pressure randomised per episode."""
+    n = 3
+    kw = {"actuation": actuation, "episode_s": 0.2,
+          "randomize": {"actuator.Ps": {"uniform": [4.5e6, 5.5e6]}}}  # fmt: skip
+    vec = gym.make_vec("ridelab/QuarterCar-v0", num_envs=n,
+                       vectorization_mode="vector_entry_point", **kw)  # fmt: skip
+    sync = gym.make_vec("ridelab/QuarterCar-v0", num_envs=n, vectorization_mode="sync", **kw)
+    np.testing.assert_array_equal(vec.reset(seed=5)[0], sync.reset(seed=5)[0])
+    rng = np.random.default_rng(1)
+    cars = vec.unwrapped._batch.cars
+    ends = 0
+    for _ in range(50):  # 20 steps an episode: two autoresets per sub-env
+        a = rng.uniform(-0.3, 0.3, (n, 1)).astype(np.float32)
+        s1, s2 = vec.step(a), sync.step(a)
+        for x, y in zip(s1[:4], s2[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        ends += int(np.sum(s1[2] | s1[3]))
+    assert ends >= 2 * n  # every sub-env restarted (an episode may also end early)
+    assert len({id(c.hyd) for c in cars}) == n  # each car its own randomised plant
+
+
 def test_reward_is_the_documented_combination_of_the_info_terms():
     w = {"comfort": 1.0, "travel": 2.0, "tyre": 3.0, "power": 0.5, "rate": 0.25}
     env = gym.make("ridelab/QuarterCar-v0", reward=w, episode_s=1.0)

@@ -382,7 +382,7 @@ class Batch:
         if spec.actuation != "force":
             raise ConfigError(
                 f"actuation {spec.actuation!r}: the batched kernel drives ideal actuators; "
-                "the force loops run in the single environment"
+                "force loops run in envs._force_loop.ForceLoopBatch"
             )
         self.spec = spec
         self.n = n

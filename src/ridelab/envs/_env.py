@@ -19,7 +19,7 @@ from ridelab.envs._checks import (
     check_seed,
     check_seeds,
 )
-from ridelab.envs._force_loop import ForceLoopCar
+from ridelab.envs._force_loop import ForceLoopBatch
 from ridelab.errors import InvariantError, SimulationError
 
 if TYPE_CHECKING:
@@ -108,7 +108,7 @@ class SuspensionEnv(gym.Env):
         if self.spec_.actuation == "force":
             self._car: Any = Batch(self.spec_, 1, serial=True)
         else:
-            self._car = ForceLoopCar(self.spec_)
+            self._car = ForceLoopBatch(self.spec_, 1)
         self.observation_space, self.action_space = _spaces(self._car.n_obs, self._car.m)
         self._action_shape: tuple[int, ...] = (self._car.m,)
         self._active = np.ones(1, dtype=bool)
@@ -156,7 +156,9 @@ class SuspensionEnv(gym.Env):
 
 
 class SuspensionVectorEnv(VectorEnv):
-    """N cars stepped in one compiled, threaded call (ideal actuators).
+    """N cars: with ideal actuators (``actuation="force"``) stepped in one compiled,
+    threaded call; with a force loop (``"arc"``, ``"backstepping"``) each car through the
+    engine's force-loop kernel in turn (``envs._force_loop.ForceLoopBatch``).
 
     Equal, step for step, to N :class:`SuspensionEnv` under
     ``gymnasium.vector.SyncVectorEnv`` with the same seeds: sub-env ``i`` of
@@ -192,6 +194,13 @@ class SuspensionVectorEnv(VectorEnv):
     ((4,), [False, False, False, False])
     >>> envs.step(np.full((4, 1), 2.0, np.float32))[4]["action_clipped"].tolist()
     [1, 1, 1, 1]
+
+    The agent's force tracked by ARC's hydraulics on every car:
+
+    >>> arcs = SuspensionVectorEnv(2, "sun2013-quarter", actuation="arc", episode_s=0.5)
+    >>> obs, _ = arcs.reset(seed=0)
+    >>> arcs.step(np.zeros((2, 1), np.float32))[1].shape
+    (2,)
     """
 
     # as SuspensionEnv.metadata: VectorEnv declares it as a plain attribute
@@ -204,7 +213,11 @@ class SuspensionVectorEnv(VectorEnv):
         num_envs = check_count("num_envs", num_envs)
         self.spec_ = spec_from_keywords(config, kwargs)
         self.num_envs = num_envs
-        self._batch = Batch(self.spec_, num_envs)
+        self._batch: Any = (
+            Batch(self.spec_, num_envs)
+            if self.spec_.actuation == "force"
+            else ForceLoopBatch(self.spec_, num_envs)
+        )
         obs, act = _spaces(self._batch.n_obs, self._batch.m)
         self.single_observation_space, self.single_action_space = obs, act
         self.observation_space = spaces.Box(-np.inf, np.inf, (num_envs, obs.shape[0]),

@@ -1,5 +1,12 @@
-"""One car whose electrohydraulic actuators track the agent's force through the paper's
-force loop (ARC or backstepping), stepped by the engine's own force-loop kernel."""
+"""Cars whose electrohydraulic actuators track the agent's force through the paper's force
+loop (ARC or backstepping), each stepped by the engine's own force-loop kernel
+(``simulation._kernel.run_force_loop``).
+
+:class:`ForceLoopBatch` is N such cars behind the interface of the ideal actuators' batch
+(``envs._batch.Batch``), so the single environment (N = 1) and the vector environment
+drive a force loop alike. The cars are stepped one after the other, not in one compiled
+call: a car whose theta_hat drifts by ``RELIN_TOL`` leaves the kernel to have its loop
+re-formed about the new estimate (matrix exponentials, in scipy) and goes on."""
 
 from __future__ import annotations
 
@@ -20,7 +27,7 @@ from ridelab.simulation._engine import DIVERGENCE_FACTOR, law_record
 from ridelab.simulation._linear import closed_loop, discretise
 from ridelab.vehicles import build_vehicle
 
-__all__ = ["ForceLoopCar"]
+__all__ = ["ForceLoopBatch"]
 
 
 @njit(cache=True, nogil=True)
@@ -43,15 +50,18 @@ def _terms_from_rows(
             terms[EK.T_FINITE] = 0.0
 
 
-class ForceLoopCar:
-    """The single environment's car with ``actuation="arc" | "backstepping"``: the force
-    loop is designed on the env's config; the plant is the episode's (domain-randomised)
-    config, so randomised actuator keys are plant errors the loop must survive."""
+class ForceLoopBatch:
+    """``n`` cars with ``actuation="arc" | "backstepping"`` (see the module docstring): the
+    force loop is designed on the env's config; each car's plant is its episode's
+    (domain-randomised) config, so randomised actuator keys are plant errors the loop must
+    survive. The interface is ``envs._batch.Batch``'s: ``obs`` (n, n_obs), ``reset_car``,
+    ``observe_all``, ``step``, ``status``, ``info_terms``, ``episode_a_w``."""
 
-    def __init__(self, spec: EnvSpec) -> None:
+    def __init__(self, spec: EnvSpec, n: int) -> None:
         from ridelab.metrics._iso2631 import weighting_sos
 
         self.spec = spec
+        self.n = n
         car = build_vehicle(spec.config)
         self.m = car.n_corners
         cls = ARC if spec.actuation == "arc" else Backstepping
@@ -63,25 +73,79 @@ class ForceLoopCar:
         if not isinstance(actuator, ElectroHydraulic):
             raise InvariantError("the only non-ideal actuator")
         law = _Policy(spec.control_rate, spec.sensors, self.m, noise=spec.noise, name="agent")
-        self.controller = cls(car, actuator, spec.config.controller, law, None)
+        controller = cls(car, actuator, spec.config.controller, law, None)
         sens = sensor_set(car, spec.sensors)
-        self.std, self.bias, _ = spec.noise.resolve(sens.names)
+        std, bias, _ = spec.noise.resolve(sens.names)
         self.n_obs = sens.size + self.m * spec.preview
-        self.obs = np.zeros((1, self.n_obs), dtype=np.float32)
-        self.sos = np.ascontiguousarray(weighting_sos("Wk", spec.physics_rate))
-        self.roads: list[Any] = [None]
-        self.configs: list[Config] = [spec.config]
-        self.terms = np.zeros((1, EK.N_TERMS))
+        self.obs = np.zeros((n, self.n_obs), dtype=np.float32)
+        self.terms = np.zeros((n, EK.N_TERMS))
+        sos = np.ascontiguousarray(weighting_sos("Wk", spec.physics_rate))
         w = spec.reward
-        self.weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
+        weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
+        self.cars = [
+            _Car(spec, controller, std, bias, sos, weights, self.obs[c], self.terms[c])
+            for c in range(n)
+        ]
+        self.rngs: list[np.random.Generator | None] = [None] * n
+        self.roads: list[Any] = [None] * n
+        self.configs: list[Config] = [spec.config] * n
+        self.rewards = np.zeros(n)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
 
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
+        self.rngs[c] = rng
+        self.configs[c], self.roads[c] = self.cars[c].reset(rng)
+
+    def observe_all(self, active: np.ndarray) -> None:
+        for c in np.flatnonzero(active):
+            self.cars[c].observe()
+
+    def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Apply ``actions`` (n, m) to the active cars for one control period; the rewards
+        (n,), 0 where inactive (as are their terminated and truncated flags)."""
+        self.rewards[:] = 0.0
+        self.terminated[:] = False
+        self.truncated[:] = False
+        for c in np.flatnonzero(active):
+            car = self.cars[c]
+            self.rewards[c] = car.step(actions[c])
+            self.terminated[c], self.truncated[c] = car.status()
+        return self.rewards
+
+    def status(self) -> tuple[np.ndarray, np.ndarray]:
+        """(terminated, truncated) (n,) of the last :meth:`step`."""
+        return self.terminated, self.truncated
+
+    def info_terms(self, c: int) -> dict[str, float]:
+        return self.cars[c].info_terms()
+
+    def episode_a_w(self, c: int) -> float:
+        return self.cars[c].episode_a_w()
+
+
+class _Car:
+    """One car of a :class:`ForceLoopBatch`: its plant, road, loop (re-formed as theta_hat
+    drifts), state, filter and reward terms; ``obs`` and ``terms`` are its rows of the
+    batch's arrays, written in place."""
+
+    def __init__(
+        self, spec: EnvSpec, controller: ARC | Backstepping, std: np.ndarray,
+        bias: np.ndarray, sos: np.ndarray, weights: np.ndarray, obs: np.ndarray,
+        terms: np.ndarray,
+    ) -> None:  # fmt: skip
+        self.spec, self.controller = spec, controller
+        self.m = controller.n_corners
+        self.std, self.bias, self.sos, self.weights = std, bias, sos, weights
+        self.obs, self.terms = obs, terms
+
+    def reset(self, rng: np.random.Generator) -> tuple[Config, Any]:
+        """Draw the episode's car and road; returns them."""
         from ridelab.roads import make_road
 
         spec = self.spec
         self.rng = rng
         cfg, road_class, road_seed = spec.draw(rng)
-        self.configs[0] = cfg
         car = build_vehicle(cfg)
         hyd = build_actuator(cfg)
         if not isinstance(hyd, ElectroHydraulic):
@@ -91,7 +155,6 @@ class ForceLoopCar:
         t_nodes = np.arange(n_nodes) * spec.h
         road = make_road("random", car, t_end=float(t_nodes[-1]), dt=spec.h, seed=road_seed,
                          method=spec.road_method, road_class=road_class)  # fmt: skip
-        self.roads[0] = road
         self.W = np.ascontiguousarray(road.displacement(t_nodes))
         self.th = np.array([self.controller.gains.theta0])
         self._form(float(self.th[0]))
@@ -113,6 +176,7 @@ class ForceLoopCar:
             car.static_wheel_loads()[None], np.array([float(car.params.y_max)]), self.sos,
         )  # fmt: skip
         self._noise()
+        return cfg, road
 
     def _form(self, theta: float) -> None:
         self.loop = closed_loop(self.car, self.hyd, self.controller, theta)
@@ -129,17 +193,17 @@ class ForceLoopCar:
         if np.any(self.std > 0):
             self.noise += self.std * self.rng.standard_normal(len(self.std))
 
-    def observe_all(self, active: np.ndarray) -> None:
+    def observe(self) -> None:
         y = np.zeros(len(self.std))
         K.measure(self.s, self.W[self.k], self.hv, *self.Y, np.zeros_like(y), np.zeros_like(y),
                   np.zeros_like(y), y)  # fmt: skip
         y += self.noise
         prev = [self.W[min(self.k + d, len(self.W) - 1)] for d in self.spec.preview_steps]
-        self.obs[0] = np.concatenate([y, *prev]).astype(np.float32)
+        self.obs[:] = np.concatenate([y, *prev]).astype(np.float32)
 
-    def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
+    def step(self, action: np.ndarray) -> float:
         spec = self.spec
-        a = np.clip(np.asarray(actions, dtype=float).reshape(self.m), -1.0, 1.0)
+        a = np.clip(np.asarray(action, dtype=float).reshape(self.m), -1.0, 1.0)
         limit = spec.force_limit
         if limit is None:
             raise InvariantError("EnvSpec.__post_init__ fills it in")
@@ -166,27 +230,27 @@ class ForceLoopCar:
                 if k < stop:  # theta_hat drifted: re-linearise and go on
                     self._form(float(self.th[0]))
         rows = n_sub + (1 if final else 0)
-        _terms_from_rows(out, W, rows, self.loop.n_x, self.rows, self.Z, self.terms[0])
-        self.aw2_sum += self.terms[0, EK.T_AW2] * rows
+        _terms_from_rows(out, W, rows, self.loop.n_x, self.rows, self.Z, self.terms)
+        self.aw2_sum += self.terms[EK.T_AW2] * rows
         self.samples += rows
         self.k = k0 + n_sub
         self._noise()
-        self.observe_all(active)
-        t = self.terms[0]
+        self.observe()
+        t = self.terms
         t[EK.T_RATE] = np.mean((a - self.prev) ** 2)
-        return np.array([EK.reward(t, self.weights)])
+        return float(EK.reward(t, self.weights))
 
-    def status(self) -> tuple[np.ndarray, np.ndarray]:
-        finite = self.terms[0, EK.T_FINITE] > 0.5 and np.all(np.isfinite(self.s))
-        over = self.spec.terminate_on_travel and self.terms[0, EK.T_TRAVEL_MAX] > 1.0
+    def status(self) -> tuple[bool, bool]:
+        finite = self.terms[EK.T_FINITE] > 0.5 and np.all(np.isfinite(self.s))
+        over = self.spec.terminate_on_travel and self.terms[EK.T_TRAVEL_MAX] > 1.0
         f_max = DIVERGENCE_FACTOR * self.hyd.params.Ps * self.hyd.params.A
         diverged = bool(np.max(np.abs(self.s[self.loop.n_x : self.loop.n_x + self.m])) > f_max)
         terminated = (not finite) or bool(over) or diverged
         truncated = (not terminated) and self.k >= self.spec.n_steps
-        return np.array([terminated]), np.array([truncated])
+        return terminated, truncated
 
-    def info_terms(self, c: int) -> dict[str, float]:
-        t = self.terms[0]
+    def info_terms(self) -> dict[str, float]:
+        t = self.terms
         return {
             "aw2": float(t[EK.T_AW2]), "travel2": float(t[EK.T_TRAVEL2]),
             "tyre2": float(t[EK.T_TYRE2]), "power": float(t[EK.T_POWER]),
@@ -195,5 +259,5 @@ class ForceLoopCar:
             "t": float(self.k * self.spec.h), "theta_hat": float(self.th[0]),
         }  # fmt: skip
 
-    def episode_a_w(self, c: int) -> float:
+    def episode_a_w(self) -> float:
         return float(np.sqrt(self.aw2_sum / max(self.samples, 1)))
