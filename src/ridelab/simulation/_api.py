@@ -245,14 +245,14 @@ MAX_SCIPY_SAMPLES = 200_000
 restart costs about 40 evaluations): beyond it the reference would run for many minutes."""
 
 
-def _check_samples(law: Any, t_end: float, method: str) -> None:
+def _check_samples(law: Any, t_end: float, solver: Solver) -> None:
     """Refuse a sampled law whose number of samples the chosen path cannot honour in
     reasonable time (a rate of 1e7 Hz on a Python step), saying what to do instead."""
     n = t_end * float(law.rate)
     python = type(law).compiled_step is None
-    if method == "scipy" and n > MAX_SCIPY_SAMPLES:
+    if isinstance(solver, Scipy) and n > MAX_SCIPY_SAMPLES:
         limit, why = MAX_SCIPY_SAMPLES, "the scipy reference restarts at each sample"
-    elif method == "fast" and python and n > MAX_PYTHON_SAMPLES:
+    elif isinstance(solver, Fast) and python and n > MAX_PYTHON_SAMPLES:
         limit, why = MAX_PYTHON_SAMPLES, "each is a call of its Python step"
     else:
         return
@@ -261,7 +261,7 @@ def _check_samples(law: Any, t_end: float, method: str) -> None:
         f"the {limit:,} this path allows ({why}); lower the rate, shorten t_end"
         + (
             ", or set compiled_step (numba) to run it in the compiled loop"
-            if method == "fast"
+            if isinstance(solver, Fast)
             else ", or use method='fast'"
         )
     )
@@ -393,7 +393,6 @@ def simulate(
         _check_run_arguments(road, road_options, seed)
         check_design_argument(design)
         check_stiffness(design_cfg, plant_cfg)
-    method = solver.name
     dt = solver.dt if isinstance(solver, Fast) else None
     t_end = _check_positive("t_end", t_end, "s")
     output_dt = _check_positive("output_dt", output_dt, "s")
@@ -408,7 +407,7 @@ def simulate(
     exact = prepared.valve_exact
     sampled = sampled_law_of(ctrl)
     if sampled is not None:
-        _check_samples(sampled, t_end, method)
+        _check_samples(sampled, t_end, solver)
         h_s = _event_grid(output_dt, [sampled.period, sampled.delay], dt)
         if not exact:
             h_s = h_s / math.ceil(h_s / (output_dt / INEXACT_VALVE_SUBSTEPS) * (1 - 1e-12))
@@ -459,8 +458,8 @@ def simulate(
                         seed=seed)  # fmt: skip
     wall = time.perf_counter() - wall0
     facts = {
-        "method": method,
-        "dt": h if method == "fast" else output_dt,
+        "method": solver.name,
+        "dt": h if isinstance(solver, Fast) else output_dt,
         "output_dt": output_dt,
         "wall_s": wall,
         "road": road_obj.describe(),
