@@ -322,6 +322,19 @@ def test_unstable_plant_is_reported_not_returned(design):
         simulate("sun2013", "arc", "bump", t_end=5.0, design=design, plant={"actuator.Ps": 6e6})
 
 
+def test_scipy_path_gives_up_past_its_evaluation_budget(monkeypatch):
+    """The budget itself (the test below stops at whichever comes first, and patches a
+    re-exported copy of the constant that the budget does not read): a stable, smooth run
+    allowed 200 evaluations cannot finish a bump that needs about 1500 (measured: 1463),
+    and says so instead of running on."""
+    import ridelab.simulation._scipy_reference as ref
+
+    monkeypatch.setattr(ref, "_budget", lambda t_end, n_segments: 200)
+    with pytest.raises(SimulationError, match=r"gave up at t = .* after 200 "):
+        simulate("sun2013-quarter", "passive", "bump", t_end=1.0, method="scipy",
+                 road_options={"start": 0.1})  # fmt: skip
+
+
 def test_scipy_path_stops_on_divergence_or_budget(design, monkeypatch):
     import ridelab.simulation._engine as engine
 
