@@ -159,6 +159,7 @@ class _Car:
         self.th = np.array([self.controller.gains.theta0])
         self._form(float(self.th[0]))
         self.s = np.zeros(self.loop.n_states)
+        self.no_elements = K.no_elements(self.loop.n_states, self.m)  # the env's car has none
         if self.loop.n_l:
             sens = sensor_set(car, spec.sensors)
             _, _, tau = spec.noise.resolve(sens.names)
@@ -225,7 +226,7 @@ class _Car:
             while k < stop:
                 k = K.run_force_loop(
                     self.s, self.th, k, stop, n_sub, k0 * spec.h, self.step_rec, road,
-                    self.law, K.no_elements(self.loop.n_states, self.m), outs, held,
+                    self.law, self.no_elements, outs, held,
                 )  # fmt: skip
                 if k < stop:  # theta_hat drifted: re-linearise and go on
                     self._form(float(self.th[0]))
