@@ -108,6 +108,25 @@ def test_vector_env_equals_independent_single_envs_with_autoreset():
     assert ends == 2 * n
 
 
+def test_vector_env_compiles_first_in_a_fresh_process(tmp_path):
+    """The threaded kernel compiled before anything else (a fresh numba cache, no single env
+    before it): numba's parfor lowering once typed the bare prange index as float64 there
+    and refused to index with it, so a user whose first env was a SuspensionVectorEnv got a
+    TypingError, while the suite, which builds single envs first, passed."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from ridelab.envs import SuspensionVectorEnv; "
+            "v = SuspensionVectorEnv(2, 'sun2013-quarter', episode_s=0.1); v.reset(seed=0); "
+            "print(v.step(np.zeros((2, 1), np.float32))[1].shape)")  # fmt: skip
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip() == "(2,)"
+
+
 @pytest.mark.parametrize("actuation", ["arc", "backstepping"])
 def test_vector_env_drives_force_loops_as_independent_single_envs(actuation):
     """The vector env with the paper's force loop on every car: each sub-env equals a

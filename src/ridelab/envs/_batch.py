@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -442,6 +442,7 @@ class Batch:
         self._control = EK.Control(self._n_sub, self._n_steps, self._delay_steps, self._limit,
                                    self._weights, self._stop_on_travel)  # fmt: skip
         self._outcome = EK.Outcome(self.rewards, self.terminated, self.truncated)
+        self._entry: Callable[..., object] | None = None
 
     # -- episodes ------------------------------------------------------------------------
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
@@ -492,12 +493,18 @@ class Batch:
     def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
         """Apply the scaled ``actions`` (n, m) in [-1, 1] to the cars with ``active`` and
         advance them one control period; returns the rewards (n,) (0 where inactive)."""
-        a = np.asarray(actions, dtype=float).reshape(self.n, self.m)
+        a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.n, self.m)
+        on = np.ascontiguousarray(active, dtype=np.bool_).reshape(self.n)
         if self._noisy:
-            for c in np.flatnonzero(active):
+            for c in np.flatnonzero(on):
                 self._draw_noise(int(c))  # the measurement at the end of this period
-        self.kernel(self._cars, self._steps, self._road, self._rows, self._sensing,
-                    self._control, active, a, self._outcome)  # fmt: skip
+        args = (self._cars, self._steps, self._road, self._rows, self._sensing,
+                self._control, on, a, self._outcome)  # fmt: skip
+        if self._entry is None:  # the records are fixed, a and on of one type: bind once
+            from ridelab.simulation._kernel import entry_point
+
+            self._entry = entry_point(self.kernel, args)
+        self._entry(*args)
         return self.rewards
 
     def status(self) -> tuple[np.ndarray, np.ndarray]:

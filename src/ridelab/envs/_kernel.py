@@ -235,7 +235,10 @@ def step_cars(
     ns = cars.S.shape[1]
     m = hv.shape[1]
     limit = ctl.limit
-    for c in prange(n):
+    for i_car in prange(n):
+        # an explicit integer: compiled first in a process (no serial step_car typed before
+        # it), numba's parfor lowering typed a bare prange index as float64 in the calls below
+        c: int = np.int64(i_car)  # type: ignore[assignment]  # an integer to numba, an int to mypy
         if not active[c]:
             res.rewards[c] = 0.0
             res.terminated[c] = False

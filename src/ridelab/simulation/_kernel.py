@@ -824,6 +824,19 @@ def no_elements(ns: int, m: int) -> Elements:
                     np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1)  # fmt: skip
 
 
+def entry_point(kernel: Callable[..., object], args: tuple) -> Callable[..., object]:
+    """The compiled entry of ``kernel`` for the types of ``args``, to call many times with
+    arguments of exactly those types: it skips numba's type dispatch, which for records
+    (namedtuples of arrays) costs about 5 us a call, a third of an environment step.
+    The caller owns the promise: every later call passes the same records and arrays of
+    the same dtype, dimensions and C layout (the entry does not check them)."""
+    from numba import typeof
+
+    sig = tuple(typeof(x) for x in args)
+    kernel.compile(sig)  # type: ignore[attr-defined]  # compiles, or loads numba's cache
+    return kernel.overloads[sig].entry_point  # type: ignore[attr-defined]
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel once; returns the seconds it took."""
     import time
