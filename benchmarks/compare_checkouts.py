@@ -338,10 +338,13 @@ def main() -> int:
                 print(f"only in {'the reference' if k in A else 'this tree'}: {k}")
                 differ += 1
             elif A[k].shape != B[k].shape or not np.array_equal(A[k], B[k]):
-                peak = float(np.max(np.abs(A[k]))) if A[k].size else 0.0
-                d = (float(np.max(np.abs(A[k] - B[k]))) / peak if A[k].shape == B[k].shape
-                     and peak > 0 else float("nan"))  # fmt: skip
-                print(f"differs: {k} (max |diff| / peak = {d:.3g})")
+                a, b = A[k].astype(float), B[k].astype(float)  # booleans and integers too
+                if a.shape != b.shape:
+                    print(f"differs: {k} (shape {a.shape} vs {b.shape})")
+                else:
+                    peak = float(np.max(np.abs(a))) if a.size else 0.0
+                    d = float(np.max(np.abs(a - b))) / peak if peak > 0 else float("nan")
+                    print(f"differs: {k} (max |diff| / peak = {d:.3g})")
                 differ += 1
         print(f"{len(A)} arrays, {differ} differ")
     return 1 if differ else 0
