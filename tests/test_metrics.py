@@ -16,6 +16,7 @@ from ridelab.config import load_config
 from ridelab.errors import RidelabError
 from ridelab.metrics import (
     a_w,
+    comfort_metrics,
     comfort_reaction,
     contract_metrics,
     crest_factor,
@@ -351,6 +352,11 @@ def test_metrics_json_keys(bump_runs, controller):
     for key in contract:
         assert m[key] == contract[key]
     assert set(m) - set(contract) == {"comfort", "road_holding", "effort"}
+    # run_metrics reads column-major copies of the per-corner arrays (metrics._run._Columns):
+    # the same numbers as each function computes from the result itself, exactly
+    assert m["comfort"] == comfort_metrics(r)
+    assert m["road_holding"] == road_holding_metrics(r)
+    assert m["effort"] == effort_metrics(r)
     for key in ("comfort", "road_holding", "effort"):
         assert _all_finite(m[key]), key
     json.dumps(m, allow_nan=False)  # strictly valid JSON

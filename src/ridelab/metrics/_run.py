@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import cached_property
 from typing import Any
+
+import numpy as np
 
 from ridelab.metrics._comfort import comfort_metrics
 from ridelab.metrics._contract import contract_metrics
@@ -11,6 +14,45 @@ from ridelab.metrics._effort import effort_metrics
 from ridelab.metrics._road_holding import G_STANDARD, road_holding_metrics
 
 __all__ = ["run_metrics"]
+
+
+class _Columns:
+    """A run as the metrics read it: the result's own arrays, and its per-corner arrays
+    (forces, openings, deflections, their rates, tyre deflections) computed once each and
+    held column-major.
+
+    The metrics reduce per-corner (N, m) arrays across the corners (any corner over a
+    limit) and along time; numpy does both about ten times faster on column-major copies,
+    and a copy holds the same numbers, so every figure is the one computed from the result
+    itself (elementwise operations and reductions that copy to rows first do not depend on
+    the layout; tests/test_metrics.py checks the whole metrics against the result's).
+    """
+
+    def __init__(self, result: Any) -> None:
+        self._result = result
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._result, name)
+
+    @cached_property
+    def f(self) -> np.ndarray:
+        return np.asfortranarray(self._result.f)
+
+    @cached_property
+    def u(self) -> np.ndarray:
+        return np.asfortranarray(self._result.u)
+
+    @cached_property
+    def deflection(self) -> np.ndarray:
+        return np.asfortranarray(self._result.deflection)
+
+    @cached_property
+    def deflection_rate(self) -> np.ndarray:
+        return np.asfortranarray(self._result.deflection_rate)
+
+    @cached_property
+    def tyre_deflection(self) -> np.ndarray:
+        return np.asfortranarray(self._result.tyre_deflection)
 
 
 def run_metrics(
@@ -51,8 +93,9 @@ def run_metrics(
     >>> list(m["comfort"]["seats"]), m["road_holding"]["lift_off_any"]
     (['driver'], False)
     """
-    out = contract_metrics(result)
-    out["comfort"] = comfort_metrics(result, seats)
-    out["road_holding"] = road_holding_metrics(result, g)
-    out["effort"] = effort_metrics(result)
+    run = _Columns(result)
+    out = contract_metrics(run)
+    out["comfort"] = comfort_metrics(run, seats)
+    out["road_holding"] = road_holding_metrics(run, g)
+    out["effort"] = effort_metrics(run)
     return out
