@@ -3,6 +3,8 @@ paper's qualitative claims checked as numbers."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -17,8 +19,33 @@ SHORT = Scenario(t_bump=3.0, t_random=2.0, seeds=(1, 2), masses=(1100.0, 1300.0)
 
 
 @pytest.fixture(scope="module")
-def rep():
-    return reproduce_sun2013(load_config("sun2013"), SHORT)
+def rep_progress():
+    calls: list[tuple[int, int, str]] = []
+    rep = reproduce_sun2013(
+        load_config("sun2013"), SHORT, progress=lambda *call: calls.append(call)
+    )
+    return rep, calls
+
+
+@pytest.fixture(scope="module")
+def rep(rep_progress):
+    return rep_progress[0]
+
+
+def test_progress_is_reported_before_the_first_solve_and_before_every_step(rep_progress):
+    rep, calls = rep_progress
+    total = rep.n_runs
+    # the first report comes before anything is computed, and already knows the total
+    assert calls[0] == (0, total, "design: H-infinity LMIs")
+    assert all(t == total for _, t, _ in calls)
+    assert calls[-1][0] == total
+    # every step is announced (done unchanged, its label) before it counts (done + 1)
+    for prev, call in itertools.pairwise(calls):
+        assert call[0] in (prev[0], prev[0] + 1)
+        if call[0] == prev[0] + 1:
+            assert prev[2] == call[2], (prev, call)
+    steps = [c for p, c in itertools.pairwise(calls) if c[0] == p[0] + 1]
+    assert len(steps) == total
 
 
 @pytest.fixture(scope="module")

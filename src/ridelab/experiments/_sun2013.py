@@ -188,7 +188,9 @@ def reproduce_sun2013(
     scenario
         Lengths, seeds and study grids.
     progress
-        Called as ``progress(done, total, label)`` after each run (the CLI draws a bar).
+        Called as ``progress(done, total, label)``: first ``(0, total, "design ...")``
+        before anything is computed, then before each step with what it is doing now
+        (``done`` unchanged) and after it with ``done`` one higher (the CLI draws a bar).
     use_cache
         Whether the H-infinity design may come from the disk cache.
 
@@ -211,15 +213,8 @@ def reproduce_sun2013(
 
     from ridelab.synthesis import load_or_design
 
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    design = load_or_design(config, use_cache=use_cache)
-    timings["design_s"] = time.perf_counter() - t0
-    car = build_vehicle(config)
-    ctrl = {name: make_controller(name, config, design=design) for name in SYSTEMS}
     lo, hi = config.controller.theta_min, config.controller.theta_max
     thetas = scenario.theta1 or tuple(np.linspace(lo, hi, scenario.n_theta))
-    normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
     total = (
         len(SYSTEMS)  # Fig. 3-4
         + len(scenario.masses)  # Fig. 5
@@ -234,23 +229,40 @@ def reproduce_sun2013(
     )  # fmt: skip
     done = 0
 
+    def stage(label: str) -> None:
+        if progress is not None:
+            progress(done, total, label)
+
     def tick(label: str) -> None:
         nonlocal done
         done += 1
         if progress is not None:
             progress(done, total, label)
 
+    # the first report comes before the first solve (seconds cold), then one per step
+    stage("design: H-infinity LMIs")
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    design = load_or_design(config, use_cache=use_cache)
+    timings["design_s"] = time.perf_counter() - t0
+    car = build_vehicle(config)
+    ctrl = {name: make_controller(name, config, design=design) for name in SYSTEMS}
+    normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
+
     t1 = time.perf_counter()
     bump = {}
     for name in SYSTEMS:
+        stage(f"bump: {name}")
         bump[name] = simulate(config, ctrl[name], "bump", t_end=scenario.t_bump)
         tick(f"bump: {name}")
     mass = {}
     for M in scenario.masses:
+        stage(f"mass study: M = {M:g} kg")
         mass[M] = simulate(
             config, ctrl["arc"], "bump", t_end=scenario.t_bump, plant={"vehicle.M": M}
         )
         tick(f"mass study: M = {M:g} kg")
+    stage("normalised adaptation")
     adaptation = {
         "paper": bump["arc"],
         "normalised": simulate(
@@ -272,6 +284,7 @@ def reproduce_sun2013(
     for seed, road in roads.items():
         runs = {}
         for name in SYSTEMS:
+            stage(f"random road seed {seed}: {name}")
             runs[name] = simulate(config, ctrl[name], road, t_end=scenario.t_random)
             tick(f"random road seed {seed}: {name}")
         if not random:
@@ -286,6 +299,7 @@ def reproduce_sun2013(
     for theta in thetas:
         plant = apply_overrides(config, theta1_overrides(config, theta))
         for name in ("backstepping", "arc"):
+            stage(f"theta1 = {theta:.3g}: {name}")
             try:
                 b = simulate(config, ctrl[name], bump_road, t_end=scenario.t_bump, plant=plant)
                 r = simulate(config, ctrl[name], rand_road, t_end=scenario.t_random, plant=plant)
@@ -312,7 +326,7 @@ def reproduce_sun2013(
     for seed, road in stationary_roads.items():
         table = baseline_comparison(
             config, {f"seed {seed}": road}, t_end=scenario.t_random, design=design,
-            controllers=SYSTEMS, tick=tick, use_cache=use_cache,
+            controllers=SYSTEMS, tick=tick, stage=stage, use_cache=use_cache,
         )  # fmt: skip
         table.insert(0, "seed", seed)
         per_seed.append(table)
@@ -321,8 +335,9 @@ def reproduce_sun2013(
     baselines = baseline_comparison(
         config, {"paper random road": rand_road, f"ISO 8608 class {scenario.baseline_road_class} "
                  "(stationary)": iso_road}, t_end=scenario.t_random, design=design, tick=tick,
-        use_cache=use_cache,
+        stage=stage, use_cache=use_cache,
     )  # fmt: skip
+    stage("robustness margins")
     robustness = robustness_study(config, design=design, use_cache=use_cache)
     tick("robustness margins")
     real_config, real, real_margins = None, None, None
@@ -337,8 +352,9 @@ def reproduce_sun2013(
             roads_real[f"ISO 8608 class {cls}"] = (road, scenario.t_random)
         real = actuator_comparison(
             {config.name: config, real_config.name: real_config}, roads_real, tick=tick,
-            use_cache=use_cache,
+            stage=stage, use_cache=use_cache,
         )  # fmt: skip
+        stage("valve margins")
         real_margins = {
             cfg.name: valve_margins(cfg, use_cache=use_cache) for cfg in (config, real_config)
         }
@@ -436,11 +452,14 @@ def actuator_comparison(
     *,
     controllers: Sequence[str] = SYSTEMS,
     tick: Callable[[str], None] | None = None,
+    stage: Callable[[str], None] | None = None,
     use_cache: bool = True,
 ) -> pd.DataFrame:
     """The same controllers on the same roads with each config's car and actuator (each
     designed for its own config): :func:`baseline_comparison`'s rows with a ``config``
-    column. ``roads`` maps a label to ``(road, t_end)`` (a name or a built road, s).
+    column. ``roads`` maps a label to ``(road, t_end)`` (a name or a built road, s);
+    ``tick`` and ``stage`` are :func:`baseline_comparison`'s (``stage`` is also called
+    before each config's design).
 
     The peak valve flow, spool opening, supply power and load pressure columns are what
     distinguishes an actuator that could be built from one that could not.
@@ -451,11 +470,13 @@ def actuator_comparison(
 
     tables = []
     for label, cfg in configs.items():
+        if stage is not None:
+            stage(f"design: {label}")
         design = load_or_design(cfg, use_cache=use_cache)
         for road_label, (road, t_end) in roads.items():
             table = baseline_comparison(
                 cfg, {road_label: road}, t_end=t_end, design=design, controllers=controllers,
-                tick=tick, use_cache=use_cache,
+                tick=tick, stage=stage, use_cache=use_cache,
             )  # fmt: skip
             table.insert(0, "config", label)
             tables.append(table)
@@ -494,6 +515,7 @@ def baseline_comparison(
     design: Any = None,
     controllers: Sequence[str] = BASELINES,
     tick: Callable[[str], None] | None = None,
+    stage: Callable[[str], None] | None = None,
     use_cache: bool = True,
 ) -> pd.DataFrame:
     """Every controller of ``controllers`` on every road: ISO 2631-1 a_w at the CG and in
@@ -525,6 +547,9 @@ def baseline_comparison(
         Controller names, passive first (the improvements are against it).
     tick
         Called with a label after each run (a progress bar).
+    stage
+        Called with the same label before each run, design included (what is being done
+        now: a controller's first design can take seconds).
     use_cache
         Whether a design may come from the disk cache.
 
@@ -547,6 +572,8 @@ def baseline_comparison(
         passive = None
         for name in controllers:
             row: dict[str, Any] = {"road": road_name, "system": name}
+            if stage is not None:
+                stage(f"{road_name}: {name}")
             try:
                 ctrl = make_controller(name, config, design=design, use_cache=use_cache)
                 res = simulate(config, ctrl, road, t_end=t_end)
