@@ -1,0 +1,224 @@
+"""Benchmark of what a user waits for beyond the compiled kernels (issue 27).
+
+Run from the repository root::
+
+    python benchmarks/bench_scale.py              # all parts, 1000-run study
+    python benchmarks/bench_scale.py --quick      # 200-run study, fewer repeats
+    python benchmarks/bench_scale.py --part simulate   # one part: simulate | study | reproduce
+
+Three parts, each printing its ratio, the numbers the ratio rests on, and the issue's target:
+
+``simulate``
+    One ``simulate`` call (no metrics: they are computed when first read) against the time
+    spent inside its compiled kernel (``run_lti``, ``run_force_loop``, ``drive_sampled``),
+    measured in the same calls by wrapping the kernels: overhead = (call − kernel) / kernel.
+    For ``ideal``, a dynamic ``LinearController`` (``hinf-of``), ``lqg`` and ARC, on the
+    5 s bump and a 10 s random road, called on a config and on a prepared loop
+    (:func:`ridelab.prepare`). Target: overhead <= 25 %.
+``study``
+    The Monte Carlo of ``examples/theta_monte_carlo.toml`` restricted to ARC (N runs of 10 s,
+    each a different car and road), run by :func:`ridelab.studies.sweep` embedded on every
+    core, after a warm-up study (workers started, kernels loaded). Its wall time is set
+    against two references measured here, in this process, on the same runs' first 60:
+    the kernel alone (issue 27's reference: N x kernel / cores; target <= 1.3) and a whole
+    run as a worker does it (the simulation *and its metrics*, the study's output:
+    N x run / cores), which shows what the scheduling itself adds.
+``reproduce``
+    ``ridelab reproduce`` in a fresh process, warm (designs cached, numba cache on disk).
+    Target: <= 8 s warm. The cold figure (designs not cached, numba cache empty) needs a
+    fresh install and is left to ``--cold``, which clears this tree's numba cache and uses an
+    empty design cache (it then takes minutes, and recompiles for the next run).
+
+The machine is shared and noisy: every figure is a median over repeats, and each ratio's
+reference is measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+STUDY = ROOT / "examples" / "theta_monte_carlo.toml"
+KERNELS = ("run_lti", "run_force_loop", "drive_sampled", "drive_sampled_py")
+SIMULATE_TARGET = 0.25
+STUDY_TARGET = 1.3
+REPRODUCE_WARM_TARGET_S = 8.0
+
+
+class KernelClock:
+    """Wraps the engine's kernel entry points (looked up as ``_kernel.<name>`` at call time)
+    so that the seconds spent inside them accumulate in :attr:`seconds`."""
+
+    def __init__(self) -> None:
+        import ridelab.simulation._kernel as K
+
+        self.seconds = 0.0
+        self._K = K
+        self._orig = {n: getattr(K, n) for n in KERNELS if hasattr(K, n)}
+        for name, fn in self._orig.items():
+            setattr(K, name, self._timed(fn))
+
+    def _timed(self, fn):  # type: ignore[no-untyped-def]
+        def timed(*args, **kwargs):  # type: ignore[no-untyped-def]
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t0
+
+        return timed
+
+    def restore(self) -> None:
+        for name, fn in self._orig.items():
+            setattr(self._K, name, fn)
+
+
+def part_simulate(repeats: int) -> None:
+    import ridelab
+    from ridelab.controllers import make_controller
+
+    print("simulate: overhead beyond the kernel, (call - kernel) / kernel; target <= 25 %")
+    print(f"{'controller':<10} {'road':<7} {'called on':<9} {'call ms':>8} {'kernel ms':>10} "
+          f"{'overhead':>9}")  # fmt: skip
+    cfg = ridelab.load_config("sun2013")
+    clock = KernelClock()
+    worst = 0.0
+    try:
+        for name in ("ideal", "hinf-of", "lqg", "arc"):
+            ctrl = make_controller(name, cfg)
+            loop = ridelab.prepare(cfg, ctrl)
+            for road, t_end in (("bump", 5.0), ("random", 10.0)):
+                calls = {
+                    "config": lambda c=ctrl, r=road, T=t_end: ridelab.simulate(cfg, c, r, t_end=T),
+                    "prepared": lambda p=loop, r=road, T=t_end: ridelab.simulate(
+                        p, road=r, t_end=T
+                    ),
+                }
+                for label, fn in calls.items():
+                    fn()  # warm-up
+                    total, kernel = [], []
+                    for _ in range(repeats):
+                        clock.seconds = 0.0
+                        t0 = time.perf_counter()
+                        fn()
+                        total.append(time.perf_counter() - t0)
+                        kernel.append(clock.seconds)
+                    a, k = statistics.median(total), statistics.median(kernel)
+                    ratio = (a - k) / k
+                    worst = max(worst, ratio)
+                    print(f"{name:<10} {road:<7} {label:<9} {a * 1e3:8.2f} {k * 1e3:10.2f} "
+                          f"{ratio:9.0%}")  # fmt: skip
+    finally:
+        clock.restore()
+    print(f"worst overhead {worst:.0%} (target {SIMULATE_TARGET:.0%})\n")
+
+
+def _study(n: int):  # type: ignore[no-untyped-def]
+    from ridelab.studies import load_study
+
+    return load_study(STUDY, overrides={"controllers": ["arc"], "random.n": n})
+
+
+def _per_run(n_probe: int) -> tuple[float, float]:
+    """Median seconds per run of the kernel alone and of a whole run as a worker does it
+    (simulate and metrics, flattened to a row), over the study's first ``n_probe`` runs."""
+    from ridelab.studies._execute import prepare_designs
+    from ridelab.studies._expand import expand
+    from ridelab.studies._worker import ChunkTask, run_chunk
+
+    study = _study(n_probe)
+    runs = expand(study)
+    designs = prepare_designs(study, runs)
+    run_chunk(ChunkTask(study, tuple(runs[:2]), designs))  # warm-up
+    clock = KernelClock()
+    kernel, whole = [], []
+    try:
+        for run in runs:
+            clock.seconds = 0.0
+            t0 = time.perf_counter()
+            run_chunk(ChunkTask(study, (run,), designs))
+            whole.append(time.perf_counter() - t0)
+            kernel.append(clock.seconds)
+    finally:
+        clock.restore()
+    return statistics.median(kernel), statistics.median(whole)
+
+
+def part_study(n: int, repeats: int) -> None:
+    from joblib.externals.loky import cpu_count
+
+    from ridelab.studies import sweep
+
+    cores = max(1, cpu_count())
+    print(f"study: {n} runs of 10 s ARC (theta_monte_carlo, every run its own car and road), "
+          f"embedded, {cores} workers")  # fmt: skip
+    sweep(_study(8), workers=cores)  # warm-up: workers, kernels, design cache
+    walls = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            df = sweep(_study(n), out=Path(tmp) / "out", workers=cores)
+            walls.append(time.perf_counter() - t0)
+        if not (df["status"] == "ok").all():
+            raise SystemExit("a run of the benchmark study did not finish ok")
+    wall = statistics.median(walls)
+    kernel, whole = _per_run(60)
+    ideal_kernel = n * kernel / cores
+    ideal_whole = n * whole / cores
+    print(f"wall (median of {repeats})        {wall:7.2f} s")
+    print(f"kernel per run (in-process)     {kernel * 1e3:7.2f} ms")
+    print(f"whole run per run (in-process)  {whole * 1e3:7.2f} ms   (simulate + metrics + row)")
+    print(f"wall / (N x kernel / cores)     {wall / ideal_kernel:7.2f}    "
+          f"(issue 27's target <= {STUDY_TARGET})")  # fmt: skip
+    print(
+        f"wall / (N x whole run / cores)  {wall / ideal_whole:7.2f}    "
+        "(what scheduling, storage and the table add)\n"
+    )
+
+
+def part_reproduce(repeats: int, cold: bool) -> None:
+    env = dict(os.environ)
+    label = "warm"
+    if cold:
+        label = "cold (numba cache cleared, empty design cache)"
+        for p in (ROOT / "src").rglob("*.nb[ic]"):
+            p.unlink()
+    times = []
+    for i in range(1 if cold else repeats + 1):
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "ridelab.cli", "reproduce", "--out", str(Path(tmp) / "o")]
+            if cold:
+                env["RIDELAB_CACHE_DIR"] = str(Path(tmp) / "cache")
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, capture_output=True)
+            if cold or i > 0:  # the first warm run fills the caches
+                times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    target = f"(target <= {REPRODUCE_WARM_TARGET_S:g} s)" if not cold else "(target <= 25 s)"
+    print(f"reproduce {label}: {med:.1f} s median of {len(times)} {target}\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="200-run study, fewer repeats")
+    ap.add_argument("--part", choices=("simulate", "study", "reproduce"), action="append")
+    ap.add_argument("--cold", action="store_true", help="reproduce cold (clears numba cache)")
+    args = ap.parse_args()
+    parts = args.part or ["simulate", "study", "reproduce"]
+    if "simulate" in parts:
+        part_simulate(15 if args.quick else 40)
+    if "study" in parts:
+        part_study(200 if args.quick else 1000, 1 if args.quick else 3)
+    if "reproduce" in parts:
+        part_reproduce(1 if args.quick else 3, args.cold)
+
+
+if __name__ == "__main__":
+    main()
