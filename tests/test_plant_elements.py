@@ -360,3 +360,45 @@ def test_sub_step_road_is_the_same_cubic():
         np.testing.assert_allclose(sub, step, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(wab[1], D.sum(axis=1), rtol=1e-15)
     np.testing.assert_array_equal(wab[0], D[:, 0])
+
+
+# -- flight patterns formed when first needed -------------------------------------------
+
+
+@pytest.mark.parametrize("ctrl", ["passive", "arc", "lqr"])
+def test_flight_patterns_formed_on_demand_give_the_full_tables_run(ctrl, monkeypatch):
+    """The fast engine forms a flight pattern's matrices when a run first needs it, stopping
+    before that step and going on from it. The run must be the one every pattern formed
+    beforehand gives, bit for bit (both computed here, in one process), and the laziness
+    must be real: the class D road makes wheels fly (patterns beyond 0 formed, element
+    sub-steps taken) without forming all 16."""
+    from ridelab.simulation import _fast_force_loop, _fast_linear
+    from ridelab.simulation import _plant_elements as elements
+
+    cfg = load_config("sun2013-real")
+    road = {"method": "band-limited", "road_class": "D", "seed": 3}
+
+    def run():
+        elements._ELEMENT_ARGS.clear()
+        res = ridelab.simulate(cfg, ctrl, "random", t_end=4.0, road_options=road)
+        return res, [e.have.copy() for e in elements._ELEMENT_ARGS.values()]
+
+    lazy, have = run()
+    formed = max(int(h[0].sum()) for h in have)
+    assert 1 < formed < 16, formed
+    assert lazy.info["n_element_steps"] > 0 and lazy.info["n_switch_steps"] > 0
+    assert lazy.metrics["sim"]["limits"]["lift_off"]["time_fraction"] > 0  # wheels flew
+
+    full_args = elements._element_args
+
+    def every_pattern(plant, loop, h, lazy=True):
+        return full_args(plant, loop, h, lazy=False)
+
+    for module in (_fast_linear, _fast_force_loop):
+        monkeypatch.setattr(module, "_element_args", every_pattern)
+    full, have_full = run()
+    assert all(int(h[0].sum()) == 16 for h in have_full)
+    for name in ("x", "x_dot", "f", "u", "theta_hat"):
+        assert np.array_equal(getattr(lazy, name), getattr(full, name)), name
+    for key in ("n_element_steps", "n_switch_steps", "n_saturated"):
+        assert lazy.info[key] == full.info[key], key

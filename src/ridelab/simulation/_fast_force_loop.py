@@ -12,7 +12,7 @@ from ridelab.controllers import LawMatrices
 from ridelab.errors import InvariantError
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._linear import ClosedLoop, closed_loop, discretise
-from ridelab.simulation._plant_elements import _element_args
+from ridelab.simulation._plant_elements import _element_args, form_missing_pattern
 from ridelab.simulation._raw import FastStart, Raw, _apply_maps, state_map
 
 __all__ = ["RELIN_TOL", "fast_force_loop", "law_record"]
@@ -41,16 +41,21 @@ def fast_force_loop(start: FastStart) -> Raw:
     outs = K.Outputs(sub, out, out_th, out_u, counters)
     road = K.Road(W, Wd)
     k, n_relin = 0, 0
+    el = _element_args(plant, loop, h)
     while True:
         k = K.run_force_loop(
-            s, th, k, n_steps, n_steps, 0.0, disc.step(h), road, law_record(loop),
-            _element_args(plant, loop, h), outs, np.zeros(0),
+            s, th, k, n_steps, n_steps, 0.0, disc.step(h), road, law_record(loop), el, outs,
+            np.zeros(0),
         )  # fmt: skip
         if k >= n_steps:
             break
+        if el.miss[0]:  # the next step needs a flight pattern not formed yet
+            form_missing_pattern(plant, loop, h, el)
+            continue
         # theta_hat drifted: re-form L about the new estimate and go on from step k
         loop = closed_loop(plant, actuator, controller, float(th[0]))
         disc = discretise(loop, h)
+        el = _element_args(plant, loop, h)
         n_relin += 1
     nx, m = loop.n_x, loop.n_f
     xv = out[:, loop.v_off :] if loop.n_v else None

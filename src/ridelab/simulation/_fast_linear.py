@@ -7,7 +7,11 @@ from __future__ import annotations
 import numpy as np
 
 from ridelab.simulation import _kernel as K
-from ridelab.simulation._plant_elements import _element_args, element_forces
+from ridelab.simulation._plant_elements import (
+    _element_args,
+    element_forces,
+    form_missing_pattern,
+)
 from ridelab.simulation._raw import FastStart, Raw, _apply_maps
 
 __all__ = ["fast_linear"]
@@ -27,10 +31,16 @@ def fast_linear(start: FastStart) -> Raw:
         counters = np.zeros(3, dtype=np.int64)
         out[0] = s0
         outs = K.Outputs(sub, out, np.empty(n_out), np.zeros((n_out, 0)), counters)
-        K.run_force_loop(
-            s0.copy(), np.ones(1), 0, n_steps, n_steps, 0.0, disc.step(h), K.Road(W, Wd),
-            K.no_law(), _element_args(plant, loop, h), outs, np.zeros(0),
-        )  # fmt: skip
+        el = _element_args(plant, loop, h)
+        s, th, k = s0.copy(), np.ones(1), 0
+        while True:
+            k = K.run_force_loop(
+                s, th, k, n_steps, n_steps, 0.0, disc.step(h), K.Road(W, Wd), K.no_law(),
+                el, outs, np.zeros(0),
+            )  # fmt: skip
+            if k >= n_steps:
+                break
+            form_missing_pattern(plant, loop, h, el)  # then on from step k
         facts["n_element_steps"] = int(counters[1])
         facts["n_switch_steps"] = int(counters[2])
     else:

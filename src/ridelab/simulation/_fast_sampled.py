@@ -99,8 +99,10 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
     n_relin = 0
     while True:
         law_rec = law_record(loop) if valve else K.no_law()
+        # every flight pattern formed: the driver is not stopped and resumed between the
+        # samples of a law's step for a missing one (see _element_args)
         k = driver(step_fn, smp, ss, s, th, n_steps, disc.step(h), road, law_rec,
-                   _element_args(plant, loop, h), outs)  # fmt: skip
+                   _element_args(plant, loop, h, lazy=False), outs)  # fmt: skip
         if k < 0:
             raise ControllerError(
                 f"controller {law.name!r}: compiled_step(t={(-k - 1) * h:.6g} s, y, state, u) "

@@ -86,14 +86,18 @@ forces and the spool states in ``s``; ``relin_tol`` the relative drift of theta_
 ``prm[P_TH_REF]`` at which :func:`run_force_loop` returns to be re-linearised."""
 
 Elements = namedtuple(
-    "Elements", ["PE", "TT", "nb", "p_off", "PhiA", "GA", "Gn1A", "Gn2A", "GhA", "n1", "n2"]
+    "Elements",
+    ["PE", "TT", "nb", "p_off", "PhiA", "GA", "Gn1A", "Gn2A", "GhA", "n1", "n2", "have", "miss"],
 )
 Elements.__doc__ = """The plant elements (:func:`plant_residual`): ``PE`` the table, one row
 per corner (none: zero rows, :func:`no_elements`); ``TT`` (m x n) the deflection map; ``nb``
 the body coordinates; ``p_off`` the offset of their residual channels; ``PhiA``, ``GA``,
 ``Gn1A``, ``Gn2A``, ``GhA`` the :class:`Step` matrices per level (3: ``h``, ``h / n1``,
 ``h / (n1 n2)``) and flight pattern (``2^m`` with unilateral tyres, else 1); ``n1``, ``n2``
-the sub-steps of a step and of a sub-step over which an element switches."""
+the sub-steps of a step and of a sub-step over which an element switches; ``have`` (int64,
+``(3, n_pat)``): which of those matrices are formed (the others are zeros, formed when
+first needed); ``miss`` (int64, 1): set by :func:`run_force_loop` to ``1 + P`` when it
+stopped before a step that needs flight pattern ``P``, not yet formed."""
 
 Outputs = namedtuple("Outputs", ["sub", "out", "out_th", "out_u", "counters"])
 Outputs.__doc__ = """What a run records every ``sub`` steps: the state ``out``, theta_hat
@@ -554,7 +558,11 @@ def _etd2(
     matrices of element level ``lv`` and flight pattern ``P``, the road polynomial
     ``scr.D`` (values ``scr.wab`` at the ends), the held input's response and the actuator
     and plant-element residuals. Returns (theta_hat after the step, the elements' regime
-    codes at both stages, saturated)."""
+    codes at both stages, saturated); when pattern ``P`` is not formed, sets ``el.miss``
+    and returns at once (``scr.a`` undefined)."""
+    if el.have[lv, P] == 0:
+        el.miss[0] = 1 + P
+        return theta, 0, 0, False
     PhiT, GT, Gn1T, Gn2T = el.PhiA[lv, P], el.GA[lv, P], el.Gn1A[lv, P], el.Gn2A[lv, P]
     gh, wab, a, corr = scr.ghA[lv, P], scr.wab, scr.a, scr.corr
     nu0, nu1, dnu, ev = scr.nu0, scr.nu1, scr.dnu, scr.ev
@@ -611,6 +619,12 @@ def run_force_loop(
     finer ones, the road re-parametrised on each (:func:`_element_step`). With
     ``law.m = 0`` (:func:`no_law`) the loop has no hydraulics (a linear law or a passive
     car with elements).
+
+    A step that needs a flight pattern whose matrices are not formed yet (``el.have``) is
+    not taken: the run stops before it, with ``s``, ``th`` and the counters as they were at
+    its start and ``el.miss`` set to ``1 + P``; the caller forms pattern ``P``
+    (:func:`~ridelab.simulation._plant_elements.form_missing_pattern`) and calls again from
+    the step returned, which then runs exactly as with every pattern formed beforehand.
     """
     h, W, Wd, sub = step.h, road.W, road.Wd, outs.sub
     out, out_th, out_u, counters = outs.out, outs.out_th, outs.out_u, outs.counters
@@ -641,6 +655,7 @@ def run_force_loop(
         for lv in range(3):
             for q in range(n_pat):
                 _matvec_t(el.GhA[lv, q], hv, ghA[lv, q])
+    s_keep = np.empty(ns)
     k = k_start
     while k < n_steps:
         t = t0 + k * h
@@ -648,6 +663,9 @@ def run_force_loop(
         P = 0
         if npe > 0:
             P = flight_mask(s, W, k, PE, nb)
+            if el.have[0, P] == 0:
+                el.miss[0] = 1 + P
+                break
             Phi_u, GT_u, Gn1_u, Gn2_u = el.PhiA[0, P], el.GA[0, P], el.Gn1A[0, P], el.Gn2A[0, P]
             gh_u = ghA[0, P]
         d = disturbance_mean_scalar(t, t + h, prm[P_DAMP])
@@ -684,7 +702,16 @@ def run_force_loop(
             # an element switches over the step, or a stop is engaged (its force is an
             # explicit residual): redo the step from s in sub-steps
             _road_coeffs(k, h, W, Wd, scr.C)
-            sat1 = _element_step(s, theta, t, h, law, el, scr, th, counters) or sat1
+            for r in range(ns):
+                s_keep[r] = s[r]
+            n_el, n_sw = counters[1], counters[2]
+            sat_el = _element_step(s, theta, t, h, law, el, scr, th, counters)
+            if el.miss[0] != 0:  # a sub-step needs a pattern not formed: stop before the step
+                for r in range(ns):
+                    s[r] = s_keep[r]
+                counters[1], counters[2] = n_el, n_sw
+                break
+            sat1 = sat_el or sat1
             theta = th[0]
         if sat0 or sat1:
             counters[0] += 1
@@ -712,7 +739,9 @@ def _element_step(
     engaged, as ``el.n1`` sub-steps (level 1), each split into ``el.n2`` (level 2) where an
     element switches over it; every sub-step with the matrices of its own flight pattern
     (road polynomial ``scr.C`` of the step). ``s`` is advanced in place and theta_hat
-    written to ``th[0]``; returns whether the valve saturated."""
+    written to ``th[0]``; returns whether the valve saturated. Returns at once, with ``s``
+    part-advanced, when a sub-step needs a flight pattern not formed (``el.miss`` set): the
+    caller restores the step's start and stops."""
     ns = s.shape[0]
     n1, n2 = el.n1, el.n2
     C, D, wab, a = scr.C, scr.D, scr.wab, scr.a
@@ -727,6 +756,8 @@ def _element_step(
         d = disturbance_mean_scalar(t1, t1 + h1, damp)
         P = flight_mask(s, wab, 0, el.PE, el.nb)
         th_new, c0, c1, sat1 = _etd2(s, theta, h1, d, 1, P, law, el, scr)
+        if el.miss[0] != 0:
+            return False
         if c0 == c1:
             for r in range(ns):
                 s[r] = a[r]
@@ -741,6 +772,8 @@ def _element_step(
             d = disturbance_mean_scalar(t2, t2 + h2, damp)
             P = flight_mask(s, wab, 0, el.PE, el.nb)
             theta, c0, c1, sat2 = _etd2(s, theta, h2, d, 2, P, law, el, scr)
+            if el.miss[0] != 0:
+                return False
             for r in range(ns):
                 s[r] = a[r]
             sat = sat or sat2
@@ -821,7 +854,8 @@ def no_elements(ns: int, m: int) -> Elements:
     """The :class:`Elements` of a plant without elements (``ns`` states, ``m`` corners)."""
     z = np.zeros((3, 1, 0, ns))
     return Elements(np.zeros((0, N_E)), np.zeros((0, 1)), 0, 0, np.zeros((3, 1, ns, ns)),
-                    np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1)  # fmt: skip
+                    np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1, np.ones((3, 1), np.int64),
+                    np.zeros(1, np.int64))  # fmt: skip
 
 
 def entry_point(kernel: Callable[..., object], args: tuple) -> Callable[..., object]:

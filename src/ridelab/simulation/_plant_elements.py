@@ -9,11 +9,18 @@ import dataclasses
 
 import numpy as np
 
+from ridelab.errors import InvariantError
 from ridelab.simulation import _kernel as K
 from ridelab.simulation._linear import ClosedLoop, discretise
 from ridelab.vehicles import Vehicle, plant_elements
 
-__all__ = ["ELEMENT_SUBSTEPS", "SWITCH_SUBSTEPS", "element_forces", "flight_loop"]
+__all__ = [
+    "ELEMENT_SUBSTEPS",
+    "SWITCH_SUBSTEPS",
+    "element_forces",
+    "flight_loop",
+    "form_missing_pattern",
+]
 
 ELEMENT_SUBSTEPS = 10
 """Sub-steps into which the fast engine splits a step on which a plant element (a flying
@@ -25,11 +32,17 @@ SWITCH_SUBSTEPS = 16
 (lift-off, landing, a stop's contact): the kink then costs ``1 / 16^2`` of its error."""
 
 
-def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.Elements:
+def _element_args(plant: Vehicle, loop: ClosedLoop, h: float, *, lazy: bool = True) -> K.Elements:
     """The kernels' :class:`~ridelab.simulation._kernel.Elements` of the plant: their table,
-    the deflection map, the residual offset, and the matrices of every flight pattern
+    the deflection map, the residual offset, and the matrices of the flight patterns
     (:func:`flight_loop`) at the three step levels (``h``; ``h / ELEMENT_SUBSTEPS`` where a
-    stop is engaged or an element switches; a further ``/ SWITCH_SUBSTEPS`` over a switch)."""
+    stop is engaged or an element switches; a further ``/ SWITCH_SUBSTEPS`` over a switch).
+
+    ``lazy``: only pattern 0 (every wheel on the road) is formed here; a run that needs
+    another stops before that step and :func:`form_missing_pattern` forms it (each of the
+    ``2^m`` patterns costs six matrix exponentials, and most runs meet few of them). Else
+    every pattern is formed (a caller that cannot stop and resume). Memoised on the loop's
+    matrices: the runs of one loop share the patterns formed so far."""
     if not loop.n_p:
         return K.no_elements(loop.n_states, plant.n_corners)
     pe = plant_elements(plant)
@@ -37,26 +50,57 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float) -> K.Elements:
     key = b"".join([np.float64(h).tobytes(), pe.table.tobytes(), loop.L.tobytes(),
                     loop.Bw.tobytes(), loop.Bn.tobytes(), Bh.tobytes(),
                     np.int64(Bh.shape[1]).tobytes()])  # fmt: skip
-    hit = _ELEMENT_ARGS.get(key)
-    if hit is not None:
-        return hit
-    m = plant.n_corners
-    n_pat = 2**m if pe.tyre else 1
-    steps = (h, h / ELEMENT_SUBSTEPS, h / (ELEMENT_SUBSTEPS * SWITCH_SUBSTEPS))
-    discs = [[discretise(flight_loop(plant, loop, P), hl) for P in range(n_pat)] for hl in steps]
+    args = _ELEMENT_ARGS.get(key)
+    if args is None:
+        n_pat = 2**plant.n_corners if pe.tyre else 1
+        d0 = discretise(loop, h)
+        ns = loop.n_states
 
-    def stack(name: str) -> np.ndarray:
-        return np.ascontiguousarray(np.array([[getattr(d, name) for d in lv] for lv in discs]))
+        def zeros(a: np.ndarray) -> np.ndarray:
+            return np.zeros((3, n_pat, *a.shape))
 
-    args = K.Elements(
-        np.ascontiguousarray(pe.table), np.ascontiguousarray(plant.T), plant.n_body,
-        loop.Bn.shape[1] - loop.n_p, stack("PhiT"), stack("GT"), stack("Gn1T"), stack("Gn2T"),
-        stack("GhT"), ELEMENT_SUBSTEPS, SWITCH_SUBSTEPS,
-    )  # fmt: skip
-    if len(_ELEMENT_ARGS) >= 8:
-        _ELEMENT_ARGS.pop(next(iter(_ELEMENT_ARGS)))
-    _ELEMENT_ARGS[key] = args
+        args = K.Elements(
+            np.ascontiguousarray(pe.table), np.ascontiguousarray(plant.T), plant.n_body,
+            loop.Bn.shape[1] - loop.n_p, zeros(d0.PhiT), zeros(d0.GT), zeros(d0.Gn1T),
+            zeros(d0.Gn2T), zeros(d0.GhT), ELEMENT_SUBSTEPS, SWITCH_SUBSTEPS,
+            np.zeros((3, n_pat), dtype=np.int64), np.zeros(1, dtype=np.int64),
+        )  # fmt: skip
+        if args.PhiA.shape[2:] != (ns, ns):
+            raise InvariantError("the element tables are the loop's state size")
+        _form(plant, loop, h, args, 0)
+        if len(_ELEMENT_ARGS) >= 8:
+            _ELEMENT_ARGS.pop(next(iter(_ELEMENT_ARGS)))
+        _ELEMENT_ARGS[key] = args
+    args.miss[0] = 0  # a run left stopped (an error between its calls) does not carry over
+    if not lazy:
+        for P in range(args.have.shape[1]):
+            if not args.have[0, P]:
+                _form(plant, loop, h, args, P)
     return args
+
+
+def _form(plant: Vehicle, loop: ClosedLoop, h: float, args: K.Elements, P: int) -> None:
+    """Form flight pattern ``P`` of ``args`` at its three levels, in place."""
+    steps = (h, h / ELEMENT_SUBSTEPS, h / (ELEMENT_SUBSTEPS * SWITCH_SUBSTEPS))
+    fl = flight_loop(plant, loop, P)
+    for lv, hl in enumerate(steps):
+        d = discretise(fl, hl)
+        args.PhiA[lv, P] = d.PhiT
+        args.GA[lv, P] = d.GT
+        args.Gn1A[lv, P] = d.Gn1T
+        args.Gn2A[lv, P] = d.Gn2T
+        args.GhA[lv, P] = d.GhT
+    args.have[:, P] = 1  # after the matrices: a table never claims a pattern it lacks
+
+
+def form_missing_pattern(plant: Vehicle, loop: ClosedLoop, h: float, args: K.Elements) -> None:
+    """Form the flight pattern a run stopped for (``args.miss``, set by the kernel) and
+    clear the flag, so that the run can go on from the step it returned."""
+    P = int(args.miss[0]) - 1
+    if not 0 <= P < args.have.shape[1] or args.have[0, P]:
+        raise InvariantError(f"the kernel stopped for flight pattern {P}, which it has")
+    _form(plant, loop, h, args, P)
+    args.miss[0] = 0
 
 
 _ELEMENT_ARGS: dict[bytes, K.Elements] = {}
