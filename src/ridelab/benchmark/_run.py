@@ -181,12 +181,15 @@ def run_suite(
     import pandas as pd
 
     from ridelab.studies import sweep
-    from ridelab.studies._backends import check_scheduler, make_backend
+    from ridelab.studies._backends import check_scheduler, make_backend, warm_kernels_in_background
 
     try:
         check_scheduler(scheduler, workers, address)
     except RidelabError as exc:
         raise BenchError(str(exc)) from None
+    # on a fresh install the kernels compile in a child process while the controllers are
+    # made (make_backend waits for it: the workers then load them instead of compiling)
+    warm_kernels_in_background()
     made, sensing, not_made = made_for(suite, entries, use_cache)
     factories = {e.name: e.factory for e in entries if e.factory is not None}
     studies = plan(suite, made, tuple(factories))

@@ -6,7 +6,7 @@ in :mod:`ridelab.reporting`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -17,7 +17,7 @@ from ridelab.controllers import make_controller
 from ridelab.errors import RidelabError, SimulationError
 from ridelab.metrics import verdict_label, worst_level
 from ridelab.roads import make_road
-from ridelab.simulation import SimResult, simulate
+from ridelab.simulation import SimResult, simulate, warm_kernels_in_background
 from ridelab.vehicles import build_vehicle
 
 if TYPE_CHECKING:
@@ -31,6 +31,7 @@ __all__ = [
     "Reproduction",
     "Scenario",
     "baseline_comparison",
+    "make_controllers",
     "reproduce_sun2013",
     "robustness_study",
     "seed_summary",
@@ -239,14 +240,21 @@ def reproduce_sun2013(
         if progress is not None:
             progress(done, total, label)
 
+    # On a fresh install the kernels compile in a child process while the designs solve.
+    warm_kernels_in_background()
     # the first report comes before the first solve (seconds cold), then one per step
     stage("design: H-infinity LMIs")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     design = load_or_design(config, use_cache=use_cache)
-    timings["design_s"] = time.perf_counter() - t0
     car = build_vehicle(config)
     ctrl = {name: make_controller(name, config, design=design) for name in SYSTEMS}
+    # every other controller made once, before any run (each design solved once, while the
+    # kernels compile), and used on every road
+    made = make_controllers(
+        config, (*BASELINES, *ROBUST_SYSTEMS), design=design, use_cache=use_cache, stage=stage
+    )
+    timings["design_s"] = time.perf_counter() - t0
     normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
 
     t1 = time.perf_counter()
@@ -326,7 +334,7 @@ def reproduce_sun2013(
     for seed, road in stationary_roads.items():
         table = baseline_comparison(
             config, {f"seed {seed}": road}, t_end=scenario.t_random, design=design,
-            controllers=SYSTEMS, tick=tick, stage=stage, use_cache=use_cache,
+            controllers=SYSTEMS, tick=tick, stage=stage, use_cache=use_cache, made=made,
         )  # fmt: skip
         table.insert(0, "seed", seed)
         per_seed.append(table)
@@ -335,10 +343,10 @@ def reproduce_sun2013(
     baselines = baseline_comparison(
         config, {"paper random road": rand_road, f"ISO 8608 class {scenario.baseline_road_class} "
                  "(stationary)": iso_road}, t_end=scenario.t_random, design=design, tick=tick,
-        stage=stage, use_cache=use_cache,
+        stage=stage, use_cache=use_cache, made=made,
     )  # fmt: skip
     stage("robustness margins")
-    robustness = robustness_study(config, design=design, use_cache=use_cache)
+    robustness = robustness_study(config, design=design, use_cache=use_cache, made=made)
     tick("robustness margins")
     real_config, real, real_margins = None, None, None
     if _compares_real(config, scenario):
@@ -507,6 +515,41 @@ def valve_margins(
     return out
 
 
+def make_controllers(
+    config: Config,
+    names: Sequence[str],
+    *,
+    design: Any = None,
+    use_cache: bool = True,
+    stage: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Each controller of ``names`` made once for ``config``: ``{name: Controller}``, or
+    ``{name: RidelabError}`` for one that cannot be made (raised again where it is used,
+    so that it fails only its own runs). ``stage`` is called with ``"design: NAME"``
+    before each (a first design can take seconds)."""
+    out: dict[str, Any] = {}
+    for name in dict.fromkeys(names):
+        if stage is not None:
+            stage(f"design: {name}")
+        try:
+            out[name] = make_controller(name, config, design=design, use_cache=use_cache)
+        except RidelabError as exc:
+            out[name] = exc
+    return out
+
+
+def _made_or_make(
+    made: Mapping[str, Any] | None, name: str, config: Config, design: Any, use_cache: bool
+) -> Any:
+    """The controller ``name`` from ``made`` (raising the error it holds), or made now."""
+    if made is None or name not in made:
+        return make_controller(name, config, design=design, use_cache=use_cache)
+    ctrl = made[name]
+    if isinstance(ctrl, RidelabError):
+        raise ctrl
+    return ctrl
+
+
 def baseline_comparison(
     config: Config,
     roads: dict[str, Any],
@@ -517,6 +560,7 @@ def baseline_comparison(
     tick: Callable[[str], None] | None = None,
     stage: Callable[[str], None] | None = None,
     use_cache: bool = True,
+    made: Mapping[str, Any] | None = None,
 ) -> pd.DataFrame:
     """Every controller of ``controllers`` on every road: ISO 2631-1 a_w at the CG and in
     pitch and roll, dynamic tyre load, RMS body motion and acceleration, suspension use,
@@ -552,6 +596,9 @@ def baseline_comparison(
         now: a controller's first design can take seconds).
     use_cache
         Whether a design may come from the disk cache.
+    made
+        Controllers already made for ``config`` (:func:`make_controllers`), by name; the
+        others are made here.
 
     Examples
     --------
@@ -575,7 +622,7 @@ def baseline_comparison(
             if stage is not None:
                 stage(f"{road_name}: {name}")
             try:
-                ctrl = make_controller(name, config, design=design, use_cache=use_cache)
+                ctrl = _made_or_make(made, name, config, design, use_cache)
                 res = simulate(config, ctrl, road, t_end=t_end)
             except RidelabError as exc:  # a design or run that cannot be made: say so
                 row["status"] = f"failed: {exc}"
@@ -605,7 +652,13 @@ SMALL_RAM = 0.92
 """The ram-area ratio of the failure case: 8 % less area than the force loop believes."""
 
 
-def robustness_study(config: Config, *, design: Any = None, use_cache: bool = True) -> dict:
+def robustness_study(
+    config: Config,
+    *,
+    design: Any = None,
+    use_cache: bool = True,
+    made: Mapping[str, Any] | None = None,
+) -> dict:
     """Stability margins of :data:`ROBUST_SYSTEMS` in :data:`ROBUST_PARAMS` (and over the
     default tolerance box), the (Ps, A) stability map of ARC, and the small-ram case run as
     a user would: refused by ``simulate``, then run with ``allow_unstable`` and flagged.
@@ -621,6 +674,8 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
         The H-infinity design; None: loaded or solved.
     use_cache
         Whether it may come from the disk cache.
+    made
+        Controllers already made for ``config`` (:func:`make_controllers`), by name.
 
     Examples
     --------
@@ -641,7 +696,7 @@ def robustness_study(config: Config, *, design: Any = None, use_cache: bool = Tr
     small: dict[str, dict[str, Any]] = {}
     for name in ROBUST_SYSTEMS:
         try:
-            ctrl = make_controller(name, config, design=design, use_cache=use_cache)
+            ctrl = _made_or_make(made, name, config, design, use_cache)
             margins[name] = stability_margins(config, ctrl, ROBUST_PARAMS, box=box)
         except RidelabError as exc:
             margins[name] = f"failed: {exc}"

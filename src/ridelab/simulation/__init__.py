@@ -12,6 +12,7 @@ from ridelab.simulation._bounds import stability_limit
 from ridelab.simulation._check import ControllerCheck, check_controller
 from ridelab.simulation._prepared import Fast, PreparedLoop, Scipy, prepare
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
+from ridelab.simulation._warm import wait_for_kernels, warm_kernels_in_background
 
 __all__ = [
     "CSV_COLUMNS",
@@ -29,4 +30,6 @@ __all__ = [
     "prepare",
     "simulate",
     "stability_limit",
+    "wait_for_kernels",
+    "warm_kernels_in_background",
 ]

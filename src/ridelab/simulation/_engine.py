@@ -18,7 +18,8 @@ The rooms of the two integration paths, each with one job:
 - ``_sampled_law``: a sampled law as both paths call it (the user-code boundary, seeded
   streams, sensor noise); ``_plant_elements``: tyres and stops on the fast engine;
   ``_bounds``: the largest fast step and the divergence bound; ``_user_road``: a user's
-  road behind the user-code boundary; ``_kernel``: the compiled kernels.
+  road behind the user-code boundary; ``_kernel``: the compiled kernels; ``_warm``: their
+  first compilation in a background process while a command does other work.
 
 The names imported ``as`` themselves are re-exported from their homes, where
 ``simulation._api``, ``simulation._check``, ``envs``, ``analysis`` and the tests import
@@ -57,6 +58,7 @@ from ridelab.simulation._sampled_law import user_step as user_step
 from ridelab.simulation._scipy_reference import SCIPY_EVALUATIONS_PER_S as SCIPY_EVALUATIONS_PER_S
 from ridelab.simulation._scipy_reference import run_scipy as run_scipy
 from ridelab.simulation._user_road import UserRoad as UserRoad
+from ridelab.simulation._warm import wait_for_kernels
 from ridelab.vehicles import Vehicle, plant_elements
 
 __all__ = ["Raw", "run_fast", "run_scipy", "stability_limit"]
@@ -66,8 +68,9 @@ _COMPILE_S: list[float] = []  # first-call compile/load time of the kernels, mea
 
 def compile_seconds() -> float:
     """Seconds the first compile (or numba cache load) of the kernels took in this process."""
-    if not _COMPILE_S:
-        _COMPILE_S.append(K.warm_up())
+    if not _COMPILE_S:  # a background compilation (simulation._warm) first, if one runs
+        waited = wait_for_kernels()
+        _COMPILE_S.append(waited + K.warm_up())
     return _COMPILE_S[0]
 
 

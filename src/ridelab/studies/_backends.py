@@ -27,6 +27,7 @@ __all__ = [
     "EmbeddedBackend",
     "check_scheduler",
     "make_backend",
+    "warm_kernels_in_background",
 ]
 
 SCHEDULERS = ("embedded", "dask")
@@ -304,11 +305,27 @@ def check_scheduler(scheduler: str, workers: int | None, address: str | None) ->
         raise StudyError("address is for scheduler 'dask'; the embedded scheduler is local")
 
 
+def warm_kernels_in_background() -> bool:
+    """:func:`ridelab.simulation.warm_kernels_in_background`, for the layers above the
+    studies (the bench): compile the kernels in a child process while the caller makes its
+    controllers; :func:`make_backend` waits for it."""
+    from ridelab.simulation import warm_kernels_in_background as warm
+
+    return warm()
+
+
 def make_backend(
     scheduler: str, workers: int | None, address: str | None
 ) -> EmbeddedBackend | DaskBackend:
-    """The backend for ``sweep(scheduler=..., workers=..., address=...)``."""
+    """The backend for ``sweep(scheduler=..., workers=..., address=...)``.
+
+    A background compilation of the kernels this process started
+    (:func:`warm_kernels_in_background`) is waited for first: the workers then load the
+    kernels from numba's cache instead of each compiling them again."""
+    from ridelab.simulation import wait_for_kernels
+
     check_scheduler(scheduler, workers, address)
+    wait_for_kernels()
     if scheduler == "embedded":
         return EmbeddedBackend(workers)
     return DaskBackend(workers, address)

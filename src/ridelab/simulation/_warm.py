@@ -1,0 +1,86 @@
+"""The kernels' first compilation, moved off the critical path.
+
+A fresh install has no numba cache: the first run of a process compiles the fast engine's
+kernels (about 20 s on the 2-core machine) before anything runs. A command that has other
+work first (``reproduce`` solving its designs, ``bench`` making its controllers) calls
+:func:`warm_kernels_in_background`, which compiles them into numba's on-disk cache in a
+child process while the parent works, when that cache does not hold them yet; the first
+run (:func:`ridelab.simulation._engine.compile_seconds`) waits for the child and then
+loads the cache (under a second). Nothing depends on it but time: if the child cannot
+start or fails, the parent compiles as before, and numba writes its cache files atomically,
+so two processes compiling at once cannot corrupt it.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import subprocess
+import sys
+import time
+
+__all__ = ["kernels_cached", "wait_for_kernels", "warm_kernels_in_background"]
+
+_CHILD: list[subprocess.Popen] = []
+
+_WARM_UP = "from ridelab.simulation._kernel import warm_up; warm_up()"
+
+
+def kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds a current entry for every kernel that
+    :func:`~ridelab.simulation._kernel.warm_up` compiles (True where that cannot be told:
+    the question is only ever one of speed)."""
+    from ridelab.simulation import _kernel as K
+
+    kernels = (K.run_lti, K.run_force_loop, K.output_products, K.output_products_applied)
+    try:  # numba's cache index: empty when missing or stale (the source changed)
+        return all(bool(getattr(k, "_cache")._cache_file._load_index()) for k in kernels)  # noqa: B009
+    except Exception:  # another numba's internals: assume cached, compile on first use
+        return True
+
+
+def warm_kernels_in_background() -> bool:
+    """Start compiling the kernels into numba's cache in a child process, unless they are
+    cached or a child is already at it; returns whether one was started.
+
+    The child has one BLAS thread and the parent's ``sys.path`` (so it imports this
+    ridelab); it is terminated if the parent exits first.
+    """
+    if _CHILD or kernels_cached():
+        return False
+    import ridelab
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(ridelab.__file__)))
+    path = os.pathsep.join([root, *(p for p in sys.path if p)])
+    env = {**os.environ, "PYTHONPATH": path, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    try:
+        child = subprocess.Popen(
+            [sys.executable, "-c", _WARM_UP],
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    except OSError:  # no child: the first run compiles, as without this
+        return False
+    _CHILD.append(child)
+    atexit.register(_stop, child)
+    return True
+
+
+def wait_for_kernels() -> float:
+    """Wait for a background compilation started by :func:`warm_kernels_in_background`, if
+    any; the seconds waited (0 without one). Call it before starting worker processes, so
+    that they load the cache instead of compiling the kernels again."""
+    waited = 0.0
+    while _CHILD:
+        child = _CHILD.pop()
+        t0 = time.perf_counter()
+        child.wait()
+        waited += time.perf_counter() - t0
+    return waited
+
+
+def _stop(child: subprocess.Popen) -> None:
+    if child.poll() is None:
+        child.terminate()
