@@ -490,9 +490,12 @@ def mtvv(aw: np.ndarray, fs: float, tau: float = 1.0, axis: int = 0) -> np.ndarr
     aw = np.moveaxis(np.asarray(aw, dtype=float), axis, 0)
     n = aw.shape[0]
     k = max(1, min(n, round(tau * fs)))
-    c = np.concatenate([np.zeros((1, *aw.shape[1:])), np.cumsum(aw * aw, axis=0)])
-    window = (c[k:] - c[:-k]) / k
-    return np.sqrt(np.maximum(np.max(window, axis=0), 0.0))
+    # window sums C[j+k] - C[j] of the running sum C = [0, cumsum]: the first is cs[k-1]
+    # itself, the others cs[k:] - cs[:-k]; the largest is divided by k once (division is
+    # monotonic, so this is the largest of the window means, to the bit)
+    cs = np.cumsum(aw * aw, axis=0)
+    largest = cs[k - 1] if k == n else np.maximum(cs[k - 1], np.max(cs[k:] - cs[:-k], axis=0))
+    return np.sqrt(np.maximum(largest / k, 0.0))
 
 
 def comfort_reaction(value: float) -> str:
@@ -549,7 +552,7 @@ def vibration_summary(aw: np.ndarray, fs: float) -> dict[str, float]:
     rms = float(a_w(aw))
     v = float(vdv(aw, fs))
     m = float(mtvv(aw, fs))
-    cf = float(crest_factor(aw))
+    cf = float(np.max(np.abs(aw))) / rms if rms > 0 else 0.0  # crest_factor, rms reused
     T = _duration(aw.shape[0], fs)
     mtvv_ratio = m / rms if rms > 0 else 0.0
     vdv_ratio = v / (rms * T**0.25) if rms > 0 else 0.0

@@ -67,6 +67,16 @@ def valve_masks(result: Any) -> tuple[np.ndarray, np.ndarray]:
     """(N, m) bool masks ``(no_drop, spool_at_limit)``: no pressure drop left in the
     commanded direction (``Ps − sgn(u) f / A <= 0`` with ``u != 0``), and the spool at its
     travel limit ``xv_max`` (all False without one); both all False without valves."""
+    memo = getattr(result, "metrics_memo", None)  # a run's metrics share one (metrics._run)
+    if memo is not None:
+        if "valve_masks" not in memo:
+            memo["valve_masks"] = _valve_masks(result)
+        masks: tuple[np.ndarray, np.ndarray] = memo["valve_masks"]
+        return masks
+    return _valve_masks(result)
+
+
+def _valve_masks(result: Any) -> tuple[np.ndarray, np.ndarray]:
     u, f = np.asarray(result.u), np.asarray(result.f)
     act = result.config.actuator
     none = np.zeros(u.shape, dtype=bool)

@@ -30,6 +30,7 @@ class _Columns:
 
     def __init__(self, result: Any) -> None:
         self._result = result
+        self.metrics_memo: dict[str, Any] = {}  # what several metrics derive (valve masks)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._result, name)

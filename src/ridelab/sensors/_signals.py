@@ -118,9 +118,10 @@ def _catalogue(car: Vehicle) -> dict[str, _Row]:
                      np.asarray(dw, dtype=float), unit, privileged, dq_)  # fmt: skip
 
     labels = car.state_labels
+    eye = np.eye(ns)
     for k, lab in enumerate(labels):  # z, theta, phi, y1..ym and their _dot
         unit = q_units[k % n] + ("/s" if k >= n else "")
-        add(lab, np.eye(ns)[k], unit=unit)
+        add(lab, eye[k], unit=unit)
     for k in range(n):  # accelerations of every coordinate (accelerometers)
         unit = q_units[k] + "/s^2"
         add(f"{labels[k]}_acc", acc_x[k], acc_F[k], acc_w[k], unit, False, acc_q[k])
@@ -136,7 +137,7 @@ def _catalogue(car: Vehicle) -> dict[str, _Row]:
         add(f"zc{c}_acc", body @ acc_x, body @ acc_F, body @ acc_w, "m/s^2", False, body @ acc_q)
         tyre_w = np.zeros(m)
         tyre_w[i] = -1.0
-        add(f"tyre{c}", np.eye(ns)[nb + i], dw=tyre_w, unit="m")
+        add(f"tyre{c}", eye[nb + i], dw=tyre_w, unit="m")
         f = np.zeros(m)
         f[i] = 1.0
         add(f"f{c}", np.zeros(ns), dF=f, unit="N", privileged=False)

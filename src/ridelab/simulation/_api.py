@@ -514,7 +514,9 @@ def assemble(
     rows = slice(n_dof, n_x)
     # a virtual force of the car state alone (the paper's Fa = H x) is computed with x_dot
     H = raw.Fa_state if raw.Fa is None and raw.Fa_state is not None else np.zeros((0, n_x))
-    fa = np.zeros((N, m))
+    # the virtual force: the path's own where it applies one, else H x (zeros without H)
+    own_fa = raw.Fa is not None and offer.applies_force
+    fa = raw.Fa if raw.Fa is not None and own_fa else np.zeros((N, m))
     x_dot = np.empty((N, n_x))
     Wc = np.ascontiguousarray(w)
     if offer.applies_force and not valve:  # the applied force is not a state
@@ -528,12 +530,10 @@ def assemble(
         LA = np.hstack([car.Ap[rows], car.Bp[rows]])[:, :n_read]
         K.output_products(
             raw.S, n_read, Wc, np.ascontiguousarray(LA), np.ascontiguousarray(car.Bw[rows]),
-            H, x_dot, fa,
+            H, x_dot, np.empty((N, 0)) if own_fa else fa,  # H has no rows where fa is own
         )  # fmt: skip
     if car.params.nonlinear:  # the tyre's lift-off and the stops accelerate the car too
         element_forces(car, x, Wc, x_dot)
-    if raw.Fa is not None and offer.applies_force:
-        fa = raw.Fa
     extra = _extra_columns(raw, ctrl)
     info = {
         "n_steps": raw.n_steps,

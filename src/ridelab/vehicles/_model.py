@@ -220,10 +220,16 @@ class Vehicle:
         ``G1 q = g [M, 0, 0, m_1..m_m]`` (body weight at the CG, each wheel's weight at its
         corner), measured from the unloaded springs and tyres. ``g`` in m/s^2.
         """
-        p = self.params
-        weight = g * np.concatenate([[p.M], np.zeros(self.n_body - 1), np.asarray(p.m_u)])
-        q: np.ndarray = np.linalg.solve(self.G1, weight)
-        return q
+        q = self._static_memo.get(g)
+        if q is None:  # solved once per g: the metrics of every run read the static loads
+            p = self.params
+            weight = g * np.concatenate([[p.M], np.zeros(self.n_body - 1), np.asarray(p.m_u)])
+            q = self._static_memo[g] = np.linalg.solve(self.G1, weight)
+        return q.copy()
+
+    @cached_property
+    def _static_memo(self) -> dict[float, np.ndarray]:
+        return {}
 
     def static_wheel_loads(self, g: float = G_STANDARD) -> np.ndarray:
         """Static vertical tyre load of each corner (N, shape (m,)), from the model's equilibrium.
