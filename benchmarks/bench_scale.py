@@ -128,22 +128,24 @@ def _study(n: int):  # type: ignore[no-untyped-def]
 
 def _per_run(n_probe: int) -> tuple[float, float]:
     """Median seconds per run of the kernel alone and of a whole run as a worker does it
-    (simulate and metrics, flattened to a row), over the study's first ``n_probe`` runs."""
+    in a chunk (simulate and metrics, flattened to a row; the controllers made once for the
+    chunk), over the study's first ``n_probe`` runs."""
     from ridelab.studies._execute import prepare_designs
     from ridelab.studies._expand import expand
-    from ridelab.studies._worker import ChunkTask, run_chunk
+    from ridelab.studies._worker import _one
 
     study = _study(n_probe)
     runs = expand(study)
     designs = prepare_designs(study, runs)
-    run_chunk(ChunkTask(study, tuple(runs[:2]), designs))  # warm-up
+    cache: dict = {}  # a chunk's: the controllers and design models, made once
+    _one(study, runs[0], designs, cache, {})  # warm-up
     clock = KernelClock()
     kernel, whole = [], []
     try:
-        for run in runs:
+        for run in runs[1:]:
             clock.seconds = 0.0
             t0 = time.perf_counter()
-            run_chunk(ChunkTask(study, (run,), designs))
+            _one(study, run, designs, cache, {})
             whole.append(time.perf_counter() - t0)
             kernel.append(clock.seconds)
     finally:

@@ -402,3 +402,29 @@ def test_flight_patterns_formed_on_demand_give_the_full_tables_run(ctrl, monkeyp
         assert np.array_equal(getattr(lazy, name), getattr(full, name)), name
     for key in ("n_element_steps", "n_switch_steps", "n_saturated"):
         assert lazy.info[key] == full.info[key], key
+
+
+def test_runs_of_one_loop_in_threads_share_the_flight_tables_safely():
+    """The flight-pattern tables of a loop are shared by its runs (the kernels release the
+    GIL, so threads run at once): each run's stop flag is its own, and a pattern formed by
+    one run while another waits is used as is. Runs in four threads equal the same runs one
+    after another, bit for bit."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ridelab.simulation import _plant_elements as elements
+
+    cfg = load_config("sun2013-real")
+
+    def run(seed):
+        road = {"method": "band-limited", "road_class": "D", "seed": seed}
+        return ridelab.simulate(cfg, "passive", "random", t_end=3.0, road_options=road)
+
+    seeds = [1, 2, 3, 4, 5, 6, 7, 8]
+    elements._ELEMENT_ARGS.clear()
+    with ThreadPoolExecutor(4) as pool:
+        threaded = list(pool.map(run, seeds))
+    elements._ELEMENT_ARGS.clear()
+    for seed, res in zip(seeds, threaded, strict=True):
+        alone = run(seed)
+        assert np.array_equal(res.x, alone.x), seed
+        assert res.info["n_switch_steps"] == alone.info["n_switch_steps"] > 0, seed

@@ -655,7 +655,7 @@ def run_force_loop(
         for lv in range(3):
             for q in range(n_pat):
                 _matvec_t(el.GhA[lv, q], hv, ghA[lv, q])
-    s_keep = np.empty(ns)
+    s_keep = np.empty(ns if npe > 0 else 0)  # a step's start, kept while elements act
     k = k_start
     while k < n_steps:
         t = t0 + k * h

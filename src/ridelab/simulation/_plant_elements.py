@@ -71,12 +71,13 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float, *, lazy: bool = Tr
         if len(_ELEMENT_ARGS) >= 8:
             _ELEMENT_ARGS.pop(next(iter(_ELEMENT_ARGS)))
         _ELEMENT_ARGS[key] = args
-    args.miss[0] = 0  # a run left stopped (an error between its calls) does not carry over
     if not lazy:
         for P in range(args.have.shape[1]):
             if not args.have[0, P]:
                 _form(plant, loop, h, args, P)
-    return args
+    # the tables are shared by every run of the loop (threads too: a pattern is formed
+    # once, with the same numbers whoever forms it); the flag of a stop is the run's own
+    return args._replace(miss=np.zeros(1, dtype=np.int64))
 
 
 def _form(plant: Vehicle, loop: ClosedLoop, h: float, args: K.Elements, P: int) -> None:
@@ -97,9 +98,10 @@ def form_missing_pattern(plant: Vehicle, loop: ClosedLoop, h: float, args: K.Ele
     """Form the flight pattern a run stopped for (``args.miss``, set by the kernel) and
     clear the flag, so that the run can go on from the step it returned."""
     P = int(args.miss[0]) - 1
-    if not 0 <= P < args.have.shape[1] or args.have[0, P]:
-        raise InvariantError(f"the kernel stopped for flight pattern {P}, which it has")
-    _form(plant, loop, h, args, P)
+    if not 0 <= P < args.have.shape[1]:
+        raise InvariantError(f"the kernel stopped for flight pattern {P}, which has none")
+    if not args.have[0, P]:  # another run of the loop may have formed it meanwhile
+        _form(plant, loop, h, args, P)
     args.miss[0] = 0
 
 
