@@ -18,7 +18,9 @@ Three parts, each printing its ratio, the numbers the ratio rests on, and the is
 ``study``
     The Monte Carlo of ``examples/theta_monte_carlo.toml`` restricted to ARC (N runs of 10 s,
     each a different car and road), run by :func:`ridelab.studies.sweep` embedded on every
-    core, after a warm-up study (workers started, kernels loaded). Its wall time is set
+    core, after a warm-up study (workers started, kernels loaded), and on a local Dask
+    cluster that each sweep starts (its start-up and close, measured alone alongside, are
+    subtracted; ``--no-dask`` skips it). Its wall time is set
     against two references measured here, in this process, on the same runs' first 60:
     the kernel alone (issue 27's reference: N x kernel / cores; target <= 1.3) and a whole
     run as a worker does it (the simulation *and its metrics*, the study's output:
@@ -153,14 +155,14 @@ def _per_run(n_probe: int) -> tuple[float, float]:
     return statistics.median(kernel), statistics.median(whole)
 
 
-def part_study(n: int, repeats: int) -> None:
+def part_study(n: int, repeats: int, with_dask: bool = True) -> None:
     from joblib.externals.loky import cpu_count
 
     from ridelab.studies import sweep
 
     cores = max(1, cpu_count())
     print(f"study: {n} runs of 10 s ARC (theta_monte_carlo, every run its own car and road), "
-          f"embedded, {cores} workers")  # fmt: skip
+          f"{cores} workers")  # fmt: skip
     sweep(_study(8), workers=cores)  # warm-up: workers, kernels, design cache
     walls = []
     for _ in range(repeats):
@@ -171,40 +173,77 @@ def part_study(n: int, repeats: int) -> None:
         if not (df["status"] == "ok").all():
             raise SystemExit("a run of the benchmark study did not finish ok")
     wall = statistics.median(walls)
+    dask = _dask_walls(n, cores, repeats) if with_dask else None
     kernel, whole = _per_run(60)
     ideal_kernel = n * kernel / cores
     ideal_whole = n * whole / cores
-    print(f"wall (median of {repeats})        {wall:7.2f} s")
-    print(f"kernel per run (in-process)     {kernel * 1e3:7.2f} ms")
-    print(f"whole run per run (in-process)  {whole * 1e3:7.2f} ms   (simulate + metrics + row)")
-    print(f"wall / (N x kernel / cores)     {wall / ideal_kernel:7.2f}    "
+    print(f"embedded wall (median of {repeats})  {wall:7.2f} s")
+    print(f"kernel per run (in-process)       {kernel * 1e3:7.2f} ms")
+    print(f"whole run per run (in-process)    {whole * 1e3:7.2f} ms   (simulate, metrics, row)")
+    print(f"wall / (N x kernel / cores)       {wall / ideal_kernel:7.2f}    "
           f"(issue 27's target <= {STUDY_TARGET})")  # fmt: skip
-    print(
-        f"wall / (N x whole run / cores)  {wall / ideal_whole:7.2f}    "
-        "(what scheduling, storage and the table add)\n"
-    )
+    print(f"wall / (N x whole run / cores)    {wall / ideal_whole:7.2f}    "
+          "(what scheduling, storage and the table add)")  # fmt: skip
+    if dask is not None:
+        d_wall, d_start = dask
+        print(f"dask wall (median of {repeats})      {d_wall:7.2f} s, of which a cluster's "
+              f"start-up and close {d_start:.2f} s")  # fmt: skip
+        net = d_wall - d_start
+        print(f"(dask - start-up) / (N x kernel / cores)     {net / ideal_kernel:5.2f}"
+              "  (issue 27's target <= 1.5)")  # fmt: skip
+        print(f"(dask - start-up) / (N x whole run / cores)  {net / ideal_whole:5.2f}")
+    print()
+
+
+def _dask_walls(n: int, cores: int, repeats: int) -> tuple[float, float] | None:
+    """Median wall of the study on a local Dask cluster (each sweep starts and closes one),
+    and the median of a bare start-up and close of such a cluster, measured alongside."""
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        print("dask: not installed (the [distributed] extra); skipped")
+        return None
+    from ridelab.studies import sweep
+    from ridelab.studies._backends import DaskBackend
+
+    walls, starts = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        DaskBackend(cores, None).close()
+        starts.append(time.perf_counter() - t0)
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            sweep(_study(n), out=Path(tmp) / "out", workers=cores, scheduler="dask")
+            walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), statistics.median(starts)
 
 
 def part_reproduce(repeats: int, cold: bool) -> None:
-    env = dict(os.environ)
-    label = "warm"
-    if cold:
-        label = "cold (numba cache cleared, empty design cache)"
-        for p in (ROOT / "src").rglob("*.nb[ic]"):
-            p.unlink()
-    times = []
-    for i in range(1 if cold else repeats + 1):
-        with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "ridelab.cli", "reproduce", "--out", str(Path(tmp) / "o")]
+    """``ridelab reproduce`` whole and with ``--no-bench`` (the paper's experiments and the
+    report alone; the standard bench has a budget of its own), each in a fresh process."""
+    for extra in ([], ["--no-bench"]):
+        env = dict(os.environ)
+        label = "warm"
+        times = []
+        for i in range(1 if cold else repeats + 1):
             if cold:
-                env["RIDELAB_CACHE_DIR"] = str(Path(tmp) / "cache")
-            t0 = time.perf_counter()
-            subprocess.run(cmd, env=env, check=True, capture_output=True)
-            if cold or i > 0:  # the first warm run fills the caches
-                times.append(time.perf_counter() - t0)
-    med = statistics.median(times)
-    target = f"(target <= {REPRODUCE_WARM_TARGET_S:g} s)" if not cold else "(target <= 25 s)"
-    print(f"reproduce {label}: {med:.1f} s median of {len(times)} {target}\n")
+                label = "cold (numba cache cleared, empty design cache)"
+                for p in (ROOT / "src").rglob("*.nb[ic]"):
+                    p.unlink()
+            with tempfile.TemporaryDirectory() as tmp:
+                cmd = [sys.executable, "-m", "ridelab.cli", "reproduce", "--out",
+                       str(Path(tmp) / "o"), *extra]  # fmt: skip
+                if cold:
+                    env["RIDELAB_CACHE_DIR"] = str(Path(tmp) / "cache")
+                t0 = time.perf_counter()
+                subprocess.run(cmd, env=env, check=True, capture_output=True)
+                if cold or i > 0:  # the first warm run fills the caches
+                    times.append(time.perf_counter() - t0)
+        med = statistics.median(times)
+        target = f"target <= {REPRODUCE_WARM_TARGET_S:g} s" if not cold else "target <= 25 s"
+        what = " ".join(["reproduce", *extra])
+        print(f"{what} {label}: {med:.1f} s, median of {len(times)} ({target})")
+    print()
 
 
 def main() -> None:
@@ -212,12 +251,13 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="200-run study, fewer repeats")
     ap.add_argument("--part", choices=("simulate", "study", "reproduce"), action="append")
     ap.add_argument("--cold", action="store_true", help="reproduce cold (clears numba cache)")
+    ap.add_argument("--no-dask", action="store_true", help="skip the study on a Dask cluster")
     args = ap.parse_args()
     parts = args.part or ["simulate", "study", "reproduce"]
     if "simulate" in parts:
         part_simulate(15 if args.quick else 40)
     if "study" in parts:
-        part_study(200 if args.quick else 1000, 1 if args.quick else 3)
+        part_study(200 if args.quick else 1000, 1 if args.quick else 3, not args.no_dask)
     if "reproduce" in parts:
         part_reproduce(1 if args.quick else 3, args.cold)
 

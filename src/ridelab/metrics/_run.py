@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -33,27 +32,17 @@ class _Columns:
         self.metrics_memo: dict[str, Any] = {}  # what several metrics derive (valve masks)
 
     def __getattr__(self, name: str) -> Any:
-        return getattr(self._result, name)
+        # called only for names not set here yet: a per-corner array is copied once and
+        # kept on the instance (found directly from then on); the rest is the result's
+        value = getattr(self._result, name)
+        if name in _PER_CORNER:
+            value = np.asfortranarray(value)
+            setattr(self, name, value)
+        return value
 
-    @cached_property
-    def f(self) -> np.ndarray:
-        return np.asfortranarray(self._result.f)
 
-    @cached_property
-    def u(self) -> np.ndarray:
-        return np.asfortranarray(self._result.u)
-
-    @cached_property
-    def deflection(self) -> np.ndarray:
-        return np.asfortranarray(self._result.deflection)
-
-    @cached_property
-    def deflection_rate(self) -> np.ndarray:
-        return np.asfortranarray(self._result.deflection_rate)
-
-    @cached_property
-    def tyre_deflection(self) -> np.ndarray:
-        return np.asfortranarray(self._result.tyre_deflection)
+_PER_CORNER = ("f", "u", "deflection", "deflection_rate", "tyre_deflection")
+"""The (N, m) arrays of a result the metrics reduce across corners and along time."""
 
 
 def run_metrics(
