@@ -69,6 +69,7 @@ DOCTEST_MODULES = [
     "ridelab.simulation._check",
     "ridelab.simulation._engine",
     "ridelab.simulation._bounds",
+    "ridelab.simulation._warm",
     "ridelab.simulation._result",
     "ridelab.sensors._signals",
     "ridelab.sensors._noise",

@@ -526,7 +526,15 @@ def make_controllers(
     """Each controller of ``names`` made once for ``config``: ``{name: Controller}``, or
     ``{name: RidelabError}`` for one that cannot be made (raised again where it is used,
     so that it fails only its own runs). ``stage`` is called with ``"design: NAME"``
-    before each (a first design can take seconds)."""
+    before each (a first design can take seconds).
+
+    Examples
+    --------
+    >>> from ridelab.config import load_config
+    >>> made = make_controllers(load_config("sun2013-quarter"), ["passive", "skyhook", "nope"])
+    >>> sorted(made), type(made["nope"]).__name__
+    (['nope', 'passive', 'skyhook'], 'ConfigError')
+    """
     out: dict[str, Any] = {}
     for name in dict.fromkeys(names):
         if stage is not None:

@@ -9,6 +9,7 @@ import numpy as np
 from ridelab.actuators import ElectroHydraulic
 from ridelab.controllers import Controller, ForceLoopLaw, law_of
 from ridelab.simulation._linear import closed_loop
+from ridelab.simulation._stability import eigen
 from ridelab.vehicles import Vehicle
 
 __all__ = ["DIVERGENCE_FACTOR", "divergence_message", "stability_limit"]
@@ -38,11 +39,12 @@ _LIMIT_CACHE: dict[bytes, float] = {}
 
 
 def _loop_limit(L: np.ndarray) -> float:
+    """``2 / max |lambda(L)|``, from the eigenvalues the stability check computed."""
     key = L.tobytes()
     if key not in _LIMIT_CACHE:
         if len(_LIMIT_CACHE) >= 64:
             _LIMIT_CACHE.pop(next(iter(_LIMIT_CACHE)))
-        _LIMIT_CACHE[key] = 2.0 / float(np.max(np.abs(np.linalg.eigvals(L))))
+        _LIMIT_CACHE[key] = 2.0 / float(np.max(np.abs(eigen(L)[0])))
     return _LIMIT_CACHE[key]
 
 

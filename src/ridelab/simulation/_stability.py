@@ -78,12 +78,27 @@ def _scales(car: Vehicle, loop: LinearLoop) -> np.ndarray:
                            np.ones(loop.n_c + loop.n_l), np.full(loop.n_v, 1e-3)])  # fmt: skip
 
 
+_EIG: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def eigen(L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.linalg.eig(L)``, memoised on the matrix: the stability verdict and the fast
+    engine's step limit (``_bounds._loop_limit``) read one decomposition of a loop."""
+    key = L.tobytes() + np.int64(L.shape[0]).tobytes()
+    hit = _EIG.get(key)
+    if hit is None:
+        if len(_EIG) >= 64:
+            _EIG.pop(next(iter(_EIG)))
+        hit = _EIG[key] = np.linalg.eig(L)
+    return hit
+
+
 def _eig_summary(L: np.ndarray, scale: np.ndarray) -> tuple[float, float, tuple[int, ...]]:
     key = L.tobytes() + np.int64(L.shape[0]).tobytes()
     hit = _CACHE.get(key)
     if hit is not None:
         return hit
-    w, V = np.linalg.eig(L)
+    w, V = eigen(L)
     k = int(np.argmax(w.real))
     vec = np.abs(V[:, k]) / scale
     top = tuple(int(i) for i in np.argsort(vec)[::-1][:3])

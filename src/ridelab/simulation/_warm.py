@@ -45,6 +45,16 @@ def warm_kernels_in_background() -> bool:
 
     The child has one BLAS thread and the parent's ``sys.path`` (so it imports this
     ridelab); it is terminated if the parent exits first.
+
+    Examples
+    --------
+    Where the kernels are cached already (any run in this process, or an earlier one),
+    nothing is started and nothing waits:
+
+    >>> import ridelab
+    >>> _ = ridelab.simulate("sun2013-quarter", "passive", "bump", t_end=0.01)
+    >>> warm_kernels_in_background(), wait_for_kernels()
+    (False, 0.0)
     """
     if _CHILD or kernels_cached():
         return False
@@ -71,7 +81,15 @@ def warm_kernels_in_background() -> bool:
 def wait_for_kernels() -> float:
     """Wait for a background compilation started by :func:`warm_kernels_in_background`, if
     any; the seconds waited (0 without one). Call it before starting worker processes, so
-    that they load the cache instead of compiling the kernels again."""
+    that they load the cache instead of compiling the kernels again.
+
+    Examples
+    --------
+    >>> started = warm_kernels_in_background()    # e.g. before solving a design
+    >>> waited = wait_for_kernels()               # before the first run or the workers
+    >>> waited >= 0.0 and not _CHILD
+    True
+    """
     waited = 0.0
     while _CHILD:
         child = _CHILD.pop()
