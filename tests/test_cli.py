@@ -153,3 +153,22 @@ def test_reproduce_bad_override_exit_2(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--out", str(out), "--set", "vehicle.M=-1"]) == 2
     assert "vehicle.M must be > 0" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_command_runs_with_one_blas_thread_unless_told_otherwise():
+    """A ridelab command's process (numpy not loaded yet) gets one BLAS thread where the
+    caller chose none; a number the caller chose stays; a process that loaded numpy first
+    (a notebook calling main) is left alone."""
+    import os
+
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    }
+    env["MKL_NUM_THREADS"] = "3"
+    show = "print(os.environ.get('OPENBLAS_NUM_THREADS'), os.environ.get('MKL_NUM_THREADS'))"
+    fresh = f"import os, ridelab.cli as c; c._single_threaded_blas(); {show}"
+    loaded = f"import os, numpy, ridelab.cli as c; c._single_threaded_blas(); {show}"
+    for code, expected in ((fresh, "1 3"), (loaded, "None 3")):
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True).stdout.strip()  # fmt: skip
+        assert out == expected, (code, out)

@@ -86,6 +86,27 @@ def _importable_cwd() -> None:
         sys.path.append(cwd)
 
 
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+"""Set to 1 for a command's process unless already set (:func:`_single_threaded_blas`)."""
+
+
+def _single_threaded_blas() -> None:
+    """One BLAS thread for the command, unless the caller chose a number.
+
+    ridelab's linear algebra is many small matrices (closed loops of 14 to 60 states, their
+    exponentials and eigenvalues, 10^4 x 14 products), on which a threaded BLAS spends more
+    time waking its threads than computing: ``ridelab reproduce --no-bench`` took 0.85 x
+    the wall time and 0.67 x the CPU time with one thread (paired runs on the 2-core
+    machine). The study workers already run so (``studies._backends.WORKER_ENV``). It takes
+    effect only before numpy is loaded, so a process that calls :func:`main` after
+    importing numpy (a test, a notebook) is left as it is.
+    """
+    if "numpy" in sys.modules:
+        return
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ridelab`` console script; returns the exit code.
 
@@ -109,6 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import threading
     import warnings
 
+    _single_threaded_blas()
     parser = build_parser()
     args = parser.parse_args(argv)
     _importable_cwd()
