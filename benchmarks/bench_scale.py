@@ -14,7 +14,10 @@ Three parts, each printing its ratio, the numbers the ratio rests on, and the is
     measured in the same calls by wrapping the kernels: overhead = (call − kernel) / kernel.
     For ``ideal``, a dynamic ``LinearController`` (``hinf-of``), ``lqg`` and ARC, on the
     5 s bump and a 10 s random road, called on a config and on a prepared loop
-    (:func:`ridelab.prepare`). Target: overhead <= 25 %.
+    (:func:`ridelab.prepare`). Target: overhead <= 25 %. Also the ``rest``: what is left
+    beyond the kernel, the output products (the accelerations and forces every result
+    holds at every output row) and the road (synthesis and node values), the target
+    proposed for the linear laws, whose output products alone cost 35-50 % of the kernel.
 ``study``
     The Monte Carlo of ``examples/theta_monte_carlo.toml`` restricted to ARC (N runs of 10 s,
     each a different car and road), run by :func:`ridelab.studies.sweep` embedded on every
@@ -54,18 +57,17 @@ STUDY_TARGET = 1.3
 REPRODUCE_WARM_TARGET_S = 8.0
 
 
-class KernelClock:
-    """Wraps the engine's kernel entry points (looked up as ``_kernel.<name>`` at call time)
-    so that the seconds spent inside them accumulate in :attr:`seconds`."""
+class Clock:
+    """Wraps functions (looked up as ``module.<name>`` at call time) so that the seconds
+    spent inside them accumulate in :attr:`seconds`; :meth:`restore` unwraps them."""
 
-    def __init__(self) -> None:
-        import ridelab.simulation._kernel as K
-
+    def __init__(self, targets: tuple[tuple[object, str], ...]) -> None:
         self.seconds = 0.0
-        self._K = K
-        self._orig = {n: getattr(K, n) for n in KERNELS if hasattr(K, n)}
-        for name, fn in self._orig.items():
-            setattr(K, name, self._timed(fn))
+        self._orig = [
+            (mod, name, getattr(mod, name)) for mod, name in targets if hasattr(mod, name)
+        ]
+        for mod, name, fn in self._orig:
+            setattr(mod, name, self._timed(fn))
 
     def _timed(self, fn):  # type: ignore[no-untyped-def]
         def timed(*args, **kwargs):  # type: ignore[no-untyped-def]
@@ -78,20 +80,40 @@ class KernelClock:
         return timed
 
     def restore(self) -> None:
-        for name, fn in self._orig.items():
-            setattr(self._K, name, fn)
+        for mod, name, fn in self._orig:
+            setattr(mod, name, fn)
+
+
+def kernel_clock() -> Clock:
+    """The engine's compiled integration kernels."""
+    import ridelab.simulation._kernel as K
+
+    return Clock(tuple((K, n) for n in KERNELS))
+
+
+def output_clock() -> Clock:
+    """What every result must hold besides the integration: the output products (the
+    accelerations and forces at every output row) and the road (its synthesis, and its
+    values at the integration nodes)."""
+    import ridelab.simulation._api as api
+    import ridelab.simulation._engine as engine
+    import ridelab.simulation._kernel as K
+
+    return Clock(((K, "output_products"), (K, "output_products_applied"), (api, "make_road"),
+                  (engine, "_road_nodes")))  # fmt: skip
 
 
 def part_simulate(repeats: int) -> None:
     import ridelab
     from ridelab.controllers import make_controller
 
-    print("simulate: overhead beyond the kernel, (call - kernel) / kernel; target <= 25 %")
+    print("simulate: overhead beyond the kernel, (call - kernel) / kernel, target <= 25 %;")
+    print("and beyond the kernel, the output products and the road ('rest', proposed target)")
     print(f"{'controller':<10} {'road':<7} {'called on':<9} {'call ms':>8} {'kernel ms':>10} "
-          f"{'overhead':>9}")  # fmt: skip
+          f"{'out+road':>9} {'overhead':>9} {'rest':>6}")  # fmt: skip
     cfg = ridelab.load_config("sun2013")
-    clock = KernelClock()
-    worst = 0.0
+    clock, outputs = kernel_clock(), output_clock()
+    worst = worst_rest = 0.0
     try:
         for name in ("ideal", "hinf-of", "lqg", "arc"):
             ctrl = make_controller(name, cfg)
@@ -105,21 +127,25 @@ def part_simulate(repeats: int) -> None:
                 }
                 for label, fn in calls.items():
                     fn()  # warm-up
-                    total, kernel = [], []
+                    total, kernel, required = [], [], []
                     for _ in range(repeats):
-                        clock.seconds = 0.0
+                        clock.seconds = outputs.seconds = 0.0
                         t0 = time.perf_counter()
                         fn()
                         total.append(time.perf_counter() - t0)
                         kernel.append(clock.seconds)
+                        required.append(outputs.seconds)
                     a, k = statistics.median(total), statistics.median(kernel)
-                    ratio = (a - k) / k
-                    worst = max(worst, ratio)
+                    o = statistics.median(required)
+                    ratio, rest = (a - k) / k, (a - k - o) / k
+                    worst, worst_rest = max(worst, ratio), max(worst_rest, rest)
                     print(f"{name:<10} {road:<7} {label:<9} {a * 1e3:8.2f} {k * 1e3:10.2f} "
-                          f"{ratio:9.0%}")  # fmt: skip
+                          f"{o * 1e3:9.2f} {ratio:9.0%} {rest:6.0%}")  # fmt: skip
     finally:
         clock.restore()
-    print(f"worst overhead {worst:.0%} (target {SIMULATE_TARGET:.0%})\n")
+        outputs.restore()
+    print(f"worst overhead {worst:.0%} (issue 27's target {SIMULATE_TARGET:.0%}); worst rest "
+          f"{worst_rest:.0%} (proposed target {SIMULATE_TARGET:.0%})\n")  # fmt: skip
 
 
 def _study(n: int):  # type: ignore[no-untyped-def]
@@ -141,7 +167,7 @@ def _per_run(n_probe: int) -> tuple[float, float]:
     designs = prepare_designs(study, runs)
     cache: dict = {}  # a chunk's: the controllers and design models, made once
     _one(study, runs[0], designs, cache, {})  # warm-up
-    clock = KernelClock()
+    clock = kernel_clock()
     kernel, whole = [], []
     try:
         for run in runs[1:]:
