@@ -22,12 +22,13 @@ Three parts, each printing its ratio, the numbers the ratio rests on, and the is
     The Monte Carlo of ``examples/theta_monte_carlo.toml`` restricted to ARC (N runs of 10 s,
     each a different car and road), run by :func:`ridelab.studies.sweep` embedded on every
     core, after a warm-up study (workers started, kernels loaded), and on a local Dask
-    cluster that each sweep starts (its start-up and close, measured alone alongside, are
-    subtracted; ``--no-dask`` skips it). Its wall time is set
-    against two references measured here, in this process, on the same runs' first 60:
-    the kernel alone (issue 27's reference: N x kernel / cores; target <= 1.3) and a whole
-    run as a worker does it (the simulation *and its metrics*, the study's output:
-    N x run / cores), which shows what the scheduling itself adds.
+    cluster that each sweep starts (its fixed cost, measured alone alongside and
+    subtracted: the cluster's start, its workers' imports and kernel loads, its close;
+    ``--no-dask`` skips it). The wall time is set against two references measured here,
+    in this process, on the same study's first 60 runs: the kernel alone (issue 27's
+    reference, N x kernel / cores; target <= 1.3) and a whole run as a worker does it
+    (the simulation *and its metrics*, the study's output: N x run / cores), which shows
+    what the scheduling itself adds.
 ``reproduce``
     ``ridelab reproduce`` in a fresh process, warm (designs cached, numba cache on disk).
     Target: <= 8 s warm. The cold figure (designs not cached, numba cache empty) needs a
@@ -213,7 +214,7 @@ def part_study(n: int, repeats: int, with_dask: bool = True) -> None:
     if dask is not None:
         d_wall, d_start = dask
         print(f"dask wall (median of {repeats})      {d_wall:7.2f} s, of which a cluster's "
-              f"start-up and close {d_start:.2f} s")  # fmt: skip
+              f"start-up (its workers' imports and kernels) and close {d_start:.2f} s")  # fmt: skip
         net = d_wall - d_start
         print(f"(dask - start-up) / (N x kernel / cores)     {net / ideal_kernel:5.2f}"
               "  (issue 27's target <= 1.5)")  # fmt: skip
@@ -223,19 +224,25 @@ def part_study(n: int, repeats: int, with_dask: bool = True) -> None:
 
 def _dask_walls(n: int, cores: int, repeats: int) -> tuple[float, float] | None:
     """Median wall of the study on a local Dask cluster (each sweep starts and closes one),
-    and the median of a bare start-up and close of such a cluster, measured alongside."""
+    and the median of its fixed cost measured alongside: a cluster started, its workers'
+    imports and kernel loads, and its close."""
     try:
         import dask.distributed  # noqa: F401
     except ImportError:
         print("dask: not installed (the [distributed] extra); skipped")
         return None
+    from ridelab.simulation._engine import compile_seconds
     from ridelab.studies import sweep
     from ridelab.studies._backends import DaskBackend
 
     walls, starts = [], []
     for _ in range(repeats):
+        # the fixed cost: a cluster started, each worker with ridelab imported and the
+        # kernels loaded from numba's cache (what its first task would pay), and closed
         t0 = time.perf_counter()
-        DaskBackend(cores, None).close()
+        backend = DaskBackend(cores, None)
+        backend.client.run(compile_seconds)
+        backend.close()
         starts.append(time.perf_counter() - t0)
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
