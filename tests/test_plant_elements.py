@@ -428,3 +428,28 @@ def test_runs_of_one_loop_in_threads_share_the_flight_tables_safely():
         alone = run(seed)
         assert np.array_equal(res.x, alone.x), seed
         assert res.info["n_switch_steps"] == alone.info["n_switch_steps"] > 0, seed
+
+
+def test_a_divergence_is_not_called_an_instability_when_the_linearisation_is_stable():
+    """LQG on the real car over a class D road: wheels fly, the ideal force has no bound, and
+    the state goes non-finite, while the loop linearised on this plant (wheels on the road)
+    is stable. The refusal says so and names what the linearisation leaves out, instead of
+    the old 'the closed loop is unstable for this plant'; an unstable linearisation, or none,
+    is named as such."""
+    from ridelab.controllers import make_controller
+    from ridelab.simulation._bounds import nonfinite_message
+    from ridelab.simulation._stability import Stability
+
+    cfg = load_config("sun2013-real")
+    road = {"method": "band-limited", "road_class": "D", "seed": 1}
+    with pytest.raises(SimulationError) as err:
+        ridelab.simulate(cfg, "lqg", "random", t_end=3.0, road_options=road)
+    text = str(err.value)
+    assert "although its loop linearised on this plant is stable" in text
+    assert "tyre lift-off" in text and "unstable for this plant" not in text
+
+    lqg, car = make_controller("lqg", cfg), ridelab.build_vehicle(cfg)
+    unstable = nonfinite_message(lqg, car, Stability(True, False, max_real=2.5))
+    assert "unstable for this plant (max Re eig +2.5 1/s)" in unstable
+    none = nonfinite_message(lqg, car, Stability(False, None, reason="sampled law"))
+    assert "no continuous linear loop to assess (sampled law)" in none

@@ -17,6 +17,7 @@ from ridelab.controllers._user import is_builtin
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.roads import Road, make_road
 from ridelab.simulation import _kernel as K
+from ridelab.simulation._bounds import nonfinite_message
 from ridelab.simulation._engine import (
     DIVERGENCE_FACTOR,
     Raw,
@@ -470,10 +471,7 @@ def simulate(
     }
     result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj, facts)
     if not np.all(np.isfinite(result.x)):
-        raise SimulationError(
-            f"the {ctrl.name} run diverged (non-finite state); the closed loop is unstable "
-            "for this plant"
-        )
+        raise SimulationError(nonfinite_message(ctrl, car, prepared.stability))
     if hyd is not None:
         peak = float(np.max(np.abs(result.f)))
         if peak > DIVERGENCE_FACTOR * hyd.params.Ps * hyd.params.A:

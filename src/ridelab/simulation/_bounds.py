@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
@@ -12,12 +14,40 @@ from ridelab.simulation._linear import closed_loop
 from ridelab.simulation._stability import eigen
 from ridelab.vehicles import Vehicle
 
-__all__ = ["DIVERGENCE_FACTOR", "divergence_message", "stability_limit"]
+__all__ = [
+    "DIVERGENCE_FACTOR",
+    "divergence_message",
+    "nonfinite_message",
+    "stability_limit",
+]
 
 DIVERGENCE_FACTOR = 100.0
 """A run whose actuator force exceeds this many times the cylinder's limit Ps A has diverged:
 the model (paper eq. 1) bounds nothing once the valve saturates, so an unstable closed loop
 grows without limit instead of stopping at a physical pressure."""
+
+
+def nonfinite_message(controller: Controller, plant: Vehicle, stability: Any) -> str:
+    """Why a run whose state went non-finite stopped, consistent with what the linearised
+    loop says (``stability``: the prepared loop's :class:`~ridelab.simulation._stability.
+    Stability`): an unstable linearisation is named as the cause; a stable one is not
+    claimed unstable, and the message names what the linearisation leaves out instead."""
+    head = f"the {controller.name} run diverged (non-finite state)"
+    if not stability.assessed:
+        return f"{head}; there is no continuous linear loop to assess ({stability.reason})"
+    where = f"max Re eig {stability.max_real:+.3g} 1/s"
+    if not stability.stable:
+        return f"{head}; the closed loop is unstable for this plant ({where})"
+    if plant.params.nonlinear:
+        left_out = "the plant's elements (tyre lift-off, bump and rebound stops)"
+    elif law_of(controller).hydraulic:
+        left_out = "the valve's nonlinearity and saturation"
+    else:
+        left_out = "the controller's own nonlinearity"
+    return (
+        f"{head} although its loop linearised on this plant is stable ({where}): the "
+        f"divergence comes from what the linearisation leaves out, {left_out}"
+    )
 
 
 def divergence_message(
