@@ -4,14 +4,12 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
 from ridelab.controllers import Controller, ForceLoopLaw, law_of
 from ridelab.simulation._linear import closed_loop
-from ridelab.simulation._stability import eigen
+from ridelab.simulation._stability import Stability, eigen
 from ridelab.vehicles import Vehicle
 
 __all__ = [
@@ -27,11 +25,11 @@ the model (paper eq. 1) bounds nothing once the valve saturates, so an unstable 
 grows without limit instead of stopping at a physical pressure."""
 
 
-def nonfinite_message(controller: Controller, plant: Vehicle, stability: Any) -> str:
+def nonfinite_message(controller: Controller, plant: Vehicle, stability: Stability) -> str:
     """Why a run whose state went non-finite stopped, consistent with what the linearised
-    loop says (``stability``: the prepared loop's :class:`~ridelab.simulation._stability.
-    Stability`): an unstable linearisation is named as the cause; a stable one is not
-    claimed unstable, and the message names what the linearisation leaves out instead."""
+    loop says (``stability``, the prepared loop's): an unstable linearisation is named as
+    the cause; a stable one is not claimed unstable, and the message names what the
+    linearisation leaves out instead."""
     head = f"the {controller.name} run diverged (non-finite state)"
     if not stability.assessed:
         return f"{head}; there is no continuous linear loop to assess ({stability.reason})"
