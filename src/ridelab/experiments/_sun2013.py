@@ -248,12 +248,13 @@ def reproduce_sun2013(
     t0 = time.perf_counter()
     design = load_or_design(config, use_cache=use_cache)
     car = build_vehicle(config)
-    ctrl = {name: make_controller(name, config, design=design) for name in SYSTEMS}
-    # every other controller made once, before any run (each design solved once, while the
+    # every controller made once, before any run (each design solved once, while the
     # kernels compile), and used on every road
     made = make_controllers(
-        config, (*BASELINES, *ROBUST_SYSTEMS), design=design, use_cache=use_cache, stage=stage
-    )
+        config, (*SYSTEMS, *BASELINES, *ROBUST_SYSTEMS), design=design, use_cache=use_cache,
+        stage=stage,
+    )  # fmt: skip
+    ctrl = {name: _made_or_make(made, name, config, design, use_cache) for name in SYSTEMS}
     timings["design_s"] = time.perf_counter() - t0
     normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
 

@@ -434,7 +434,9 @@ def vdv(aw: np.ndarray, fs: float, axis: int = 0) -> np.ndarray:
     return np.sum(a2 * a2, axis=axis) ** 0.25 / fs**0.25
 
 
-def crest_factor(aw: np.ndarray, axis: int = 0) -> np.ndarray:
+def crest_factor(
+    aw: np.ndarray, axis: int = 0, *, rms: np.ndarray | float | None = None
+) -> np.ndarray:
     """``max|a_w(t)| / a_w`` (dimensionless); 0 for an all-zero signal.
 
     Parameters
@@ -443,6 +445,8 @@ def crest_factor(aw: np.ndarray, axis: int = 0) -> np.ndarray:
         Weighted acceleration (m/s² or rad/s²), uniform in time along ``axis``.
     axis
         The time axis.
+    rms
+        ``a_w(aw, axis)`` where the caller has it already; computed here when None.
 
     Examples
     --------
@@ -455,7 +459,7 @@ def crest_factor(aw: np.ndarray, axis: int = 0) -> np.ndarray:
     14.0
     """
     aw = np.asarray(aw, dtype=float)
-    rms = a_w(aw, axis=axis)
+    rms = a_w(aw, axis=axis) if rms is None else np.asarray(rms, dtype=float)
     pk = np.max(np.abs(aw), axis=axis)
     return np.divide(pk, rms, out=np.zeros_like(rms), where=rms > 0)
 
@@ -552,7 +556,7 @@ def vibration_summary(aw: np.ndarray, fs: float) -> dict[str, float]:
     rms = float(a_w(aw))
     v = float(vdv(aw, fs))
     m = float(mtvv(aw, fs))
-    cf = float(np.max(np.abs(aw))) / rms if rms > 0 else 0.0  # crest_factor, rms reused
+    cf = float(crest_factor(aw, rms=rms))
     T = _duration(aw.shape[0], fs)
     mtvv_ratio = m / rms if rms > 0 else 0.0
     vdv_ratio = v / (rms * T**0.25) if rms > 0 else 0.0

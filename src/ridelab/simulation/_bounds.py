@@ -63,17 +63,9 @@ def divergence_message(
     )
 
 
-_LIMIT_CACHE: dict[bytes, float] = {}
-
-
 def _loop_limit(L: np.ndarray) -> float:
     """``2 / max |lambda(L)|``, from the eigenvalues the stability check computed."""
-    key = L.tobytes()
-    if key not in _LIMIT_CACHE:
-        if len(_LIMIT_CACHE) >= 64:
-            _LIMIT_CACHE.pop(next(iter(_LIMIT_CACHE)))
-        _LIMIT_CACHE[key] = 2.0 / float(np.max(np.abs(eigen(L)[0])))
-    return _LIMIT_CACHE[key]
+    return 2.0 / float(np.max(np.abs(eigen(L)[0])))
 
 
 def stability_limit(

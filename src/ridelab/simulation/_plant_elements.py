@@ -53,8 +53,7 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float, *, lazy: bool = Tr
     args = _ELEMENT_ARGS.get(key)
     if args is None:
         n_pat = 2**plant.n_corners if pe.tyre else 1
-        d0 = discretise(loop, h)
-        ns = loop.n_states
+        d0 = discretise(loop, h)  # its shapes; pattern 0 is this loop, formed below
 
         def zeros(a: np.ndarray) -> np.ndarray:
             return np.zeros((3, n_pat, *a.shape))
@@ -65,8 +64,6 @@ def _element_args(plant: Vehicle, loop: ClosedLoop, h: float, *, lazy: bool = Tr
             zeros(d0.Gn2T), zeros(d0.GhT), ELEMENT_SUBSTEPS, SWITCH_SUBSTEPS,
             np.zeros((3, n_pat), dtype=np.int64), np.zeros(1, dtype=np.int64),
         )  # fmt: skip
-        if args.PhiA.shape[2:] != (ns, ns):
-            raise InvariantError("the element tables are the loop's state size")
         _form(plant, loop, h, args, 0)
         if len(_ELEMENT_ARGS) >= 8:
             _ELEMENT_ARGS.pop(next(iter(_ELEMENT_ARGS)))

@@ -67,9 +67,6 @@ def state_labels(car: Vehicle, loop: LinearLoop) -> list[str]:
     return labels
 
 
-_CACHE: dict[bytes, tuple[float, float, tuple[int, ...]]] = {}
-
-
 def _scales(car: Vehicle, loop: LinearLoop) -> np.ndarray:
     """Typical magnitudes of the states (m, rad: 1e-2; their rates 1e-1; forces 1e3 N;
     spool 1e-3 m; controller and lag states 1), so 'dominant' does not mean 'largest unit'."""
@@ -82,8 +79,9 @@ _EIG: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def eigen(L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``np.linalg.eig(L)``, memoised on the matrix: the stability verdict and the fast
-    engine's step limit (``_bounds._loop_limit``) read one decomposition of a loop."""
+    """``np.linalg.eig(L)``, memoised on the matrix (the one memo of a loop's spectrum: the
+    stability verdict and the fast engine's step limit, ``_bounds._loop_limit``, are cheap
+    to derive from it, so neither keeps a memo of its own)."""
     key = L.tobytes() + np.int64(L.shape[0]).tobytes()
     hit = _EIG.get(key)
     if hit is None:
@@ -94,19 +92,11 @@ def eigen(L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _eig_summary(L: np.ndarray, scale: np.ndarray) -> tuple[float, float, tuple[int, ...]]:
-    key = L.tobytes() + np.int64(L.shape[0]).tobytes()
-    hit = _CACHE.get(key)
-    if hit is not None:
-        return hit
     w, V = eigen(L)
     k = int(np.argmax(w.real))
     vec = np.abs(V[:, k]) / scale
     top = tuple(int(i) for i in np.argsort(vec)[::-1][:3])
-    out = (float(w[k].real), float(abs(w[k].imag)) / (2 * np.pi), top)
-    if len(_CACHE) >= 128:
-        _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = out
-    return out
+    return float(w[k].real), float(abs(w[k].imag)) / (2 * np.pi), top
 
 
 def loop_stability(
