@@ -164,7 +164,10 @@ def test_standard_suite_covers_what_a_verdict_needs() -> None:
         "vehicle.M": ("relative", 0.15),
         "theta1": ("range", "adaptation"),
     }
-    assert set(s.references) == {"passive", "arc", "arc-robust", "skyhook", "lqg", "hinf-of"}
+    assert set(s.references) == {"passive", "arc", "arc-robust", "skyhook", "lqg", "hinf-of",
+                                 "lq-preview", "mpc", "mpc-preview"}  # fmt: skip
+    assert s.version == 2  # v1 (without the last three) still ships
+    assert load_suite("standard-v1").references == s.references[:6]
     assert s.baseline == "arc"
 
 

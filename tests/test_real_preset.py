@@ -271,6 +271,11 @@ def test_every_paper_controller_and_baseline_builds_for_it():
     design = load_or_design(cfg)
     assert design.certified and design.force_limit == cfg.design.force_limit
     for name in (*(b for b in BASELINES if b != "hinf-of"), "arc-robust"):
-        res = simulate(cfg, make_controller(name, cfg, design=design), "bump", t_end=2.0)
-        assert res.metrics["sim"]["stable"], name
+        ctrl = make_controller(name, cfg, design=design)
+        res = simulate(cfg, ctrl, "bump", t_end=2.0)
+        if getattr(ctrl, "rate", None) is not None:  # a sampled law: no continuous loop
+            assert res.metrics["sim"]["stable"] is None, name
+            assert res.metrics["sim"]["verdict"] == "valid", name
+        else:
+            assert res.metrics["sim"]["stable"], name
         assert np.all(np.isfinite(res.x)), name

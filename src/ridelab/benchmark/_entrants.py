@@ -139,6 +139,12 @@ def sensed(ctrl: Any, config: Config, sensing: Sensing) -> Any:
         tau=ctrl.noise.tau,
     )
     ctrl.delay = min(max(float(ctrl.delay), sensing.delay), 1.0 / float(ctrl.rate))
+    if ctrl.preview is not None:  # a road-preview sensor measures heights: the "m" noise
+        import dataclasses
+
+        ctrl.preview = dataclasses.replace(
+            ctrl.preview, std=noise.get("m", 0.0), bias=bias.get("m", 0.0)
+        )
     return ctrl
 
 
@@ -146,7 +152,7 @@ def describe_sensing(ctrl: Any, config: Config) -> dict[str, Any]:
     """What a controller reads on ``config``'s car: its kind, signals, the privileged ones
     (not measurable on a car), its sample rate (None: continuous) and whether the suite's
     noise reached it."""
-    from ridelab.controllers import CommandLaw, ForceLoopLaw, law_of
+    from ridelab.controllers import CommandLaw, ForceLoopLaw, SampledLaw, law_of
     from ridelab.sensors import sensor_set
     from ridelab.vehicles import build_vehicle
 
@@ -157,6 +163,8 @@ def describe_sensing(ctrl: Any, config: Config) -> dict[str, Any]:
     names = ("x",) if isinstance(reader, CommandLaw) else reader.law.sensors
     signals = sensor_set(car, tuple(names)) if names else None
     noise = getattr(ctrl, "noise", None)
+    sampled = reader.law if isinstance(reader, SampledLaw) else None
+    preview = getattr(sampled, "preview", None)
     return {
         "kind": offer.label,
         "signals": list(signals.names) if signals is not None else [],
@@ -166,6 +174,8 @@ def describe_sensing(ctrl: Any, config: Config) -> dict[str, Any]:
         "rate_hz": float(ctrl.rate) if isinstance(ctrl, SampledController) else None,
         "delay_s": float(ctrl.delay) if isinstance(ctrl, SampledController) else None,
         "suite_noise": bool(noise is not None and not noise.is_zero),
+        # the road ahead of each wheel (not privileged: a car can have the sensor)
+        **({"preview": preview.describe()} if preview is not None else {}),
     }
 
 
@@ -195,8 +205,9 @@ class PolicyController(SampledController):
         rate: float,
         force_limit: float,
         name: str,
+        preview: Any = None,
     ) -> None:
-        super().__init__(rate, tuple(sensors), n_corners, name=name)
+        super().__init__(rate, tuple(sensors), n_corners, name=name, preview=preview)
         self.policy = policy
         self.force_limit = float(force_limit)
 
@@ -212,6 +223,7 @@ class _PolicyFactory:
     rate: float
     force_limit: float | None
     name: str
+    preview: Any = None
 
     def __call__(self, config: Config) -> PolicyController:
         limit = self.force_limit if self.force_limit is not None else config.design.force_limit
@@ -226,6 +238,7 @@ class _PolicyFactory:
             rate=self.rate,
             force_limit=limit,
             name=self.name,
+            preview=self.preview,
         )
 
 
@@ -236,6 +249,7 @@ def policy_controller(
     rate: float = 100.0,
     force_limit: float | None = None,
     name: str = "policy",
+    preview: Any = None,
 ) -> Callable[[Config], PolicyController]:
     """A policy trained on the envs, as the bench (or ``simulate``) runs it.
 
@@ -248,6 +262,8 @@ def policy_controller(
     sensors, rate, force_limit
         The env's ``sensors``, ``control_rate`` (Hz) and ``force_limit`` (N; default the
         car's ``design.force_limit``, as in the env).
+    preview
+        The env's road preview (``EnvSpec.road_preview``) when it was trained with one.
     name
         The controller's name on the scorecard.
 
@@ -266,7 +282,7 @@ def policy_controller(
     """
     if not callable(policy):
         raise BenchError(f"policy must be callable as policy(obs) -> action, got {policy!r}")
-    return _PolicyFactory(policy, tuple(sensors), float(rate), force_limit, str(name))
+    return _PolicyFactory(policy, tuple(sensors), float(rate), force_limit, str(name), preview)
 
 
 def entrants(controllers: Any, suite: Suite) -> list[Entrant]:

@@ -82,7 +82,7 @@ __all__ = [
     "suite_path",
 ]
 
-SUITES = {"standard": "standard-v1", "quick": "quick-v1"}
+SUITES = {"standard": "standard-v2", "quick": "quick-v1"}
 """The suites shipped with ridelab, by name: the file (``ridelab/benchmark/suites/FILE.toml``)
 of the suite's latest version. Every version stays shipped under its file's name
 (``"standard-v1"``), so an old scorecard's suite can be run again."""
@@ -318,7 +318,7 @@ def shipped_suites() -> list[str]:
     Examples
     --------
     >>> shipped_suites()
-    ['quick-v1', 'standard-v1']
+    ['quick-v1', 'standard-v1', 'standard-v2']
     """
     folder = resources.files("ridelab.benchmark").joinpath("suites")
     return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))

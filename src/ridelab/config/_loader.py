@@ -23,6 +23,8 @@ from ridelab.config._schema import (
     HybridParams,
     LQGParams,
     LQRParams,
+    MPCParams,
+    PreviewParams,
     SkyhookParams,
     ValidityParams,
     VehicleParams,
@@ -55,6 +57,8 @@ _SECTION_TYPES: dict[str, type] = {
     "lqg": LQGParams,
     "hinf_of": HinfOFParams,
     "arc_robust": ArcRobustParams,
+    "preview": PreviewParams,
+    "mpc": MPCParams,
     "validity": ValidityParams,
 }
 
@@ -203,7 +207,8 @@ def load_config(
         A preset name from :data:`PRESETS` or the path of a TOML file with sections
         ``[vehicle] [actuator] [controller] [design]``, for the classical baselines
         ``[skyhook] [groundhook] [hybrid] [lqr] [lqg] [hinf_of]`` and for ``arc-robust``
-        ``[arc_robust]``, and the thresholds of the validity verdict ``[validity]`` (all SI
+        ``[arc_robust]``, the road preview of ``lq-preview`` / ``mpc-preview`` ``[preview]``
+        and the MPC ``[mpc]``, and the thresholds of the validity verdict ``[validity]`` (all SI
         units; a missing section takes its defaults).
     overrides
         Mapping of dotted keys to values, e.g. ``{"vehicle.M": 1100.0}``. String values are

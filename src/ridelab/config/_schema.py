@@ -25,6 +25,8 @@ __all__ = [
     "HybridParams",
     "LQGParams",
     "LQRParams",
+    "MPCParams",
+    "PreviewParams",
     "SkyhookParams",
     "ValidityParams",
     "VehicleParams",
@@ -522,6 +524,77 @@ class ArcRobustParams:
 
 
 @dataclass(frozen=True)
+class PreviewParams:
+    """The road-preview sensor of ``lq-preview`` and ``mpc-preview``
+    (:class:`ridelab.sensors.RoadPreview`) and the rate of ``lq-preview``.
+
+    Examples
+    --------
+    >>> p = PreviewParams()
+    >>> p.rate, p.horizon, p.range          # Hz, s, m
+    (200.0, 0.2, 10.0)
+    """
+
+    rate: float = field(default=200.0, metadata=_num("Hz"))
+    """Sample rate of ``lq-preview`` (and the spacing 1/rate of its preview samples)."""
+    horizon: float = field(default=0.2, metadata=_num("s", "nonneg"))
+    """How far ahead of each wheel the road is previewed; 0: no preview."""
+    range: float = field(default=10.0, metadata=_num("m"))
+    """Farthest distance ahead of the front axle the sensor sees."""
+    std: float = field(default=0.0, metadata=_num("m", "nonneg"))
+    """White noise on each previewed height."""
+    bias: float = field(default=0.0, metadata=_num("m", "any"))
+    """Fixed offset of each previewed height."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "preview")
+
+
+@dataclass(frozen=True)
+class MPCParams:
+    """Constrained model predictive control, ``mpc`` and ``mpc-preview``
+    (:mod:`ridelab.controllers._mpc`): the cost is ``[lqr]``'s, the forces are bounded by
+    ``[design] force_limit``, the suspension travel by ``vehicle.y_max``.
+
+    Examples
+    --------
+    >>> p = MPCParams()
+    >>> p.rate, p.horizon, p.tyre_load_max          # Hz, s, - (none: no tyre-load bound)
+    (100.0, 0.2, None)
+    """
+
+    rate: float = field(default=100.0, metadata=_num("Hz"))
+    """Rate of the solves (the force is held between them)."""
+    horizon: float = field(default=0.2, metadata=_num("s"))
+    """Prediction horizon (a whole number of samples 1 / rate)."""
+    travel_margin: float = field(default=0.9, metadata=_num("-"))
+    """The predicted travel is kept within travel_margin y_max (the margin absorbs the
+    road between samples and the model's error)."""
+    tyre_load_max: float | None = field(default=None, metadata=_num("-", optional=True))
+    """Bound on the dynamic tyre load over the static wheel load (1: no predicted lift-off);
+    none: unbounded."""
+    eps: float = field(default=1e-6, metadata=_num("-"))
+    """OSQP's absolute and relative tolerance."""
+    max_iter: float = field(default=4000.0, metadata=_num("-"))
+    """OSQP's iteration limit per solve."""
+    time_limit: float = field(default=0.0, metadata=_num("s", "nonneg"))
+    """OSQP's wall-time limit per solve; 0: none (the iteration limit bounds it)."""
+
+    def __post_init__(self) -> None:
+        _validate(self, "mpc")
+        if self.travel_margin > 1.0:
+            raise ConfigError(f"mpc.travel_margin must lie in (0, 1], got {self.travel_margin!r}")
+        if self.max_iter != int(self.max_iter):
+            raise ConfigError(f"mpc.max_iter must be a whole number, got {self.max_iter!r}")
+        n = self.horizon * self.rate
+        if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+            raise ConfigError(
+                f"mpc.horizon ({self.horizon:g} s) must be a whole number (>= 1) of samples "
+                f"1 / rate = {1.0 / self.rate:g} s"
+            )
+
+
+@dataclass(frozen=True)
 class ValidityParams:
     """Thresholds of a run's validity verdict (:func:`ridelab.metrics.run_verdict`).
 
@@ -549,6 +622,9 @@ class ValidityParams:
     valve_saturation_max: float = field(default=0.05, metadata=_num("-", "nonneg"))
     """Fraction of the run with a valve saturated: no pressure drop left in the commanded
     direction, or the spool at its travel limit."""
+    law_fallback_max: float = field(default=0.05, metadata=_num("-", "nonneg"))
+    """Fraction of the run in which the controller's own fallback gave the force (an MPC
+    whose solve failed or whose bounds could not be met): the law did not run as defined."""
     limit_cycle_window: float = field(default=2.0, metadata=_num("s"))
     """Length of the final window searched for a sustained oscillation (assessed where the
     road is still over it: after a bump, not on a random road)."""
@@ -558,7 +634,8 @@ class ValidityParams:
 
     def __post_init__(self) -> None:
         _validate(self, "validity")
-        for name in ("tyre_pull_max", "flight_max", "stop_contact_max", "valve_saturation_max"):
+        for name in ("tyre_pull_max", "flight_max", "stop_contact_max", "valve_saturation_max",
+                     "law_fallback_max"):  # fmt: skip
             if getattr(self, name) > 1.0:
                 raise ConfigError(
                     f"validity.{name} must lie in [0, 1] (a fraction of the run), "
@@ -595,10 +672,13 @@ class Config:
     lqg: LQGParams = field(default_factory=LQGParams)
     hinf_of: HinfOFParams = field(default_factory=HinfOFParams)
     arc_robust: ArcRobustParams = field(default_factory=ArcRobustParams)
+    preview: PreviewParams = field(default_factory=PreviewParams)
+    mpc: MPCParams = field(default_factory=MPCParams)
     validity: ValidityParams = field(default_factory=ValidityParams)
     name: str = "custom"
 
     SECTIONS = (
         "vehicle", "actuator", "controller", "design",
-        "skyhook", "groundhook", "hybrid", "lqr", "lqg", "hinf_of", "arc_robust", "validity",
+        "skyhook", "groundhook", "hybrid", "lqr", "lqg", "hinf_of", "arc_robust", "preview",
+        "mpc", "validity",
     )  # fmt: skip

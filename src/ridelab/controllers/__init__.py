@@ -35,6 +35,7 @@ __all__ = [
     "CAPABILITIES",
     "CONTROLLERS",
     "ENTRY_POINT_GROUP",
+    "MPC",
     "Backstepping",
     "CommandLaw",
     "Controller",
@@ -53,6 +54,7 @@ __all__ = [
     "SampledCapable",
     "SampledController",
     "SampledLaw",
+    "SampledLinear",
     "ValveDriven",
     "available_controllers",
     "controller_kind",
@@ -72,4 +74,12 @@ def __getattr__(name: str) -> object:
         from ridelab.controllers import _mlp
 
         return getattr(_mlp, name)
+    if name == "SampledLinear":  # likewise (and lq-preview's gain law)
+        from ridelab.controllers import _preview
+
+        return _preview.SampledLinear
+    if name == "MPC":  # OSQP, loaded when first asked for
+        from ridelab.controllers import _mpc
+
+        return _mpc.MPC
     raise AttributeError(f"module 'ridelab.controllers' has no attribute {name!r}")

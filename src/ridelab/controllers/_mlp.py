@@ -102,6 +102,10 @@ class MLPController(SampledController):
         Divides each observation before the first layer (a fixed normalisation; default 1).
     delay, name
         As for :class:`~ridelab.controllers.SampledController`.
+    preview
+        The env's road preview (``EnvSpec.road_preview``) for a policy trained with
+        ``preview > 0``: its heights follow the sensors in the network's input, as in the
+        env's observation.
 
     Examples
     --------
@@ -129,6 +133,7 @@ class MLPController(SampledController):
         obs_scale: Any = None,
         delay: float = 0.0,
         name: str = "mlp",
+        preview: Any = None,
     ) -> None:
         if activation not in ACTIVATIONS:
             raise ConfigError(
@@ -160,7 +165,8 @@ class MLPController(SampledController):
         limit = float(force_limit)
         if not (np.isfinite(limit) and limit > 0):
             raise ConfigError(f"force_limit must be > 0 N, got {force_limit!r}")
-        super().__init__(rate, tuple(sensors), mats[-1][0].shape[0], delay=delay, name=name)
+        super().__init__(rate, tuple(sensors), mats[-1][0].shape[0], delay=delay, name=name,
+                         preview=preview)  # fmt: skip
         self.layers = [(W.copy(), b.copy()) for W, b in mats]
         self.activation, self.squash, self.force_limit = activation, squash, limit
         self.obs_scale = scale

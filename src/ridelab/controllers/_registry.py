@@ -89,6 +89,21 @@ def _force_loop(cls: type[ForceLoop]) -> Callable[..., Controller]:
     return factory
 
 
+def _lq_preview(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
+    from ridelab.controllers._preview import lq_preview  # numba: loaded when first asked
+
+    return lq_preview(config, design=design, use_cache=use_cache)
+
+
+def _mpc(preview: bool) -> Callable[..., Controller]:
+    def factory(config: Config, *, design: Any = None, use_cache: bool = True) -> Controller:
+        from ridelab.controllers._mpc import mpc_controller  # osqp: loaded when first asked
+
+        return mpc_controller(config, preview=preview)
+
+    return factory
+
+
 CONTROLLERS: dict[str, ControllerEntry] = {
     "passive": ControllerEntry(_passive, False, "no actuator force (springs and dampers)"),
     "ideal": ControllerEntry(_ideal, True, "H-infinity state feedback H x, ideal actuator"),
@@ -112,6 +127,17 @@ CONTROLLERS: dict[str, ControllerEntry] = {
     ),
     "lqg": ControllerEntry(
         lqg, False, "LQR on a Kalman filter of deflections, accelerometers, forces"
+    ),
+    "lq-preview": ControllerEntry(
+        _lq_preview,
+        False,
+        "sampled LQR plus feedforward of the road previewed ahead (state, ideal force)",
+    ),
+    "mpc": ControllerEntry(
+        _mpc(False), False, "constrained MPC (OSQP): force and travel limits (state, ideal force)"
+    ),
+    "mpc-preview": ControllerEntry(
+        _mpc(True), False, "constrained MPC predicting the previewed road (state, ideal force)"
     ),
 }
 """Registered controllers by name (built-ins and baselines)."""

@@ -8,7 +8,7 @@ import numpy as np
 
 from ridelab.controllers._base import Controller
 from ridelab.errors import ConfigError
-from ridelab.sensors import SensorNoise
+from ridelab.sensors import RoadPreview, SensorNoise
 
 __all__ = ["SampledController"]
 
@@ -50,6 +50,9 @@ class SampledController(Controller):
         Computation delay (s) from sample to actuation, ``0 <= delay <= 1 / rate``.
     noise
         :class:`~ridelab.sensors.SensorNoise` (default none).
+    preview
+        A :class:`~ridelab.sensors.RoadPreview`: the road ahead of each wheel, appended to
+        ``y`` after the sensors, in the order of its ``names(car)`` (default none).
     name
         Display name (default the class name, lower case).
     state_names
@@ -67,6 +70,8 @@ class SampledController(Controller):
 
     law_methods: ClassVar[tuple[str, ...]] = ("step",)
     compiled_step: Any = None
+    preview: RoadPreview | None = None
+    """The road-preview sensor whose signals follow the sensors in ``y``, or None."""
     state_names: tuple[str, ...] = ()
     """Names for the first entries of the state: each becomes an output column (the value
     after the latest sample, held), e.g. a filter's estimate."""
@@ -81,6 +86,7 @@ class SampledController(Controller):
         noise: SensorNoise | None = None,
         name: str | None = None,
         state_names: tuple[str, ...] | list[str] | None = None,
+        preview: RoadPreview | None = None,
     ) -> None:
         try:
             rate = float(rate)
@@ -102,6 +108,11 @@ class SampledController(Controller):
         self.sensors = tuple(sensors)
         self._m = int(n_corners)
         self.noise = noise if noise is not None else SensorNoise()
+        if preview is not None and not isinstance(preview, RoadPreview):
+            raise ConfigError(
+                f"preview must be a ridelab.sensors.RoadPreview or None, got {preview!r:.60}"
+            )
+        self.preview = preview
         self.name = name or type(self).__name__.lower()
         if state_names is not None:
             self.state_names = tuple(state_names)
@@ -138,4 +149,5 @@ class SampledController(Controller):
             "delay": self.delay,
             "sensors": list(self.sensors),
             "compiled": type(self).compiled_step is not None,
+            **({"preview": self.preview.describe()} if self.preview is not None else {}),
         }

@@ -14,7 +14,7 @@ from ridelab.controllers import SampledController
 from ridelab.envs._checks import check_count, check_flag, check_known_keys, is_real
 from ridelab.errors import ConfigError, InvariantError
 from ridelab.roads import class_G0
-from ridelab.sensors import SensorNoise, sensor_set
+from ridelab.sensors import RoadPreview, SensorNoise, sensor_set
 from ridelab.vehicles import build_vehicle
 
 __all__ = ["ACTUATIONS", "Batch", "EnvSpec", "RewardWeights", "spec_from_keywords"]
@@ -229,6 +229,23 @@ class EnvSpec:
     def preview_steps(self) -> np.ndarray:
         d = max(1, round(self.preview_dt * self.physics_rate))
         return np.arange(1, self.preview + 1, dtype=np.int64) * d
+
+    @property
+    def road_preview(self) -> RoadPreview | None:
+        """The observation's road preview as the sensor it is: the road ``preview_dt,
+        2 preview_dt, ..`` ahead of each wheel, corner by corner (None without preview).
+        A controller given it (``preview=spec.road_preview``, e.g. an exported policy's
+        :class:`~ridelab.controllers.MLPController`) reads what the policy read."""
+        if not self.preview:
+            return None
+        return RoadPreview(tuple(float(d) * self.h for d in self.preview_steps))
+
+    def observation_names(self) -> tuple[str, ...]:
+        """Names of the observation's entries: the sensors, then the road preview."""
+        car = build_vehicle(self.config)
+        names = sensor_set(car, self.sensors).names
+        pv = self.road_preview
+        return names + (pv.names(car) if pv is not None else ())
 
     @property
     def randomises_car(self) -> bool:

@@ -199,8 +199,9 @@ class _Car:
         K.measure(self.s, self.W[self.k], self.hv, *self.Y, np.zeros_like(y), np.zeros_like(y),
                   np.zeros_like(y), y)  # fmt: skip
         y += self.noise
-        prev = [self.W[min(self.k + d, len(self.W) - 1)] for d in self.spec.preview_steps]
-        self.obs[:] = np.concatenate([y, *prev]).astype(np.float32)
+        rows = np.minimum(self.k + self.spec.preview_steps, len(self.W) - 1)
+        prev = self.W[rows].T.reshape(-1)  # corner by corner, as RoadPreview orders them
+        self.obs[:] = np.concatenate([y, prev]).astype(np.float32)
 
     def step(self, action: np.ndarray) -> float:
         spec = self.spec

@@ -66,7 +66,8 @@ squared Wk accelerations and its sample count."""
 
 Sensing = namedtuple("Sensing", ["YsT", "YwT", "YhT", "preview", "noise", "obs"])
 Sensing.__doc__ = """The observation ``obs`` (float32) = ``Ys s + Yw w + Yh hv + noise`` (maps
-transposed, per car), then the road ``preview`` steps ahead of each wheel."""
+transposed, per car), then the road ``preview`` steps ahead of each wheel, corner by corner
+(the order of :class:`ridelab.sensors.RoadPreview`)."""
 
 Control = namedtuple(
     "Control", ["n_sub", "n_steps", "d_steps", "limit", "weights", "stop_on_travel"]
@@ -214,10 +215,9 @@ def _observe_one(c: int, cars: Cars, W: np.ndarray, sen: Sensing) -> None:
         obs[c, i] = v
     j = p
     n_nodes = W.shape[1]
-    for d in sen.preview:
-        kk = min(k + d, n_nodes - 1)
-        for r in range(m):
-            obs[c, j] = W[c, kk, r]
+    for r in range(m):  # corner by corner, as ridelab.sensors.RoadPreview orders them
+        for d in sen.preview:
+            obs[c, j] = W[c, min(k + d, n_nodes - 1), r]
             j += 1
 
 

@@ -44,7 +44,7 @@ TABLE_KEYS = ("z", "theta", "phi", "z_acc", "theta_acc", "phi_acc")
 
 BASELINES = (
     "passive", "ideal", "backstepping", "arc", "skyhook", "groundhook", "hybrid", "lqr", "lqg",
-    "hinf-of",
+    "hinf-of", "lq-preview", "mpc", "mpc-preview",
 )  # fmt: skip
 """The controllers of the comparison next to Table I: the paper's and ridelab's baselines."""
 
@@ -208,7 +208,7 @@ def reproduce_sun2013(
     ...                         Scenario(t_bump=0.5, t_random=0.5, seeds=(1,), masses=(250.0,),
     ...                                  n_theta=2, real_preset=None))
     >>> rep.n_runs, sorted(rep.timings)            # simulations; wall times (s)
-    (36, ['design_s', 'runs_s'])
+    (42, ['design_s', 'runs_s'])
     """
     import pandas as pd
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ridelab.metrics._limits import run_limits
-from ridelab.metrics._verdict import run_verdict
+from ridelab.metrics._verdict import law_fallback_fraction, run_verdict
 
 __all__ = ["contract_metrics", "peak", "rms"]
 
@@ -129,6 +129,7 @@ def contract_metrics(result: Any) -> dict[str, Any]:
             "verdict": verdict["level"],
             "reasons": verdict["reasons"],
             "limit_cycle": verdict["limit_cycle"],
+            "law_fallback_fraction": law_fallback_fraction(result),
             "valid": verdict["level"] != "invalid",
             # a design given to the run (simulate(design=...)): its key and whether it was
             # checked to be the design model's; absent when the controller made its own

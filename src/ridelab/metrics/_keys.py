@@ -379,12 +379,13 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "(`ridelab.metrics.run_verdict`, thresholds from the config's [validity])."),
     MetricKey("sim.reasons[].code", "str",
               "What was found: unstable, limit_cycle, travel, force, tyre_pull, flight, "
-              "stop_contact or valve_saturation.",
+              "stop_contact, valve_saturation or law_fallback.",
               "One reason per finding, worst level first (`ridelab.metrics.run_verdict`)."),
     MetricKey("sim.reasons[].level", "str",
               "This reason's level: 'caution' or 'invalid'.",
               "unstable, limit_cycle, travel and force are invalid; tyre_pull, flight, "
-              "stop_contact and valve_saturation are caution up to their validity.*_max "
+              "stop_contact, valve_saturation and law_fallback are caution up to their "
+              "validity.*_max "
               "fraction of the run and invalid beyond."),
     MetricKey("sim.reasons[].figure", "varies",
               "The figure measured, in sim.reasons[].unit: max Re eig (1/s) for unstable, "
@@ -395,8 +396,8 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
     MetricKey("sim.reasons[].threshold", "varies",
               "What the figure was judged against, in sim.reasons[].unit.",
               "0 for unstable, validity.limit_cycle_floor for limit_cycle, 1 for travel and "
-              "force, validity.tyre_pull_max, flight_max, stop_contact_max or "
-              "valve_saturation_max for the others."),
+              "force, validity.tyre_pull_max, flight_max, stop_contact_max, "
+              "valve_saturation_max or law_fallback_max for the others."),
     MetricKey("sim.reasons[].unit", "str",
               "The unit of figure and threshold: '1/s', 'm/s^2' or '-'.",
               "Set with each reason (`ridelab.metrics.run_verdict`)."),
@@ -436,6 +437,11 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
     MetricKey("sim.limit_cycle.frequency_hz", "Hz",
               "Frequency of the strongest bin of that periodogram; None when not assessed.",
               "`numpy.fft.rfftfreq` at the periodogram's maximum."),
+    MetricKey("sim.law_fallback_fraction", "-",
+              "Fraction of the run in which the force applied came from the controller's own "
+              "fallback (an MPC whose solve failed or whose bounds could not be met), not "
+              "from its law; 0 for a controller without one.",
+              "Mean over output samples of the controller's output column law_fallback > 0."),
     MetricKey("sim.valid", "bool",
               "Whether the verdict is not 'invalid': a 'caution' run is valid.",
               "sim.verdict != 'invalid'."),

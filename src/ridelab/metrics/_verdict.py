@@ -62,6 +62,7 @@ REASON_NAMES = {
     "flight": "wheels in the air",
     "stop_contact": "on the stops",
     "valve_saturation": "valve saturated",
+    "law_fallback": "controller fell back",
 }
 """Each reason code in a few words (tables, sentences)."""
 
@@ -74,6 +75,7 @@ _LABELS = {
     "flight": "wheel in the air {}",
     "stop_contact": "on the stops {}",
     "valve_saturation": "valve saturated {}",
+    "law_fallback": "controller fell back {}",
 }
 
 
@@ -328,10 +330,30 @@ def run_verdict(result: Any, limits: dict[str, Any] | None = None) -> dict[str, 
         "the force asked for is not what the actuator gave: a larger valve, ram or supply "
         "pressure, or a gentler controller",
     )
-    reasons += [r for r in (strained, stop, valve) if r is not None]
+    fallback = _strain(
+        "law_fallback",
+        law_fallback_fraction(result),
+        th.law_fallback_max,
+        "the controller's own fallback gave the force (its solve failed or a bound could "
+        "not be met)",
+        "the law did not run as defined there: a longer horizon, a looser bound, more "
+        "solver iterations, or a road within what the car can meet",
+    )
+    reasons += [r for r in (strained, stop, valve, fallback) if r is not None]
     reasons.sort(key=lambda r: -LEVELS.index(r["level"]))
     return {"level": worst_level(r["level"] for r in reasons), "reasons": reasons,
             "limit_cycle": lc}  # fmt: skip
+
+
+def law_fallback_fraction(result: Any) -> float:
+    """Fraction of the output samples at which the force applied came from the controller's
+    fallback (its declared output column ``law_fallback`` > 0, e.g. an MPC whose solve
+    failed); 0 for a law that declares none."""
+    extra = getattr(result, "extra", None)
+    col = extra.get("law_fallback") if isinstance(extra, dict) else None
+    if col is None or not np.size(col):
+        return 0.0
+    return float(np.mean(np.asarray(col) > 0))
 
 
 def _valve_fraction(result: Any) -> float:

@@ -33,7 +33,8 @@ __all__ = ["random_walk_ms"]
 
 _BASELINES_TEXT = (
     "The paper's systems next to ridelab's baselines (skyhook, groundhook, hybrid, LQR, LQG "
-    "on realistic sensors, output-feedback H∞ on deflections and accelerometers), each run "
+    "on realistic sensors, output-feedback H∞ on deflections and accelerometers, LQ with "
+    "0.2 s of road preview, constrained MPC without and with that preview), each run "
     "on the Table I road and on a stationary ISO 8608 road of the same length. RMS heave "
     "acceleration, ISO 2631-1 weighted a_w at the CG and the worst corner's RMS dynamic tyre "
     "load (fraction of static), in brackets the change against passive (positive = better); "

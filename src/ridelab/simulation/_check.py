@@ -16,6 +16,7 @@ from ridelab.sensors import sensor_set
 from ridelab.simulation._api import simulate
 from ridelab.simulation._engine import user_reset, user_step
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
+from ridelab.simulation._sampled_law import preview_of
 from ridelab.vehicles import build_vehicle
 
 __all__ = ["ControllerCheck", "check_controller"]
@@ -148,7 +149,9 @@ def check_controller(
         sampled = offer.law
         try:
             state = user_reset(sampled, np.random.default_rng(seed))
-            for y in (np.zeros(s.size), np.random.default_rng(seed).normal(size=s.size)):
+            pv = preview_of(sampled)
+            p = s.size + (pv.size(car) if pv is not None else 0)  # the preview follows
+            for y in (np.zeros(p), np.random.default_rng(seed).normal(size=p)):
                 _, state = user_step(sampled, 0.0, y, state, (car.n_corners,))
         except ControllerError as exc:
             report.problems.append(str(exc))

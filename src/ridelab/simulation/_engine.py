@@ -136,7 +136,7 @@ def run_fast(
     start = FastStart(
         plant=plant, actuator=actuator, controller=controller, loop=loop, disc=disc, s0=s0,
         theta=theta, W=W, Wd=Wd, t_out=t_out, n_steps=n_steps, sub=sub, h=h, seed=seed,
-        facts={"compile_s": compile_s},
+        facts={"compile_s": compile_s}, road=road,
     )  # fmt: skip
     if law is not None:
         return fast_sampled(start, law)

@@ -10,6 +10,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ridelab.controllers import SampledCapable
+from ridelab.controllers._gain_step import gain_step
 from ridelab.controllers._user import short_repr
 from ridelab.errors import ControllerError, InvariantError, SimulationError
 from ridelab.sensors import sensor_set
@@ -23,6 +24,7 @@ from ridelab.simulation._sampled_law import (
     _PyStep,
     _rngs,
     _state_array,
+    preview_table,
     sample_noise,
     user_reset,
 )
@@ -54,12 +56,17 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
     ctrl_rng, noise_rng = _rngs(seed)
     std, bias, noise = sample_noise(law, sens, n_samples, noise_rng)
     state0 = user_reset(law, ctrl_rng)
+    PV, pv_facts = preview_table(law, plant, start.road, np.arange(n_samples) * law.period, seed)
+    facts.update(pv_facts)
+    n_y = sens.size + PV.shape[1]
     compiled = type(law).compiled_step
     n_rec = len(law.state_names)
     step_fn: Callable[..., None]
+    # a static gain (controllers.gain_step) runs on the driver compiled once into the cache
+    gain = compiled is gain_step
     if compiled is not None:
         st = _state_array(law, state0)
-        _check_compiled_step(law, compiled, st, sens.size, plant.n_corners)
+        _check_compiled_step(law, compiled, st, n_y, plant.n_corners)
         step_fn, driver = compiled, K.drive_sampled
     else:
         st = np.zeros(n_rec)
@@ -73,14 +80,14 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
     out = np.empty((n_out, loop.n_states))
     out[0] = s0
     out_h = np.zeros((n_out, m))
-    out_st = np.zeros((n_out, st.size))
+    out_st = np.zeros((n_out, n_rec))  # the state_names columns: the rest is never read
     out_th = np.full(n_out, theta)
     out_u = np.zeros((n_out, m))
     s, th = s0.copy(), np.array([theta])
     if not valve and loop.n_p:  # no hydraulics: run_force_loop with no_law for the elements
         th[0] = 1.0
     ist = np.array([0, 0, -1, 0], dtype=np.int64)
-    ss = K.SampledState(st, ist, np.zeros(m), np.zeros(m), np.zeros(sens.size), np.zeros(m),
+    ss = K.SampledState(st, ist, np.zeros(m), np.zeros(m), np.zeros(n_y), np.zeros(m),
                         np.zeros(2 * m), out_h, out_st)  # fmt: skip
     counters = np.zeros(3, dtype=np.int64)
     outs = K.Outputs(sub, out, out_th, out_u if valve else np.zeros((n_out, 0)), counters)
@@ -94,15 +101,17 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
         else np.zeros((0, sens.size))
     )
     # plant elements need run_force_loop's residual
-    smp = K.Sampling(sps, d_steps, valve or loop.n_p > 0, YsT, YwT, YhT, YqT, bias, std, noise)
+    smp = K.Sampling(sps, d_steps, valve or loop.n_p > 0, YsT, YwT, YhT, YqT, bias, std, noise,
+                     PV)  # fmt: skip
     road = K.Road(W, Wd)
     n_relin = 0
     while True:
         law_rec = law_record(loop) if valve else K.no_law()
         # every flight pattern formed: the driver is not stopped and resumed between the
         # samples of a law's step for a missing one (see _element_args)
-        k = driver(step_fn, smp, ss, s, th, n_steps, disc.step(h), road, law_rec,
-                   _element_args(plant, loop, h, lazy=False), outs)  # fmt: skip
+        args = (smp, ss, s, th, n_steps, disc.step(h), road, law_rec,
+                _element_args(plant, loop, h, lazy=False), outs)  # fmt: skip
+        k = K.drive_sampled_gain(*args) if gain else driver(step_fn, *args)
         if k < 0:
             raise ControllerError(
                 f"controller {law.name!r}: compiled_step(t={(-k - 1) * h:.6g} s, y, state, u) "
@@ -124,6 +133,6 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
         xv = out[:, loop.v_off :] if loop.n_v else None
         f = out[:, nx : nx + m]
         return Raw(t_out, out, out[:, :nx], f, xv, out_th, out_u, n_steps, int(counters[0]),
-                   facts, Wo, F=f, Fa=out_h.copy(), held_state=out_st[:, :n_rec])  # fmt: skip
+                   facts, Wo, F=f, Fa=out_h.copy(), held_state=out_st)  # fmt: skip
     return Raw(t_out, out, out[:, :nx], None, None, None, None, n_steps, 0, facts, Wo,
-               F=out_h.copy(), Fa=out_h.copy(), held_state=out_st[:, :n_rec])  # fmt: skip
+               F=out_h.copy(), Fa=out_h.copy(), held_state=out_st)  # fmt: skip

@@ -28,6 +28,7 @@ from numba import njit
 
 from ridelab.actuators import disturbance_mean_scalar, valve_command_scalar, valve_flow_scalar
 from ridelab.actuators._hydraulic import G_MIN_REL
+from ridelab.controllers._gain_step import gain_step
 from ridelab.vehicles._elements import (  # the plant-element table's columns
     E_BUMP,
     E_C,
@@ -107,13 +108,14 @@ a switch."""
 
 Sampling = namedtuple(
     "Sampling",
-    ["sps", "d_steps", "force_loop", "YsT", "YwT", "YhT", "YqT", "bias", "std", "noise"],
+    ["sps", "d_steps", "force_loop", "YsT", "YwT", "YhT", "YqT", "bias", "std", "noise", "PV"],
 )
 Sampling.__doc__ = """A sampled law's events and sensors (:func:`drive_sampled`): a sample every
 ``sps`` steps, applied ``d_steps`` later; ``force_loop``: the plant is advanced by
 :func:`run_force_loop` (a force loop, or plant elements) instead of :func:`run_lti_held`;
 the read-out ``y = Ys s + Yw w + Yh hv + Yq p + bias + std * noise[n]`` (maps transposed;
-``YqT`` zero rows where the sensors do not feel the plant elements' forces ``p``)."""
+``YqT`` zero rows where the sensors do not feel the plant elements' forces ``p``), then the
+road-preview signals of sample ``n``, ``PV[n]`` (noise included; (n_samples, 0): none)."""
 
 SampledState = namedtuple(
     "SampledState", ["st", "ist", "hv", "pending", "y", "ucmd", "pq", "out_h", "out_st"]
@@ -445,19 +447,21 @@ def measure(
     s: np.ndarray, w: np.ndarray, hv: np.ndarray, YsT: np.ndarray, YwT: np.ndarray,
     YhT: np.ndarray, bias: np.ndarray, std: np.ndarray, noise: np.ndarray, y: np.ndarray,
 ) -> None:  # fmt: skip
-    """Sampled sensors ``y = Ys s + Yw w + Yh hv + bias + std * noise`` (maps transposed)."""
-    for i in range(y.shape[0]):
+    """Sampled sensors ``y = Ys s + Yw w + Yh hv + bias + std * noise`` (maps transposed)
+    into the first ``len(bias)`` entries of ``y``."""
+    p = bias.shape[0]
+    for i in range(p):
         y[i] = bias[i] + std[i] * noise[i]
     for c in range(YsT.shape[0]):
         sc = s[c]
         if sc != 0.0:
-            for i in range(y.shape[0]):
+            for i in range(p):
                 y[i] += YsT[c, i] * sc
     for c in range(YwT.shape[0]):
-        for i in range(y.shape[0]):
+        for i in range(p):
             y[i] += YwT[c, i] * w[c]
     for c in range(YhT.shape[0]):
-        for i in range(y.shape[0]):
+        for i in range(p):
             y[i] += YhT[c, i] * hv[c]
 
 
@@ -506,8 +510,11 @@ def drive_sampled(
             if YqT.shape[0] > 0:
                 plant_residual(s, W, k, el.PE, el.TT, el.nb, ss.pq, 0, 0)
                 for c in range(YqT.shape[0]):
-                    for i in range(y.shape[0]):
+                    for i in range(YqT.shape[1]):
                         y[i] += YqT[c, i] * ss.pq[c]
+            p0 = smp.bias.shape[0]
+            for j in range(smp.PV.shape[1]):  # the road preview, after the sensors
+                y[p0 + j] = smp.PV[n, j]
             step_fn(k * h, y, st, ucmd)
             for i in range(ucmd.shape[0]):
                 if not np.isfinite(ucmd[i]):  # the law's bug: stop here, the caller says so
@@ -547,6 +554,20 @@ def drive_sampled(
 
 drive_sampled_py = drive_sampled
 drive_sampled = njit(nogil=True)(drive_sampled)
+# the same source inlined where its law is a known function (its callers' IR holds the law
+# itself, not a pointer to it, so that caller can be cached)
+_drive_sampled_inline = njit(nogil=True, inline="always")(drive_sampled_py)
+
+
+@njit(cache=True, nogil=True)
+def drive_sampled_gain(
+    smp: Sampling, ss: SampledState, s: np.ndarray, th: np.ndarray, n_steps: int, step: Step,
+    road: Road, law: Law, el: Elements, outs: Outputs,
+) -> int:  # fmt: skip
+    """:func:`drive_sampled` of a static gain law (``controllers._gain_step.gain_step``),
+    compiled once into numba's cache: ``drive_sampled`` itself takes the law's function as
+    an argument, which numba compiles again in every process."""
+    return _drive_sampled_inline(gain_step, smp, ss, s, th, n_steps, step, road, law, el, outs)
 
 
 @njit(cache=True, nogil=True)
@@ -891,6 +912,25 @@ def warm_up() -> float:
     outs = Outputs(1, out, np.zeros(3), np.zeros((3, m)), np.zeros(3, dtype=np.int64))
     run_force_loop(np.zeros(ns), np.ones(1), 0, 2, 2, 0.0, step, road, law,
                    no_elements(ns, m), outs, np.zeros(0))  # fmt: skip
+    D = np.zeros(m * 2)
+    smp = Sampling(
+        1,
+        0,
+        False,
+        np.zeros((ns, 1)),
+        np.zeros((m, 1)),
+        np.zeros((m, 1)),
+        np.zeros((0, 1)),
+        np.zeros(1),
+        np.zeros(1),
+        np.zeros((3, 1)),
+        np.zeros((3, 1)),
+    )  # fmt: skip  (one sensor, one preview signal)
+    ss = SampledState(D, np.array([0, 0, -1, 0], dtype=np.int64), np.zeros(m), np.zeros(m),
+                      np.zeros(2), np.zeros(m), np.zeros(2 * m), np.zeros((3, m)),
+                      np.zeros((3, 0)))  # fmt: skip
+    drive_sampled_gain(smp, ss, np.zeros(ns), np.ones(1), 2, step, road, no_law(),
+                       no_elements(ns, m), outs)  # fmt: skip
     x = np.zeros((2, 2))
     output_products(x, 2, x, np.zeros((1, 2)), np.zeros((1, 2)), x, x, x)
     output_products_applied(x, x, x, np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), x)

@@ -22,10 +22,11 @@ __all__ = ["FastStart", "Raw"]
 @dataclass(frozen=True, eq=False)
 class FastStart:
     """What every fast runner starts from: the closed loop at ``theta`` (its linearisation
-    point) and its discretisation at the step ``h`` (s), the initial state ``s0`` (ns,), the
-    road at every step node (``W`` (n_steps + 1, m) displacements, ``Wd`` their velocities
-    or (0, m)), the output times ``t_out`` (N,) every ``sub`` steps, the run's ``seed`` and
-    the run facts so far (``facts``: each runner returns a copy with its own added)."""
+        point) and its discretisation at the step ``h`` (s), the initial state ``s0`` (ns,), the
+        road at every step node (``W`` (n_steps + 1, m) displacements, ``Wd`` their velocities
+        or (0, m)), the output times ``t_out`` (N,) every ``sub`` steps, the run's ``seed`` and
+        the run facts so far (``facts``: each runner returns a copy with its own added) and the
+    ``road`` itself."""
 
     plant: Vehicle
     actuator: ElectroHydraulic | None
@@ -42,6 +43,8 @@ class FastStart:
     h: float
     seed: int | None
     facts: dict[str, Any]
+    road: Any = None
+    """The run's :class:`~ridelab.roads.Road` (what a road-preview sensor reads ahead)."""
 
 
 @dataclass(frozen=True, eq=False)

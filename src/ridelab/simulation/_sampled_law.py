@@ -20,9 +20,19 @@ from ridelab.controllers._user import (
     user_pair,
 )
 from ridelab.errors import ControllerError
-from ridelab.sensors import SensorSet
+from ridelab.roads import Road
+from ridelab.sensors import RoadPreview, SensorSet
+from ridelab.vehicles import Vehicle
 
-__all__ = ["sample_noise", "sampled_law_of", "user_record", "user_reset", "user_step"]
+__all__ = [
+    "preview_of",
+    "preview_table",
+    "sample_noise",
+    "sampled_law_of",
+    "user_record",
+    "user_reset",
+    "user_step",
+]
 
 
 def sampled_law_of(controller: Controller) -> SampledCapable | None:
@@ -36,6 +46,40 @@ def _rngs(seed: int | None) -> tuple[np.random.Generator, np.random.Generator]:
     """(controller stream, sensor-noise stream) of a run, both from ``seed``."""
     children = np.random.SeedSequence(seed).spawn(2)
     return np.random.default_rng(children[0]), np.random.default_rng(children[1])
+
+
+def preview_of(law: SampledCapable) -> RoadPreview | None:
+    """A sampled law's road-preview sensor (its ``preview`` attribute), or None."""
+    pv = getattr(law, "preview", None)
+    if pv is not None and not isinstance(pv, RoadPreview):
+        raise ControllerError(
+            f"controller {getattr(law, 'name', type(law).__name__)!r}: preview must be a "
+            f"ridelab.sensors.RoadPreview or None, got {type(pv).__name__}"
+        )
+    return pv
+
+
+def preview_table(
+    law: SampledCapable, plant: Vehicle, road: Road, t_samples: np.ndarray, seed: int | None
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """The road-preview signals of every sample (n_samples, n_preview; (n, 0) without a
+    preview sensor) and the run facts they add. The preview's noise is the run's third
+    seeded stream (after the controller's and the sensors'), so adding a preview changes
+    neither of theirs. Both integration paths read this one table."""
+    pv = preview_of(law)
+    n = len(t_samples)
+    if pv is None:
+        return np.zeros((n, 0)), {}
+    pv.check(plant)  # a sample beyond the sensor's range is refused, never cut
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2])
+    cover = getattr(road, "t_end", None)  # a sampled road's span; analytic roads: none
+    table = pv.measure(plant, road, t_samples, rng, None if cover is None else float(cover))
+    t_end = float(t_samples[-1]) if n else 0.0
+    facts = {
+        "preview": pv.describe(),
+        "preview_beyond_road_s": pv.beyond(None if cover is None else float(cover), t_end),
+    }
+    return table, facts
 
 
 class _PyStep:

@@ -263,6 +263,7 @@ def _raw(
     extra = {"rtol": run.rtol, "n_fev": n_fev}
     if sampler.law is not None:
         extra["n_samples"] = len(sampler.samples)
+        extra.update(sampler.preview_facts)
     xc = None
     if fast_refusal(controller) is None:  # the law's own continuous state, where it has one
         if isinstance(offer, ForceLoopLaw):

@@ -32,7 +32,8 @@ def kernels_cached() -> bool:
     the question is only ever one of speed)."""
     from ridelab.simulation import _kernel as K
 
-    kernels = (K.run_lti, K.run_force_loop, K.output_products, K.output_products_applied)
+    kernels = (K.run_lti, K.run_force_loop, K.output_products, K.output_products_applied,
+               K.drive_sampled_gain)  # fmt: skip
     try:  # numba's cache index: empty when missing or stale (the source changed)
         return all(bool(getattr(k, "_cache")._cache_file._load_index()) for k in kernels)  # noqa: B009
     except Exception:  # another numba's internals: assume cached, compile on first use
