@@ -372,3 +372,23 @@ def test_the_env_preview_is_the_sensor_and_a_policy_replays_in_simulate():
     assert np.max(np.abs(res.fa)) < limit  # no clipping in the env either
     err = np.max(np.abs(np.array(xs) - ref)) / np.max(np.abs(ref))
     assert err < 1e-9, err
+
+
+def test_mpc_and_lq_preview_as_the_virtual_force_of_arc():
+    """On the realistically sized actuator, ARC tracks the held force of a sampled MPC (or
+    lq-preview) through the valves: the run is valid and the comfort is the ideal-force
+    law's within 10 % (the force loop lags a held step by a few ms)."""
+    from ridelab.actuators import build_actuator
+    from ridelab.controllers import ARC
+
+    cfg = load_config("sun2013-real")
+    car = build_vehicle(cfg)
+    for name in ("mpc-preview", "lq-preview"):
+        law = make_controller(name, cfg)
+        loop = ARC(car, build_actuator(cfg), cfg.controller, law)
+        assert loop.name == f"arc[{name}]"
+        tracked = ridelab.simulate(cfg, loop, "bump", t_end=3.0).metrics
+        ideal = ridelab.simulate(cfg, law, "bump", t_end=3.0).metrics
+        assert tracked["sim"]["verdict"] == "valid"
+        a, b = (m["comfort"]["seats"]["cg"]["a_w"] for m in (tracked, ideal))
+        assert abs(a / b - 1) < 0.1, (name, a, b)
