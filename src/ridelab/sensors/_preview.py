@@ -202,24 +202,65 @@ class RoadPreview:
         m, nt = car.n_corners, len(self.times)
         tau = np.asarray(self.times)
         when = (t[:, None] + tau[None, :]).reshape(-1)
-        hi = np.inf if t_max is None else float(t_max)
+        hi = None if t_max is None else float(t_max)
 
         def at(times: np.ndarray) -> np.ndarray:
-            return np.asarray(road.displacement(np.minimum(times, hi)), dtype=float)
+            times = times if hi is None else np.minimum(times, hi)
+            return np.asarray(road.displacement(times), dtype=float)
 
         H = at(when).reshape(len(t), nt, m)
         if rng is not None and self.std > 0:
             H = H + self.std * rng.standard_normal(H.shape)
-        H = H + self.bias
-        parts = [H.transpose(0, 2, 1)]  # (n, m, nt)
-        if self.slope:
-            half = 0.5 * self.resolution / float(car.params.V)
-            ahead, back = at(when + half), at(np.maximum(when - half, 0.0))
-            S = ((ahead - back) / self.resolution).reshape(len(t), nt, m)
-            if rng is not None and self.std > 0:
-                S = S + (self.std * math.sqrt(2.0) / self.resolution) * rng.standard_normal(S.shape)
-            parts.append(S.transpose(0, 2, 1))
-        return np.ascontiguousarray(np.concatenate(parts, axis=2).reshape(len(t), -1))
+        if self.bias:
+            H = H + self.bias
+        if not self.slope:  # (n, m, nt): corner by corner, in one copy
+            return np.ascontiguousarray(H.transpose(0, 2, 1)).reshape(len(t), m * nt)
+        half = 0.5 * self.resolution / float(car.params.V)
+        ahead, back = at(when + half), at(np.maximum(when - half, 0.0))
+        S = ((ahead - back) / self.resolution).reshape(len(t), nt, m)
+        if rng is not None and self.std > 0:
+            S = S + (self.std * math.sqrt(2.0) / self.resolution) * rng.standard_normal(S.shape)
+        both = np.concatenate([H.transpose(0, 2, 1), S.transpose(0, 2, 1)], axis=2)
+        return np.ascontiguousarray(both).reshape(len(t), -1)
+
+    def readout(
+        self,
+        car: Vehicle,
+        road: Any,
+        t: np.ndarray,
+        rng: np.random.Generator | None,
+        t_max: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`measure` in the form a driver reads: ``(R, rows, cols)`` with signal e of
+        sample n equal to ``R[n + rows[e], cols[e]]``. Where the sample times are uniform,
+        every look-ahead a whole number of their spacing and there is no noise (the usual
+        case: a window at the law's rate), consecutive windows overlap and ``R`` is the road
+        once per distinct time ((n + window, m), ``rows`` the look-ahead in samples);
+        otherwise ``R`` is :meth:`measure`'s table (``rows`` 0, ``cols`` the signals)."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        m, nt, n = car.n_corners, len(self.times), len(t)
+        tau = np.asarray(self.times)
+        noisy = rng is not None and self.std > 0
+        offsets = None
+        if n >= 2 and not noisy and not self.slope:
+            dt = (t[-1] - t[0]) / (n - 1)
+            steps = tau / dt if dt > 0 else tau
+            if dt > 0 and np.max(np.abs(np.diff(t) - dt)) <= 1e-9 * dt:
+                whole = np.rint(steps).astype(np.int64)
+                if np.max(np.abs(steps - whole)) <= 1e-9:
+                    offsets = whole
+        if offsets is None:
+            table = self.measure(car, road, t, rng, t_max)
+            cols = np.arange(table.shape[1], dtype=np.int64)
+            return table, np.zeros_like(cols), cols
+        grid = t[0] + dt * np.arange(n + int(offsets[-1]))
+        times = grid if t_max is None else np.minimum(grid, float(t_max))
+        R = np.ascontiguousarray(road.displacement(times), dtype=float)
+        if self.bias:
+            R = R + self.bias
+        rows = np.tile(offsets, m)  # corner by corner, as names() orders them
+        cols = np.repeat(np.arange(m, dtype=np.int64), nt)
+        return R, rows, cols
 
     def describe(self) -> dict[str, Any]:
         return {

@@ -56,9 +56,11 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
     ctrl_rng, noise_rng = _rngs(seed)
     std, bias, noise = sample_noise(law, sens, n_samples, noise_rng)
     state0 = user_reset(law, ctrl_rng)
-    PV, pv_facts = preview_table(law, plant, start.road, np.arange(n_samples) * law.period, seed)
+    PV, pv_rows, pv_cols, pv_facts = preview_table(
+        law, plant, start.road, np.arange(n_samples) * law.period, seed
+    )
     facts.update(pv_facts)
-    n_y = sens.size + PV.shape[1]
+    n_y = sens.size + len(pv_rows)
     compiled = type(law).compiled_step
     n_rec = len(law.state_names)
     step_fn: Callable[..., None]
@@ -102,7 +104,7 @@ def fast_sampled(start: FastStart, law: SampledCapable) -> Raw:
     )
     # plant elements need run_force_loop's residual
     smp = K.Sampling(sps, d_steps, valve or loop.n_p > 0, YsT, YwT, YhT, YqT, bias, std, noise,
-                     PV)  # fmt: skip
+                     PV, pv_rows, pv_cols)  # fmt: skip
     road = K.Road(W, Wd)
     n_relin = 0
     while True:

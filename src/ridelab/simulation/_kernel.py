@@ -108,14 +108,18 @@ a switch."""
 
 Sampling = namedtuple(
     "Sampling",
-    ["sps", "d_steps", "force_loop", "YsT", "YwT", "YhT", "YqT", "bias", "std", "noise", "PV"],
-)
+    [
+        "sps", "d_steps", "force_loop", "YsT", "YwT", "YhT", "YqT", "bias", "std", "noise",
+        "PV", "PVr", "PVc",
+    ],
+)  # fmt: skip
 Sampling.__doc__ = """A sampled law's events and sensors (:func:`drive_sampled`): a sample every
 ``sps`` steps, applied ``d_steps`` later; ``force_loop``: the plant is advanced by
 :func:`run_force_loop` (a force loop, or plant elements) instead of :func:`run_lti_held`;
 the read-out ``y = Ys s + Yw w + Yh hv + Yq p + bias + std * noise[n]`` (maps transposed;
 ``YqT`` zero rows where the sensors do not feel the plant elements' forces ``p``), then the
-road-preview signals of sample ``n``, ``PV[n]`` (noise included; (n_samples, 0): none)."""
+road-preview signals of sample ``n``: signal e is ``PV[n + PVr[e], PVc[e]]`` (noise
+included; ``PVr`` empty: none; ``simulation._sampled_law.preview_table``)."""
 
 SampledState = namedtuple(
     "SampledState", ["st", "ist", "hv", "pending", "y", "ucmd", "pq", "out_h", "out_st"]
@@ -413,7 +417,7 @@ def run_lti(s0: np.ndarray, n_steps: int, sub: int, step: Step, road: Road, out:
     return n_steps
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def run_lti_held(
     s: np.ndarray, k_start: int, k_stop: int, sub: int, step: Step, road: Road, hv: np.ndarray,
     out: np.ndarray, nxt: np.ndarray, gh: np.ndarray,
@@ -422,11 +426,26 @@ def run_lti_held(
     ``k_start`` to ``k_stop``; ``s`` advanced in place, outputs every ``sub`` steps. ``nxt``
     and ``gh`` are scratch vectors (ns,), so a call per sample allocates nothing."""
     _matvec_t(step.GhT, hv, gh)
+    # the records' arrays taken out once: a call per step with the records themselves costs
+    # more than the step (their arrays' reference counts), a third of a sampled run
+    PhiT, GT, W, Wd, h = step.PhiT, step.GT, road.W, road.Wd, step.h
     for k in range(k_start, k_stop):
-        held_step(s, k, step, road, gh, nxt)
+        _held(s, k, h, PhiT, GT, W, Wd, gh, nxt)
         if (k + 1) % sub == 0:
             out[(k + 1) // sub, :] = s
     return k_stop
+
+
+@njit(cache=True, nogil=True)
+def _held(
+    s: np.ndarray, k: int, h: float, PhiT: np.ndarray, GT: np.ndarray, W: np.ndarray,
+    Wd: np.ndarray, gh: np.ndarray, nxt: np.ndarray,
+) -> None:  # fmt: skip
+    """The arithmetic of :func:`held_step`, on its records' arrays."""
+    _matvec_t(PhiT, s, nxt)
+    _road_step(k, h, W, Wd, GT, nxt)
+    for r in range(s.shape[0]):
+        s[r] = nxt[r] + gh[r]
 
 
 @njit(cache=True, nogil=True)
@@ -435,14 +454,12 @@ def held_step(
 ) -> None:
     """Step ``k`` of the linear closed loop under a held input whose exact response over
     the step is ``gh`` (ns): ``s <- Phi s + road term + gh`` in place (``nxt``: scratch, ns).
-    The one copy of this step: :func:`run_lti_held` and the environments' cars take it."""
-    _matvec_t(step.PhiT, s, nxt)
-    _road_step(k, step.h, road.W, road.Wd, step.GT, nxt)
-    for r in range(s.shape[0]):
-        s[r] = nxt[r] + gh[r]
+    The one copy of this step (:func:`_held`): :func:`run_lti_held` and the environments'
+    cars take it."""
+    _held(s, k, step.h, step.PhiT, step.GT, road.W, road.Wd, gh, nxt)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def measure(
     s: np.ndarray, w: np.ndarray, hv: np.ndarray, YsT: np.ndarray, YwT: np.ndarray,
     YhT: np.ndarray, bias: np.ndarray, std: np.ndarray, noise: np.ndarray, y: np.ndarray,
@@ -465,7 +482,7 @@ def measure(
             y[i] += YhT[c, i] * hv[c]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _record(
     out_h: np.ndarray, out_st: np.ndarray, row: int, hv: np.ndarray, st: np.ndarray
 ) -> None:
@@ -513,8 +530,8 @@ def drive_sampled(
                     for i in range(YqT.shape[1]):
                         y[i] += YqT[c, i] * ss.pq[c]
             p0 = smp.bias.shape[0]
-            for j in range(smp.PV.shape[1]):  # the road preview, after the sensors
-                y[p0 + j] = smp.PV[n, j]
+            for e in range(smp.PVr.shape[0]):  # the road preview, after the sensors
+                y[p0 + e] = smp.PV[n + smp.PVr[e], smp.PVc[e]]
             step_fn(k * h, y, st, ucmd)
             for i in range(ucmd.shape[0]):
                 if not np.isfinite(ucmd[i]):  # the law's bug: stop here, the caller says so
@@ -913,19 +930,10 @@ def warm_up() -> float:
     run_force_loop(np.zeros(ns), np.ones(1), 0, 2, 2, 0.0, step, road, law,
                    no_elements(ns, m), outs, np.zeros(0))  # fmt: skip
     D = np.zeros(m * 2)
-    smp = Sampling(
-        1,
-        0,
-        False,
-        np.zeros((ns, 1)),
-        np.zeros((m, 1)),
-        np.zeros((m, 1)),
-        np.zeros((0, 1)),
-        np.zeros(1),
-        np.zeros(1),
-        np.zeros((3, 1)),
-        np.zeros((3, 1)),
-    )  # fmt: skip  (one sensor, one preview signal)
+    one = np.zeros(1, dtype=np.int64)  # one sensor, one preview signal
+    smp = Sampling(1, 0, False, np.zeros((ns, 1)), np.zeros((m, 1)), np.zeros((m, 1)),
+                   np.zeros((0, 1)), np.zeros(1), np.zeros(1), np.zeros((3, 1)),
+                   np.zeros((3, 1)), one, one)  # fmt: skip
     ss = SampledState(D, np.array([0, 0, -1, 0], dtype=np.int64), np.zeros(m), np.zeros(m),
                       np.zeros(2), np.zeros(m), np.zeros(2 * m), np.zeros((3, m)),
                       np.zeros((3, 0)))  # fmt: skip

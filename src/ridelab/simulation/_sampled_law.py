@@ -61,25 +61,33 @@ def preview_of(law: SampledCapable) -> RoadPreview | None:
 
 def preview_table(
     law: SampledCapable, plant: Vehicle, road: Road, t_samples: np.ndarray, seed: int | None
-) -> tuple[np.ndarray, dict[str, Any]]:
-    """The road-preview signals of every sample (n_samples, n_preview; (n, 0) without a
-    preview sensor) and the run facts they add. The preview's noise is the run's third
-    seeded stream (after the controller's and the sensors'), so adding a preview changes
-    neither of theirs. Both integration paths read this one table."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    """The road-preview signals of every sample, as both integration paths read them:
+    ``(R, rows, cols)`` with signal e of sample n ``R[n + rows[e], cols[e]]``
+    (:meth:`ridelab.sensors.RoadPreview.readout`; no signals without a preview sensor),
+    and the run facts they add. The preview's noise is the run's third seeded stream
+    (after the controller's and the sensors'), so adding a preview changes neither of
+    theirs."""
     pv = preview_of(law)
     n = len(t_samples)
     if pv is None:
-        return np.zeros((n, 0)), {}
+        none = np.zeros(0, dtype=np.int64)
+        return np.zeros((max(n, 1), 0)), none, none, {}
     pv.check(plant)  # a sample beyond the sensor's range is refused, never cut
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2])
     cover = getattr(road, "t_end", None)  # a sampled road's span; analytic roads: none
-    table = pv.measure(plant, road, t_samples, rng, None if cover is None else float(cover))
+    R, rows, cols = pv.readout(plant, road, t_samples, rng, None if cover is None else float(cover))
     t_end = float(t_samples[-1]) if n else 0.0
     facts = {
         "preview": pv.describe(),
         "preview_beyond_road_s": pv.beyond(None if cover is None else float(cover), t_end),
     }
-    return table, facts
+    return R, rows, cols, facts
+
+
+def preview_row(R: np.ndarray, rows: np.ndarray, cols: np.ndarray, n: int) -> np.ndarray:
+    """The preview signals of sample ``n`` from :func:`preview_table`'s readout."""
+    return R[n + rows, cols]
 
 
 class _PyStep:

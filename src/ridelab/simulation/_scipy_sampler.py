@@ -15,6 +15,7 @@ from ridelab.roads import Road
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.simulation._sampled_law import (
     _rngs,
+    preview_row,
     preview_table,
     sample_noise,
     user_record,
@@ -39,7 +40,7 @@ class Sampler:
     ) -> None:
         self.law, self.road, self.pe, self.m = law, road, pe, plant.n_corners
         self.plant = plant
-        self.preview = np.zeros((0, 0))
+        self.preview: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.preview_facts: dict[str, Any] = {}
         self.sens: SensorSet | None
         if law is not None:
@@ -93,9 +94,10 @@ class Sampler:
         self.std, self.bias, self.noise = sample_noise(law, sens, n_samp, noise_rng)
         self.state: Any = user_reset(law, ctrl_rng)
         self.samples, self.applies = sample_instants(n_samp, T, delay, t_end)
-        self.preview, self.preview_facts = preview_table(
+        R, rows, cols, self.preview_facts = preview_table(
             law, self.plant, self.road, np.arange(n_samp) * T, seed
         )
+        self.preview = (R, rows, cols) if len(rows) else None
         return set(self.samples) | self.applies
 
     def at_edge(self, t: float, x: np.ndarray, f: np.ndarray | None, lags: np.ndarray) -> None:
@@ -126,8 +128,8 @@ class Sampler:
         if self.n_l:
             meas[self.lagged] = lags
         meas = meas + self.bias + self.std * self.noise[n]
-        if self.preview.shape[1]:
-            meas = np.concatenate([meas, self.preview[n]])
+        if self.preview is not None:
+            meas = np.concatenate([meas, preview_row(*self.preview, n)])
         u_new, self.state = user_step(law, t, meas, self.state, (self.m,))
         if law.delay > 0:
             self.pending = u_new
