@@ -5,7 +5,10 @@ Targets (issue 25):
 - ``lq-preview`` <= 1.5 x ``ideal`` on the fast path: a 5 s run of the paper's bump on
   the full car (``sun2013``), the reference (``ideal``: the H-infinity state feedback with
   an ideal actuator, a continuous static law on the same kernel) timed in the same run,
-  rounds alternating so that the machine's drift falls on both;
+  rounds alternating so that the machine's drift falls on both. Also timed: the same law
+  without preview (``[preview] horizon = 0``: the sampled LQR at the same 200 Hz), so the
+  ratio splits into what sampling costs against a continuous law and what the preview
+  (41 heights a wheel a sample, a 4 x 178 gain) costs on top;
 - ``mpc`` on a 5 s run at 100 Hz <= 1 s on this machine (full car, one OSQP solve per
   sample), on the bump and on a class C road; ``mpc-preview`` alongside.
 
@@ -39,13 +42,16 @@ def main() -> None:
     roads = {"bump": ("bump", {}), "iso-C": ("random", {"road_class": "C", "seed": 1})}
     cases = {
         ("ideal", "bump"): None,
+        ("lq-blind", "bump"): None,
         ("lq-preview", "bump"): None,
         ("mpc", "bump"): None,
         ("mpc", "iso-C"): None,
         ("mpc-preview", "bump"): None,
         ("mpc-preview", "iso-C"): None,
     }
-    made = {name: make_controller(name, cfg) for name, _ in cases}
+    blind = ridelab.config.apply_overrides(cfg, {"preview.horizon": 0.0})
+    made = {name: make_controller(name, cfg) for name, _ in cases if name != "lq-blind"}
+    made["lq-blind"] = make_controller("lq-preview", blind)
     times: dict[tuple[str, str], list[float]] = {k: [] for k in cases}
     for name, road in cases:  # warm-up: kernels, the OSQP set-up
         r, opts = roads[road]
@@ -64,6 +70,10 @@ def main() -> None:
     ratio = med[("lq-preview", "bump")] / med[("ideal", "bump")]
     verdict = "met" if ratio <= 1.5 else "NOT met"
     print(f"lq-preview / ideal (bump): {ratio:.2f}   target <= 1.5: {verdict}")
+    sampling = med[("lq-blind", "bump")] / med[("ideal", "bump")]
+    preview = med[("lq-preview", "bump")] / med[("lq-blind", "bump")]
+    print(f"  of which sampling at 200 Hz (lq-blind / ideal): {sampling:.2f}, the preview "
+          f"(lq-preview / lq-blind): {preview:.2f}")
     for road in ("bump", "iso-C"):
         t = med[("mpc", road)]
         verdict = "met" if t <= 1.0 else "NOT met"

@@ -392,3 +392,22 @@ def test_mpc_and_lq_preview_as_the_virtual_force_of_arc():
         assert tracked["sim"]["verdict"] == "valid"
         a, b = (m["comfort"]["seats"]["cg"]["a_w"] for m in (tracked, ideal))
         assert abs(a / b - 1) < 0.1, (name, a, b)
+
+
+def test_the_tyre_load_bound_holds_the_dynamic_tyre_load():
+    """With mpc.tyre_load_max the dynamic tyre load |k_t (y - w)| / W, measured on the run
+    (not the prediction), stays within the bound up to the road between samples (10 %),
+    where without it it reaches 0.28 on an 8 cm bump."""
+    cfg = load_config("sun2013-quarter")
+    bump = {"height_left": 0.08, "height_right": 0.08}
+    peaks = {}
+    for bound in ("none", 0.15):
+        c = apply_overrides(cfg, {"mpc.tyre_load_max": bound})
+        res = ridelab.simulate(c, make_controller("mpc-preview", c), "bump", t_end=3.0,
+                               road_options=bump)  # fmt: skip
+        car = res.vehicle
+        load = (res.x[:, 1] - res.road[:, 0]) * car.params.k_t[0] / car.lever_rule_wheel_loads()[0]
+        peaks[bound] = np.max(np.abs(load))
+        assert res.metrics["sim"]["law_fallback_fraction"] == 0.0
+    assert peaks["none"] > 0.25
+    assert peaks[0.15] <= 0.15 * 1.1  # 0.159 measured: the road moves 0.2 m a sample

@@ -74,7 +74,7 @@ def preview_table(
         none = np.zeros(0, dtype=np.int64)
         return np.zeros((max(n, 1), 0)), none, none, {}
     pv.check(plant)  # a sample beyond the sensor's range is refused, never cut
-    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2])
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[2]) if pv.std else None
     cover = getattr(road, "t_end", None)  # a sampled road's span; analytic roads: none
     R, rows, cols = pv.readout(plant, road, t_samples, rng, None if cover is None else float(cover))
     t_end = float(t_samples[-1]) if n else 0.0
