@@ -422,8 +422,6 @@ def mpc_controller(config: Config, *, preview: bool) -> MPC:
     pv = preview_sensor(config, rate) if preview else None
     if preview and pv is None:
         raise ConfigError("mpc-preview needs a road preview: set [preview] horizon > 0")
-    if pv is not None:
-        pv.check(car)
     model = preview_model(car, config.lqr, rate)
     if config.design.force_limit is None:
         raise ConfigError("mpc needs a force limit: set [design] force_limit (N)")

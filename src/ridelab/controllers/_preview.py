@@ -243,14 +243,18 @@ class SampledLinear(SampledController):
 
 def preview_sensor(config: Config, rate: float) -> RoadPreview | None:
     """The road preview of ``[preview]``: heights every ``1 / rate`` s up to ``horizon``
-    ahead of each wheel (None for ``horizon = 0``), with its noise, bias and range."""
+    ahead of each wheel (None for ``horizon = 0``), with its noise, bias and range, checked
+    against ``config``'s car (a sample beyond the range is refused)."""
     p = config.preview
     if p.horizon == 0:
         return None
     try:
-        return RoadPreview.window(p.horizon, 1.0 / rate, std=p.std, bias=p.bias, range=p.range)
+        pv = RoadPreview.window(p.horizon, 1.0 / rate, std=p.std, bias=p.bias, range=p.range)
+        pv.check(build_vehicle(config))
     except ConfigError as exc:
-        raise ConfigError(f"[preview]: {exc}") from None
+        raise ConfigError(f"[preview]: {exc}; a shorter preview.horizon or a longer "
+                          "preview.range") from None  # fmt: skip
+    return pv
 
 
 def lq_preview(config: Config, *, design: Any = None, use_cache: bool = True) -> SampledLinear:
@@ -268,9 +272,6 @@ def lq_preview(config: Config, *, design: Any = None, use_cache: bool = True) ->
     car = build_vehicle(config)
     rate = config.preview.rate
     pv = preview_sensor(config, rate)
-    pv_check = pv
-    if pv_check is not None:
-        pv_check.check(car)
     model = preview_model(car, config.lqr, rate)
     n = 0 if pv is None else len(pv.times) - 1
     D = lq_preview_gain(model, n)
