@@ -167,27 +167,21 @@ def mpc_problem(
     lo = [np.full(H * m, -force_limit)]
     hi = [np.full(H * m, force_limit)]
     rows_Aw = [np.zeros((H * m, H * m))]
-    C2 = car.C2
-    sel = np.zeros((H * m, N))  # travel s_j = C2 x_j for j = 1..H
-    for j in range(H):
-        sel[j * m : (j + 1) * m, (j + 1) * n : (j + 2) * n] = C2
-    rows_A.append(sel @ Tu)
-    rows_Ac.append(sel)
-    lo.append(np.full(H * m, -travel_limit))
-    hi.append(np.full(H * m, travel_limit))
-    # s = C2 (x~ - G w): the road's own part, C2 G w_j, moves the bounds
-    rows_Aw.append(np.kron(np.eye(H), C2 @ model.G))
+
+    def bound(out: np.ndarray, limit: float, road: np.ndarray) -> None:
+        """|out x_j - road w_j| <= limit at the predicted samples j = 1..H."""
+        sel = np.kron(np.eye(H + 1)[1:], out)  # (H m, (H + 1) n): out x_j
+        rows_A.append(sel @ Tu)
+        rows_Ac.append(sel)
+        lo.append(np.full(H * m, -limit))
+        hi.append(np.full(H * m, limit))
+        rows_Aw.append(np.kron(np.eye(H), road))
+
+    # travel s = C2 x = C2 (x~ - G w): the road's own part, C2 G w_j, moves the bounds
+    bound(car.C2, travel_limit, car.C2 @ model.G)
     n_tyre = 0
     if tyre_load_max is not None:
-        tyre = _tyre_rows(car)
-        selt = np.zeros((H * m, N))
-        for j in range(H):
-            selt[j * m : (j + 1) * m, (j + 1) * n : (j + 2) * n] = tyre
-        rows_A.append(selt @ Tu)
-        rows_Ac.append(selt)
-        lo.append(np.full(H * m, -tyre_load_max))
-        hi.append(np.full(H * m, tyre_load_max))
-        rows_Aw.append(np.zeros((H * m, H * m)))
+        bound(_tyre_rows(car), tyre_load_max, np.zeros((m, m)))
         n_tyre = H * m
     return MPCProblem(
         model=model, H=H, m=m, n=n, S0=S0, Td=Td, Tu=Tu, Hq=Hq, Mq=Mq, Ms=Ms,
