@@ -411,3 +411,33 @@ def test_the_tyre_load_bound_holds_the_dynamic_tyre_load():
         assert res.metrics["sim"]["law_fallback_fraction"] == 0.0
     assert peaks["none"] > 0.25
     assert peaks[0.15] <= 0.15 * 1.1  # 0.159 measured: the road moves 0.2 m a sample
+
+
+@pytest.mark.parametrize(("c", "delay"), [(8e4, 0.0), (1.2e5, 0.0), (6e4, 0.005), (1.2e5, 0.005)])
+def test_a_sampled_gain_s_stability_is_its_discrete_loop(c, delay):
+    """A skyhook gain sampled at 100 Hz: stable for any c as a continuous law, unstable by
+    sampling beyond about 2 M / T (sooner with a delay). The verdict's growth rate
+    ln|lambda| / T is the one the run shows: the peak |z'| from one half second to the
+    next, on the car left to itself after a bump (within 5 %: the other modes have died
+    out)."""
+    cfg = load_config("sun2013-quarter")
+    law = SampledLinear([[-c]], rate=100.0, sensors=["zc1_dot"], delay=delay, name="sky")
+    with pytest.raises(RidelabError, match="unstable on this plant"):
+        ridelab.simulate(cfg, law, "bump", t_end=1.0)
+    res = ridelab.simulate(cfg, law, "bump", t_end=1.5, allow_unstable=True,
+                           road_options={"start": 0.1})  # fmt: skip
+    st = res.metrics["sim"]["stability"]["start"]
+    assert st["assessed"] and st["stable"] is False and res.metrics["sim"]["stable"] is False
+    z_dot, t = np.abs(res.x[:, 2]), res.t
+    late, early = z_dot[t > 1.0].max(), z_dot[(t > 0.5) & (t <= 1.0)].max()
+    growth = np.log(late / early) / 0.5  # 1/s
+    assert growth == pytest.approx(st["max_real"], rel=0.05)
+
+
+def test_lq_preview_is_assessed_stable_and_a_gentle_gain_too():
+    cfg = load_config("sun2013")
+    m = ridelab.simulate(cfg, "lq-preview", "bump", t_end=1.0).metrics["sim"]
+    assert m["stable"] is True and m["stability"]["start"]["max_real"] < 0
+    sky = SampledLinear(-3e4 * np.eye(1), rate=100.0, sensors=["zc1_dot"], name="sky")
+    quarter = load_config("sun2013-quarter")
+    assert ridelab.simulate(quarter, sky, "bump", t_end=1.0).metrics["sim"]["stable"] is True

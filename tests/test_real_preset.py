@@ -273,7 +273,8 @@ def test_every_paper_controller_and_baseline_builds_for_it():
     for name in (*(b for b in BASELINES if b != "hinf-of"), "arc-robust"):
         ctrl = make_controller(name, cfg, design=design)
         res = simulate(cfg, ctrl, "bump", t_end=2.0)
-        if getattr(ctrl, "rate", None) is not None:  # a sampled law: no continuous loop
+        if getattr(ctrl, "rate", None) is not None and getattr(ctrl, "gain", None) is None:
+            # a sampled law that is not a static gain (the MPCs): no linear loop to assess
             assert res.metrics["sim"]["stable"] is None, name
             assert res.metrics["sim"]["verdict"] == "valid", name
         else:

@@ -226,6 +226,12 @@ class SampledLinear(SampledController):
         gain.setflags(write=False)
         self.D = gain
 
+    @property
+    def gain(self) -> np.ndarray:
+        """The gain ``D``: what the engine's stability check reads of a static sampled law
+        (``simulation._stability.sampled_gain_stability``)."""
+        return self.D
+
     def reset(self, rng: np.random.Generator | None) -> np.ndarray:
         return self.D.ravel().copy()
 

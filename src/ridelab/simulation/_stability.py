@@ -4,16 +4,31 @@ integrates (:func:`~ridelab.controllers._linear_loop.linear_loop`, which the eng
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ridelab.controllers import Controller, ForceLoopLaw, LinearLaw, fast_refusal, law_of
+from ridelab.controllers import (
+    Controller,
+    ForceLoopLaw,
+    LinearLaw,
+    SampledLaw,
+    fast_refusal,
+    law_of,
+)
 from ridelab.controllers._linear_loop import LinearLoop, linear_loop
 from ridelab.vehicles import Vehicle
 
-__all__ = ["Stability", "loop_stability", "most_responsible", "stability_of", "state_labels"]
+__all__ = [
+    "Stability",
+    "loop_stability",
+    "most_responsible",
+    "sampled_gain_stability",
+    "stability_of",
+    "state_labels",
+]
 
 STABILITY_RTOL = 1e-9
 """A mode counts as unstable when its real part exceeds this fraction of the spectral
@@ -26,7 +41,8 @@ class Stability:
 
     Attributes
     ----------
-    assessed : False where there is no continuous linear loop (a sampled or bare law).
+    assessed : False where there is no linear loop to assess (a sampled law without a
+        static gain, a force loop over a sampled law, a bare law).
     stable : None when not assessed.
     max_real : largest real part of the eigenvalues (1/s).
     frequency_hz : |imag| / 2 pi of that mode (Hz).
@@ -105,6 +121,8 @@ def loop_stability(
     """Stability of the closed loop linearised at ``theta_hat`` (force loops; default the
     controller's initial estimate), or ``assessed=False`` with the reason."""
     offer = law_of(controller)
+    if isinstance(offer, SampledLaw) and getattr(offer.law, "gain", None) is not None:
+        return sampled_gain_stability(car, offer.law)
     if fast_refusal(controller) is not None or not isinstance(offer, LinearLaw | ForceLoopLaw):
         return Stability(False, None, reason=f"{offer.label} law: no continuous linear loop")
     th = None
@@ -125,6 +143,60 @@ def stability_of(car: Vehicle, loop: LinearLoop, theta_hat: float | None) -> Sta
     stable = not (max_real > STABILITY_RTOL * max(1.0, radius))
     labels = state_labels(car, loop)
     return Stability(True, stable, max_real, freq, tuple(labels[i] for i in top), th)
+
+
+def sampled_gain_stability(car: Vehicle, law: Any) -> Stability:
+    """The stability of a static sampled gain ``u_k = D y_k`` (a law with a ``gain``
+    matrix: :class:`~ridelab.controllers.SampledLinear`, e.g. ``lq-preview``) on ``car``,
+    exactly: the discrete loop at the sample instants, the force held, applied ``delay``
+    after its sample, the sensors read before the new command (an accelerometer sees the
+    force held from the previous sample), the preview exogenous. On ``z_k = [x_k;
+    u_{k-1}]``:
+
+        x_{k+1} = Phi x_k + Ga u_{k-1} + Gb u_k,   u_k = Dy (Cx x_k + DF u_{k-1}),
+
+    with ``Phi = e^{Ap T}``, ``Gb = int_0^{T-d} e^{Ap s} ds Bp`` and ``Ga = e^{Ap (T-d)}
+    int_0^d e^{Ap s} ds Bp``. The verdict is on its spectral radius; ``max_real`` is the
+    continuous equivalent ``ln |lambda| / T``. Not assessed where a sensor lags (its state
+    is the sensor model's) or the law has no gain."""
+    import scipy.linalg
+
+    from ridelab.sensors import sensor_set
+
+    gain = getattr(law, "gain", None)
+    if not isinstance(gain, np.ndarray) or gain.ndim != 2:
+        return Stability(False, None, reason="sampled law: no linear gain to assess")
+    sens = sensor_set(car, law.sensors)
+    _, _, tau = law.noise.resolve(sens.names)
+    if np.any(tau > 0):
+        return Stability(False, None, reason="sampled law with lagged sensors: not assessed")
+    A, B = car.Ap, car.Bp
+    n, m = B.shape
+    T, d = float(law.period), float(law.delay)
+    Dy = gain[:, : sens.size]  # the preview's columns are the road: exogenous
+
+    def held(t: float) -> tuple[np.ndarray, np.ndarray]:
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = A, B
+        E = scipy.linalg.expm(M * t)
+        return E[:n, :n], E[:n, n:]  # e^{A t}, int_0^t e^{A s} ds B
+
+    Phi, _ = held(T)
+    _, Gd = held(d)
+    Erest, Gb = held(T - d)
+    Ga = Erest @ Gd
+    Kx, Ku = Dy @ sens.Cx, Dy @ sens.DF
+    Z = np.block([[Phi + Gb @ Kx, Ga + Gb @ Ku], [Kx, Ku]])
+    w, V = np.linalg.eig(Z)
+    k = int(np.argmax(np.abs(w)))
+    rho = float(abs(w[k]))
+    max_real = math.log(rho) / T if rho > 0 else -math.inf
+    freq = abs(float(np.angle(w[k]))) / (2 * math.pi * T)
+    scale = np.concatenate([np.full(car.n_dof, 1e-2), np.full(car.n_dof, 1e-1), np.full(m, 1e3)])
+    top = np.argsort(np.abs(V[:, k]) / scale)[::-1][:3]
+    labels = [*car.state_labels, *(f"u{i + 1}_held" for i in range(m))]
+    stable = rho < 1.0 - STABILITY_RTOL
+    return Stability(True, stable, max_real, freq, tuple(labels[i] for i in top))
 
 
 def most_responsible(design_cfg: Any, plant_cfg: Any, controller: Controller) -> str | None:
