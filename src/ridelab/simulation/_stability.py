@@ -4,6 +4,7 @@ integrates (:func:`~ridelab.controllers._linear_loop.linear_loop`, which the eng
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -159,8 +160,6 @@ def sampled_gain_stability(car: Vehicle, law: Any) -> Stability:
     int_0^d e^{Ap s} ds Bp``. The verdict is on its spectral radius; ``max_real`` is the
     continuous equivalent ``ln |lambda| / T``. Not assessed where a sensor lags (its state
     is the sensor model's) or the law has no gain."""
-    import scipy.linalg
-
     from ridelab.sensors import sensor_set
 
     gain = getattr(law, "gain", None)
@@ -170,10 +169,24 @@ def sampled_gain_stability(car: Vehicle, law: Any) -> Stability:
     _, _, tau = law.noise.resolve(sens.names)
     if np.any(tau > 0):
         return Stability(False, None, reason="sampled law with lagged sensors: not assessed")
+    Dy = np.ascontiguousarray(gain[:, : sens.size])  # the preview's columns: exogenous
+    key = (Dy.tobytes(), Dy.shape, tuple(law.sensors), float(law.period), float(law.delay))
+    return _sampled_gain_verdict(car, key)
+
+
+@functools.lru_cache(maxsize=128)
+def _sampled_gain_verdict(car: Vehicle, key: tuple) -> Stability:
+    """:func:`sampled_gain_stability` for one (car, gain, sensors, period, delay): a run of
+    the same law on the same car asks again (three matrix exponentials, ~6 ms)."""
+    import scipy.linalg
+
+    from ridelab.sensors import sensor_set
+
+    raw, shape, sensors, T, d = key
+    Dy = np.frombuffer(raw).reshape(shape)
+    sens = sensor_set(car, sensors)
     A, B = car.Ap, car.Bp
     n, m = B.shape
-    T, d = float(law.period), float(law.delay)
-    Dy = gain[:, : sens.size]  # the preview's columns are the road: exogenous
 
     def held(t: float) -> tuple[np.ndarray, np.ndarray]:
         M = np.zeros((n + m, n + m))
