@@ -72,8 +72,10 @@ def main() -> None:
     print(f"lq-preview / ideal (bump): {ratio:.2f}   target <= 1.5: {verdict}")
     sampling = med[("lq-blind", "bump")] / med[("ideal", "bump")]
     preview = med[("lq-preview", "bump")] / med[("lq-blind", "bump")]
-    print(f"  of which sampling at 200 Hz (lq-blind / ideal): {sampling:.2f}, the preview "
-          f"(lq-preview / lq-blind): {preview:.2f}")
+    print(
+        f"  of which sampling at 200 Hz (lq-blind / ideal): {sampling:.2f}, the preview "
+        f"(lq-preview / lq-blind): {preview:.2f}"
+    )
     for road in ("bump", "iso-C"):
         t = med[("mpc", road)]
         verdict = "met" if t <= 1.0 else "NOT met"
