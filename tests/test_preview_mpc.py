@@ -441,3 +441,11 @@ def test_lq_preview_is_assessed_stable_and_a_gentle_gain_too():
     sky = SampledLinear(-3e4 * np.eye(1), rate=100.0, sensors=["zc1_dot"], name="sky")
     quarter = load_config("sun2013-quarter")
     assert ridelab.simulate(quarter, sky, "bump", t_end=1.0).metrics["sim"]["stable"] is True
+
+
+def test_an_mpc_refuses_a_preview_that_is_not_its_window():
+    from ridelab.controllers._mpc import MPC
+
+    law = make_controller("mpc-preview", load_config("sun2013-quarter"))
+    with pytest.raises(ConfigError, match="a window from 0 s at its own spacing"):
+        MPC(law.problem, rate=law.rate, preview=RoadPreview((0.01, 0.02, 0.03)))

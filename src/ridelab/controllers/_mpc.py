@@ -43,7 +43,6 @@ controllers", IEEE TCST 22(3).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -245,12 +244,14 @@ class MPC(SampledController):
         self._nb = problem.n // 2 - m  # body coordinates before the wheels in q
         self.problem = problem
         self.eps, self.max_iter, self.time_limit = float(eps), int(max_iter), float(time_limit)
-        if preview is not None and not math.isclose(
-            preview.times[1] - preview.times[0] if len(preview.times) > 1 else 1.0 / rate,
-            1.0 / rate,
-            rel_tol=1e-9,
-        ):
-            raise ConfigError("mpc-preview: the preview's samples must be 1 / rate apart")
+        if preview is not None:
+            want = np.arange(len(preview.times)) / float(rate)
+            if not np.allclose(preview.times, want, rtol=0.0, atol=1e-9 / float(rate)):
+                raise ConfigError(
+                    "an MPC's preview must be a window from 0 s at its own spacing 1 / rate "
+                    f"(RoadPreview.window(horizon, {1.0 / rate:g})), got times "
+                    f"{list(preview.times)[:4]}..."
+                )
         self._solver: Any = None
         self._relaxed: Any = None
         # the QP in forces over the cost's force scale (the force whose held cost over a
