@@ -121,6 +121,7 @@ class EnvSpec:
     force_limit: float | None = None
     reward: RewardWeights = field(default_factory=RewardWeights)
     randomize: Mapping[str, Any] = field(default_factory=dict)
+    overrides: Mapping[str, Any] = field(default_factory=dict)
     terminate_on_travel: bool = True
     delay: float = 0.0
     strict_actions: bool = False
@@ -130,6 +131,14 @@ class EnvSpec:
 
         if not isinstance(self.config, Config):
             self.config = load_config(self.config)
+        if not isinstance(self.overrides, Mapping):
+            raise ConfigError(
+                "overrides must be a mapping of dotted config keys to values "
+                f"(e.g. {{'vehicle.M': 1100.0}}), got {self.overrides!r}"
+            )
+        if self.overrides:  # the car's own parameters, before anything reads the config
+            self.config = apply_overrides(self.config, dict(self.overrides))
+            self.overrides = dict(self.overrides)
         if self.config.vehicle.nonlinear:
             raise ConfigError(
                 "the suspension environments model the linear car only: set vehicle.tyre = "

@@ -268,3 +268,88 @@ def check_action(
             f"{where} (strict_actions=False clips it)"
         )
     return np.clip(a, -1.0, 1.0), outside
+
+
+RENDER_MODES: tuple[str, ...] = ()
+"""The render modes the environments draw (none yet: ``render_mode`` is None)."""
+
+
+def check_render_mode(render_mode: Any) -> None:
+    """Gymnasium's ``render_mode``: None (no rendering) is accepted; a mode the envs do not
+    draw is refused in one line, rather than an unknown-keyword error.
+
+    Examples
+    --------
+    >>> check_render_mode(None)
+    >>> check_render_mode("rgb_array")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: render_mode 'rgb_array': the ridelab environments do not ...
+    """
+    if render_mode is None:
+        return None
+    raise ConfigError(
+        f"render_mode {render_mode!r}: the ridelab environments do not draw yet "
+        f"(render modes: {', '.join(RENDER_MODES) or 'none'}); make them with "
+        "render_mode=None and plot an episode with ridelab.simulate's results"
+    )
+
+
+def check_car(spec: Any, car: str | None) -> None:
+    """An id pins its car kind (``vehicle.model``): a config of another car is refused
+    instead of building it under the id's name.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> spec = NS(config=NS(vehicle=NS(model="full"), name="sun2013"))
+    >>> check_car(spec, None), check_car(spec, "full")
+    (None, None)
+    >>> check_car(spec, "quarter")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: this environment id drives a quarter car; config 'sun2013' ...
+    """
+    if car is None:
+        return None
+    model = spec.config.vehicle.model
+    if model != car:
+        ids = {"full": "FullCar", "half": "HalfCar", "quarter": "QuarterCar"}
+        raise ConfigError(
+            f"this environment id drives a {car} car; config {spec.config.name!r} is a "
+            f"{model} car: use ridelab/{ids.get(model, model)}-v0, or a {car}-car config"
+        )
+    return None
+
+
+def check_time_limit(gym_spec: Any, spec: Any) -> None:
+    """The episode length Gymnasium is told and the env's own agree: with no
+    ``max_episode_steps`` the env's (``episode_s x control_rate``) is written into its
+    ``spec``; a TimeLimit of another length is refused (a longer one would be cut by
+    ``episode_s`` without a word, a shorter one would cut the episode).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> env_spec = NS(episode_s=10.0, control_rate=100.0)
+    >>> gym_spec = NS(max_episode_steps=None)
+    >>> check_time_limit(gym_spec, env_spec); gym_spec.max_episode_steps
+    1000
+    >>> check_time_limit(NS(max_episode_steps=2000), env_spec)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: max_episode_steps = 2000 disagrees with the episode of ...
+    """
+    if gym_spec is None:
+        return None
+    steps = round(spec.episode_s * spec.control_rate)
+    given = getattr(gym_spec, "max_episode_steps", None)
+    if given is None:
+        gym_spec.max_episode_steps = steps
+    elif int(given) != steps:
+        raise ConfigError(
+            f"max_episode_steps = {given} disagrees with the episode of episode_s = "
+            f"{spec.episode_s:g} s at control_rate = {spec.control_rate:g} Hz ({steps} steps): "
+            "the env ends its episodes itself; set episode_s, or make the two agree"
+        )
+    return None

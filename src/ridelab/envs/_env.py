@@ -14,10 +14,13 @@ from ridelab.envs._batch import Batch, spec_from_keywords
 from ridelab.envs._checks import (
     ACTION_LAYOUT,
     check_action,
+    check_car,
     check_count,
+    check_render_mode,
     check_reset_options,
     check_seed,
     check_seeds,
+    check_time_limit,
 )
 from ridelab.envs._force_loop import ForceLoopBatch
 from ridelab.errors import InvariantError, SimulationError
@@ -71,8 +74,14 @@ class SuspensionEnv(gym.Env):
         ``delay`` (s: the action is applied this long after the control instant, a whole
         number of physics steps up to one control period; the previous force is held),
         ``strict_actions`` (False: out-of-bounds actions are clipped and counted in
-        ``info["action_clipped"]``; True: refused). An unknown keyword is refused
+        ``info["action_clipped"]``; True: refused), ``overrides`` (dotted config keys to
+        values, e.g. ``{"vehicle.M": 1400.0}``). An unknown keyword is refused
         (:class:`~ridelab.errors.ConfigError`) naming the known ones.
+    render_mode
+        Gymnasium's keyword: None (the envs do not draw yet; a mode is refused).
+    car
+        The car kind the id pins (``"full"``, ``"half"``, ``"quarter"``; set by the
+        registration): a config of another car is refused.
 
     Examples
     --------
@@ -103,8 +112,18 @@ class SuspensionEnv(gym.Env):
     # gymnasium declares metadata as a plain (not ClassVar) attribute of Env: override in kind
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
 
-    def __init__(self, config: Any = "sun2013", **kwargs: Any) -> None:
+    def __init__(
+        self,
+        config: Any = "sun2013",
+        *,
+        render_mode: str | None = None,
+        car: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        check_render_mode(render_mode)
+        self.render_mode = render_mode
         self.spec_ = spec_from_keywords(config, kwargs)
+        check_car(self.spec_, car)
         if self.spec_.actuation == "force":
             self._car: Any = Batch(self.spec_, 1, serial=True)
         else:
@@ -131,6 +150,7 @@ class SuspensionEnv(gym.Env):
         config; ``options`` must be None or empty (the env takes no reset options)."""
         check_reset_options(options)
         super().reset(seed=check_seed(seed))
+        check_time_limit(self.spec, self.spec_)
         self._car.reset_car(0, self.np_random)
         self._car.observe_all(self._active)
         self._needs_reset = False
@@ -209,9 +229,20 @@ class SuspensionVectorEnv(VectorEnv):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
-    def __init__(self, num_envs: int = 16, config: Any = "sun2013", **kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int = 16,
+        config: Any = "sun2013",
+        *,
+        render_mode: str | None = None,
+        car: str | None = None,
+        **kwargs: Any,
+    ) -> None:
         num_envs = check_count("num_envs", num_envs)
+        check_render_mode(render_mode)
+        self.render_mode = render_mode
         self.spec_ = spec_from_keywords(config, kwargs)
+        check_car(self.spec_, car)
         self.num_envs = num_envs
         self._batch: Any = (
             Batch(self.spec_, num_envs)

@@ -6,7 +6,7 @@ importing its package back (issue 28: no circles).
 
 from __future__ import annotations
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "preset_model", "register_envs"]
 
 ENV_IDS = {
     "ridelab/FullCar-v0": "sun2013",
@@ -14,6 +14,12 @@ ENV_IDS = {
     "ridelab/QuarterCar-v0": "sun2013-quarter",
 }
 """Registered environment ids and the preset each one drives."""
+
+
+def preset_model(preset: str) -> str:
+    """The car kind (``vehicle.model``) an id's preset drives: the id pins it, so that
+    ``gym.make("ridelab/QuarterCar-v0", config=...)`` refuses a config of another car."""
+    return {"sun2013": "full", "sun2013-half": "half", "sun2013-quarter": "quarter"}[preset]
 
 
 def register_envs() -> None:
@@ -36,7 +42,7 @@ def register_envs() -> None:
             id=env_id,
             entry_point="ridelab.envs._env:SuspensionEnv",
             vector_entry_point="ridelab.envs._env:SuspensionVectorEnv",
-            kwargs={"config": preset},
+            kwargs={"config": preset, "car": preset_model(preset)},
         )
 
 
