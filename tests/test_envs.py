@@ -152,8 +152,9 @@ def test_vector_env_drives_force_loops_as_independent_single_envs(actuation):
     assert len({id(c.hyd) for c in cars}) == n  # each car its own randomised plant
 
 
-def test_reward_is_the_documented_combination_of_the_info_terms():
-    w = {"comfort": 1.0, "travel": 2.0, "tyre": 3.0, "power": 0.5, "rate": 0.25}
+def test_raw_reward_is_the_documented_combination_of_the_info_terms():
+    w = {"comfort": 1.0, "travel": 2.0, "tyre": 3.0, "power": 0.5, "rate": 0.25, "lift": 0.0,
+         "normalize": False}  # fmt: skip
     env = gym.make("ridelab/QuarterCar-v0", reward=w, episode_s=1.0)
     env.reset(seed=2)
     for a in (0.2, -0.4, 0.1):
@@ -164,6 +165,35 @@ def test_reward_is_the_documented_combination_of_the_info_terms():
     # the last action moved from -0.4 to 0.1 (one corner): the squared change of the scaled
     # action, derived here rather than read back from the env
     assert i["action_rate2"] == pytest.approx((0.1 - (-0.4)) ** 2)
+
+
+def test_normalised_reward_divides_by_the_passive_cars_means():
+    """The default reward: each term over the passive car's mean of it, measured here
+    through the env's public info (zero force, 20 s on seeds 0-2, as the env does), per
+    second of the period; passive then scores about -1 per second."""
+    from ridelab.envs._batch import passive_scales
+
+    w = {"comfort": 1.0, "travel": 2.0, "tyre": 3.0, "rate": 0.25}
+    env = gym.make("ridelab/QuarterCar-v0", reward=w, episode_s=1.0)
+    probe = gym.make("ridelab/QuarterCar-v0", episode_s=20.0, terminate_on_travel=False)
+    sums, n = np.zeros(3), 0
+    for seed in (0, 1, 2):
+        probe.reset(seed=seed)
+        done = False
+        while not done:
+            _, _, term, trunc, i = probe.step(np.zeros(1, np.float32))
+            sums += (i["aw2"], i["travel2"], i["tyre2"])
+            n, done = n + 1, term or trunc
+    scales = sums / n
+    np.testing.assert_allclose(passive_scales(env.unwrapped.spec_), scales, rtol=1e-12)
+    env.reset(seed=2)
+    dt, total = 0.01, 1.0 + 2.0 + 3.0
+    for a in (0.2, -0.4, 0.1):
+        _, r, _, _, i = env.step(np.array([a], dtype=np.float32))
+        expect = -dt * ((i["aw2"] / scales[0] + 2 * i["travel2"] / scales[1]
+                         + 3 * i["tyre2"] / scales[2]) / total
+                        + 0.25 * i["action_rate2"] + 10.0 * i["lift_off"])  # fmt: skip
+        assert r == pytest.approx(expect, rel=1e-12)
 
 
 def test_sensor_noise_and_preview_in_the_observation():

@@ -29,18 +29,40 @@ held in memory, so a longer one is refused when the env is made, not a MemoryErr
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Weights of the reward ``r = -(comfort a_wk^2 + travel (s/y_max)^2 + tyre (dF/W)^2 +
-    power P / 1 kW + rate (du / F_max)^2)``, each term averaged over the physics steps of the
-    control period (and over the corners): ``a_wk`` the ISO 2631-1 Wk-weighted vertical
-    acceleration at the CG (m/s^2, a causal filter carried in the env), ``s`` suspension
-    deflections, ``dF/W`` dynamic over static tyre load, ``P = sum |F_i s_i'|`` the
-    actuators' mechanical power (W), ``du`` the change of the scaled action. All weights
-    are dimensionless and ``>= 0``.
+    """The reward: what a control period costs, so that passive scores about -1 per second
+    and no way of ending or wrecking an episode pays.
+
+    Each period of length ``dt`` (``1 / control_rate``) scores
+
+        r = -dt [ (comfort aw2 / aw2_p + travel tr2 / tr2_p + tyre ty2 / ty2_p) / W
+                  + power P / 1 kW + rate du2 + lift L ]
+
+    with ``aw2`` the mean squared ISO 2631-1 Wk-weighted vertical acceleration at the CG
+    (m/s^2, a causal filter carried in the env), ``tr2`` the mean of (deflection / y_max)^2,
+    ``ty2`` of (dynamic / static tyre load)^2 over the period's physics steps and the
+    corners, ``P = sum |F_i s_i'|`` the actuators' mechanical power (W), ``du2`` the mean
+    squared change of the scaled action, ``L`` 1 if a wheel's load went below zero in the
+    period (the linear tyre pulling it down: in a real car, a wheel off the road), ``W =
+    comfort + travel + tyre``; ``aw2_p, tr2_p, ty2_p`` are the *passive car's* mean of each
+    on the spec's road class and speed (``normalize=True``; the env's own zero-force run,
+    20 s on three seeds, memoised), so passive scores ``-1`` per second on average and a
+    better suspension closer to 0, each term counting by its weight whatever its unit.
+    A wheel off the road costs ``lift`` (10) times passive's rate while it lasts.
+
+    An episode ended early (the travel beyond y_max, with ``terminate_on_travel``, or a
+    non-finite state) pays, on its last period, the rest of the episode at ``termination``
+    per second (10: ten times passive's) or at its own mean rate so far if that is worse:
+    ending never costs less than going on would have.
+
+    ``normalize=False`` gives the raw weighted sum (``-(comfort aw2 + travel tr2 + tyre ty2
+    + power P / 1 kW + rate du2 + lift L)``, with ``lift`` and ``termination`` as given; with
+    both 0 the reward of ridelab 0.1).
 
     Examples
     --------
-    >>> RewardWeights(power=0.5)         # all dimensionless
-    RewardWeights(comfort=1.0, travel=1.0, tyre=1.0, power=0.5, rate=0.1)
+    >>> w = RewardWeights(power=0.5)     # all dimensionless
+    >>> w.power, w.lift, w.termination, w.normalize
+    (0.5, 10.0, 10.0, True)
     >>> RewardWeights(comfort=-1.0)
     Traceback (most recent call last):
     ...
@@ -56,9 +78,17 @@ class RewardWeights:
     tyre: float = 1.0
     power: float = 0.0
     rate: float = 0.1
+    lift: float = 10.0
+    termination: float = 10.0
+    normalize: bool = True
 
     def __post_init__(self) -> None:
         for name in _REWARD_TERMS:
+            if name == "normalize":
+                if not isinstance(self.normalize, bool):
+                    raise ConfigError(f"reward normalize must be true or false, got "
+                                      f"{self.normalize!r}")  # fmt: skip
+                continue
             v = getattr(self, name)
             if not (is_real(v) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"reward weight {name} must be a finite number >= 0, got {v!r}")
@@ -77,7 +107,101 @@ class RewardWeights:
         return cls(**dict(weights))
 
 
-_REWARD_TERMS = ("comfort", "travel", "tyre", "power", "rate")
+_REWARD_TERMS = (
+    "comfort", "travel", "tyre", "power", "rate", "lift", "termination", "normalize",
+)  # fmt: skip
+
+SCALE_S = 20.0
+"""Length (s) of each of the zero-force episodes whose means scale the reward's terms."""
+SCALE_SEEDS = (0, 1, 2)
+
+
+def passive_scales(spec: EnvSpec) -> np.ndarray:
+    """The passive car's mean ``[aw2, tr2, ty2]`` per physics step on ``spec``'s road (its
+    class, method and the car's speed; no randomisation, no noise): the env's own zero-force
+    run, ``SCALE_S`` s on each of ``SCALE_SEEDS``, memoised per car and road."""
+    key = (repr(spec.config), spec.road_class, spec.road_method, spec.physics_rate,
+           spec.control_rate)  # fmt: skip
+    hit = _SCALES.get(key)
+    if hit is None:
+        hit = _SCALES[key] = _passive_means(spec)
+    return hit.copy()
+
+
+_SCALES: dict[tuple, np.ndarray] = {}
+
+
+def _passive_means(spec: EnvSpec) -> np.ndarray:
+    import dataclasses
+
+    from ridelab.envs import _kernel as EK
+
+    probe = dataclasses.replace(
+        spec, actuation="force", episode_s=SCALE_S, randomize={}, noise=SensorNoise(),
+        preview=0, delay=0.0, terminate_on_travel=False, sensors=("s1",),
+        reward=RewardWeights(normalize=False, lift=0.0, termination=0.0),
+    )  # fmt: skip
+    batch = Batch(probe, 1, serial=True)
+    sums = np.zeros(3)
+    periods = 0
+    zero = np.zeros((1, batch.m))
+    on = np.ones(1, dtype=bool)
+    for seed in SCALE_SEEDS:
+        batch.reset_car(0, np.random.default_rng(seed))
+        for _ in range(probe.n_steps // probe.n_sub):
+            batch.step(zero, on)
+            t = batch.terms[0]
+            sums += (t[EK.T_AW2], t[EK.T_TRAVEL2], t[EK.T_TYRE2])
+            periods += 1
+    means = sums / periods
+    if not np.all(np.isfinite(means)) or np.any(means <= 0):
+        raise ConfigError(
+            f"the passive car's reward scales are not positive ({means}) on road class "
+            f"{spec.road_class}: use reward={{'normalize': False}}"
+        )
+    return means
+
+
+def effective_weights(spec: EnvSpec) -> np.ndarray:
+    """The weights the kernel's ``reward`` applies (6,): ``RewardWeights``' formula with the
+    passive scales (``normalize``) and the period's length folded in."""
+    w = spec.reward
+    if not w.normalize:
+        return np.array([w.comfort, w.travel, w.tyre, w.power, w.rate, w.lift])
+    dt = 1.0 / spec.control_rate
+    total = (w.comfort + w.travel + w.tyre) or 1.0
+    aw2, tr2, ty2 = passive_scales(spec)
+    return dt * np.array([w.comfort / (total * aw2), w.travel / (total * tr2),
+                          w.tyre / (total * ty2), w.power, w.rate, w.lift])  # fmt: skip
+
+
+class EpisodeCost:
+    """What ending an episode early costs: the rest of it at ``termination`` per second (or
+    the episode's own mean rate so far, if worse), on its last period. Tracks each car's
+    return and elapsed time."""
+
+    def __init__(self, spec: EnvSpec, n: int) -> None:
+        self.rate = float(spec.reward.termination)
+        self.episode_s = float(spec.episode_s)
+        self.returns = np.zeros(n)
+        self.elapsed = np.zeros(n)
+        self.dt = 1.0 / spec.control_rate
+
+    def reset(self, c: int) -> None:
+        self.returns[c] = 0.0
+        self.elapsed[c] = 0.0
+
+    def settle(self, rewards: np.ndarray, terminated: np.ndarray, active: np.ndarray) -> None:
+        """Add each active car's period to its account and charge an early end (in place)."""
+        on = np.flatnonzero(active)
+        self.returns[on] += rewards[on]
+        self.elapsed[on] += self.dt
+        for c in on[terminated[on]]:
+            left = max(0.0, self.episode_s - self.elapsed[c])
+            own = -self.returns[c] / max(self.elapsed[c], self.dt)
+            penalty = max(self.rate, own) * left
+            rewards[c] -= penalty
+            self.returns[c] -= penalty
 
 
 class _Policy(SampledController):
@@ -452,8 +576,8 @@ class Batch:
         if spec.force_limit is None:
             raise InvariantError("EnvSpec.__post_init__ fills it in")
         self._limit = float(spec.force_limit)
-        w = spec.reward
-        self._weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
+        self._weights = effective_weights(spec)
+        self.cost = EpisodeCost(spec, n)
         self._stop_on_travel = bool(spec.terminate_on_travel)
         self._delay_steps = spec.delay_steps
         self._noisy = bool(np.any(base.std > 0))
@@ -501,6 +625,7 @@ class Batch:
         self.prev[c] = 0.0
         self.aw2_sum[c] = 0.0
         self.samples[c] = 0
+        self.cost.reset(c)
         self._draw_noise(c)
 
     def _draw_noise(self, c: int) -> None:
@@ -531,6 +656,7 @@ class Batch:
 
             self._entry = entry_point(self.kernel, args)
         self._entry(*args)
+        self.cost.settle(self.rewards, self.terminated, on)
         return self.rewards
 
     def status(self) -> tuple[np.ndarray, np.ndarray]:

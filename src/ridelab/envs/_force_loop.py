@@ -19,7 +19,7 @@ from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config
 from ridelab.controllers import ARC, Backstepping
 from ridelab.envs import _kernel as EK
-from ridelab.envs._batch import EnvSpec, _Policy
+from ridelab.envs._batch import EnvSpec, EpisodeCost, _Policy, effective_weights
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
@@ -80,8 +80,8 @@ class ForceLoopBatch:
         self.obs = np.zeros((n, self.n_obs), dtype=np.float32)
         self.terms = np.zeros((n, EK.N_TERMS))
         sos = np.ascontiguousarray(weighting_sos("Wk", spec.physics_rate))
-        w = spec.reward
-        weights = np.array([w.comfort, w.travel, w.tyre, w.power, w.rate])
+        weights = effective_weights(spec)  # the scales of the ideal-actuator passive car
+        self.cost = EpisodeCost(spec, n)
         self.cars = [
             _Car(spec, controller, std, bias, sos, weights, self.obs[c], self.terms[c])
             for c in range(n)
@@ -96,6 +96,7 @@ class ForceLoopBatch:
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
         self.rngs[c] = rng
         self.configs[c], self.roads[c] = self.cars[c].reset(rng)
+        self.cost.reset(c)
 
     def observe_all(self, active: np.ndarray) -> None:
         for c in np.flatnonzero(active):
@@ -111,6 +112,7 @@ class ForceLoopBatch:
             car = self.cars[c]
             self.rewards[c] = car.step(actions[c])
             self.terminated[c], self.truncated[c] = car.status()
+        self.cost.settle(self.rewards, self.terminated, np.asarray(active, dtype=bool))
         return self.rewards
 
     def status(self) -> tuple[np.ndarray, np.ndarray]:

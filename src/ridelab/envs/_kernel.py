@@ -139,11 +139,12 @@ def sample_terms(
 
 @njit(cache=True, nogil=True)
 def reward(terms: np.ndarray, weights: np.ndarray) -> float:
-    """The reward of a control period from its accumulated ``terms`` and the ``weights``
-    (comfort, travel, tyre, power per kW, action rate)."""
+    """The reward of a control period from its accumulated ``terms`` and the effective
+    ``weights`` (comfort, travel, tyre, power per kW, action rate, a wheel off the road;
+    ``envs._batch.effective_weights``: the scales and the period's length folded in)."""
     return -(weights[0] * terms[T_AW2] + weights[1] * terms[T_TRAVEL2]
              + weights[2] * terms[T_TYRE2] + weights[3] * terms[T_POWER] / 1e3
-             + weights[4] * terms[T_RATE])  # fmt: skip
+             + weights[4] * terms[T_RATE] + weights[5] * terms[T_LIFT])  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
