@@ -193,10 +193,20 @@ class EpisodeCost:
 
     def settle(self, rewards: np.ndarray, terminated: np.ndarray, active: np.ndarray) -> None:
         """Add each active car's period to its account and charge an early end (in place)."""
-        on = np.flatnonzero(active)
-        self.returns[on] += rewards[on]
-        self.elapsed[on] += self.dt
-        for c in on[terminated[on]]:
+        if len(rewards) == 1:  # the single env: scalars (a step costs a few microseconds)
+            if active[0]:
+                self.returns[0] += rewards[0]
+                self.elapsed[0] += self.dt
+            if not (terminated[0] and active[0]):
+                return
+            ended: Any = (0,)
+        else:
+            self.returns += rewards  # 0 where inactive
+            self.elapsed += self.dt * active
+            if not terminated.any():
+                return
+            ended = np.flatnonzero(terminated & active)
+        for c in ended:
             left = max(0.0, self.episode_s - self.elapsed[c])
             own = -self.returns[c] / max(self.elapsed[c], self.dt)
             penalty = max(self.rate, own) * left
