@@ -70,3 +70,59 @@ def test_spec_says_how_long_an_episode_is():
         if term or trunc:
             break
     assert steps == 100 and trunc
+
+
+def test_normalize_observes_each_entry_over_its_physical_scale():
+    from ridelab.envs import SuspensionEnv
+
+    kw = {"sensors": ["s1", "zc1_acc", "z_dot", "f1", "theta"], "preview": 2, "episode_s": 0.5}
+    for actuation in ("force", "arc"):
+        raw = SuspensionEnv("sun2013", actuation=actuation, **kw)
+        nor = SuspensionEnv("sun2013", actuation=actuation, normalize=True, **kw)
+        scales = nor.spec_.observation_scales()
+        # by unit: a length over y_max, an acceleration over 10 m/s^2, a force over the limit
+        np.testing.assert_array_equal(scales[:5], [0.1, 10.0, 1.0, 2000.0, 0.05])
+        np.testing.assert_array_equal(scales[5:], 0.1)  # the previewed heights (m)
+        o1, _ = raw.reset(seed=4)
+        o2, _ = nor.reset(seed=4)
+        for k in range(30):
+            np.testing.assert_allclose(o2, o1 / scales, rtol=1e-6, atol=1e-9)  # float32
+            a = np.full(4, 0.1 * np.sin(k), np.float32)
+            o1, o2 = raw.step(a)[0], nor.step(a)[0]
+
+
+def test_normalize_in_the_vector_env_equals_the_single_envs_across_autoresets():
+    kw = {"num_envs": 3, "episode_s": 0.1, "normalize": True}
+    vec = gym.make_vec("ridelab/QuarterCar-v0", vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec("ridelab/QuarterCar-v0", vectorization_mode="sync", **kw)
+    np.testing.assert_array_equal(vec.reset(seed=2)[0], sync.reset(seed=2)[0])
+    for _ in range(25):  # episodes of 10 steps: every sub-env restarts twice
+        act = np.full((3, 1), 0.3, np.float32)
+        np.testing.assert_array_equal(vec.step(act)[0], sync.step(act)[0])
+
+
+def test_a_policy_on_normalised_observations_runs_in_simulate_with_the_same_scales():
+    """A linear policy on the env's normalised observation, as an MLPController with
+    obs_scale = the env's scales in simulate on the env's road: the same trajectory (the
+    env rounds its observation to float32: 1e-5 of the peak)."""
+    import ridelab
+    from ridelab.controllers import MLPController
+    from ridelab.envs import SuspensionEnv
+
+    sensors = ["zc1_dot", "zc2_dot", "zc3_dot", "zc4_dot"]
+    env = SuspensionEnv("sun2013", sensors=sensors, episode_s=2.0, normalize=True)
+    spec = env.spec_
+    W = -0.5 * np.eye(4)  # force / limit = -0.5 zc_dot / (1 m/s)
+    obs, _ = env.reset(seed=6)
+    xs = [env._car.S[0, :14].copy()]
+    while True:
+        obs, _, term, trunc, _ = env.step(np.clip(W @ obs.astype(float), -1, 1))
+        xs.append(env._car.S[0, :14].copy())
+        if term or trunc:
+            break
+    law = MLPController([(W, np.zeros(4))], sensors=sensors, rate=spec.control_rate,
+                        force_limit=spec.force_limit, activation="identity",
+                        obs_scale=spec.observation_scales())  # fmt: skip
+    res = ridelab.simulate("sun2013", law, env.road, t_end=2.0)
+    ref = res.x[::10][: len(xs)]
+    assert np.max(np.abs(np.array(xs) - ref)) <= 1e-5 * np.max(np.abs(ref))

@@ -111,6 +111,12 @@ _REWARD_TERMS = (
     "comfort", "travel", "tyre", "power", "rate", "lift", "termination", "normalize",
 )  # fmt: skip
 
+OBS_SCALES = {"m/s": 1.0, "m/s^2": 10.0, "rad": 0.05, "rad/s": 0.5, "rad/s^2": 5.0,
+              "m/m": 0.05}  # fmt: skip
+"""Scales of the observation's entries by unit with ``normalize=True`` (a length: y_max; a
+force: force_limit): a body's velocities are of order 1 m/s, a wheel's accelerations of
+10 m/s^2, pitch and roll of 0.05 rad on a rough road."""
+
 SCALE_S = 20.0
 """Length (s) of each of the zero-force episodes whose means scale the reward's terms."""
 SCALE_SEEDS = (0, 1, 2)
@@ -259,6 +265,7 @@ class EnvSpec:
     terminate_on_travel: bool = True
     delay: float = 0.0
     strict_actions: bool = False
+    normalize: bool = False
 
     def __post_init__(self) -> None:
         from ridelab.studies._spec import Distribution
@@ -330,6 +337,7 @@ class EnvSpec:
                               f"{self.force_limit!r}")  # fmt: skip
         self.terminate_on_travel = check_flag("terminate_on_travel", self.terminate_on_travel)
         self.strict_actions = check_flag("strict_actions", self.strict_actions)
+        self.normalize = check_flag("normalize", self.normalize)
         class_G0(self.road_class)  # an unknown class fails now, not at the first reset
         if not isinstance(self.randomize, Mapping):
             raise ConfigError(f"randomize must be a mapping of config keys (or road_class) to "
@@ -389,6 +397,22 @@ class EnvSpec:
         names = sensor_set(car, self.sensors).names
         pv = self.road_preview
         return names + (pv.names(car) if pv is not None else ())
+
+    def observation_scales(self) -> np.ndarray:
+        """A fixed physical scale of each observation entry, by its unit (:data:`OBS_SCALES`;
+        a force by ``force_limit``, a length by ``y_max``): with ``normalize=True`` the env
+        observes each entry over its scale, so a policy's inputs are of order 1 and the
+        same in ``simulate`` (``MLPController(..., obs_scale=spec.observation_scales())``);
+        fixed, not running statistics, so a trained policy is portable."""
+        car = build_vehicle(self.config)
+        units = list(sensor_set(car, self.sensors).units)
+        pv = self.road_preview
+        if pv is not None:
+            units += list(pv.units(car))
+        y_max = float(self.config.vehicle.y_max)
+        limit = float(self.force_limit) if self.force_limit is not None else 2000.0
+        special = {"m": y_max, "N": limit}
+        return np.array([special.get(u, OBS_SCALES.get(u, 1.0)) for u in units])
 
     @property
     def randomises_car(self) -> bool:
@@ -588,6 +612,9 @@ class Batch:
         self._limit = float(spec.force_limit)
         self._weights = effective_weights(spec)
         self.cost = EpisodeCost(spec, n)
+        self._inv_scale = (1.0 / spec.observation_scales()).astype(np.float32)
+        if not spec.normalize:
+            self._inv_scale = None
         self._stop_on_travel = bool(spec.terminate_on_travel)
         self._delay_steps = spec.delay_steps
         self._noisy = bool(np.any(base.std > 0))
@@ -650,6 +677,8 @@ class Batch:
 
     def observe_all(self, active: np.ndarray) -> None:
         self.observe(self._cars, self.W, self._sensing, active)
+        if self._inv_scale is not None:  # the rows just observed, once
+            self.obs[active] *= self._inv_scale
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
         """Apply the scaled ``actions`` (n, m) in [-1, 1] to the cars with ``active`` and
@@ -666,6 +695,8 @@ class Batch:
 
             self._entry = entry_point(self.kernel, args)
         self._entry(*args)
+        if self._inv_scale is not None:  # the rows just observed, once
+            self.obs[on] *= self._inv_scale
         self.cost.settle(self.rewards, self.terminated, on)
         return self.rewards
 

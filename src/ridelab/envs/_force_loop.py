@@ -139,6 +139,9 @@ class _Car:
         self.spec, self.controller = spec, controller
         self.m = controller.n_corners
         self.std, self.bias, self.sos, self.weights = std, bias, sos, weights
+        self.inv_scale = (
+            (1.0 / spec.observation_scales()).astype(np.float32) if spec.normalize else None
+        )
         self.obs, self.terms = obs, terms
 
     def reset(self, rng: np.random.Generator) -> tuple[Config, Any]:
@@ -204,6 +207,8 @@ class _Car:
         rows = np.minimum(self.k + self.spec.preview_steps, len(self.W) - 1)
         prev = self.W[rows].T.reshape(-1)  # corner by corner, as RoadPreview orders them
         self.obs[:] = np.concatenate([y, prev]).astype(np.float32)
+        if self.inv_scale is not None:
+            self.obs *= self.inv_scale
 
     def step(self, action: np.ndarray) -> float:
         spec = self.spec
