@@ -126,3 +126,69 @@ def test_a_policy_on_normalised_observations_runs_in_simulate_with_the_same_scal
     res = ridelab.simulate("sun2013", law, env.road, t_end=2.0)
     ref = res.x[::10][: len(xs)]
     assert np.max(np.abs(np.array(xs) - ref)) <= 1e-5 * np.max(np.abs(ref))
+
+
+def test_an_event_road_in_the_env_is_simulates_and_passive_scores_minus_one_a_second():
+    """road="bump" (or "pothole", with its options): the env's episode is the event, the
+    same road simulate meets; the reward's scales are passive's on that very episode, so
+    passive scores exactly -episode_s, and a skyhook run through the env is simulate's."""
+    import ridelab
+    from ridelab.controllers import SampledController
+    from ridelab.envs import SuspensionEnv
+
+    sensors = ["zc1_dot", "zc2_dot", "zc3_dot", "zc4_dot"]
+    env = SuspensionEnv("sun2013", road="bump", road_options={"start": 0.5}, episode_s=3.0,
+                        sensors=sensors)  # fmt: skip
+    total = 0.0
+    env.reset(seed=0)
+    while True:
+        _, r, term, trunc, _ = env.step(np.zeros(4, np.float32))
+        total += r
+        if term or trunc:
+            break
+    assert total == pytest.approx(-3.0, rel=1e-9)
+    c, limit = 2500.0, env.spec_.force_limit
+
+    class Sky(SampledController):
+        def step(self, t, y, state):
+            return -c * y.astype(np.float32).astype(float), state
+
+    obs, _ = env.reset(seed=0)
+    xs = [env._car.S[0, :14].copy()]
+    while True:
+        obs, _, term, trunc, _ = env.step(-c * obs.astype(float) / limit)
+        xs.append(env._car.S[0, :14].copy())
+        if term or trunc:
+            break
+    res = ridelab.simulate("sun2013", Sky(100.0, sensors, 4), "bump", t_end=3.0,
+                           road_options={"start": 0.5})  # fmt: skip
+    ref = res.x[::10]
+    # the env takes the road linear between its 1 ms nodes, simulate the bump's exact slope
+    # (cubic Hermite): 1.1e-4 of the peak measured
+    assert np.max(np.abs(np.array(xs) - ref)) <= 3e-4 * np.max(np.abs(ref))
+    pothole = SuspensionEnv("sun2013-quarter", road="pothole",
+                            road_options={"depth": 0.05, "start": 0.2}, episode_s=1.0)  # fmt: skip
+    pothole.reset(seed=0)
+    deepest = float(np.min(pothole.road.displacement(np.linspace(0, 1, 1001))))
+    assert deepest == pytest.approx(-0.05, abs=1e-3)  # its rounded edges, on a 1 ms grid
+    # an event the episode never reaches gives passive nothing to be scaled by: refused
+    with pytest.raises(ConfigError, match="reward scales are not positive"):
+        SuspensionEnv("sun2013-quarter", road="bump", road_options={"start": 5.0},
+                      episode_s=1.0)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"road": "bumpy"}, "road must be one of bump, file, pothole, random"),
+        ({"road_options": {"seed": 3}}, "a random road's seed comes from reset"),
+        ({"road_options": [1]}, "road_options must be a mapping"),
+        ({"road": "bump", "road_options": {"hieght_left": 0.1}}, "has no option 'hieght_left'"),
+    ],
+)
+def test_a_bad_road_is_one_line(kwargs, fragment):
+    from ridelab.envs import SuspensionEnv
+    from ridelab.errors import RidelabError
+
+    with pytest.raises(RidelabError, match=fragment):
+        SuspensionEnv("sun2013-quarter", **kwargs)

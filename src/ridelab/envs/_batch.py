@@ -122,12 +122,25 @@ SCALE_S = 20.0
 SCALE_SEEDS = (0, 1, 2)
 
 
+def episode_road(spec: EnvSpec, car: Any, t_end: float, road_class: str, seed: int) -> Any:
+    """The road of an episode on ``car``: ``spec.road`` with its ``road_options``, sampled
+    on the physics grid (a random one of the episode's class and seed)."""
+    from ridelab.roads import make_road
+
+    opts = dict(spec.road_options)
+    if spec.road == "random":
+        return make_road("random", car, t_end=t_end, dt=spec.h, seed=seed,
+                         method=spec.road_method, road_class=road_class, **opts)  # fmt: skip
+    return make_road(spec.road, car, t_end=t_end, dt=spec.h, **opts)
+
+
 def passive_scales(spec: EnvSpec) -> np.ndarray:
     """The passive car's mean ``[aw2, tr2, ty2]`` per physics step on ``spec``'s road (its
     class, method and the car's speed; no randomisation, no noise): the env's own zero-force
     run, ``SCALE_S`` s on each of ``SCALE_SEEDS``, memoised per car and road."""
     key = (repr(spec.config), spec.road_class, spec.road_method, spec.physics_rate,
-           spec.control_rate)  # fmt: skip
+           spec.control_rate, spec.road, repr(sorted(spec.road_options.items())),
+           None if spec.road == "random" else spec.episode_s)  # fmt: skip
     hit = _SCALES.get(key)
     if hit is None:
         hit = _SCALES[key] = _passive_means(spec)
@@ -142,8 +155,11 @@ def _passive_means(spec: EnvSpec) -> np.ndarray:
 
     from ridelab.envs import _kernel as EK
 
+    # a random road: 20 s on three seeds; an event (a bump): the episode itself, once
+    random = spec.road == "random"
     probe = dataclasses.replace(
-        spec, actuation="force", episode_s=SCALE_S, randomize={}, noise=SensorNoise(),
+        spec, actuation="force", episode_s=SCALE_S if random else spec.episode_s,
+        randomize={}, noise=SensorNoise(),
         preview=0, delay=0.0, terminate_on_travel=False, sensors=("s1",),
         reward=RewardWeights(normalize=False, lift=0.0, termination=0.0),
     )  # fmt: skip
@@ -152,7 +168,7 @@ def _passive_means(spec: EnvSpec) -> np.ndarray:
     periods = 0
     zero = np.zeros((1, batch.m))
     on = np.ones(1, dtype=bool)
-    for seed in SCALE_SEEDS:
+    for seed in SCALE_SEEDS if random else SCALE_SEEDS[:1]:
         batch.reset_car(0, np.random.default_rng(seed))
         for _ in range(probe.n_steps // probe.n_sub):
             batch.step(zero, on)
@@ -258,6 +274,8 @@ class EnvSpec:
     preview_dt: float = 0.01
     road_class: str = "C"
     road_method: str = "band-limited"
+    road: str = "random"
+    road_options: Mapping[str, Any] = field(default_factory=dict)
     force_limit: float | None = None
     reward: RewardWeights = field(default_factory=RewardWeights)
     randomize: Mapping[str, Any] = field(default_factory=dict)
@@ -339,6 +357,7 @@ class EnvSpec:
         self.strict_actions = check_flag("strict_actions", self.strict_actions)
         self.normalize = check_flag("normalize", self.normalize)
         class_G0(self.road_class)  # an unknown class fails now, not at the first reset
+        self._check_road()
         if not isinstance(self.randomize, Mapping):
             raise ConfigError(f"randomize must be a mapping of config keys (or road_class) to "
                               f"distributions, got {self.randomize!r}")  # fmt: skip
@@ -357,6 +376,26 @@ class EnvSpec:
                 for v in dists[key].representatives():
                     apply_overrides(self.config, {key: v})  # a bad key or value fails now
         self._dists = dists
+
+    def _check_road(self) -> None:
+        """``road`` a registered road and ``road_options`` its keywords, checked by building
+        it once for the spec's car (a random road's seed, class and method are the env's)."""
+        from ridelab.roads import ROADS
+
+        if not isinstance(self.road, str) or self.road not in ROADS:
+            raise ConfigError(f"road must be one of {', '.join(sorted(ROADS))}, got {self.road!r}")
+        if not isinstance(self.road_options, Mapping):
+            raise ConfigError(f"road_options must be a mapping of the road's keywords, got "
+                              f"{self.road_options!r}")  # fmt: skip
+        self.road_options = dict(self.road_options)
+        if self.road == "random":
+            own = sorted({"seed", "road_class", "method"} & set(self.road_options))
+            if own:
+                raise ConfigError(
+                    f"road_options {', '.join(own)}: a random road's seed comes from reset(seed), "
+                    "its class and method from road_class and road_method"
+                )
+        episode_road(self, build_vehicle(self.config), 1.0, self.road_class, 0)
 
     @property
     def n_sub(self) -> int:
@@ -633,7 +672,6 @@ class Batch:
 
     # -- episodes ------------------------------------------------------------------------
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
-        from ridelab.roads import make_road
 
         spec = self.spec
         self.rngs[c] = rng
@@ -646,8 +684,7 @@ class Batch:
             self.mats["y_max"][c] = mats.y_max
         car = build_vehicle(cfg)
         t_nodes = np.arange(self.n_nodes) * spec.h
-        road = make_road("random", car, t_end=float(t_nodes[-1]), dt=spec.h, seed=road_seed,
-                         method=spec.road_method, road_class=road_class)  # fmt: skip
+        road = episode_road(spec, car, float(t_nodes[-1]), road_class, road_seed)
         self.roads[c] = road
         self.W[c] = road.displacement(t_nodes)
         self.S[c] = 0.0

@@ -19,7 +19,7 @@ from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config
 from ridelab.controllers import ARC, Backstepping
 from ridelab.envs import _kernel as EK
-from ridelab.envs._batch import EnvSpec, EpisodeCost, _Policy, effective_weights
+from ridelab.envs._batch import EnvSpec, EpisodeCost, _Policy, effective_weights, episode_road
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
@@ -146,7 +146,6 @@ class _Car:
 
     def reset(self, rng: np.random.Generator) -> tuple[Config, Any]:
         """Draw the episode's car and road; returns them."""
-        from ridelab.roads import make_road
 
         spec = self.spec
         self.rng = rng
@@ -158,8 +157,7 @@ class _Car:
         self.car, self.hyd = car, hyd
         n_nodes = spec.n_steps + 1 + int(spec.preview_steps[-1] if spec.preview else 0)
         t_nodes = np.arange(n_nodes) * spec.h
-        road = make_road("random", car, t_end=float(t_nodes[-1]), dt=spec.h, seed=road_seed,
-                         method=spec.road_method, road_class=road_class)  # fmt: skip
+        road = episode_road(spec, car, float(t_nodes[-1]), road_class, road_seed)
         self.W = np.ascontiguousarray(road.displacement(t_nodes))
         self.th = np.array([self.controller.gains.theta0])
         self._form(float(self.th[0]))
