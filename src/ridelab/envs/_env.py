@@ -77,8 +77,9 @@ class SuspensionEnv(gym.Env):
         ``info["action_clipped"]``; True: refused), ``overrides`` (dotted config keys to
         values, e.g. ``{"vehicle.M": 1400.0}``), ``normalize`` (each observation entry over
         its fixed physical scale, ``EnvSpec.observation_scales()``), ``road`` ("random", or
-        an event: "bump", "pothole") with ``road_options`` (the road's keywords). An unknown keyword is refused
-        (:class:`~ridelab.errors.ConfigError`) naming the known ones.
+        an event: "bump", "pothole") with ``road_options`` (the road's keywords). An
+        unknown keyword is refused (:class:`~ridelab.errors.ConfigError`) naming the known
+        ones.
     render_mode
         Gymnasium's keyword: None (the envs do not draw yet; a mode is refused).
     car
