@@ -123,6 +123,18 @@ def hybrid(config: Config, *, design: Any = None, use_cache: bool = True) -> Lin
 
 
 # -- LQR ----------------------------------------------------------------------------------
+def tyre_load_rows(vehicle: Vehicle) -> np.ndarray:
+    """``(m, 2n)``: ``k_t,i y_i / W_i``, the dynamic tyre load over the lever-rule wheel load
+    at each corner (the road taken as 0; on the deviation from static equilibrium, as the
+    preview and MPC laws use it, exactly the dynamic load)."""
+    nb, m = vehicle.n_body, vehicle.n_corners
+    rows = np.zeros((m, vehicle.n_states))
+    rows[:, nb : nb + m] = np.diag(
+        np.asarray(vehicle.params.k_t) / vehicle.lever_rule_wheel_loads()
+    )
+    return rows
+
+
 def lqr_cost(vehicle: Vehicle, params: LQRParams) -> tuple[np.ndarray, np.ndarray]:
     """``(Cz, Dz)`` of the LQR performance output ``z = Cz x + Dz F``.
 
@@ -135,9 +147,7 @@ def lqr_cost(vehicle: Vehicle, params: LQRParams) -> tuple[np.ndarray, np.ndarra
     """
     n, nb, m, ns = vehicle.n_dof, vehicle.n_body, vehicle.n_corners, vehicle.n_states
     y_max = vehicle.params.y_max
-    tyre = np.zeros((m, ns))
-    W = vehicle.lever_rule_wheel_loads()
-    tyre[:, nb : nb + m] = np.diag(np.asarray(vehicle.params.k_t) / W)
+    tyre = tyre_load_rows(vehicle)
     Cz = np.vstack(
         [
             math.sqrt(params.q_comfort) * vehicle.Ap[n : n + nb],

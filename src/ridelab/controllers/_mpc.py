@@ -51,6 +51,7 @@ import scipy.linalg
 import scipy.sparse
 
 from ridelab.config import Config
+from ridelab.controllers._baselines import tyre_load_rows
 from ridelab.controllers._preview import PreviewModel, preview_model, preview_sensor
 from ridelab.controllers._sampled import SampledController
 from ridelab.errors import ConfigError
@@ -107,14 +108,6 @@ class MPCProblem:
         q = self.Mq @ c + self.Ms @ s_H
         shift = self.Ac @ c - self.Aw @ w.reshape(-1)
         return self.Hq, q, self.b_lo - shift, self.b_hi - shift
-
-
-def _tyre_rows(car: Vehicle) -> np.ndarray:
-    """``k_t y_i / W_i`` per corner: the dynamic tyre load over the static wheel load."""
-    nb, m, ns = car.n_body, car.n_corners, car.n_states
-    out = np.zeros((m, ns))
-    out[:, nb : nb + m] = np.diag(np.asarray(car.params.k_t) / car.lever_rule_wheel_loads())
-    return out
 
 
 def mpc_problem(
@@ -180,7 +173,7 @@ def mpc_problem(
     bound(car.C2, travel_limit, car.C2 @ model.G)
     n_tyre = 0
     if tyre_load_max is not None:
-        bound(_tyre_rows(car), tyre_load_max, np.zeros((m, m)))
+        bound(tyre_load_rows(car), tyre_load_max, np.zeros((m, m)))
         n_tyre = H * m
     return MPCProblem(
         model=model, H=H, m=m, n=n, S0=S0, Td=Td, Tu=Tu, Hq=Hq, Mq=Mq, Ms=Ms,
