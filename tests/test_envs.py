@@ -160,7 +160,7 @@ def test_normalised_reward_divides_by_the_passive_cars_means():
     """The default reward: each term over the passive car's mean of it, measured here
     through the env's public info (zero force, 20 s on seeds 0-2, as the env does), per
     second of the period; passive then scores about -1 per second."""
-    from ridelab.envs._batch import passive_scales
+    from ridelab.envs._make import passive_scales
 
     w = {"comfort": 1.0, "travel": 2.0, "tyre": 3.0, "rate": 0.25}
     env = gym.make("ridelab/QuarterCar-v0", reward=w, episode_s=1.0)

@@ -256,14 +256,6 @@ def test_elements_off_is_the_linear_model():
     assert not np.any(pe.residual(x, np.zeros((5, 4))))
 
 
-def test_environments_refuse_a_plant_they_do_not_model():
-    pytest.importorskip("gymnasium")
-    from ridelab.envs import SuspensionEnv
-
-    with pytest.raises(ridelab.RidelabError, match="linear car only"):
-        SuspensionEnv(config=load_config("sun2013", ROUGH)).reset(seed=0)
-
-
 def test_force_loop_on_accelerometers_is_refused_fast_not_approximated():
     from ridelab.controllers import LinearController
 

@@ -21,6 +21,8 @@ from ridelab.vehicles import build_vehicle
 __all__ = ["ACTUATIONS", "Batch", "EnvSpec", "RewardWeights", "spec_from_keywords"]
 
 ACTUATIONS = ("force", "arc", "backstepping")
+_ELEMENT_KEYS = ("vehicle.tyre", "vehicle.bump_stop", "vehicle.rebound_stop")
+"""Config keys that can give the car plant elements (``VehicleConfig.nonlinear``)."""
 _ROAD_KEYS = ("road_class", "road_seed")
 
 MAX_EPISODE_STEPS = 10_000_000
@@ -43,14 +45,16 @@ class RewardWeights:
     ``ty2`` of (dynamic / static tyre load)^2 over the period's physics steps and the
     corners, ``P = sum |F_i s_i'|`` the actuators' mechanical power (W), ``du2`` the mean
     squared change of the scaled action, ``L`` 1 if a wheel's load went below zero in the
-    period (the linear tyre pulling it down: in a real car, a wheel off the road), ``W =
+    period (a wheel off the road: with ``vehicle.tyre = "unilateral"`` the tyre's load then
+    stops at zero, ``ty2`` counts it as -1, with the linear tyre it pulls the wheel down), ``W =
     comfort + travel + tyre``; ``aw2_p, tr2_p, ty2_p`` are the *passive car's* mean of each
     on the spec's road class and speed (``normalize=True``; the env's own zero-force run,
     20 s on three seeds, memoised), so passive scores ``-1`` per second on average and a
     better suspension closer to 0, each term counting by its weight whatever its unit.
     A wheel off the road costs ``lift`` (10) times passive's rate while it lasts.
 
-    An episode ended early (the travel beyond y_max, with ``terminate_on_travel``, or a
+    An episode ended early (the travel beyond y_max, with ``terminate_on_travel``: by
+    default on a car without bump/rebound stops; with stops the travel is theirs to hold, or a
     non-finite state) pays, on its last period, the rest of the episode at ``termination``
     per second (10: ten times passive's) or at its own mean rate so far if that is worse:
     ending never costs less than going on would have.
@@ -118,10 +122,6 @@ OBS_SCALES = {"m/s": 1.0, "m/s^2": 10.0, "rad": 0.05, "rad/s": 0.5, "rad/s^2": 5
 force: force_limit): a body's velocities are of order 1 m/s, a wheel's accelerations of
 10 m/s^2, pitch and roll of 0.05 rad on a rough road."""
 
-SCALE_S = 20.0
-"""Length (s) of each of the zero-force episodes whose means scale the reward's terms."""
-SCALE_SEEDS = (0, 1, 2)
-
 
 def episode_road(spec: EnvSpec, car: Any, t_end: float, road_class: str, seed: int) -> Any:
     """The road of an episode on ``car``: ``spec.road`` with its ``road_options``, sampled
@@ -133,78 +133,6 @@ def episode_road(spec: EnvSpec, car: Any, t_end: float, road_class: str, seed: i
         return make_road("random", car, t_end=t_end, dt=spec.h, seed=seed,
                          method=spec.road_method, road_class=road_class, **opts)  # fmt: skip
     return make_road(spec.road, car, t_end=t_end, dt=spec.h, **opts)
-
-
-def passive_scales(spec: EnvSpec) -> np.ndarray:
-    """The passive car's mean ``[aw2, tr2, ty2]`` per physics step on ``spec``'s road (its
-    class, method and the car's speed; no randomisation, no noise): the env's own zero-force
-    run, ``SCALE_S`` s on each of ``SCALE_SEEDS``, memoised per car and road."""
-    key = (repr(spec.config), spec.road_class, spec.road_method, spec.physics_rate,
-           spec.control_rate, spec.road, repr(sorted(spec.road_options.items())),
-           None if spec.road == "random" else spec.episode_s)  # fmt: skip
-    hit = _SCALES.get(key)
-    if hit is None:
-        hit = _SCALES[key] = _passive_means(spec)
-    return hit.copy()
-
-
-_SCALES: dict[tuple, np.ndarray] = {}
-
-
-def _passive_means(spec: EnvSpec) -> np.ndarray:
-    import dataclasses
-
-    from ridelab.envs import _kernel as EK
-
-    # a random road: 20 s on three seeds; an event (a bump): the episode itself, once
-    random = spec.road == "random"
-    probe = dataclasses.replace(
-        spec, actuation="force", episode_s=SCALE_S if random else spec.episode_s,
-        randomize={}, noise=SensorNoise(),
-        preview=0, delay=0.0, terminate_on_travel=False, sensors=("s1",),
-        reward=RewardWeights(normalize=False, lift=0.0, termination=0.0),
-    )  # fmt: skip
-    batch = Batch(probe, 1, serial=True)
-    sums = np.zeros(3)
-    periods = 0
-    zero = np.zeros((1, batch.m))
-    on = np.ones(1, dtype=bool)
-    for seed in SCALE_SEEDS if random else SCALE_SEEDS[:1]:
-        batch.reset_car(0, np.random.default_rng(seed))
-        for _ in range(probe.n_steps // probe.n_sub):
-            batch.step(zero, on)
-            t = batch.terms[0]
-            sums += (t[EK.T_AW2], t[EK.T_TRAVEL2], t[EK.T_TYRE2])
-            periods += 1
-    means = sums / periods
-    if not np.all(np.isfinite(means)) or np.any(means <= 0):
-        if random:
-            where = f"on road class {spec.road_class}"
-        else:
-            start = getattr(batch.roads[0], "start", None)  # the event's own, defaults included
-            when = f"; the event starts at {start:g} s" if start is not None else ""
-            where = (
-                f"on the {spec.road} within the episode ({spec.episode_s:g} s{when}: "
-                "episode_s longer, or road_options start earlier)"
-            )
-        raise ConfigError(
-            f"the passive car's reward scales are not positive ({means}) {where}, so the "
-            "reward cannot be normalised by them; or use reward={'normalize': False}"
-        )
-    return means
-
-
-def effective_weights(spec: EnvSpec) -> np.ndarray:
-    """The weights the kernel's ``reward`` applies (6,): ``RewardWeights``' formula with the
-    passive scales (``normalize``) and the period's length folded in."""
-    w = spec.reward
-    if not w.normalize:
-        return np.array([w.comfort, w.travel, w.tyre, w.power, w.rate, w.lift])
-    dt = 1.0 / spec.control_rate
-    total = (w.comfort + w.travel + w.tyre) or 1.0
-    aw2, tr2, ty2 = passive_scales(spec)
-    return dt * np.array([w.comfort / (total * aw2), w.travel / (total * tr2),
-                          w.tyre / (total * ty2), w.power, w.rate, w.lift])  # fmt: skip
 
 
 class EpisodeCost:
@@ -290,7 +218,7 @@ class EnvSpec:
     reward: RewardWeights = field(default_factory=RewardWeights)
     randomize: Mapping[str, Any] = field(default_factory=dict)
     overrides: Mapping[str, Any] = field(default_factory=dict)
-    terminate_on_travel: bool = True
+    terminate_on_travel: bool | None = None
     delay: float = 0.0
     strict_actions: bool = False
     normalize: bool = False
@@ -308,11 +236,6 @@ class EnvSpec:
         if self.overrides:  # the car's own parameters, before anything reads the config
             self.config = apply_overrides(self.config, dict(self.overrides))
             self.overrides = dict(self.overrides)
-        if self.config.vehicle.nonlinear:
-            raise ConfigError(
-                "the suspension environments model the linear car only: set vehicle.tyre = "
-                "linear and no bump/rebound stops (ridelab.simulate runs those elements)"
-            )
         if self.actuation not in ACTUATIONS:
             raise ConfigError(f"actuation must be one of {', '.join(ACTUATIONS)}, got "
                               f"{self.actuation!r}")  # fmt: skip
@@ -363,6 +286,8 @@ class EnvSpec:
                 and self.force_limit > 0):  # fmt: skip
             raise ConfigError(f"force_limit must be a finite number > 0 N, got "
                               f"{self.force_limit!r}")  # fmt: skip
+        if self.terminate_on_travel is None:  # stops hold the travel: nothing to end on
+            self.terminate_on_travel = not self.config.vehicle.has_stops
         self.terminate_on_travel = check_flag("terminate_on_travel", self.terminate_on_travel)
         self.strict_actions = check_flag("strict_actions", self.strict_actions)
         self.normalize = check_flag("normalize", self.normalize)
@@ -464,6 +389,15 @@ class EnvSpec:
         limit = float(self.force_limit) if self.force_limit is not None else 2000.0
         special = {"m": y_max, "N": limit}
         return np.array([special.get(u, OBS_SCALES.get(u, 1.0)) for u in units])
+
+    @property
+    def engine_stepped(self) -> bool:
+        """Whether the engine's kernel steps the cars (``envs._engine_batch``): a force loop,
+        or a plant with elements (unilateral tyres, stops) -- the config's, or one the domain
+        randomisation may draw."""
+        if self.actuation != "force" or self.config.vehicle.nonlinear:
+            return True
+        return any(k in _ELEMENT_KEYS for k in self._dists)
 
     @property
     def randomises_car(self) -> bool:
@@ -610,17 +544,18 @@ _MATRIX_FIELDS = (
 
 
 class Batch:
-    """N cars, each in its own episode; ``serial`` picks the one-car kernel (no threads)."""
+    """N linear cars with ideal actuators, each in its own episode, scored with the
+    reward's effective ``weights`` (``envs._make.effective_weights``); ``serial`` picks the
+    one-car kernel (no threads)."""
 
-    def __init__(self, spec: EnvSpec, n: int, *, serial: bool = False) -> None:
+    def __init__(self, spec: EnvSpec, n: int, weights: np.ndarray, *, serial: bool = False) -> None:
         from ridelab.envs import _kernel as EK
         from ridelab.metrics._iso2631 import weighting_sos
         from ridelab.simulation._kernel import Road, Step
 
-        if spec.actuation != "force":
-            raise ConfigError(
-                f"actuation {spec.actuation!r}: the batched kernel drives ideal actuators; "
-                "force loops run in envs._force_loop.ForceLoopBatch"
+        if spec.engine_stepped:
+            raise InvariantError(
+                "the batched kernel drives linear cars with ideal actuators (make_batch)"
             )
         self.spec = spec
         self.n = n
@@ -664,7 +599,7 @@ class Batch:
         if spec.force_limit is None:
             raise InvariantError("EnvSpec.__post_init__ fills it in")
         self._limit = float(spec.force_limit)
-        self._weights = effective_weights(spec)
+        self._weights = weights
         self.cost = EpisodeCost(spec, n)
         self._inv_scale = (1.0 / spec.observation_scales()).astype(np.float32)
         if not spec.normalize:
@@ -677,7 +612,8 @@ class Batch:
                              self.terms, self.aw2_sum, self.samples)  # fmt: skip
         self._steps = Step(spec.h, M["PhiT"], M["GT"], M["Gn1T"], M["Gn2T"], M["GhT"])
         self._road = Road(self.W, self.Wd)
-        self._rows = EK.TermRows(M["acc_row"], M["T"], M["tyre"], M["W0"], M["y_max"], self.sos)
+        self._rows = EK.TermRows(M["acc_row"], M["T"], M["tyre"], M["W0"], M["y_max"],
+                                 np.zeros(n_mat), self.sos)  # fmt: skip
         self._sensing = EK.Sensing(M["YsT"], M["YwT"], M["YhT"], self._preview, self.noise,
                                    self.obs)  # fmt: skip
         self._control = EK.Control(self._n_sub, self._n_steps, self._delay_steps, self._limit,
@@ -691,6 +627,8 @@ class Batch:
         spec = self.spec
         self.rngs[c] = rng
         cfg, road_class, road_seed = spec.draw(rng)
+        if cfg.vehicle.nonlinear:  # engine_stepped covers every key that could do this
+            raise InvariantError("a car with plant elements in the linear batch")
         self.configs[c] = cfg
         if spec.randomises_car:
             mats = car_matrices(spec, cfg)

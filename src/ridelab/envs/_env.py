@@ -10,7 +10,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from ridelab.envs._batch import Batch, spec_from_keywords
+from ridelab.envs._batch import spec_from_keywords
 from ridelab.envs._checks import (
     ACTION_LAYOUT,
     RENDER_MODES,
@@ -23,7 +23,7 @@ from ridelab.envs._checks import (
     check_seeds,
     check_time_limit,
 )
-from ridelab.envs._force_loop import ForceLoopBatch
+from ridelab.envs._make import make_batch
 from ridelab.errors import ConfigError, InvariantError, SimulationError
 
 if TYPE_CHECKING:
@@ -131,10 +131,7 @@ class SuspensionEnv(gym.Env):
         self.render_mode = render_mode
         self.spec_ = spec_from_keywords(config, kwargs)
         check_car(self.spec_, car)
-        if self.spec_.actuation == "force":
-            self._car: Any = Batch(self.spec_, 1, serial=True)
-        else:
-            self._car = ForceLoopBatch(self.spec_, 1)
+        self._car: Any = make_batch(self.spec_, 1, serial=True)
         self.observation_space, self.action_space = _spaces(self._car.n_obs, self._car.m)
         self._action_shape: tuple[int, ...] = (self._car.m,)
         self._active = np.ones(1, dtype=bool)
@@ -211,9 +208,11 @@ class SuspensionEnv(gym.Env):
 
 
 class SuspensionVectorEnv(VectorEnv):
-    """N cars: with ideal actuators (``actuation="force"``) stepped in one compiled,
-    threaded call; with a force loop (``"arc"``, ``"backstepping"``) each car through the
-    engine's force-loop kernel in turn (``envs._force_loop.ForceLoopBatch``).
+    """N cars: linear cars with ideal actuators (``actuation="force"``) stepped in one
+    compiled, threaded call; with a force loop (``"arc"``, ``"backstepping"``) or plant
+    elements (``vehicle.tyre = "unilateral"``, bump and rebound stops) each car through the
+    engine's own kernel in turn (``envs._engine_batch.EngineBatch``), as ``simulate`` runs
+    them.
 
     Equal, step for step, to N :class:`SuspensionEnv` under
     ``gymnasium.vector.SyncVectorEnv`` with the same seeds and ``autoreset_mode`` --
@@ -294,11 +293,7 @@ class SuspensionVectorEnv(VectorEnv):
         self.spec_ = spec_from_keywords(config, kwargs)
         check_car(self.spec_, car)
         self.num_envs = num_envs
-        self._batch: Any = (
-            Batch(self.spec_, num_envs)
-            if self.spec_.actuation == "force"
-            else ForceLoopBatch(self.spec_, num_envs)
-        )
+        self._batch: Any = make_batch(self.spec_, num_envs)
         obs, act = _spaces(self._batch.n_obs, self._batch.m)
         self.single_observation_space, self.single_action_space = obs, act
         self.observation_space = spaces.Box(-np.inf, np.inf, (num_envs, obs.shape[0]),

@@ -7,7 +7,7 @@ policy in the environment and the same law in ``simulate`` give the same traject
 physics step the kernel also advances the ISO 2631-1 Wk filter of the vertical
 acceleration at the CG (direct form II transposed second-order sections, as
 ``scipy.signal.sosfilt``) and accumulates the reward terms; :func:`reward` combines them,
-for these cars and for the force-loop car (``envs._force_loop``) alike.
+for these cars and for the cars the engine's kernel steps (``envs._engine_batch``) alike.
 
 The arguments are records (module-level namedtuples, each field documented once below);
 matrices with a leading axis of 1 are shared by all cars (no domain randomisation of the
@@ -51,11 +51,12 @@ T_FINITE = 6  # 0 if the state stopped being finite
 T_RATE = 7  # mean over corners of the squared change of the scaled action
 N_TERMS = 8
 
-TermRows = namedtuple("TermRows", ["acc_row", "T", "tyre", "W0", "y_max", "sos"])
+TermRows = namedtuple("TermRows", ["acc_row", "T", "tyre", "W0", "y_max", "unilateral", "sos"])
 TermRows.__doc__ = """What the reward terms read, per car (leading axis): ``acc_row`` the CG
 vertical acceleration's row on ``[s; force; road]``; ``T`` (m x n) the deflection map;
 ``tyre`` the tyre stiffnesses; ``W0`` the static wheel loads; ``y_max`` the travel limit;
-and, shared, ``sos`` the Wk filter's second-order sections."""
+``unilateral`` 1.0 where the tyres cannot pull (their load stops at zero), else 0.0; and,
+shared, ``sos`` the Wk filter's second-order sections."""
 
 Cars = namedtuple("Cars", ["S", "Z", "K", "hv", "hv_old", "prev", "terms", "aw2_sum", "samples"])
 Cars.__doc__ = """The cars' episode state (leading axis: the car): ``S`` the loop states,
@@ -96,17 +97,20 @@ def _sos_step(sos: np.ndarray, z: np.ndarray, x: float) -> float:
 @njit(cache=True, nogil=True)
 def sample_terms(
     s: np.ndarray, hv: np.ndarray, w: np.ndarray, rows: TermRows, pc: int, z: np.ndarray,
-    terms: np.ndarray,
+    terms: np.ndarray, a_extra: float,
 ) -> None:  # fmt: skip
     """Add the reward terms of one physics sample (state ``s``, force ``hv``, road ``w``) of
-    the car with rows ``pc`` to ``terms``; ``z`` is its Wk filter's state."""
+    the car with rows ``pc`` to ``terms``; ``z`` is its Wk filter's state. ``a_extra`` is
+    the CG acceleration the plant elements' forces add (their stops' forces act on the body;
+    0 on the linear car)."""
     acc_row, T, tyre, W0 = rows.acc_row[pc], rows.T[pc], rows.tyre[pc], rows.W0[pc]
     y_max = rows.y_max[pc]
+    unilateral = rows.unilateral[pc] != 0.0
     n = T.shape[1]
     nx = 2 * n
     m = hv.shape[0]
     nb = n - m  # body coordinates: the wheels' positions follow them in q
-    a = 0.0
+    a = a_extra
     for c in range(nx):
         a += acc_row[c] * s[c]
     for i in range(m):
@@ -127,10 +131,12 @@ def sample_terms(
         if ratio > terms[T_TRAVEL_MAX]:
             terms[T_TRAVEL_MAX] = ratio
         dyn = tyre[i] * (w[i] - s[nb + i])  # k_t (road - wheel): load above static
-        q = dyn / W0[i]
-        ty2 += q * q
         if W0[i] + dyn < 0.0:
             terms[T_LIFT] = 1.0
+            if unilateral:  # a wheel off the road carries no load, however high it flies
+                dyn = -W0[i]
+        q = dyn / W0[i]
+        ty2 += q * q
         power += abs(hv[i] * r)
     terms[T_TRAVEL2] += tr2 / m
     terms[T_TYRE2] += ty2 / m
@@ -141,7 +147,7 @@ def sample_terms(
 def reward(terms: np.ndarray, weights: np.ndarray) -> float:
     """The reward of a control period from its accumulated ``terms`` and the effective
     ``weights`` (comfort, travel, tyre, power per kW, action rate, a wheel off the road;
-    ``envs._batch.effective_weights``: the scales and the period's length folded in)."""
+    ``envs._make.effective_weights``: the scales and the period's length folded in)."""
     return -(weights[0] * terms[T_AW2] + weights[1] * terms[T_TRAVEL2]
              + weights[2] * terms[T_TYRE2] + weights[3] * terms[T_POWER] / 1e3
              + weights[4] * terms[T_RATE] + weights[5] * terms[T_LIFT])  # fmt: skip
@@ -179,14 +185,14 @@ def _advance_one(
         late = k - k0 < d_steps
         force = hv_old[c] if late else hv[c]
         g = gh_old if late else gh
-        sample_terms(s, force, W[k], rows, pc, z, terms[c])
+        sample_terms(s, force, W[k], rows, pc, z, terms[c], 0.0)
         n_samples += 1
         held_step(s, k, step, car_road, g, nxt)
     if final:
         # the force of the last physics step: a delay of a whole period moves the new one to
         # the episode's end, where it never acts (simulate's last output row agrees)
         last = hv_old[c] if d_steps >= n_sub else hv[c]
-        sample_terms(s, last, W[k0 + n_sub], rows, pc, z, terms[c])
+        sample_terms(s, last, W[k0 + n_sub], rows, pc, z, terms[c], 0.0)
         n_samples += 1
     for j in (T_AW2, T_TRAVEL2, T_TYRE2, T_POWER):
         terms[c, j] /= n_samples
