@@ -58,6 +58,7 @@ DOCTEST_MODULES = [
     "ridelab.roads._random",
     "ridelab.roads._registry",
     "ridelab.roads._sampled",
+    "ridelab.roads._speed",
     "ridelab.controllers._base",
     "ridelab.controllers._capability",
     "ridelab.simulation._prepared",

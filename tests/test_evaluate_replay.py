@@ -130,3 +130,36 @@ def test_obs_transform_is_what_the_policy_sees():
     np.testing.assert_allclose(np.array(seen), 2.0 * np.array(raw) + 1.0, rtol=1e-6)
     with pytest.raises(ConfigError, match="obs_transform must be a callable"):
         evaluate(policy, "ridelab/QuarterCar-v0", episodes=1, obs_transform=3)
+
+
+@pytest.mark.parametrize("actuation", ["force", "arc"])
+@pytest.mark.parametrize("speed_profile", [None, [[0.0, 5.0], [2.0, 30.0]]])
+def test_event_roads_replay_exactly_at_any_speed(actuation, speed_profile):
+    """A bump has a closed-form slope, which simulate interpolates by cubic Hermite: the env
+    reads the same slopes, so its episode replays to round-off (before it did, the env
+    interpolated linearly and the replay was 1.1e-4 off); and at a speed that varies
+    (issue 26, item 5: 5 -> 30 m/s over 2 s) the bump is met later than at the car's 20 m/s."""
+    opts = {"start": 0.5}
+    if speed_profile is not None:
+        opts["speed_profile"] = speed_profile
+    rng = np.random.default_rng(0)
+    df = evaluate(lambda obs: rng.uniform(-0.3, 0.3, 1), "ridelab/QuarterCar-v0", episodes=1,
+                  episode_s=3.0, road="bump", road_options=opts, actuation=actuation)  # fmt: skip
+    assert df["replay_rel_err"][0] < 1e-12
+    assert df["a_w_env"][0] == pytest.approx(df["comfort.seats.cg.a_w"][0], rel=1e-9)
+
+
+def test_a_speed_profile_reaches_the_env_and_its_passive_scales():
+    from ridelab.envs import SuspensionEnv
+    from ridelab.envs._make import passive_scales
+    from ridelab.roads import VaryingSpeedRoad
+
+    slow = SuspensionEnv("sun2013-quarter", episode_s=2.0,
+                         road_options={"speed_profile": [[0.0, 5.0]]})  # fmt: skip
+    fast = SuspensionEnv("sun2013-quarter", episode_s=2.0)
+    slow.reset(seed=0)
+    assert isinstance(slow.road, VaryingSpeedRoad)
+    assert slow.road.describe()["speed_profile"] == [[0.0, 5.0]]
+    # a quarter of the speed on the same class: far less road velocity, a calmer passive car
+    s, f = passive_scales(slow.spec_), passive_scales(fast.spec_)
+    assert s[0] < 0.5 * f[0]

@@ -576,7 +576,8 @@ class Batch:
         self.Z = np.zeros((n, self.sos.shape[0], 2))
         self.K = np.zeros(n, dtype=np.int64)
         self.W = np.zeros((n, n_nodes, self.m))
-        self.Wd = np.zeros((n, 0, self.m))
+        self.Wd = np.zeros((n, 0, self.m))  # no rows: linear between nodes (until a road
+        # with a closed-form velocity, an event, is drawn: then its slopes, as simulate)
         self.hv = np.zeros((n, self.m))
         self.hv_old = np.zeros((n, self.m))
         self.prev = np.zeros((n, self.m))
@@ -640,6 +641,12 @@ class Batch:
         road = episode_road(spec, car, float(t_nodes[-1]), road_class, road_seed)
         self.roads[c] = road
         self.W[c] = road.displacement(t_nodes)
+        v = road.velocity(t_nodes)
+        if v is not None:  # a closed-form slope: the engine's cubic Hermite between nodes
+            if self.Wd.shape[1] == 0:
+                self.Wd = np.zeros((self.n, self.n_nodes, self.m))
+                self._road = self._road._replace(Wd=self.Wd)
+            self.Wd[c] = v
         self.S[c] = 0.0
         if self.base.n_lag:  # lagged sensors start settled on their initial signal
             y0 = sensor_set(car, spec.sensors).measure(np.zeros(car.n_states),

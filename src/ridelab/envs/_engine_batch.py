@@ -214,6 +214,8 @@ class _Car:
         t_nodes = np.arange(n_nodes) * spec.h
         road = episode_road(spec, car, float(t_nodes[-1]), road_class, road_seed)
         self.W = np.ascontiguousarray(road.displacement(t_nodes))
+        v = road.velocity(t_nodes)  # a closed-form slope: cubic Hermite, as simulate
+        self.Wd = None if v is None else np.ascontiguousarray(v, dtype=float)
         theta0 = self.controller.gains.theta0 if self.controller is not None else 1.0
         self.th = np.array([theta0])
         self._form(float(self.th[0]))
@@ -307,7 +309,8 @@ class _Car:
         d_steps = spec.delay_steps
         final = k0 + n_sub >= spec.n_steps
         W = np.ascontiguousarray(self.W[k0 : k0 + n_sub + 1])
-        road = K.Road(W, np.zeros((0, self.m)))
+        Wd = np.zeros((0, self.m)) if self.Wd is None else self.Wd[k0 : k0 + n_sub + 1]
+        road = K.Road(W, np.ascontiguousarray(Wd))
         out = np.empty((n_sub + 1, self.loop.n_states))
         out[0] = self.s
         counters = np.zeros(3, dtype=np.int64)

@@ -24,6 +24,7 @@ from ridelab.roads._iso8608 import (
 from ridelab.roads._random import COHERENCES, METHODS, RandomRoad, generate_tracks
 from ridelab.roads._registry import ROADS, make_road, road_from_options
 from ridelab.roads._sampled import SampledRoad
+from ridelab.roads._speed import SpeedProfile, VaryingSpeedRoad
 
 __all__ = [
     "COHERENCES",
@@ -39,6 +40,8 @@ __all__ = [
     "RandomRoad",
     "Road",
     "SampledRoad",
+    "SpeedProfile",
+    "VaryingSpeedRoad",
     "class_G0",
     "class_limits",
     "classify_G0",

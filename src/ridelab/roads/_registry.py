@@ -14,6 +14,7 @@ from ridelab.roads._bump import BumpRoad, PotholeRoad
 from ridelab.roads._file import FileRoad
 from ridelab.roads._random import RandomRoad
 from ridelab.roads._sampled import check_grid
+from ridelab.roads._speed import SpeedProfile, VaryingSpeedRoad
 from ridelab.vehicles import Vehicle
 
 __all__ = ["ROADS", "make_road", "road_from_options"]
@@ -95,7 +96,10 @@ def make_road(
     **options
         The road's own keywords: those of the road's class (e.g. ``height_left`` for the
         bump, m; ``method``, ``road_class``, ``seed``, ``band`` ... for ``random``, see
-        :class:`~ridelab.roads.RandomRoad`).
+        :class:`~ridelab.roads.RandomRoad`); and, for any road, ``speed_profile``: points
+        ``[[t, v], ...]`` (s, m/s) of a speed that varies with time (linear between them,
+        held after the last; :class:`~ridelab.roads.VaryingSpeedRoad`: the same road in
+        space, driven at that speed instead of the car's ``V``).
 
     Returns
     -------
@@ -131,13 +135,19 @@ def make_road(
         factory = ROADS[name]
     except KeyError:
         raise RoadError(f"unknown road {name!r}; known roads: {', '.join(sorted(ROADS))}") from None
+    profile = options.pop("speed_profile", None)
+    if profile is not None:  # the same road in space, met at a speed that varies
+        profile = SpeedProfile(profile)
+        if t_end is not None:
+            t_end = float(profile.distance(np.array([float(t_end)]))[0]) / vehicle.params.V
     _check_options(name, options)
     try:
-        return factory(vehicle, t_end=t_end, dt=dt, **options)
+        road = factory(vehicle, t_end=t_end, dt=dt, **options)
     except RoadError:
         raise
     except (TypeError, ValueError) as exc:
         raise RoadError(f"road {name!r}: {exc}") from None
+    return road if profile is None else VaryingSpeedRoad(road, vehicle.params.V, profile)
 
 
 _ROAD_CLASSES: dict[str, type[Road]] = {
