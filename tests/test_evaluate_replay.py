@@ -15,7 +15,7 @@ import pytest
 pytest.importorskip("gymnasium")
 
 from ridelab.envs import SuspensionEnv, evaluate
-from ridelab.errors import ConfigError
+from ridelab.errors import ConfigError, SimulationError
 from ridelab.sensors import SensorNoise
 
 pytestmark = pytest.mark.filterwarnings("ignore:.*Box observation space.*:UserWarning")
@@ -163,3 +163,71 @@ def test_a_speed_profile_reaches_the_env_and_its_passive_scales():
     # a quarter of the speed on the same class: far less road velocity, a calmer passive car
     s, f = passive_scales(slow.spec_), passive_scales(fast.spec_)
     assert s[0] < 0.5 * f[0]
+
+
+class _LinearModel:
+    """A Stable-Baselines3-like model: ``predict`` on one observation or a batch."""
+
+    def __init__(self, gain: np.ndarray) -> None:
+        self.gain = gain
+        self.calls: list[tuple[int, ...]] = []
+
+    def predict(self, obs, deterministic=True):
+        self.calls.append(np.shape(obs))
+        return np.clip(np.asarray(obs) @ self.gain, -1.0, 1.0), None
+
+
+def _same_rows(a, b):
+    """Every column equal but the wall time (the replay of the same episode, to the bit)."""
+    assert list(a.columns) == list(b.columns)
+    for col in a.columns:
+        if col != "sim.wall_s":
+            assert a[col].equals(b[col]), col
+
+
+@pytest.mark.parametrize("actuation", ["force", "arc"])
+def test_evaluate_on_the_vector_env_is_the_single_envs_episodes(actuation):
+    """num_envs=2 over 5 episodes (three rounds, the last one sub-env short): each row is
+    the single env's row of the same seed, bit for bit, for a per-row callable, a
+    controller and a batched predict() model (called once per step on the (2, n_obs)
+    batch); the road class drawn per episode (D or F), so some episodes end early on the
+    travel limit and others run their 100 steps."""
+    kw = {"episode_s": 1.0, "actuation": actuation,
+          "randomize": {"road_class": {"choice": ["D", "F"]}}}  # fmt: skip
+    gain = np.array([[0.0], [0.0], [-2.0], [0.0]])  # a damper on the body's velocity
+    for policy in (lambda obs: np.clip(obs @ gain, -1, 1).ravel(), "passive"):
+        one = evaluate(policy, "ridelab/QuarterCar-v0", episodes=5, **kw)
+        vec = evaluate(policy, "ridelab/QuarterCar-v0", episodes=5, num_envs=2, **kw)
+        _same_rows(one, vec)
+    model = _LinearModel(gain)
+    one = evaluate(model, "ridelab/QuarterCar-v0", episodes=5, **kw)
+    model.calls.clear()
+    vec = evaluate(model, "ridelab/QuarterCar-v0", episodes=5, num_envs=2, **kw)
+    _same_rows(one, vec)
+    assert set(model.calls) == {(2, 4)}
+    assert (vec["replay_rel_err"] < 1e-12).all()
+    assert vec["terminated"].any() and not vec["terminated"].all()
+
+
+def test_vector_episodes_end_at_different_steps_and_are_all_counted():
+    """A slam on class H: the travel limit ends each episode at its own step; every episode
+    is a row, its length its own."""
+    df = evaluate(lambda obs: np.ones(1), "ridelab/QuarterCar-v0", episodes=3, num_envs=3,
+                  road_class="H", episode_s=2.0, delay=4e-3)  # fmt: skip
+    one = evaluate(lambda obs: np.ones(1), "ridelab/QuarterCar-v0", episodes=3,
+                   road_class="H", episode_s=2.0, delay=4e-3)  # fmt: skip
+    assert df["terminated"].all() and len(df) == 3
+    _same_rows(one, df)
+
+
+def test_vector_evaluate_refuses_what_it_cannot_run():
+    with pytest.raises(ConfigError, match="num_envs must be a whole number >= 1"):
+        evaluate("passive", "ridelab/QuarterCar-v0", episodes=1, num_envs=0)
+
+    class Wrong:
+        def predict(self, obs, deterministic=True):
+            return np.zeros(1), None
+
+    with pytest.raises(SimulationError, match=r"predict on a batch of 2 observations returned "
+                                              r"shape \(1,\)"):  # fmt: skip
+        evaluate(Wrong(), "ridelab/QuarterCar-v0", episodes=2, num_envs=2, episode_s=0.1)

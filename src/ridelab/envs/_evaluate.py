@@ -16,7 +16,6 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from ridelab.envs._batch import EnvSpec
-    from ridelab.envs._env import SuspensionEnv
 
 __all__ = ["evaluate"]
 
@@ -119,6 +118,7 @@ def evaluate(
     seed: int = 0,
     *,
     obs_transform: Callable[[np.ndarray], np.ndarray] | None = None,
+    num_envs: int | None = None,
     **env_kwargs: Any,
 ) -> pd.DataFrame:
     """Run ``policy`` for ``episodes`` on ``env_id`` (seeds ``seed, seed + 1, ...``) and
@@ -174,6 +174,15 @@ def evaluate(
         Applied to each observation before the policy sees it, as the wrapper the policy was
         trained under did: e.g. ``vec_normalize.normalize_obs`` of a Stable-Baselines3
         ``VecNormalize`` (its frozen statistics). None: the env's observation as it is.
+    num_envs
+        None: the episodes one after the other on the single env. A whole number N >= 1:
+        N at a time on the vector env (:class:`~ridelab.envs.SuspensionVectorEnv`,
+        sub-env i of a round seeded with its episode's seed), each episode the same as on
+        the single env (the same seeds, kernel and replay). An object with ``predict``
+        is called once per step on the batch of observations, ``(N, n_obs)`` -> ``(N, m)``
+        (a Stable-Baselines3 model, as in training: its batched arithmetic may differ from
+        one-row calls in the last bits); any other policy once per sub-env and row, a
+        controller with its own state per sub-env.
     **env_kwargs
         Keywords of the environment (:class:`~ridelab.envs.EnvSpec`; any ``actuation``).
 
@@ -193,6 +202,10 @@ def evaluate(
     ([True, True], True)
     >>> bool((df["replay_rel_err"] < 1e-12).all())             # the replay is the episode
     True
+    >>> vec = evaluate("passive", "ridelab/QuarterCar-v0", episodes=2, episode_s=1.0,
+    ...                num_envs=2)                              # both at once
+    >>> bool((vec["comfort.seats.cg.a_w"] == df["comfort.seats.cg.a_w"]).all())
+    True
     >>> evaluate(lambda obs: np.zeros(2), "ridelab/QuarterCar-v0", episodes=1)
     Traceback (most recent call last):
     ...
@@ -200,45 +213,56 @@ def evaluate(
     """
     import pandas as pd
 
-    from ridelab.simulation import simulate
-    from ridelab.studies._table import flatten_metrics
-
     episodes = check_count("episodes", episodes)
     first = check_seed(seed)
     if first is None:
         raise ConfigError("seed must be a whole number >= 0 (episode k uses seed + k), got None")
-    env = _make_env(env_id, env_kwargs)
+    if num_envs is not None:
+        num_envs = check_count("num_envs", num_envs)
+    if obs_transform is not None and not callable(obs_transform):
+        raise ConfigError(f"obs_transform must be a callable obs -> obs, got "
+                          f"{type(obs_transform).__name__}")  # fmt: skip
+    env = _make_env(env_id, env_kwargs, num_envs)
+    name = _policy_name(policy)
     try:
-        unwrapped = cast("SuspensionEnv", env.unwrapped)
-        spec = unwrapped.spec_
-        act = _as_policy(policy, env)
-        name = _policy_name(policy)
-        if obs_transform is not None:
-            if not callable(obs_transform):
-                raise ConfigError(f"obs_transform must be a callable obs -> obs, got "
-                                  f"{type(obs_transform).__name__}")  # fmt: skip
-            act = _Transformed(act, obs_transform)
-        rows = []
-        for ep in range(episodes):
-            ep_seed = first + ep
-            run = _run_episode(env, act, name, ep, ep_seed)
-            replay: Any = _Playback(run.forces, spec, unwrapped._car.m)
-            if spec.actuation != "force":  # the env's force loop tracking the held commands
-                replay = unwrapped._car.replay_controller(replay)
-            t_end = run.length / spec.control_rate
-            res = simulate(unwrapped.episode_config, replay, unwrapped.road, t_end=t_end,
-                           output_dt=1.0 / spec.physics_rate)  # fmt: skip
-            row = {
-                "episode": ep, "seed": ep_seed, "return": run.ret, "length": run.length,
-                "a_w_env": run.info.get("episode_a_w", float("nan")),
-                "terminated": run.terminated,
-                "replay_rel_err": _state_error(res.x[:: spec.n_sub], run.states),
-            }  # fmt: skip
-            row.update(flatten_metrics(res.metrics))
-            rows.append(row)
+        spec = env.unwrapped.spec_
+        if num_envs is None:
+            act = _with_transform(_as_policy(policy, env), obs_transform)
+            runs = [_run_episode(env, act, name, ep, first + ep) for ep in range(episodes)]
+            cars = env.unwrapped._car
+        else:
+            runs = _run_vector(env, policy, obs_transform, name, episodes, first)
+            cars = env.unwrapped._batch
+        rows = [_replay_row(spec, cars, run, ep, first + ep) for ep, run in enumerate(runs)]
     finally:
         env.close()
     return pd.DataFrame(rows)
+
+
+def _with_transform(
+    act: Callable[[np.ndarray], np.ndarray], transform: Callable[[np.ndarray], np.ndarray] | None
+) -> Callable[[np.ndarray], np.ndarray]:
+    return act if transform is None else _Transformed(act, transform)
+
+
+def _replay_row(spec: EnvSpec, cars: Any, run: _Episode, ep: int, seed: int) -> dict[str, Any]:
+    """One row of ``evaluate``: the episode ``run`` replayed through ``simulate`` on its road
+    and config, with the env's force loop (``cars.replay_controller``) where it has one."""
+    from ridelab.simulation import simulate
+    from ridelab.studies._table import flatten_metrics
+
+    replay: Any = _Playback(run.forces, spec, run.forces.shape[1])
+    if spec.actuation != "force":  # the env's force loop tracking the held commands
+        replay = cars.replay_controller(replay)
+    t_end = run.length / spec.control_rate
+    res = simulate(run.config, replay, run.road, t_end=t_end, output_dt=1.0 / spec.physics_rate)
+    row = {
+        "episode": ep, "seed": seed, "return": run.ret, "length": run.length,
+        "a_w_env": run.info.get("episode_a_w", float("nan")), "terminated": run.terminated,
+        "replay_rel_err": _state_error(res.x[:: spec.n_sub], run.states),
+    }  # fmt: skip
+    row.update(flatten_metrics(res.metrics))
+    return row
 
 
 class _Transformed:
@@ -269,23 +293,29 @@ def _state_error(replayed: np.ndarray, env_states: np.ndarray) -> float:
     return float(np.max(np.abs(replayed - ref))) / scale
 
 
-def _make_env(env_id: Any, env_kwargs: dict[str, Any]) -> Any:
-    """``gym.make(env_id, **env_kwargs)`` of a ridelab environment id; another id, or one
-    Gymnasium cannot make, is refused in one line naming the ridelab ids."""
+def _make_env(env_id: Any, env_kwargs: dict[str, Any], num_envs: int | None = None) -> Any:
+    """``gym.make(env_id, **env_kwargs)`` of a ridelab environment id (its vector env of
+    ``num_envs`` cars, if given); another id, or one Gymnasium cannot make, is refused in
+    one line naming the ridelab ids."""
     import gymnasium as gym
 
-    from ridelab.envs._env import SuspensionEnv
+    from ridelab.envs._env import SuspensionEnv, SuspensionVectorEnv
     from ridelab.envs._registration import ENV_IDS  # (registers the ids)
 
     ids = ", ".join(ENV_IDS)
     if not isinstance(env_id, str):
         raise ConfigError(f"env_id must be an environment id ({ids}), got {env_id!r}")
+    env: Any
     try:
-        env = gym.make(env_id, **env_kwargs)
+        if num_envs is None:
+            env = gym.make(env_id, **env_kwargs)
+        else:
+            env = gym.make_vec(env_id, num_envs=num_envs,
+                               vectorization_mode="vector_entry_point", **env_kwargs)  # fmt: skip
     except (gym.error.Error, TypeError) as exc:  # an unknown id; another env's keywords
         raise ConfigError(f"cannot make environment {env_id!r} ({one_line(str(exc))}); "
                           f"evaluate runs a ridelab environment: {ids}") from exc  # fmt: skip
-    if not isinstance(env.unwrapped, SuspensionEnv):
+    if not isinstance(env.unwrapped, SuspensionEnv | SuspensionVectorEnv):
         kind = type(env.unwrapped).__name__
         env.close()
         raise ConfigError(f"evaluate runs a ridelab environment ({ids}); {env_id!r} is a {kind}")
@@ -304,6 +334,10 @@ class _Episode:
     info: dict[str, Any]
     """The last step's info."""
     terminated: bool
+    road: Any
+    """The episode's road."""
+    config: Any
+    """The episode's (domain-randomised) config."""
 
     @property
     def length(self) -> int:
@@ -346,7 +380,82 @@ def _run_episode(
         ret += float(r)
         n += 1
         if term or trunc:
-            return _Episode(np.array(forces), np.array(states), ret, info, bool(term))
+            return _Episode(np.array(forces), np.array(states), ret, info, bool(term),
+                            car.roads[0], car.configs[0])  # fmt: skip
+
+
+def _run_vector(
+    env: Any, policy: Any, transform: Callable[[np.ndarray], np.ndarray] | None, name: str,
+    episodes: int, first: int,
+) -> list[_Episode]:  # fmt: skip
+    """The episodes ``first, first + 1, ...`` on the vector env ``env``, ``num_envs`` at a
+    time: sub-env i of a round runs the round's i-th episode from ``reset(seed)`` (the
+    single env's episode of that seed); a sub-env with no episode left in the last round,
+    or whose episode ended, is stepped with zero actions and not recorded."""
+    vec = env.unwrapped
+    n = vec.num_envs
+    batch = vec._batch
+    spec = vec.spec_
+    m = batch.m
+    single = (m,)
+    batched = hasattr(policy, "predict") and not isinstance(policy, str)
+    acts: list[Callable[[np.ndarray], np.ndarray]] = []
+    if not batched:  # one policy per sub-env (a controller keeps its own state)
+        acts = [_with_transform(_as_policy(policy, env), transform) for _ in range(n)]
+    runs: list[_Episode] = []
+    for start in range(0, episodes, n):
+        count = min(n, episodes - start)
+        seeds = [first + start + i if i < count else first + start for i in range(n)]
+        obs, _ = vec.reset(seed=seeds)
+        live = np.arange(n) < count
+        for i in range(count):
+            reset = getattr(acts[i], "reset", None) if acts else None
+            if reset is not None:
+                _call_policy(reset, np.random.default_rng(seeds[i]), name, start + i, seeds[i], 0)
+        forces: list[list[np.ndarray]] = [[] for _ in range(n)]
+        states = [[batch.replay_record(i)[0]] for i in range(n)]
+        rets = np.zeros(n)
+        done: dict[int, _Episode] = {}
+        k = 0
+        while len(done) < count:
+            a = np.zeros((n, m))
+            if batched:
+                x = obs if transform is None else np.asarray(transform(obs))
+                raw = _call_policy(lambda o: policy.predict(o, deterministic=True)[0], x, name,
+                                   start, seeds[0], k)  # fmt: skip
+                raw = np.asarray(raw)
+                if raw.shape != (n, m):
+                    raise SimulationError(
+                        f"policy {name} at step {k}: predict on a batch of {n} observations "
+                        f"returned shape {raw.shape}, expected {(n, m)} (num_envs rows of "
+                        f"{ACTION_LAYOUT})"
+                    )
+            for i in map(int, np.flatnonzero(live)):
+                ep = start + i
+                r = _call_policy(acts[i], obs[i], name, ep, seeds[i], k) if not batched else raw[i]
+                try:
+                    a[i], _ = check_action(r, single, strict=spec.strict_actions,
+                                           name="its action", layout=ACTION_LAYOUT)  # fmt: skip
+                except SimulationError as exc:
+                    raise SimulationError(f"policy {name} at episode {ep} (seed {seeds[i]}), "
+                                          f"step {k}: {exc}") from exc  # fmt: skip
+            obs, rew, term, trunc, info = vec.step(a.astype(np.float32))
+            for i in map(int, np.flatnonzero(live)):
+                state, held = batch.replay_record(i)
+                forces[i].append(held)
+                states[i].append(state)
+                rets[i] += float(rew[i])
+                if term[i] or trunc[i]:
+                    shown = [q for q in info if not q.startswith("_") and info[f"_{q}"][i]]
+                    last = {key: info[key][i] for key in shown}
+                    done[i] = _Episode(
+                        np.array(forces[i]), np.array(states[i]), float(rets[i]), last,
+                        bool(term[i]), batch.roads[i], batch.configs[i],
+                    )  # fmt: skip
+                    live[i] = False
+            k += 1
+        runs.extend(done[i] for i in range(count))
+    return runs
 
 
 def _call_policy(fn: Callable[..., Any], arg: Any, name: str, ep: int, seed: int,
