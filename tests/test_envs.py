@@ -122,23 +122,39 @@ def test_vector_env_drives_force_loops_as_independent_single_envs(actuation):
     single env of the same seed, step for step (the same kernel and arithmetic per car),
     through autoresets and with the plant's supply pressure randomised per episode."""
     n = 3
+    # the normalised adaptation moves theta_hat (the paper's r = 10 m^-10 leaves it still)
     kw = {"actuation": actuation, "episode_s": 0.2,
-          "randomize": {"actuator.Ps": {"uniform": [4.5e6, 5.5e6]}}}  # fmt: skip
+          "randomize": {"actuator.Ps": {"uniform": [4.5e6, 5.5e6]}},
+          "overrides": {"controller.adaptation": "normalised"}}  # fmt: skip
     vec = gym.make_vec("ridelab/QuarterCar-v0", num_envs=n,
                        vectorization_mode="vector_entry_point", **kw)  # fmt: skip
     sync = gym.make_vec("ridelab/QuarterCar-v0", num_envs=n, vectorization_mode="sync", **kw)
     np.testing.assert_array_equal(vec.reset(seed=5)[0], sync.reset(seed=5)[0])
+    from ridelab.simulation._engine import RELIN_TOL
+
     rng = np.random.default_rng(1)
-    cars = vec.unwrapped._batch.cars
-    ends = 0
+    batch = vec.unwrapped._batch
+    ends, drift = 0, 0.0
+    theta0 = batch.controller.gains.theta0
     for _ in range(50):  # 20 steps an episode: two autoresets per sub-env
         a = rng.uniform(-0.3, 0.3, (n, 1)).astype(np.float32)
         s1, s2 = vec.step(a), sync.step(a)
         for x, y in zip(s1[:4], s2[:4], strict=True):
             np.testing.assert_array_equal(x, y)
+        assert s1[4].keys() == s2[4].keys()
+        for key in s1[4]:
+            np.testing.assert_array_equal(s1[4][key], s2[4][key])
         ends += int(np.sum(s1[2] | s1[3]))
+        drift = max(drift, float(np.max(np.abs(batch.cars.TH[:, 0] / theta0 - 1.0))))
     assert ends >= 2 * n  # every sub-env restarted (an episode may also end early)
-    assert len({id(c.hyd) for c in cars}) == n  # each car its own randomised plant
+    assert len({float(hyd.params.Ps) for _, hyd in batch.plants}) == n  # randomised plants
+    # ARC's theta_hat left the re-linearisation band (measured: 60 %): the compiled batch
+    # stopped those cars for their loops to be re-formed and went on, and still equals the
+    # single envs; backstepping (the exact model) does not adapt
+    if actuation == "arc":
+        assert drift > 3 * RELIN_TOL
+    else:
+        assert drift == 0.0
 
 
 def test_raw_reward_is_the_documented_combination_of_the_info_terms():

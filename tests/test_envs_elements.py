@@ -70,8 +70,8 @@ def test_accelerometers_feel_the_stops_as_the_sensor_model_says():
     obs, _ = env.reset(seed=0)
     engaged = 0
     for k in range(150):
-        c = env._car.cars[0]
-        x, w, F = c.s[: car.n_states], c.W[c.k], c.hv
+        cars = env._car.cars
+        x, w, F = cars.S[0, : car.n_states], cars.W[0, cars.K[0]], cars.hv[0]
         p = pe.residual(x, w)
         expect = sens.measure(x, F, w, p)
         np.testing.assert_allclose(obs, expect, rtol=1e-5, atol=1e-4)  # float32 obs
@@ -163,3 +163,17 @@ def test_probes_keep_their_order_on_a_car_with_stops():
     assert np.all(np.abs(zero / 3.0 + 1.0) < 0.25)
     assert np.all(sky > zero)
     assert np.all(slam < 5 * zero) and np.all(bang < 5 * zero)
+
+
+def test_the_real_car_with_arc_replays_at_simulates_steps():
+    """sun2013-real with ARC: tyres, stops and a spool lag, so the valve inversion is not
+    exact and the env integrates each 1 ms physics step in 10 (as simulate does: its dt is
+    0.1 ms); the episode replays to round-off and the env's a_w is simulate's."""
+    rng = np.random.default_rng(0)
+    df = evaluate(lambda obs: rng.uniform(-0.5, 0.5, 4), "ridelab/FullCar-v0", episodes=1,
+                  config="sun2013-real", actuation="arc", episode_s=1.0)  # fmt: skip
+    assert df["sim.dt"][0] == pytest.approx(1e-4)
+    assert df["replay_rel_err"][0] < 1e-12
+    assert df["a_w_env"][0] == pytest.approx(df["comfort.seats.cg.a_w"][0], rel=1e-9)
+    assert SuspensionEnv("sun2013-real", actuation="arc", episode_s=0.1)._car.q == 10
+    assert SuspensionEnv("sun2013", actuation="arc", episode_s=0.1)._car.q == 1

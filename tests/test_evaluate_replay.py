@@ -231,3 +231,24 @@ def test_vector_evaluate_refuses_what_it_cannot_run():
     with pytest.raises(SimulationError, match=r"predict on a batch of 2 observations returned "
                                               r"shape \(1,\)"):  # fmt: skip
         evaluate(Wrong(), "ridelab/QuarterCar-v0", episodes=2, num_envs=2, episode_s=0.1)
+
+
+@pytest.mark.parametrize("num_envs", [None, 3])
+def test_re_linearised_arc_episodes_replay_through_simulate(num_envs):
+    """ARC with the normalised adaptation on plants of another supply pressure: theta_hat
+    drifts far past the re-linearisation band, so the compiled batch stops each car for its
+    loop to be re-formed and the car goes on from that step; and the valve inversion is
+    not exact on these plants, so the env integrates each physics step in 10 steps as
+    simulate does. simulate replays the episodes to round-off on the single env and on the
+    vector env (before both: 8e-4 to 3e-3 off, a step taken with the stale loop and 1 ms
+    steps where simulate takes 0.1 ms)."""
+    rng = np.random.default_rng(4)
+    kw = {"episode_s": 0.5, "actuation": "arc",
+          "overrides": {"controller.adaptation": "normalised"},
+          "randomize": {"actuator.Ps": {"uniform": [4.5e6, 5.5e6]}}}  # fmt: skip
+    df = evaluate(lambda obs: rng.uniform(-0.5, 0.5, 1), "ridelab/QuarterCar-v0", episodes=3,
+                  num_envs=num_envs, **kw)  # fmt: skip
+    assert (df["replay_rel_err"] < 1e-12).all()
+    np.testing.assert_allclose(df["comfort.seats.cg.a_w"], df["a_w_env"], rtol=1e-9)
+    # theta_hat ended far outside the 1 % re-linearisation band (measured: at 40 % of theta0)
+    assert (abs(df["theta_hat.final"] / df["theta_hat.initial"] - 1.0) > 0.1).all()

@@ -391,13 +391,16 @@ class EnvSpec:
         return np.array([special.get(u, OBS_SCALES.get(u, 1.0)) for u in units])
 
     @property
+    def draws_elements(self) -> bool:
+        """Whether an episode's car may have plant elements (unilateral tyres, stops): the
+        config's, or ones the domain randomisation may draw."""
+        return self.config.vehicle.nonlinear or any(k in _ELEMENT_KEYS for k in self._dists)
+
+    @property
     def engine_stepped(self) -> bool:
         """Whether the engine's kernel steps the cars (``envs._engine_batch``): a force loop,
-        or a plant with elements (unilateral tyres, stops) -- the config's, or one the domain
-        randomisation may draw."""
-        if self.actuation != "force" or self.config.vehicle.nonlinear:
-            return True
-        return any(k in _ELEMENT_KEYS for k in self._dists)
+        or plant elements (:attr:`draws_elements`)."""
+        return self.actuation != "force" or self.draws_elements
 
     @property
     def randomises_car(self) -> bool:

@@ -6,27 +6,30 @@ actuators or a force loop.
 
 :class:`EngineBatch` is N such cars behind the interface of the ideal linear cars' batch
 (``envs._batch.Batch``), so the single environment (N = 1) and the vector environment drive
-them alike, step for step. The cars are stepped one after the other, not in one compiled
-call: a car whose theta_hat drifts by ``RELIN_TOL`` leaves the kernel to have its loop
-re-formed about the new estimate, and a car whose wheel first leaves the road leaves it to
-have that flight pattern's matrices formed (matrix exponentials, in scipy); each goes on
-from the step it stopped before, as ``simulate`` does."""
+them alike, step for step. One compiled call (``envs._engine_kernel.step_engine_cars``)
+advances every force-loop car on a linear plant, in parallel; a car it cannot finish --
+its theta_hat drifted by ``RELIN_TOL`` and its loop must be re-formed about the new
+estimate, or its plant has elements whose flight patterns are formed as its wheels first
+leave the road (matrix exponentials, in scipy) -- is taken on here from the step where it
+stopped, as ``simulate`` does, and scored by the same compiled ``finish_car``."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from ridelab.actuators import ElectroHydraulic, build_actuator
 from ridelab.config import Config
 from ridelab.controllers import ARC, Backstepping
+from ridelab.controllers._linear_loop import valve_law_cancels
+from ridelab.envs import _engine_kernel as EG
 from ridelab.envs import _kernel as EK
 from ridelab.envs._batch import EnvSpec, EpisodeCost, _Policy, episode_road
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import sensor_set
 from ridelab.simulation import _kernel as K
+from ridelab.simulation._api import INEXACT_VALVE_SUBSTEPS
 from ridelab.simulation._engine import DIVERGENCE_FACTOR, law_record
 from ridelab.simulation._linear import closed_loop, discretise
 from ridelab.simulation._plant_elements import _element_args, form_missing_pattern
@@ -35,46 +38,28 @@ from ridelab.vehicles import build_vehicle
 __all__ = ["EngineBatch"]
 
 
-@njit(cache=True, nogil=True)
-def _terms_from_rows(
-    out: np.ndarray, F: np.ndarray, W: np.ndarray, n_rows: int, a_el: np.ndarray,
-    rows: EK.TermRows, Z: np.ndarray, terms: np.ndarray,
-) -> None:  # fmt: skip
-    """Reward terms of the physics samples ``n_rows`` of ``out`` under the applied forces
-    ``F`` (a row per sample), with the term rows of :func:`ridelab.envs._kernel.sample_terms`;
-    ``a_el`` the CG acceleration the plant elements add at each sample."""
-    for j in range(terms.shape[0]):
-        terms[j] = 0.0
-    terms[EK.T_FINITE] = 1.0
-    for k in range(n_rows):
-        EK.sample_terms(out[k], F[k], W[k], rows, 0, Z, terms, a_el[k])
-    for j in (EK.T_AW2, EK.T_TRAVEL2, EK.T_TYRE2, EK.T_POWER):
-        terms[j] /= n_rows
-    for r in range(out.shape[1]):
-        if not np.isfinite(out[n_rows - 1, r]):
-            terms[EK.T_FINITE] = 0.0
-
-
 class EngineBatch:
     """``n`` cars the engine's kernel steps (see the module docstring), scored with the
-    reward's effective ``weights`` (``envs._make.effective_weights``). A force loop
-    (``actuation="arc" | "backstepping"``) is designed on the env's config; each car's plant
-    is its episode's (domain-randomised) config, so randomised actuator keys are plant
-    errors the loop must survive. The interface is ``envs._batch.Batch``'s: ``obs``
-    (n, n_obs), ``reset_car``, ``observe_all``, ``step``, ``status``, ``info_terms``,
-    ``info_arrays``, ``episode_a_w``, ``replay_record``, ``frame_state``."""
+    reward's effective ``weights`` (``envs._make.effective_weights``); ``serial``: the
+    one-car kernel (no threads). A force loop (``actuation="arc" | "backstepping"``) is
+    designed on the env's config; each car's plant is its episode's (domain-randomised)
+    config, so randomised actuator keys are plant errors the loop must survive. The
+    interface is ``envs._batch.Batch``'s: ``obs`` (n, n_obs), ``reset_car``,
+    ``observe_all``, ``step``, ``status``, ``info_terms``, ``info_arrays``,
+    ``episode_a_w``, ``replay_record``, ``frame_state``."""
 
-    def __init__(self, spec: EnvSpec, n: int, weights: np.ndarray) -> None:
+    def __init__(self, spec: EnvSpec, n: int, weights: np.ndarray, *, serial: bool = False) -> None:
         from ridelab.metrics._iso2631 import weighting_sos
 
         self.spec = spec
         self.n = n
         car = build_vehicle(spec.config)
-        self.m = car.n_corners
-        policy = _Policy(spec.control_rate, spec.sensors, self.m, noise=spec.noise,
-                         name="agent")  # fmt: skip
-        controller: ARC | Backstepping | None = None
-        if spec.actuation != "force":
+        self.m = m = car.n_corners
+        self.policy = _Policy(spec.control_rate, spec.sensors, m, noise=spec.noise,
+                              name="agent")  # fmt: skip
+        self.controller: ARC | Backstepping | None = None
+        self.valve = spec.actuation != "force"
+        if self.valve:
             cls = ARC if spec.actuation == "arc" else Backstepping
             actuator = build_actuator(spec.config)
             if actuator.is_ideal:
@@ -83,67 +68,313 @@ class EngineBatch:
                 )
             if not isinstance(actuator, ElectroHydraulic):
                 raise InvariantError("the only non-ideal actuator")
-            controller = cls(car, actuator, spec.config.controller, policy, None)
+            self.controller = cls(car, actuator, spec.config.controller, self.policy, None)
         sens = sensor_set(car, spec.sensors)
-        std, bias, _ = spec.noise.resolve(sens.names)
-        self.n_obs = sens.size + self.m * spec.preview
-        self.obs = np.zeros((n, self.n_obs), dtype=np.float32)
-        self.terms = np.zeros((n, EK.N_TERMS))
+        self.std, self.bias, _ = spec.noise.resolve(sens.names)
+        p = sens.size
+        self.n_obs = p + m * spec.preview
+        # the shapes of every car's loop, from the spec's car (randomisation keeps them)
+        hyd0 = build_actuator(spec.config)
+        probe = self._loop(car, hyd0, self._theta0())
+        self.q = self._substeps(hyd0)
+        self.h_in = spec.h / self.q
+        d = discretise(probe, self.h_in)
+        law = law_record(probe) if self.valve else K.no_law()
+        ns = probe.n_states
+        n_phys = spec.n_steps + int(spec.preview_steps[-1] if spec.preview else 0)
+        n_nodes = n_phys * self.q + 1  # the road at every integration step's node
+        self.n_nodes = n_nodes
+        hermite = episode_road(spec, car, 1.0, spec.road_class, 0).velocity(np.zeros(1))
+        n_u = m if self.valve else 0
+        z = np.zeros
+        self.cars = EG.EngCars(
+            S=z((n, ns)), TH=z((n, 1)), K=z(n, dtype=np.int64), W=z((n, n_nodes, m)),
+            Wd=z((n, n_nodes if hermite is not None else 0, m)), hv=z((n, m)),
+            hv_old=z((n, m)), prev=z((n, m)), rate=z(n),
+            Z=z((n, weighting_sos("Wk", spec.physics_rate).shape[0], 2)),
+            terms=z((n, EK.N_TERMS)), aw2_sum=z(n), samples=z(n, dtype=np.int64),
+            noise=z((n, p)), obs=z((n, self.n_obs), dtype=np.float32),
+            out=z((n, spec.n_sub + 1, ns)), out_th=z((n, spec.n_sub + 1)),
+            out_u=z((n, spec.n_sub + 1, n_u)), counters=z((n, 3), dtype=np.int64),
+            stop=np.full(n, -1, dtype=np.int64), stage=z(n, dtype=np.int64),
+        )  # fmt: skip
+        self.obs, self.terms = self.cars.obs, self.cars.terms
+        # residual channels: the valves', then the plant elements' (2m) where a car may
+        # have them; a car without has zero rows there (its residual is zero: exact)
+        na = d.Gn1T.shape[0]
+        if not probe.n_p and spec.draws_elements:
+            na += 2 * m
+        self.mats = EG.EngMats(
+            h=self.h_in, PhiT=z((n, *d.PhiT.shape)), GT=z((n, *d.GT.shape)),
+            Gn1T=z((n, na, ns)), Gn2T=z((n, na, ns)), GhT=z((n, *d.GhT.shape)),
+            KT=z((n, *law.KT.shape)), KET=z((n, *law.KET.shape)), prm=z((n, len(law.prm))),
+            YsT=z((n, ns, p)), YwT=z((n, m, p)), YhT=z((n, m, p)),
+            batched=z(n, dtype=np.bool_), f_max=np.full(n, np.inf),
+        )  # fmt: skip
+        self.law = EG.EngLaw(law.m, law.n_read, law.n_road, law.f_off, law.v_off,
+                             law.relin_tol)  # fmt: skip
         sos = np.ascontiguousarray(weighting_sos("Wk", spec.physics_rate))
-        self.cost = EpisodeCost(spec, n)
-        self.cars = [
-            _Car(spec, controller, policy, std, bias, sos, weights, self.obs[c], self.terms[c])
-            for c in range(n)
-        ]
-        self.rngs: list[np.random.Generator | None] = [None] * n
-        self.roads: list[Any] = [None] * n
-        self.configs: list[Config] = [spec.config] * n
+        z_acc = sensor_set(car, ["z_acc"])
+        n_acc = z_acc.Cx.shape[1] + 2 * m
+        self.rows = EK.TermRows(z((n, n_acc)), z((n, m, car.n_dof)), z((n, m)), z((n, m)),
+                                z(n), z(n), sos)  # fmt: skip
+        if spec.force_limit is None:
+            raise InvariantError("EnvSpec.__post_init__ fills it in")
+        inv = 1.0 / spec.observation_scales() if spec.normalize else np.zeros(0)
+        self.ctl = EG.EngCtl(
+            spec.n_sub, spec.n_steps, spec.delay_steps, self.q, float(spec.force_limit),
+            weights, bool(spec.terminate_on_travel), spec.preview_steps,
+            inv.astype(np.float32), self.valve,
+        )  # fmt: skip
         self.rewards = np.zeros(n)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
+        self.outcome = EK.Outcome(self.rewards, self.terminated, self.truncated)
+        self.no_elements = K.no_elements(ns, m)
+        self.kernel = EG.step_engine_car if serial else EG.step_engine_cars
+        self._entry: Any = None
+        self.cost = EpisodeCost(spec, n)
+        self.rngs: list[np.random.Generator | None] = [None] * n
+        self.roads: list[Any] = [None] * n
+        self.configs: list[Config] = [spec.config] * n
+        self.plants: list[Any] = [None] * n  # (car, hydraulics or None) of each episode
+        self.loops: list[Any] = [None] * n  # each car's closed loop now
+        self.elements: list[K.Elements | None] = [None] * n
+        self.acc_q: list[np.ndarray | None] = [None] * n
+        self.Yq: list[np.ndarray | None] = [None] * n
 
+    # -- the loops -----------------------------------------------------------------------
+    def _substeps(self, hyd: Any) -> int:
+        """Integration steps per physics step: as ``simulate`` takes them, 1 where the force
+        loop's valve inversion is exact on the plant, else ``INEXACT_VALVE_SUBSTEPS`` (the
+        valve's load dependence is then integrated explicitly: 1.5e-3 of peak at 1 ms) --
+        for every car where the randomisation may draw another valve than the design's."""
+        if self.controller is None:
+            return 1
+        if not valve_law_cancels(hyd, self.controller):
+            return INEXACT_VALVE_SUBSTEPS
+        valve_keys = ("actuator.", "theta1", "kv")
+        drawn = [k for k in self.spec.randomize if k.startswith(valve_keys)]
+        return INEXACT_VALVE_SUBSTEPS if drawn else 1
+
+    def _theta0(self) -> float:
+        return float(self.controller.gains.theta0) if self.controller is not None else 1.0
+
+    def _loop(self, car: Any, hyd: Any, theta: float) -> Any:
+        if self.controller is not None:
+            return closed_loop(car, hyd, self.controller, theta)
+        return closed_loop(car, None, self.policy, 0.0)  # the held force is the input
+
+    def _form(self, c: int, theta: float) -> None:
+        """Car ``c``'s loop about ``theta`` (theta_hat), its matrices into the batch's."""
+        car, hyd = self.plants[c]
+        h = self.h_in
+        loop = self._loop(car, hyd, theta)
+        d = discretise(loop, h)
+        M = self.mats
+        na = d.Gn1T.shape[0]
+        M.PhiT[c], M.GT[c], M.GhT[c] = d.PhiT, d.GT, d.GhT
+        M.Gn1T[c], M.Gn2T[c] = 0.0, 0.0
+        M.Gn1T[c, :na], M.Gn2T[c, :na] = d.Gn1T, d.Gn2T
+        law = law_record(loop) if self.valve else K.no_law()
+        M.KT[c], M.KET[c], M.prm[c] = law.KT, law.KET, law.prm
+        if loop.Y is None:
+            raise InvariantError("the agent is a sampled law: Y is its read-out")
+        Ys, Yw, Yh = loop.Y
+        M.YsT[c], M.YwT[c], M.YhT[c] = Ys.T, Yw.T, Yh.T
+        self.loops[c] = loop
+        M.batched[c] = loop.n_p == 0
+        self.elements[c] = _element_args(car, loop, h) if loop.n_p else None
+        Yq = loop.Yq
+        self.Yq[c] = np.ascontiguousarray(Yq) if Yq is not None and np.any(Yq) else None
+
+    # -- episodes ------------------------------------------------------------------------
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
+        """Draw car ``c``'s episode (its config and road) and start it at rest."""
+        spec, cars = self.spec, self.cars
         self.rngs[c] = rng
-        self.configs[c], self.roads[c] = self.cars[c].reset(rng)
+        cfg, road_class, road_seed = spec.draw(rng)
+        car = build_vehicle(cfg)
+        hyd = None
+        if self.valve:
+            hyd = build_actuator(cfg)
+            if not isinstance(hyd, ElectroHydraulic):
+                raise InvariantError("the force loop's plant needs hydraulics")
+            self.mats.f_max[c] = DIVERGENCE_FACTOR * hyd.params.Ps * hyd.params.A
+        self.configs[c], self.plants[c] = cfg, (car, hyd)
+        t_nodes = np.arange(self.n_nodes) * self.h_in
+        road = episode_road(spec, car, float(t_nodes[-1]), road_class, road_seed)
+        self.roads[c] = road
+        cars.W[c] = road.displacement(t_nodes)
+        if cars.Wd.shape[1]:  # a closed-form slope: cubic Hermite, as simulate
+            cars.Wd[c] = road.velocity(t_nodes)
+        cars.TH[c, 0] = self._theta0()
+        self._form(c, cars.TH[c, 0])
+        loop = self.loops[c]
+        cars.S[c] = 0.0
+        if loop.n_l:  # lagged sensors start settled on their initial signal
+            sens = sensor_set(car, spec.sensors)
+            _, _, tau = spec.noise.resolve(sens.names)
+            y0 = sens.measure(np.zeros(car.n_states), np.zeros(self.m), cars.W[c, 0])
+            cars.S[c, loop.n_read : loop.n_read + loop.n_l] = y0[tau > 0]
+        cars.K[c] = 0
+        cars.hv[c] = cars.hv_old[c] = cars.prev[c] = 0.0
+        cars.Z[c] = 0.0
+        cars.aw2_sum[c], cars.samples[c] = 0.0, 0
+        z_acc = sensor_set(car, ["z_acc"])
+        R = self.rows
+        R.acc_row[c] = np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]])
+        R.T[c], R.tyre[c] = car.T, np.asarray(car.params.k_t, dtype=float)
+        R.W0[c], R.y_max[c] = car.static_wheel_loads(), float(car.params.y_max)
+        R.unilateral[c] = 1.0 if cfg.vehicle.tyre == "unilateral" else 0.0
+        self.acc_q[c] = np.ascontiguousarray(z_acc.Dq[0]) if loop.n_p else None
+        self._draw_noise(c)
         self.cost.reset(c)
 
+    def _draw_noise(self, c: int) -> None:
+        """Car ``c``'s measurement noise of the next observation (one draw per period)."""
+        self.cars.noise[c] = self.bias
+        if np.any(self.std > 0):
+            rng = self.rngs[c]
+            if rng is None:
+                raise InvariantError("a car is reset before it is observed")
+            self.cars.noise[c] += self.std * rng.standard_normal(len(self.std))
+
+    def _extra(self, c: int) -> np.ndarray:
+        """What car ``c``'s sensors read of its plant elements' forces now."""
+        Yq = self.Yq[c]
+        p = self.cars.noise.shape[1]
+        if Yq is None:
+            return np.zeros(p)
+        cars = self.cars
+        w = cars.W[c, cars.K[c] * self.q]
+        return Yq @ self._element_forces(c, cars.S[c][None], w[None])[0]
+
     def observe_all(self, active: np.ndarray) -> None:
-        for c in np.flatnonzero(active):
-            self.cars[c].observe()
+        from ridelab.envs._engine_kernel import _observe
+
+        for c in map(int, np.flatnonzero(active)):
+            _observe(c, self.cars, self.mats, self.ctl, self._extra(c))
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
         """Apply ``actions`` (n, m) to the active cars for one control period; the rewards
         (n,), 0 where inactive (as are their terminated and truncated flags)."""
-        self.rewards[:] = 0.0
-        self.terminated[:] = False
-        self.truncated[:] = False
-        for c in np.flatnonzero(active):
-            car = self.cars[c]
-            self.rewards[c] = car.step(actions[c])
-            self.terminated[c], self.truncated[c] = car.status()
-        self.cost.settle(self.rewards, self.terminated, np.asarray(active, dtype=bool))
+        a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.n, self.m)
+        on = np.ascontiguousarray(active, dtype=np.bool_).reshape(self.n)
+        for c in map(int, np.flatnonzero(on)):
+            self._draw_noise(c)  # the measurement at the end of this period
+        args = (self.cars, self.mats, self.law, self.no_elements, self.rows, self.ctl, on, a,
+                self.outcome)  # fmt: skip
+        if self._entry is None:  # the records fixed, a and on of one type: bind once
+            self._entry = K.entry_point(self.kernel, args)
+        self._entry(*args)
+        for c in map(int, np.flatnonzero(self.cars.stop >= 0)):
+            self._finish(c)  # a re-linearisation, a flight pattern, or plant elements
+        self.cost.settle(self.rewards, self.terminated, on)
         return self.rewards
+
+    def _finish(self, c: int) -> None:
+        """Car ``c``'s period from where the kernel left it: re-form its loop (theta_hat
+        drifted) or a flight pattern (a wheel left the road) and go on, then score it."""
+        cars, spec = self.cars, self.spec
+        k, stage = int(cars.stop[c]), int(cars.stage[c])
+        if self.mats.batched[c]:  # the kernel stopped it: theta_hat drifted
+            self._form(c, float(cars.TH[c, 0]))  # re-linearise about it before going on
+        else:  # the kernel left the whole period to this car
+            cars.out[c, 0] = cars.S[c]
+            cars.counters[c] = 0
+        while True:
+            el = self.elements[c]
+            rec = self.no_elements if el is None else el
+            k = EG.advance_car(c, cars, self.mats, self.law, rec, self.ctl, k, stage)
+            if k < 0:
+                break
+            stage = int(cars.stage[c])
+            if el is not None and el.miss[0]:  # a wheel left the road: its flight pattern
+                car, _ = self.plants[c]
+                form_missing_pattern(car, self.loops[c], self.h_in, el)
+            else:  # theta_hat drifted: re-linearise about it and go on
+                self._form(c, float(cars.TH[c, 0]))
+        n_rows = spec.n_sub + 1
+        a_el = np.zeros(n_rows)
+        if self.elements[c] is not None:  # the stops' forces on the body
+            a = int(cars.K[c]) * self.q
+            W = cars.W[c, a : a + (n_rows - 1) * self.q + 1 : self.q]  # the physics samples
+            acc_q = self.acc_q[c]
+            if acc_q is None:
+                raise InvariantError("a car with elements has their CG row")
+            a_el = self._element_forces(c, cars.out[c], W) @ acc_q
+        # the observation at the period's end: the step reached, the elements' forces there
+        k_end = int(cars.K[c]) + spec.n_sub
+        extra = np.zeros(cars.noise.shape[1])
+        Yq = self.Yq[c]
+        if Yq is not None:
+            w_end = cars.W[c, k_end * self.q]
+            extra = Yq @ self._element_forces(c, cars.S[c][None], w_end[None])[0]
+        EG.finish_car(c, cars, self.mats, self.law, self.rows, self.ctl, a_el, extra,
+                      self.outcome)  # fmt: skip
+        cars.stop[c] = -1
+
+    def _element_forces(self, c: int, X: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """Car ``c``'s plant elements' residual forces ``[p_t; p_s]`` (rows, 2m) at states
+        ``X`` on road rows ``W`` (the engine's ``plant_residual``, each wheel's whole
+        correction)."""
+        el = self.elements[c]
+        if el is None:
+            raise InvariantError("only a car with elements has their forces")
+        p = np.zeros((X.shape[0], 2 * self.m))
+        none_q, none_dot = np.zeros((0, 2 * self.m)), np.zeros((X.shape[0], 0))
+        K.plant_residual_rows(np.ascontiguousarray(X), np.ascontiguousarray(W), el.PE, el.TT,
+                              el.nb, p, none_q, none_dot)  # fmt: skip
+        return p
 
     def status(self) -> tuple[np.ndarray, np.ndarray]:
         """(terminated, truncated) (n,) of the last :meth:`step`."""
         return self.terminated, self.truncated
 
     def info_terms(self, c: int) -> dict[str, float]:
-        return self.cars[c].info_terms()
+        t = self.terms[c]
+        info = {
+            "aw2": float(t[EK.T_AW2]), "travel2": float(t[EK.T_TRAVEL2]),
+            "tyre2": float(t[EK.T_TYRE2]), "power": float(t[EK.T_POWER]),
+            "action_rate2": float(t[EK.T_RATE]),
+            "travel_max": float(t[EK.T_TRAVEL_MAX]), "lift_off": bool(t[EK.T_LIFT] > 0.5),
+            "t": float(self.cars.K[c] * self.spec.h),
+        }  # fmt: skip
+        if self.valve:
+            info["theta_hat"] = float(self.cars.TH[c, 0])
+        return info
+
+    def info_arrays(self) -> dict[str, np.ndarray]:
+        """:meth:`info_terms` of every car at once: one array (n,) per key."""
+        t = self.terms
+        info = {
+            "aw2": t[:, EK.T_AW2].copy(), "travel2": t[:, EK.T_TRAVEL2].copy(),
+            "tyre2": t[:, EK.T_TYRE2].copy(), "power": t[:, EK.T_POWER].copy(),
+            "action_rate2": t[:, EK.T_RATE].copy(), "travel_max": t[:, EK.T_TRAVEL_MAX].copy(),
+            "lift_off": t[:, EK.T_LIFT] > 0.5, "t": self.cars.K * self.spec.h,
+        }  # fmt: skip
+        if self.valve:
+            info["theta_hat"] = self.cars.TH[:, 0].copy()
+        return info
+
+    def episode_a_w(self, c: int) -> float:
+        """ISO 2631-1 a_w at the CG over the episode so far (m/s^2)."""
+        cars = self.cars
+        return float(np.sqrt(cars.aw2_sum[c] / max(int(cars.samples[c]), 1)))
 
     def replay_record(self, c: int) -> tuple[np.ndarray, np.ndarray]:
         """(car ``c``'s loop state, its car's first; the force it holds, or with a force
         loop the command it tracks, over this period (N)), as
         :meth:`ridelab.envs._batch.Batch.replay_record`."""
-        car = self.cars[c]
-        return car.s.copy(), car.hv.copy()
+        return self.cars.S[c].copy(), self.cars.hv[c].copy()
 
     def replay_controller(self, held_law: Any) -> Any:
         """The env's force loop (its class and gains, designed on the env's config) tracking
         ``held_law``, for ``simulate`` to replay an episode with; ``held_law`` itself with
         ideal actuators."""
         cfg = self.spec.config
-        if self.spec.actuation == "force":
+        if not self.valve:
             return held_law
         cls = ARC if self.spec.actuation == "arc" else Backstepping
         actuator = build_actuator(cfg)
@@ -151,231 +382,14 @@ class EngineBatch:
             raise InvariantError("a force-loop env's config has hydraulics (checked at init)")
         return cls(build_vehicle(cfg), actuator, cfg.controller, held_law, None)
 
-    def info_arrays(self) -> dict[str, np.ndarray]:
-        """:meth:`info_terms` of every car: one array (n,) per key (0 for a car not yet
-        reset)."""
-        rows = [car.info_terms() if hasattr(car, "loop") else None for car in self.cars]
-        keys = next((list(r) for r in rows if r is not None), [])
-        out: dict[str, np.ndarray] = {}
-        for key in keys:
-            kind = bool if key == "lift_off" else float
-            out[key] = np.array([r[key] if r is not None else kind() for r in rows], dtype=kind)
-        return out
-
-    def episode_a_w(self, c: int) -> float:
-        return self.cars[c].episode_a_w()
-
     def frame_state(self, c: int) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
         """(car, positions q, road under the wheels, actuator force / limit) of car ``c``."""
-        car = self.cars[c]
-        limit = self.spec.force_limit
-        if limit is None:
-            raise InvariantError("EnvSpec.__post_init__ fills it in")
-        k = min(car.k, len(car.W) - 1)
-        return car.car, car.s[: car.car.n_dof].copy(), car.W[k].copy(), car.applied() / limit
-
-
-class _Car:
-    """One car of an :class:`EngineBatch`: its plant, road, loop (re-formed as theta_hat
-    drifts), flight patterns (formed as the wheels first need them), state, filter and
-    reward terms; ``obs`` and ``terms`` are its rows of the batch's arrays, written in
-    place. ``controller`` is the force loop, None with ideal actuators (``policy`` is then
-    the agent's law in the loop, the force it holds an input)."""
-
-    def __init__(
-        self, spec: EnvSpec, controller: ARC | Backstepping | None, policy: _Policy,
-        std: np.ndarray, bias: np.ndarray, sos: np.ndarray, weights: np.ndarray,
-        obs: np.ndarray, terms: np.ndarray,
-    ) -> None:  # fmt: skip
-        self.spec, self.controller, self.policy = spec, controller, policy
-        self.valve = controller is not None
-        self.m = policy.n_corners
-        self.std, self.bias, self.sos, self.weights = std, bias, sos, weights
-        self.inv_scale = (
-            (1.0 / spec.observation_scales()).astype(np.float32) if spec.normalize else None
-        )
-        self.obs, self.terms = obs, terms
-
-    def reset(self, rng: np.random.Generator) -> tuple[Config, Any]:
-        """Draw the episode's car and road; returns them."""
-
-        spec = self.spec
-        self.rng = rng
-        cfg, road_class, road_seed = spec.draw(rng)
-        car = build_vehicle(cfg)
-        hyd: ElectroHydraulic | None = None
+        cars = self.cars
+        car, _ = self.plants[c]
+        k = min(int(cars.K[c]) * self.q, self.n_nodes - 1)
         if self.valve:
-            actuator = build_actuator(cfg)
-            if not isinstance(actuator, ElectroHydraulic):
-                raise InvariantError("the force loop's plant needs hydraulics")
-            hyd = actuator
-        self.car, self.hyd = car, hyd
-        n_nodes = spec.n_steps + 1 + int(spec.preview_steps[-1] if spec.preview else 0)
-        t_nodes = np.arange(n_nodes) * spec.h
-        road = episode_road(spec, car, float(t_nodes[-1]), road_class, road_seed)
-        self.W = np.ascontiguousarray(road.displacement(t_nodes))
-        v = road.velocity(t_nodes)  # a closed-form slope: cubic Hermite, as simulate
-        self.Wd = None if v is None else np.ascontiguousarray(v, dtype=float)
-        theta0 = self.controller.gains.theta0 if self.controller is not None else 1.0
-        self.th = np.array([theta0])
-        self._form(float(self.th[0]))
-        self.s = np.zeros(self.loop.n_states)
-        sens = sensor_set(car, spec.sensors)
-        if self.loop.n_l:
-            _, _, tau = spec.noise.resolve(sens.names)
-            y0 = sens.measure(np.zeros(car.n_states), np.zeros(self.m), self.W[0])
-            self.s[self.loop.n_read : self.loop.n_read + self.loop.n_l] = y0[tau > 0]
-        self.k = 0
-        self.hv = np.zeros(self.m)
-        self.hv_old = np.zeros(self.m)
-        self.prev = np.zeros(self.m)
-        self.Z = np.zeros((self.sos.shape[0], 2))
-        self.aw2_sum, self.samples = 0.0, 0
-        z_acc = sensor_set(car, ["z_acc"])
-        self.acc_q = np.ascontiguousarray(z_acc.Dq[0])  # the elements' forces at the CG
-        self.rows = EK.TermRows(
-            np.concatenate([z_acc.Cx[0], z_acc.DF[0], z_acc.Dw[0]])[None],
-            np.ascontiguousarray(car.T)[None], np.asarray(car.params.k_t, dtype=float)[None],
-            car.static_wheel_loads()[None], np.array([float(car.params.y_max)]),
-            np.array([1.0 if cfg.vehicle.tyre == "unilateral" else 0.0]), self.sos,
-        )  # fmt: skip
-        self._noise()
-        return cfg, road
-
-    def _form(self, theta: float) -> None:
-        h = self.spec.h
-        if self.controller is not None:
-            self.loop = closed_loop(self.car, self.hyd, self.controller, theta)
-            self.law = law_record(self.loop)
-        else:  # ideal actuators: the agent's held force is the loop's input
-            self.loop = closed_loop(self.car, None, self.policy, 0.0)
-            self.law = K.no_law()
-        self.step_rec = discretise(self.loop, h).step(h)
-        self.el = _element_args(self.car, self.loop, h)  # flight patterns formed as needed
-        if self.loop.Y is None:
-            raise InvariantError("the agent is a sampled law: Y is its read-out")
-        Ys, Yw, Yh = self.loop.Y
-        YsT, YwT, YhT = (np.ascontiguousarray(M.T) for M in (Ys, Yw, Yh))
-        self.Y = (YsT, YwT, YhT)
-        # the sensors' read-out of the elements' forces (accelerometers feel a stop)
-        Yq = self.loop.Yq
-        self.Yq = np.ascontiguousarray(Yq) if Yq is not None and np.any(Yq) else None
-
-    def _noise(self) -> None:
-        self.noise = self.bias.copy()
-        if np.any(self.std > 0):
-            self.noise += self.std * self.rng.standard_normal(len(self.std))
-
-    def _element_forces(self, X: np.ndarray, W: np.ndarray) -> np.ndarray:
-        """The plant elements' residual forces ``[p_t; p_s]`` (rows, 2m) at states ``X``
-        on road rows ``W`` (the engine's ``plant_residual``, every wheel's whole correction)."""
-        el = self.el
-        p = np.zeros((X.shape[0], 2 * self.m))
-        K.plant_residual_rows(X, W, el.PE, el.TT, el.nb, p, np.zeros((0, 2 * self.m)),
-                              np.zeros((X.shape[0], 0)))  # fmt: skip
-        return p
-
-    def applied(self) -> np.ndarray:
-        """The actuator forces acting now (N): the hydraulic states, or the held force."""
-        if self.valve:
-            nx = self.loop.n_x
-            return self.s[nx : nx + self.m]
-        return self.hv
-
-    def observe(self) -> None:
-        y = np.zeros(len(self.std))
-        w = self.W[self.k]
-        K.measure(self.s, w, self.hv, *self.Y, np.zeros_like(y), np.zeros_like(y),
-                  np.zeros_like(y), y)  # fmt: skip
-        if self.Yq is not None:  # sensors that feel a stop's or a lifted tyre's force
-            y += self.Yq @ self._element_forces(self.s[None], w[None])[0]
-        y += self.noise
-        rows = np.minimum(self.k + self.spec.preview_steps, len(self.W) - 1)
-        prev = self.W[rows].T.reshape(-1)  # corner by corner, as RoadPreview orders them
-        self.obs[:] = np.concatenate([y, prev]).astype(np.float32)
-        if self.inv_scale is not None:
-            self.obs *= self.inv_scale
-
-    def step(self, action: np.ndarray) -> float:
-        spec = self.spec
-        a = np.clip(np.asarray(action, dtype=float).reshape(self.m), -1.0, 1.0)
-        limit = spec.force_limit
-        if limit is None:
-            raise InvariantError("EnvSpec.__post_init__ fills it in")
-        self.hv_old = old = self.hv
-        self.prev = self.hv / limit
-        self.hv = a * limit
-        n_sub, k0 = spec.n_sub, self.k
-        d_steps = spec.delay_steps
-        final = k0 + n_sub >= spec.n_steps
-        W = np.ascontiguousarray(self.W[k0 : k0 + n_sub + 1])
-        Wd = np.zeros((0, self.m)) if self.Wd is None else self.Wd[k0 : k0 + n_sub + 1]
-        road = K.Road(W, np.ascontiguousarray(Wd))
-        out = np.empty((n_sub + 1, self.loop.n_states))
-        out[0] = self.s
-        counters = np.zeros(3, dtype=np.int64)
-        n_u = self.m if self.valve else 0  # the valve commands; none without hydraulics
-        outs = K.Outputs(1, out, np.empty(n_sub + 1), np.empty((n_sub + 1, n_u)), counters)
-        k = 0
-        # the first d_steps still under the previous action (the actuation delay)
-        for stop, held in ((d_steps, old), (n_sub, self.hv)):
-            while k < stop:
-                k = K.run_force_loop(
-                    self.s, self.th, k, stop, n_sub, k0 * spec.h, self.step_rec, road,
-                    self.law, self.el, outs, held,
-                )  # fmt: skip
-                if k >= stop:
-                    break
-                if self.el.miss[0]:  # a wheel left the road: form its flight pattern
-                    form_missing_pattern(self.car, self.loop, spec.h, self.el)
-                else:  # theta_hat drifted: re-linearise and go on
-                    self._form(float(self.th[0]))
-        rows = n_sub + (1 if final else 0)
-        if self.valve:
-            nx = self.loop.n_x
-            F = out[:, nx : nx + self.m]
-        else:  # the held force; at the episode's end the one of the last step
-            F = np.empty((n_sub + 1, self.m))
-            F[: min(d_steps, n_sub)] = old
-            F[min(d_steps, n_sub) :] = self.hv
-            F[n_sub] = old if d_steps >= n_sub else self.hv
-        a_el = np.zeros(n_sub + 1)
-        if self.loop.n_p:
-            a_el = self._element_forces(out, W) @ self.acc_q
-        _terms_from_rows(out, np.ascontiguousarray(F), W, rows, a_el, self.rows, self.Z,
-                         self.terms)  # fmt: skip
-        self.aw2_sum += self.terms[EK.T_AW2] * rows
-        self.samples += rows
-        self.k = k0 + n_sub
-        self._noise()
-        self.observe()
-        t = self.terms
-        t[EK.T_RATE] = np.mean((a - self.prev) ** 2)
-        return float(EK.reward(t, self.weights))
-
-    def status(self) -> tuple[bool, bool]:
-        finite = self.terms[EK.T_FINITE] > 0.5 and np.all(np.isfinite(self.s))
-        over = self.spec.terminate_on_travel and self.terms[EK.T_TRAVEL_MAX] > 1.0
-        diverged = False
-        if self.hyd is not None:
-            f_max = DIVERGENCE_FACTOR * self.hyd.params.Ps * self.hyd.params.A
-            diverged = bool(np.max(np.abs(self.applied())) > f_max)
-        terminated = (not finite) or bool(over) or diverged
-        truncated = (not terminated) and self.k >= self.spec.n_steps
-        return terminated, truncated
-
-    def info_terms(self) -> dict[str, float]:
-        t = self.terms
-        info = {
-            "aw2": float(t[EK.T_AW2]), "travel2": float(t[EK.T_TRAVEL2]),
-            "tyre2": float(t[EK.T_TYRE2]), "power": float(t[EK.T_POWER]),
-            "action_rate2": float(t[EK.T_RATE]),
-            "travel_max": float(t[EK.T_TRAVEL_MAX]), "lift_off": bool(t[EK.T_LIFT] > 0.5),
-            "t": float(self.k * self.spec.h),
-        }  # fmt: skip
-        if self.valve:
-            info["theta_hat"] = float(self.th[0])
-        return info
-
-    def episode_a_w(self) -> float:
-        return float(np.sqrt(self.aw2_sum / max(self.samples, 1)))
+            nx = self.law.f_off
+            force = cars.S[c, nx : nx + self.m]
+        else:
+            force = cars.hv[c]
+        return car, cars.S[c, : car.n_dof].copy(), cars.W[c, k].copy(), force / self.ctl.limit

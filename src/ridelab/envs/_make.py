@@ -27,7 +27,7 @@ def make_batch(spec: EnvSpec, n: int, *, serial: bool = False) -> Batch | Engine
     a force loop, unilateral tyres, stops)."""
     weights = effective_weights(spec)
     if spec.engine_stepped:
-        return EngineBatch(spec, n, weights)
+        return EngineBatch(spec, n, weights, serial=serial)
     return Batch(spec, n, weights, serial=serial)
 
 
