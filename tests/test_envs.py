@@ -97,23 +97,36 @@ def test_vector_env_equals_independent_single_envs_with_autoreset():
     assert ends == 2 * n
 
 
-def test_vector_env_compiles_first_in_a_fresh_process(tmp_path):
-    """The threaded kernel compiled before anything else (a fresh numba cache, no single env
-    before it): numba's parfor lowering once typed the bare prange index as float64 there
-    and refused to index with it, so a user whose first env was a SuspensionVectorEnv got a
-    TypingError, while the suite, which builds single envs first, passed."""
+def test_vector_env_compiles_first_in_a_fresh_process_and_apart_from_the_single(tmp_path):
+    """In a fresh numba cache, the threaded kernels compiled before anything else (no single
+    env before them): numba's parfor lowering once typed the bare prange index as float64
+    there and refused to index with it, so a user whose first env was a SuspensionVectorEnv
+    got a TypingError, while the suite, which builds single envs first, passed. And numba
+    files a cached function under its qualified name and line, not its flags: the threaded
+    kernel and the serial single-env one, compiled from one function, shared one cache
+    entry, so a process that loaded it got whichever was written last and the vector env
+    ran its cars one after the other (measured: as slow threaded as serial). Each variant
+    must have its own entry."""
     import os
     import subprocess
     import sys
 
-    code = ("import numpy as np; from ridelab.envs import SuspensionVectorEnv; "
-            "v = SuspensionVectorEnv(2, 'sun2013-quarter', episode_s=0.1); v.reset(seed=0); "
-            "print(v.step(np.zeros((2, 1), np.float32))[1].shape)")  # fmt: skip
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    code = ("import numpy as np; from ridelab.envs import SuspensionEnv, SuspensionVectorEnv\n"
+            "for kw in ({}, {'actuation': 'arc'}):\n"
+            "    v = SuspensionVectorEnv(2, 'sun2013-quarter', episode_s=0.1, **kw)\n"
+            "    v.reset(seed=0); print(v.step(np.zeros((2, 1), np.float32))[1].shape)\n"
+            "    e = SuspensionEnv('sun2013-quarter', episode_s=0.1, **kw); e.reset(seed=0)\n"
+            "    e.step(np.zeros(1, np.float32))\n")  # fmt: skip
+    cache = tmp_path / "numba"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                          text=True, timeout=600)  # fmt: skip
+                          text=True, timeout=900)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert proc.stdout.strip() == "(2,)"
+    assert proc.stdout.split() == ["(2,)", "(2,)"]
+    names = {p.name.split("-")[0] for p in cache.rglob("*.nbi")}
+    for kernel in ("_kernel.step_car", "_kernel.step_cars", "_engine_kernel.step_engine_car",
+                   "_engine_kernel.step_engine_cars"):  # fmt: skip
+        assert kernel in names, sorted(n for n in names if "step" in n)
 
 
 @pytest.mark.parametrize("actuation", ["arc", "backstepping"])

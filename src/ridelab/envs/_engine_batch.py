@@ -71,6 +71,7 @@ class EngineBatch:
             self.controller = cls(car, actuator, spec.config.controller, self.policy, None)
         sens = sensor_set(car, spec.sensors)
         self.std, self.bias, _ = spec.noise.resolve(sens.names)
+        self.noisy = bool(np.any(self.std > 0))
         p = sens.size
         self.n_obs = p + m * spec.preview
         # the shapes of every car's loop, from the spec's car (randomisation keeps them)
@@ -234,7 +235,7 @@ class EngineBatch:
     def _draw_noise(self, c: int) -> None:
         """Car ``c``'s measurement noise of the next observation (one draw per period)."""
         self.cars.noise[c] = self.bias
-        if np.any(self.std > 0):
+        if self.noisy:
             rng = self.rngs[c]
             if rng is None:
                 raise InvariantError("a car is reset before it is observed")
@@ -261,8 +262,9 @@ class EngineBatch:
         (n,), 0 where inactive (as are their terminated and truncated flags)."""
         a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.n, self.m)
         on = np.ascontiguousarray(active, dtype=np.bool_).reshape(self.n)
-        for c in map(int, np.flatnonzero(on)):
-            self._draw_noise(c)  # the measurement at the end of this period
+        if self.noisy:  # the measurement at the end of this period (else the bias, as set)
+            for c in map(int, np.flatnonzero(on)):
+                self._draw_noise(c)
         args = (self.cars, self.mats, self.law, self.no_elements, self.rows, self.ctl, on, a,
                 self.outcome)  # fmt: skip
         if self._entry is None:  # the records fixed, a and on of one type: bind once

@@ -23,6 +23,7 @@ from numba import njit, prange
 
 from ridelab.envs import _kernel as EK
 from ridelab.simulation._kernel import Elements, Law, Outputs, Road, Step, run_force_loop
+from ridelab.simulation._kernel import renamed as _renamed
 
 __all__ = [
     "EngCars", "EngCtl", "EngLaw", "EngMats", "advance_car", "apply_action", "finish_car",
@@ -151,8 +152,11 @@ def finish_car(
         terms[j] = 0.0
     terms[EK.T_FINITE] = 1.0
     Z = cars.Z[c]
-    for r in range(n_rows):
-        EK.sample_terms(out[r], F[r], W[r], rows, c, Z, terms, a_el[r])
+    acc_row, T, tyre, W0 = rows.acc_row[c], rows.T[c], rows.tyre[c], rows.W0[c]
+    inv_W0, inv_y, uni = 1.0 / W0, 1.0 / rows.y_max[c], rows.unilateral[c] != 0.0
+    for r in range(n_rows):  # the rows taken out of the records once (EK._terms)
+        EK._terms(out[r], F[r], W[r], acc_row, T, tyre, W0, inv_W0, inv_y, uni, rows.sos, Z,
+                  terms, a_el[r])  # fmt: skip
     for j in (EK.T_AW2, EK.T_TRAVEL2, EK.T_TYRE2, EK.T_POWER):
         terms[j] /= n_rows
     for r in range(out.shape[1]):
@@ -240,17 +244,20 @@ def step_engine_cars(
     left unfinished has ``stop[c] >= 0``; an inactive car gets reward 0 and no flags."""
     n = cars.S.shape[0]
     p = mats.YsT.shape[2]
+    # arrays taken out of their records before the parallel loop (see envs._kernel.step_cars:
+    # written through the record inside it, numba's parfor lowering lost the rewards)
+    rewards, terminated, truncated, stops = res.rewards, res.terminated, res.truncated, cars.stop
     for i_car in prange(n):
         c: int = np.int64(i_car)  # type: ignore[assignment]  # an integer to numba (see _kernel)
         if not active[c]:
-            res.rewards[c] = 0.0
-            res.terminated[c] = False
-            res.truncated[c] = False
-            cars.stop[c] = -1
+            rewards[c] = 0.0
+            terminated[c] = False
+            truncated[c] = False
+            stops[c] = -1
             continue
         apply_action(c, cars, ctl, actions[c])
         cars.stage[c] = 0
-        cars.stop[c] = 0  # the whole period is the caller's unless the kernel does it
+        stops[c] = 0  # the whole period is the caller's unless the kernel does it
         if not mats.batched[c]:
             continue
         out = cars.out[c]
@@ -262,6 +269,6 @@ def step_engine_cars(
             finish_car(c, cars, mats, law, rows, ctl, np.zeros(ctl.n_sub + 1), np.zeros(p), res)
 
 
-step_engine_car = njit(cache=True, nogil=True)(step_engine_cars)
+step_engine_car = njit(cache=True, nogil=True)(_renamed(step_engine_cars, "step_engine_car"))
 """:func:`step_engine_cars` without threads (one car: no launch cost)."""
 step_engine_cars = njit(cache=True, nogil=True, parallel=True)(step_engine_cars)

@@ -21,7 +21,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, prange
 
-from ridelab.simulation._kernel import Road, Step, _matvec_t, held_step
+from ridelab.simulation._kernel import Road, Step, _held, _matvec_t
+from ridelab.simulation._kernel import renamed as _renamed
 
 __all__ = [
     "N_TERMS",
@@ -103,9 +104,23 @@ def sample_terms(
     the car with rows ``pc`` to ``terms``; ``z`` is its Wk filter's state. ``a_extra`` is
     the CG acceleration the plant elements' forces add (their stops' forces act on the body;
     0 on the linear car)."""
-    acc_row, T, tyre, W0 = rows.acc_row[pc], rows.T[pc], rows.tyre[pc], rows.W0[pc]
-    y_max = rows.y_max[pc]
-    unilateral = rows.unilateral[pc] != 0.0
+    W0 = rows.W0[pc]
+    inv_y, uni = 1.0 / rows.y_max[pc], rows.unilateral[pc] != 0.0
+    _terms(s, hv, w, rows.acc_row[pc], rows.T[pc], rows.tyre[pc], W0, 1.0 / W0, inv_y, uni,
+           rows.sos, z, terms, a_extra)  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _terms(
+    s: np.ndarray, hv: np.ndarray, w: np.ndarray, acc_row: np.ndarray, T: np.ndarray,
+    tyre: np.ndarray, W0: np.ndarray, inv_W0: np.ndarray, inv_y_max: float, unilateral: bool,
+    sos: np.ndarray, z: np.ndarray, terms: np.ndarray, a_extra: float,
+) -> None:  # fmt: skip
+    """:func:`sample_terms` on one car's rows, taken out of the records once per period
+    (a hot loop that slices the records per sample spends more time there than computing),
+    with the reciprocals ``inv_W0 = 1 / W0`` and ``inv_y_max`` formed once per period too:
+    a division per corner and sample was two thirds of a sample's terms (measured: 210 ns
+    with, 70 ns without; the ratios then differ from the divided ones by an ulp)."""
     n = T.shape[1]
     nx = 2 * n
     m = hv.shape[0]
@@ -115,7 +130,7 @@ def sample_terms(
         a += acc_row[c] * s[c]
     for i in range(m):
         a += acc_row[nx + i] * hv[i] + acc_row[nx + m + i] * w[i]
-    aw = _sos_step(rows.sos, z, a)
+    aw = _sos_step(sos, z, a)
     terms[T_AW2] += aw * aw
     tr2 = 0.0
     ty2 = 0.0
@@ -126,7 +141,7 @@ def sample_terms(
         for c in range(n):
             d += T[i, c] * s[c]
             r += T[i, c] * s[n + c]
-        ratio = abs(d) / y_max
+        ratio = abs(d) * inv_y_max
         tr2 += ratio * ratio
         if ratio > terms[T_TRAVEL_MAX]:
             terms[T_TRAVEL_MAX] = ratio
@@ -135,7 +150,7 @@ def sample_terms(
             terms[T_LIFT] = 1.0
             if unilateral:  # a wheel off the road carries no load, however high it flies
                 dyn = -W0[i]
-        q = dyn / W0[i]
+        q = dyn * inv_W0[i]
         ty2 += q * q
         power += abs(hv[i] * r)
     terms[T_TRAVEL2] += tr2 / m
@@ -181,18 +196,23 @@ def _advance_one(
         _matvec_t(step.GhT, hv_old[c], gh_old)
     k0 = cars.K[c]
     n_samples = 0
+    acc_row, T, tyre, W0 = rows.acc_row[pc], rows.T[pc], rows.tyre[pc], rows.W0[pc]
+    inv_W0, inv_y = 1.0 / W0, 1.0 / rows.y_max[pc]
+    uni, sos, tc = rows.unilateral[pc] != 0.0, rows.sos, terms[c]
+    PhiT, GT, Wd, h = step.PhiT, step.GT, car_road.Wd, step.h
     for k in range(k0, k0 + n_sub):
         late = k - k0 < d_steps
         force = hv_old[c] if late else hv[c]
         g = gh_old if late else gh
-        sample_terms(s, force, W[k], rows, pc, z, terms[c], 0.0)
+        _terms(s, force, W[k], acc_row, T, tyre, W0, inv_W0, inv_y, uni, sos, z, tc, 0.0)
         n_samples += 1
-        held_step(s, k, step, car_road, g, nxt)
+        _held(s, k, h, PhiT, GT, W, Wd, g, nxt)
     if final:
         # the force of the last physics step: a delay of a whole period moves the new one to
         # the episode's end, where it never acts (simulate's last output row agrees)
         last = hv_old[c] if d_steps >= n_sub else hv[c]
-        sample_terms(s, last, W[k0 + n_sub], rows, pc, z, terms[c], 0.0)
+        _terms(s, last, W[k0 + n_sub], acc_row, T, tyre, W0, inv_W0, inv_y, uni, sos, z, tc,
+               0.0)  # fmt: skip
         n_samples += 1
     for j in (T_AW2, T_TRAVEL2, T_TYRE2, T_POWER):
         terms[c, j] /= n_samples
@@ -238,6 +258,10 @@ def step_cars(
     truncation into ``res``; cars run in parallel (numba ``prange``). ``steps`` holds the
     cars' :class:`~ridelab.simulation._kernel.Step` matrices with a leading car axis."""
     hv, hv_old, prev, K = cars.hv, cars.hv_old, cars.prev, cars.K
+    # the outcome's arrays taken out of their record before the parallel loop: written as
+    # res.rewards[c] inside it, numba's parfor lowering lost the rewards (all 0, measured)
+    rewards, terminated, truncated = res.rewards, res.terminated, res.truncated
+    aw2_sum, samples, terms = cars.aw2_sum, cars.samples, cars.terms
     n = cars.S.shape[0]
     ns = cars.S.shape[1]
     m = hv.shape[1]
@@ -247,9 +271,9 @@ def step_cars(
         # it), numba's parfor lowering typed a bare prange index as float64 in the calls below
         c: int = np.int64(i_car)  # type: ignore[assignment]  # an integer to numba, an int to mypy
         if not active[c]:
-            res.rewards[c] = 0.0
-            res.terminated[c] = False
-            res.truncated[c] = False
+            rewards[c] = 0.0
+            terminated[c] = False
+            truncated[c] = False
             continue
         rate = 0.0
         for i in range(m):
@@ -265,15 +289,15 @@ def step_cars(
         gh_old = np.empty(ns)
         _advance_one(c, cars, steps, road, rows, ctl, final, nxt, gh, gh_old)
         _observe_one(c, cars, road.W, sen)
-        t = cars.terms[c]
+        t = terms[c]
         n_samp = ctl.n_sub + (1 if final else 0)
-        cars.aw2_sum[c] += t[T_AW2] * n_samp
-        cars.samples[c] += n_samp
+        aw2_sum[c] += t[T_AW2] * n_samp
+        samples[c] += n_samp
         t[T_RATE] = rate
-        res.rewards[c] = reward(t, ctl.weights)
+        rewards[c] = reward(t, ctl.weights)
         term = t[T_FINITE] < 0.5 or (ctl.stop_on_travel and t[T_TRAVEL_MAX] > 1.0)
-        res.terminated[c] = term
-        res.truncated[c] = (not term) and K[c] >= ctl.n_steps
+        terminated[c] = term
+        truncated[c] = (not term) and K[c] >= ctl.n_steps
 
 
 @njit(cache=True, nogil=True)
@@ -284,6 +308,6 @@ def observe_cars(cars: Cars, W: np.ndarray, sen: Sensing, active: np.ndarray) ->
             _observe_one(c, cars, W, sen)
 
 
-step_car = njit(cache=True, nogil=True)(step_cars)
+step_car = njit(cache=True, nogil=True)(_renamed(step_cars, "step_car"))
 """:func:`step_cars` without threads (the single environment: one car, no launch cost)."""
 step_cars = njit(cache=True, nogil=True, parallel=True)(step_cars)

@@ -20,8 +20,10 @@ on which a stop is engaged.
 from __future__ import annotations
 
 import math
+import types
 from collections import namedtuple
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 from numba import njit
@@ -894,6 +896,21 @@ def no_elements(ns: int, m: int) -> Elements:
     return Elements(np.zeros((0, N_E)), np.zeros((0, 1)), 0, 0, np.zeros((3, 1, ns, ns)),
                     np.zeros((3, 1, m, 4, ns)), z, z, z, 1, 1, np.ones((3, 1), np.int64),
                     np.zeros(1, np.int64))  # fmt: skip
+
+
+def renamed(func: Callable[..., object], name: str) -> Callable[..., object]:
+    """A copy of the Python function ``func`` called ``name``, to compile a second variant of
+    it (serial and threaded, say): numba's cache files a function under its qualified name
+    and line, not its compile flags, so two variants of one function share one cache entry
+    and the second process to load it gets whichever was written last (the threaded vector
+    env ran its cars one after the other, measured, until they were told apart)."""
+    fn = cast("types.FunctionType", func)
+    out = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    out.__qualname__ = name
+    out.__doc__ = fn.__doc__
+    out.__module__ = fn.__module__
+    out.__annotations__ = dict(fn.__annotations__)
+    return out
 
 
 def entry_point(kernel: Callable[..., object], args: tuple) -> Callable[..., object]:
