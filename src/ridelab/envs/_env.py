@@ -454,9 +454,10 @@ def _show(window: Any, frame: np.ndarray) -> Any:
 def _masked(values: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
     """Gymnasium's vector info: each array zeroed where ``mask`` is False, with ``_key``."""
     out: dict[str, Any] = {}
+    full = bool(mask.all())  # the usual step: every value as it is (the batch's own copies)
     for key, v in values.items():
         v = np.asarray(v)
-        out[key] = np.where(mask, v, np.zeros_like(v))
+        out[key] = v if full else np.where(mask, v, np.zeros_like(v))
         out[f"_{key}"] = mask.copy()
     return out
 
