@@ -7,11 +7,11 @@ actuators or a force loop.
 :class:`EngineBatch` is N such cars behind the interface of the ideal linear cars' batch
 (``envs._batch.Batch``), so the single environment (N = 1) and the vector environment drive
 them alike, step for step. One compiled call (``envs._engine_kernel.step_engine_cars``)
-advances every force-loop car on a linear plant, in parallel; a car it cannot finish --
-its theta_hat drifted by ``RELIN_TOL`` and its loop must be re-formed about the new
-estimate, or its plant has elements whose flight patterns are formed as its wheels first
-leave the road (matrix exponentials, in scipy) -- is taken on here from the step where it
-stopped, as ``simulate`` does, and scored by the same compiled ``finish_car``."""
+advances every car, in parallel; a car it cannot finish -- its theta_hat drifted by
+``RELIN_TOL`` and its loop must be re-formed about the new estimate, or a wheel left the
+road in a flight pattern whose matrices are not formed yet (matrix exponentials, in scipy;
+formed once per loop and shared by its cars) -- is taken on here from the step where it
+stopped, as ``simulate`` does, by the same compiled ``advance_car`` and ``finish_car``."""
 
 from __future__ import annotations
 
@@ -32,8 +32,13 @@ from ridelab.simulation import _kernel as K
 from ridelab.simulation._api import INEXACT_VALVE_SUBSTEPS
 from ridelab.simulation._engine import DIVERGENCE_FACTOR, law_record
 from ridelab.simulation._linear import closed_loop, discretise
-from ridelab.simulation._plant_elements import _element_args, form_missing_pattern
-from ridelab.vehicles import build_vehicle
+from ridelab.simulation._plant_elements import (
+    ELEMENT_SUBSTEPS,
+    SWITCH_SUBSTEPS,
+    _element_args,
+    form_missing_pattern,
+)
+from ridelab.vehicles import build_vehicle, plant_elements
 
 __all__ = ["EngineBatch"]
 
@@ -105,15 +110,26 @@ class EngineBatch:
         na = d.Gn1T.shape[0]
         if not probe.n_p and spec.draws_elements:
             na += 2 * m
+        # the flight patterns (2^m with unilateral tyres: a wheel each) at three step levels;
+        # one, unused, on a linear car (its n_pe = 0 rows of elements: the step's matrices)
+        flies = spec.config.vehicle.tyre == "unilateral" or "vehicle.tyre" in spec.randomize
+        table = plant_elements(car).table
+        n_pat = 2**m if flies else 1
+        lv = (n, 3, n_pat)
         self.mats = EG.EngMats(
             h=self.h_in, PhiT=z((n, *d.PhiT.shape)), GT=z((n, *d.GT.shape)),
             Gn1T=z((n, na, ns)), Gn2T=z((n, na, ns)), GhT=z((n, *d.GhT.shape)),
             KT=z((n, *law.KT.shape)), KET=z((n, *law.KET.shape)), prm=z((n, len(law.prm))),
-            YsT=z((n, ns, p)), YwT=z((n, m, p)), YhT=z((n, m, p)),
-            batched=z(n, dtype=np.bool_), f_max=np.full(n, np.inf),
+            YsT=z((n, ns, p)), YwT=z((n, m, p)), YhT=z((n, m, p)), YqT=z((n, 2 * m, p)),
+            f_max=np.full(n, np.inf), PE=z((n, *table.shape)), n_pe=z(n, dtype=np.int64),
+            TT=z((n, m, car.n_dof)), PhiA=z((*lv, ns, ns)), GA=z((*lv, *d.GT.shape)),
+            Gn1A=z((*lv, na, ns)), Gn2A=z((*lv, na, ns)),
+            GhA=z((*lv, *d.GhT.shape)), have=z(lv, dtype=np.int64),
+            miss=z((n, 1), dtype=np.int64), acc_q=z((n, 2 * m)),
         )  # fmt: skip
         self.law = EG.EngLaw(law.m, law.n_read, law.n_road, law.f_off, law.v_off,
-                             law.relin_tol)  # fmt: skip
+                             law.relin_tol, car.n_body, na - 2 * m, ELEMENT_SUBSTEPS,
+                             SWITCH_SUBSTEPS)  # fmt: skip
         sos = np.ascontiguousarray(weighting_sos("Wk", spec.physics_rate))
         z_acc = sensor_set(car, ["z_acc"])
         n_acc = z_acc.Cx.shape[1] + 2 * m
@@ -131,7 +147,6 @@ class EngineBatch:
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.outcome = EK.Outcome(self.rewards, self.terminated, self.truncated)
-        self.no_elements = K.no_elements(ns, m)
         self.kernel = EG.step_engine_car if serial else EG.step_engine_cars
         self._entry: Any = None
         self.cost = EpisodeCost(spec, n)
@@ -140,9 +155,7 @@ class EngineBatch:
         self.configs: list[Config] = [spec.config] * n
         self.plants: list[Any] = [None] * n  # (car, hydraulics or None) of each episode
         self.loops: list[Any] = [None] * n  # each car's closed loop now
-        self.elements: list[K.Elements | None] = [None] * n
-        self.acc_q: list[np.ndarray | None] = [None] * n
-        self.Yq: list[np.ndarray | None] = [None] * n
+        self.elements: list[K.Elements | None] = [None] * n  # the loop's shared patterns
 
     # -- the loops -----------------------------------------------------------------------
     def _substeps(self, hyd: Any) -> int:
@@ -184,10 +197,27 @@ class EngineBatch:
         Ys, Yw, Yh = loop.Y
         M.YsT[c], M.YwT[c], M.YhT[c] = Ys.T, Yw.T, Yh.T
         self.loops[c] = loop
-        M.batched[c] = loop.n_p == 0
-        self.elements[c] = _element_args(car, loop, h) if loop.n_p else None
         Yq = loop.Yq
-        self.Yq[c] = np.ascontiguousarray(Yq) if Yq is not None and np.any(Yq) else None
+        M.YqT[c] = 0.0 if Yq is None else Yq.T
+        M.have[c], M.miss[c] = 0, 0
+        M.n_pe[c] = self.m if loop.n_p else 0
+        shared = _element_args(car, loop, h) if loop.n_p else None  # memoised per loop
+        self.elements[c] = shared
+        if shared is not None:
+            M.PE[c], M.TT[c] = plant_elements(car).table, car.T
+            for P in np.flatnonzero(shared.have[0]):
+                self._copy_pattern(c, shared, int(P))
+
+    def _copy_pattern(self, c: int, shared: K.Elements, P: int) -> None:
+        """Flight pattern ``P`` of car ``c``'s loop, from the loop's shared tables (formed
+        once for all the runs and cars of that loop) into the car's."""
+        M = self.mats
+        na = shared.Gn1A.shape[2]
+        M.PhiA[c, :, P], M.GA[c, :, P], M.GhA[c, :, P] = (shared.PhiA[:, P], shared.GA[:, P],
+                                                          shared.GhA[:, P])  # fmt: skip
+        M.Gn1A[c, :, P], M.Gn2A[c, :, P] = 0.0, 0.0
+        M.Gn1A[c, :, P, :na], M.Gn2A[c, :, P, :na] = shared.Gn1A[:, P], shared.Gn2A[:, P]
+        M.have[c, :, P] = 1  # after the matrices
 
     # -- episodes ------------------------------------------------------------------------
     def reset_car(self, c: int, rng: np.random.Generator) -> None:
@@ -228,7 +258,7 @@ class EngineBatch:
         R.T[c], R.tyre[c] = car.T, np.asarray(car.params.k_t, dtype=float)
         R.W0[c], R.y_max[c] = car.static_wheel_loads(), float(car.params.y_max)
         R.unilateral[c] = 1.0 if cfg.vehicle.tyre == "unilateral" else 0.0
-        self.acc_q[c] = np.ascontiguousarray(z_acc.Dq[0]) if loop.n_p else None
+        self.mats.acc_q[c] = z_acc.Dq[0]
         self._draw_noise(c)
         self.cost.reset(c)
 
@@ -241,21 +271,9 @@ class EngineBatch:
                 raise InvariantError("a car is reset before it is observed")
             self.cars.noise[c] += self.std * rng.standard_normal(len(self.std))
 
-    def _extra(self, c: int) -> np.ndarray:
-        """What car ``c``'s sensors read of its plant elements' forces now."""
-        Yq = self.Yq[c]
-        p = self.cars.noise.shape[1]
-        if Yq is None:
-            return np.zeros(p)
-        cars = self.cars
-        w = cars.W[c, cars.K[c] * self.q]
-        return Yq @ self._element_forces(c, cars.S[c][None], w[None])[0]
-
     def observe_all(self, active: np.ndarray) -> None:
-        from ridelab.envs._engine_kernel import _observe
-
         for c in map(int, np.flatnonzero(active)):
-            _observe(c, self.cars, self.mats, self.ctl, self._extra(c))
+            EG.observe_car(c, self.cars, self.mats, self.law, self.ctl)
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> np.ndarray:
         """Apply ``actions`` (n, m) to the active cars for one control period; the rewards
@@ -265,70 +283,39 @@ class EngineBatch:
         if self.noisy:  # the measurement at the end of this period (else the bias, as set)
             for c in map(int, np.flatnonzero(on)):
                 self._draw_noise(c)
-        args = (self.cars, self.mats, self.law, self.no_elements, self.rows, self.ctl, on, a,
-                self.outcome)  # fmt: skip
+        args = (self.cars, self.mats, self.law, self.rows, self.ctl, on, a, self.outcome)
         if self._entry is None:  # the records fixed, a and on of one type: bind once
             self._entry = K.entry_point(self.kernel, args)
         self._entry(*args)
         for c in map(int, np.flatnonzero(self.cars.stop >= 0)):
-            self._finish(c)  # a re-linearisation, a flight pattern, or plant elements
+            self._finish(c)  # a re-linearisation or a flight pattern to form first
         self.cost.settle(self.rewards, self.terminated, on)
         return self.rewards
 
     def _finish(self, c: int) -> None:
-        """Car ``c``'s period from where the kernel left it: re-form its loop (theta_hat
-        drifted) or a flight pattern (a wheel left the road) and go on, then score it."""
-        cars, spec = self.cars, self.spec
+        """Car ``c``'s period from where the kernel left it: form the flight pattern a wheel
+        needs, or re-form its loop about the drifted theta_hat, go on, and score it."""
+        cars, M = self.cars, self.mats
         k, stage = int(cars.stop[c]), int(cars.stage[c])
-        if self.mats.batched[c]:  # the kernel stopped it: theta_hat drifted
-            self._form(c, float(cars.TH[c, 0]))  # re-linearise about it before going on
-        else:  # the kernel left the whole period to this car
-            cars.out[c, 0] = cars.S[c]
-            cars.counters[c] = 0
         while True:
-            el = self.elements[c]
-            rec = self.no_elements if el is None else el
-            k = EG.advance_car(c, cars, self.mats, self.law, rec, self.ctl, k, stage)
+            if M.miss[c, 0]:  # a wheel left the road in a pattern not formed yet
+                P = int(M.miss[c, 0]) - 1
+                shared = self.elements[c]
+                if shared is None:
+                    raise InvariantError("only a car with elements flies")
+                if not shared.have[0, P]:
+                    shared.miss[0] = P + 1
+                    car, _ = self.plants[c]
+                    form_missing_pattern(car, self.loops[c], self.h_in, shared)
+                self._copy_pattern(c, shared, P)
+                M.miss[c, 0] = 0
+            else:  # theta_hat drifted: re-linearise about it
+                self._form(c, float(cars.TH[c, 0]))
+            k = EG.advance_car(c, cars, M, self.law, self.ctl, k, stage)
             if k < 0:
                 break
             stage = int(cars.stage[c])
-            if el is not None and el.miss[0]:  # a wheel left the road: its flight pattern
-                car, _ = self.plants[c]
-                form_missing_pattern(car, self.loops[c], self.h_in, el)
-            else:  # theta_hat drifted: re-linearise about it and go on
-                self._form(c, float(cars.TH[c, 0]))
-        n_rows = spec.n_sub + 1
-        a_el = np.zeros(n_rows)
-        if self.elements[c] is not None:  # the stops' forces on the body
-            a = int(cars.K[c]) * self.q
-            W = cars.W[c, a : a + (n_rows - 1) * self.q + 1 : self.q]  # the physics samples
-            acc_q = self.acc_q[c]
-            if acc_q is None:
-                raise InvariantError("a car with elements has their CG row")
-            a_el = self._element_forces(c, cars.out[c], W) @ acc_q
-        # the observation at the period's end: the step reached, the elements' forces there
-        k_end = int(cars.K[c]) + spec.n_sub
-        extra = np.zeros(cars.noise.shape[1])
-        Yq = self.Yq[c]
-        if Yq is not None:
-            w_end = cars.W[c, k_end * self.q]
-            extra = Yq @ self._element_forces(c, cars.S[c][None], w_end[None])[0]
-        EG.finish_car(c, cars, self.mats, self.law, self.rows, self.ctl, a_el, extra,
-                      self.outcome)  # fmt: skip
-        cars.stop[c] = -1
-
-    def _element_forces(self, c: int, X: np.ndarray, W: np.ndarray) -> np.ndarray:
-        """Car ``c``'s plant elements' residual forces ``[p_t; p_s]`` (rows, 2m) at states
-        ``X`` on road rows ``W`` (the engine's ``plant_residual``, each wheel's whole
-        correction)."""
-        el = self.elements[c]
-        if el is None:
-            raise InvariantError("only a car with elements has their forces")
-        p = np.zeros((X.shape[0], 2 * self.m))
-        none_q, none_dot = np.zeros((0, 2 * self.m)), np.zeros((X.shape[0], 0))
-        K.plant_residual_rows(np.ascontiguousarray(X), np.ascontiguousarray(W), el.PE, el.TT,
-                              el.nb, p, none_q, none_dot)  # fmt: skip
-        return p
+        EG.finish_car(c, cars, M, self.law, self.rows, self.ctl, self.outcome)
 
     def status(self) -> tuple[np.ndarray, np.ndarray]:
         """(terminated, truncated) (n,) of the last :meth:`step`."""

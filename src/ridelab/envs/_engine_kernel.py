@@ -3,12 +3,14 @@
 
 One call advances every active car one control period in parallel (numba ``prange``): the
 action is clipped and scaled, ``run_force_loop`` takes the delay's steps under the previous
-command and the rest under the new one, then :func:`finish_car` scores the period, observes
+command and the rest under the new one (with the car's plant elements, their flight
+patterns' matrices stacked per car), then :func:`finish_car` scores the period, observes
 and sets the flags. A car the kernel cannot finish alone -- its theta_hat drifted past the
-re-linearisation tolerance (its loop must be re-formed in scipy), or its plant has elements
-(their flight patterns are formed as the wheels need them, per car) -- is left where it
-stopped (``stop``, ``stage``); ``envs._engine_batch`` takes it on from there and calls the
-same :func:`finish_car`, so either way a car's period is the same arithmetic.
+re-linearisation tolerance (its loop must be re-formed in scipy), or a wheel left the road
+in a flight pattern not formed yet -- is left where it stopped (``stop``, ``stage``);
+``envs._engine_batch`` forms what it needs and takes it on from there with the same
+:func:`advance_car` and :func:`finish_car`, so either way a car's period is the same
+arithmetic.
 
 The records are module-level namedtuples (numba types them field by field and its cache
 finds them by name); a leading axis is the car.
@@ -22,12 +24,20 @@ import numpy as np
 from numba import njit, prange
 
 from ridelab.envs import _kernel as EK
-from ridelab.simulation._kernel import Elements, Law, Outputs, Road, Step, run_force_loop
+from ridelab.simulation._kernel import (
+    Elements,
+    Law,
+    Outputs,
+    Road,
+    Step,
+    plant_residual,
+    run_force_loop,
+)
 from ridelab.simulation._kernel import renamed as _renamed
 
 __all__ = [
     "EngCars", "EngCtl", "EngLaw", "EngMats", "advance_car", "apply_action", "finish_car",
-    "step_engine_car", "step_engine_cars",
+    "observe_car", "step_engine_car", "step_engine_cars",
 ]  # fmt: skip
 
 EngCars = namedtuple(
@@ -49,17 +59,24 @@ kernel left a car it could not finish, ``stop`` (the step, -1: finished) and ``s
 
 EngMats = namedtuple(
     "EngMats",
-    ["h", "PhiT", "GT", "Gn1T", "Gn2T", "GhT", "KT", "KET", "prm", "YsT", "YwT", "YhT",
-     "batched", "f_max"],
+    ["h", "PhiT", "GT", "Gn1T", "Gn2T", "GhT", "KT", "KET", "prm", "YsT", "YwT", "YhT", "YqT",
+     "f_max", "PE", "n_pe", "TT", "PhiA", "GA", "Gn1A", "Gn2A", "GhA", "have", "miss", "acc_q"],
 )  # fmt: skip
 EngMats.__doc__ = """Each car's loop: its :class:`~ridelab.simulation._kernel.Step` matrices at
-the physics step ``h``, its force law's ``KT``, ``KET``, ``prm``
-(:class:`~ridelab.simulation._kernel.Law`), its sensors' read-out maps (transposed);
-``batched`` whether the kernel steps the car (no plant elements), ``f_max`` the force
-beyond which it has diverged (N; inf with ideal actuators)."""
+the integration step ``h``, its force law's ``KT``, ``KET``, ``prm``
+(:class:`~ridelab.simulation._kernel.Law`), its sensors' read-out maps (transposed; ``YqT``
+of the plant elements' forces), ``f_max`` the force beyond which it has diverged (N; inf
+with ideal actuators); its plant elements as :class:`~ridelab.simulation._kernel.Elements`
+reads them: the table ``PE`` (its first ``n_pe`` rows: 0 on a linear car), the deflection
+map ``TT``, the flight patterns' matrices ``PhiA`` ... ``GhA`` with the flags ``have`` of
+those formed and ``miss`` (set by the kernel to 1 + the pattern it stopped for); and
+``acc_q``, the CG acceleration's row on the elements' forces."""
 
-EngLaw = namedtuple("EngLaw", ["m", "n_read", "n_road", "f_off", "v_off", "relin_tol"])
-EngLaw.__doc__ = """The fields of :class:`~ridelab.simulation._kernel.Law` the cars share."""
+EngLaw = namedtuple(
+    "EngLaw", ["m", "n_read", "n_road", "f_off", "v_off", "relin_tol", "nb", "p_off", "n1", "n2"]
+)
+EngLaw.__doc__ = """The fields of :class:`~ridelab.simulation._kernel.Law` and
+:class:`~ridelab.simulation._kernel.Elements` the cars share."""
 
 EngCtl = namedtuple(
     "EngCtl",
@@ -75,17 +92,34 @@ force)."""
 
 
 @njit(cache=True, nogil=True)
-def _observe(c: int, cars: EngCars, mats: EngMats, ctl: EngCtl, extra: np.ndarray) -> None:
-    """Car ``c``'s observation at its step ``K[c]``: the sensors (plus ``extra``, what they
-    read of the plant elements' forces), its noise, the road preview; float32, scaled."""
+def _elements(c: int, mats: EngMats, law: EngLaw) -> Elements:
+    """Car ``c``'s :class:`~ridelab.simulation._kernel.Elements`, views of the stacked ones."""
+    npe = mats.n_pe[c]
+    return Elements(mats.PE[c, :npe], mats.TT[c], law.nb, law.p_off, mats.PhiA[c], mats.GA[c],
+                    mats.Gn1A[c], mats.Gn2A[c], mats.GhA[c], law.n1, law.n2, mats.have[c],
+                    mats.miss[c])  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def observe_car(c: int, cars: EngCars, mats: EngMats, law: EngLaw, ctl: EngCtl) -> None:
+    """Car ``c``'s observation at its step ``K[c]``: the sensors (the plant elements' forces
+    included, which accelerometers feel), its noise, the road preview; float32, scaled."""
     s, hv, k = cars.S[c], cars.hv[c], cars.K[c]
     q = ctl.q
     W = cars.W[c]
-    YsT, YwT, YhT = mats.YsT[c], mats.YwT[c], mats.YhT[c]
+    YsT, YwT, YhT, YqT = mats.YsT[c], mats.YwT[c], mats.YhT[c], mats.YqT[c]
     p = YsT.shape[1]
     m = W.shape[1]
     obs = cars.obs[c]
     n_nodes = W.shape[0]
+    extra = np.zeros(p)
+    npe = mats.n_pe[c]
+    if npe > 0:  # what the sensors read of the elements' forces (their whole correction)
+        pq = np.zeros(2 * npe)
+        plant_residual(s, W, k * q, mats.PE[c, :npe], mats.TT[c], law.nb, pq, 0, 0)
+        for j in range(2 * npe):
+            for i in range(p):
+                extra[i] += YqT[j, i] * pq[j]
     for i in range(p):
         y = 0.0
         for r in range(YsT.shape[0]):
@@ -132,12 +166,12 @@ def _forces(c: int, cars: EngCars, law: EngLaw, ctl: EngCtl) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def finish_car(
     c: int, cars: EngCars, mats: EngMats, law: EngLaw, rows: EK.TermRows, ctl: EngCtl,
-    a_el: np.ndarray, extra: np.ndarray, res: EK.Outcome,
+    res: EK.Outcome,
 ) -> None:  # fmt: skip
     """Car ``c`` after its period's physics steps (in ``out[c]``): the reward terms (the
-    plant elements adding ``a_el`` to the CG acceleration at each sample), the episode's
-    account, the step reached, the observation (``extra``: what its sensors read of the
-    elements' forces), the reward and the flags, into ``res``."""
+    plant elements' forces on the body added to the CG acceleration at each sample), the
+    episode's account, the step reached, the observation, the reward and the flags, into
+    ``res``."""
     n_sub = ctl.n_sub
     k0 = cars.K[c]
     final = k0 + n_sub >= ctl.n_steps
@@ -154,9 +188,17 @@ def finish_car(
     Z = cars.Z[c]
     acc_row, T, tyre, W0 = rows.acc_row[c], rows.T[c], rows.tyre[c], rows.W0[c]
     inv_W0, inv_y, uni = 1.0 / W0, 1.0 / rows.y_max[c], rows.unilateral[c] != 0.0
+    npe = mats.n_pe[c]
+    PE, acc_q = mats.PE[c, :npe], mats.acc_q[c]
+    pq = np.zeros(2 * npe)
     for r in range(n_rows):  # the rows taken out of the records once (EK._terms)
+        a_el = 0.0
+        if npe > 0:  # the stops' forces on the body (the elements' whole correction)
+            plant_residual(out[r], W, r, PE, mats.TT[c], law.nb, pq, 0, 0)
+            for j in range(2 * npe):
+                a_el += acc_q[j] * pq[j]
         EK._terms(out[r], F[r], W[r], acc_row, T, tyre, W0, inv_W0, inv_y, uni, rows.sos, Z,
-                  terms, a_el[r])  # fmt: skip
+                  terms, a_el)  # fmt: skip
     for j in (EK.T_AW2, EK.T_TRAVEL2, EK.T_TYRE2, EK.T_POWER):
         terms[j] /= n_rows
     for r in range(out.shape[1]):
@@ -165,7 +207,7 @@ def finish_car(
     cars.aw2_sum[c] += terms[EK.T_AW2] * n_rows
     cars.samples[c] += n_rows
     cars.K[c] = k0 + n_sub
-    _observe(c, cars, mats, ctl, extra)
+    observe_car(c, cars, mats, law, ctl)
     terms[EK.T_RATE] = cars.rate[c]
     res.rewards[c] = EK.reward(terms, ctl.weights)
     s = cars.S[c]
@@ -202,9 +244,8 @@ def apply_action(c: int, cars: EngCars, ctl: EngCtl, action: np.ndarray) -> None
 
 @njit(cache=True, nogil=True)
 def advance_car(
-    c: int, cars: EngCars, mats: EngMats, law: EngLaw, el: Elements, ctl: EngCtl, k: int,
-    stage: int,
-) -> int:  # fmt: skip
+    c: int, cars: EngCars, mats: EngMats, law: EngLaw, ctl: EngCtl, k: int, stage: int
+) -> int:
     """Car ``c``'s integration steps of the period (``q`` a physics step) from step ``k``
     (of the period's) in ``stage`` (0: the delay, under ``hv_old``; 1: under ``hv``),
     through ``run_force_loop`` with its loop's matrices, recording the state at the physics
@@ -221,6 +262,7 @@ def advance_car(
     road = Road(cars.W[c, a : a + n_in + 1],
                 Wd[a : a + n_in + 1] if Wd.shape[0] > 0 else Wd)  # fmt: skip
     outs = Outputs(q, cars.out[c], cars.out_th[c], cars.out_u[c], cars.counters[c])
+    el = _elements(c, mats, law)
     for st in range(stage, 2):
         stop = ctl.d_steps * q if st == 0 else n_in
         held = cars.hv_old[c] if st == 0 else cars.hv[c]
@@ -236,14 +278,13 @@ def advance_car(
 
 
 def step_engine_cars(
-    cars: EngCars, mats: EngMats, law: EngLaw, el: Elements, rows: EK.TermRows, ctl: EngCtl,
+    cars: EngCars, mats: EngMats, law: EngLaw, rows: EK.TermRows, ctl: EngCtl,
     active: np.ndarray, actions: np.ndarray, res: EK.Outcome,
 ) -> None:  # fmt: skip
-    """Every car with ``active[c]``: its new command, then (a car the kernel steps,
-    ``mats.batched``) its period and :func:`finish_car`, in parallel over the cars. A car
-    left unfinished has ``stop[c] >= 0``; an inactive car gets reward 0 and no flags."""
+    """Every car with ``active[c]``: its new command, its period and :func:`finish_car`, in
+    parallel over the cars. A car left unfinished (theta_hat drifted, or a flight pattern
+    not formed yet) has ``stop[c] >= 0``; an inactive car gets reward 0 and no flags."""
     n = cars.S.shape[0]
-    p = mats.YsT.shape[2]
     # arrays taken out of their records before the parallel loop (see envs._kernel.step_cars:
     # written through the record inside it, numba's parfor lowering lost the rewards)
     rewards, terminated, truncated, stops = res.rewards, res.terminated, res.truncated, cars.stop
@@ -257,16 +298,13 @@ def step_engine_cars(
             continue
         apply_action(c, cars, ctl, actions[c])
         cars.stage[c] = 0
-        stops[c] = 0  # the whole period is the caller's unless the kernel does it
-        if not mats.batched[c]:
-            continue
         out = cars.out[c]
         for r in range(out.shape[1]):
             out[0, r] = cars.S[c, r]
         for j in range(3):
             cars.counters[c, j] = 0
-        if advance_car(c, cars, mats, law, el, ctl, 0, 0) < 0:
-            finish_car(c, cars, mats, law, rows, ctl, np.zeros(ctl.n_sub + 1), np.zeros(p), res)
+        if advance_car(c, cars, mats, law, ctl, 0, 0) < 0:
+            finish_car(c, cars, mats, law, rows, ctl, res)
 
 
 step_engine_car = njit(cache=True, nogil=True)(_renamed(step_engine_cars, "step_engine_car"))
