@@ -36,44 +36,58 @@ import ridelab.envs  # noqa: F401
 N_ENVS = 256
 
 
+@njit(cache=True, inline="always")
+def _held_force(GhT, hv, c, ns):  # pragma: no cover
+    gh = np.zeros(ns)
+    for i in range(hv.shape[1]):
+        for r in range(ns):
+            gh[r] += GhT[0, i, r] * hv[c, i]
+    return gh
+
+
+@njit(cache=True, inline="always")
+def _state_step(s, W, c, k, PhiT, GT, gh, nxt):  # pragma: no cover
+    """One physics step: ``s <- Phi s + road (linear between nodes) + held force``."""
+    ns = s.shape[0]
+    for r in range(ns):
+        acc = 0.0
+        for j in range(ns):
+            acc += PhiT[0, j, r] * s[j]
+        nxt[r] = acc
+    for i in range(W.shape[2]):
+        c0 = W[c, k, i]
+        c1 = W[c, k + 1, i] - c0
+        for r in range(ns):
+            nxt[r] += GT[0, i, 0, r] * c0 + GT[0, i, 1, r] * c1
+    for r in range(ns):
+        s[r] = nxt[r] + gh[r]
+
+
+@njit(cache=True, inline="always")
+def _sensors(s, W, c, k, YsT, YwT, YhT, hv, obs):  # pragma: no cover
+    for q in range(YsT.shape[2]):
+        y = 0.0
+        for r in range(s.shape[0]):
+            y += YsT[0, r, q] * s[r]
+        for i in range(hv.shape[1]):
+            y += YwT[0, i, q] * W[c, k, i] + YhT[0, i, q] * hv[c, i]
+        obs[c, q] = y
+
+
 @njit(parallel=True, cache=True)
 def floor_step(S, W, K, PhiT, GT, GhT, YsT, YwT, YhT, hv, n_sub, obs):  # pragma: no cover
     """Every car one control period under its held force ``hv``: the linear closed loop's
     exact step (value and slope of the road between nodes, as the env's), then the
     sensors. Nothing else: no reward, filter, noise, flags or bookkeeping."""
     n, ns = S.shape
-    m = hv.shape[1]
-    p = YsT.shape[2]
     for c in prange(n):
-        s = S[c]
-        gh = np.zeros(ns)
-        for i in range(m):
-            for r in range(ns):
-                gh[r] += GhT[0, i, r] * hv[c, i]
+        gh = _held_force(GhT, hv, c, ns)
         nxt = np.empty(ns)
         k0 = K[c]
         for k in range(k0, k0 + n_sub):
-            for r in range(ns):
-                acc = 0.0
-                for j in range(ns):
-                    acc += PhiT[0, j, r] * s[j]
-                nxt[r] = acc
-            for i in range(m):
-                c0 = W[c, k, i]
-                c1 = W[c, k + 1, i] - c0
-                for r in range(ns):
-                    nxt[r] += GT[0, i, 0, r] * c0 + GT[0, i, 1, r] * c1
-            for r in range(ns):
-                s[r] = nxt[r] + gh[r]
+            _state_step(S[c], W, c, k, PhiT, GT, gh, nxt)
         K[c] = k0 + n_sub
-        k = K[c]
-        for q in range(p):
-            y = 0.0
-            for r in range(ns):
-                y += YsT[0, r, q] * s[r]
-            for i in range(m):
-                y += YwT[0, i, q] * W[c, k, i] + YhT[0, i, q] * hv[c, i]
-            obs[c, q] = y
+        _sensors(S[c], W, c, K[c], YsT, YwT, YhT, hv, obs)
 
 
 @njit(parallel=True, cache=True)
@@ -84,14 +98,10 @@ def floor_step_scored(S, W, K, PhiT, GT, GhT, YsT, YwT, YhT, hv, n_sub, obs, acc
     travel, a lifted wheel), written out here again from the reward's definition."""
     n, ns = S.shape
     m = hv.shape[1]
-    p = YsT.shape[2]
     nq = T.shape[2]
     for c in prange(n):
         s = S[c]
-        gh = np.zeros(ns)
-        for i in range(m):
-            for r in range(ns):
-                gh[r] += GhT[0, i, r] * hv[c, i]
+        gh = _held_force(GhT, hv, c, ns)
         nxt = np.empty(ns)
         k0 = K[c]
         t = terms[c]
@@ -122,27 +132,9 @@ def floor_step_scored(S, W, K, PhiT, GT, GhT, YsT, YwT, YhT, hv, n_sub, obs, acc
                 t[3] += abs(hv[c, i] * v)
                 if W0[0, i] + dyn < 0.0:
                     t[5] = 1.0
-            for r in range(ns):
-                acc = 0.0
-                for j in range(ns):
-                    acc += PhiT[0, j, r] * s[j]
-                nxt[r] = acc
-            for i in range(m):
-                c0 = W[c, k, i]
-                c1 = W[c, k + 1, i] - c0
-                for r in range(ns):
-                    nxt[r] += GT[0, i, 0, r] * c0 + GT[0, i, 1, r] * c1
-            for r in range(ns):
-                s[r] = nxt[r] + gh[r]
+            _state_step(s, W, c, k, PhiT, GT, gh, nxt)
         K[c] = k0 + n_sub
-        k = K[c]
-        for q in range(p):
-            y = 0.0
-            for r in range(ns):
-                y += YsT[0, r, q] * s[r]
-            for i in range(m):
-                y += YwT[0, i, q] * W[c, k, i] + YhT[0, i, q] * hv[c, i]
-            obs[c, q] = y
+        _sensors(s, W, c, K[c], YsT, YwT, YhT, hv, obs)
 
 
 class Floor:
