@@ -5,6 +5,7 @@ torch, and a few minutes)::
 
     pip install stable-baselines3
     python examples/rl_ppo_reference.py --steps 1000000 --seed 0 --out ppo-ref
+    python examples/rl_ppo_reference.py --train-car real ...   # on sun2013-real itself
 
 What it does:
 
@@ -14,8 +15,10 @@ What it does:
    car can measure (deflections, their rates, corner accelerometers) over the env's fixed
    physical scales (``normalize=True``), with the env's default reward (comfort, travel and
    tyre load over passive's, so passive scores -1 a second; a wheel lifting off and an
-   early end cost). The envs model the linear car, so the training car has sun2013-real's
-   parameters with a linear tyre and no stops;
+   early end cost). The training car (``--train-car``): ``linear`` (default, the result in
+   docs/rl.md, trained when the envs ran the linear car only) has sun2013-real's parameters
+   with a linear tyre and no stops; ``real`` is sun2013-real itself (unilateral tyres and
+   stops, which the envs now run through the engine's kernel);
 2. exports the deterministic policy as an :class:`~ridelab.controllers.MLPController`
    (``ppo.npz``, ``ridelab.controllers.load_mlp`` reads it back) and runs it, like every
    other controller, through :func:`ridelab.simulate`: 3 seeds x 10 s on classes C and D
@@ -43,6 +46,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1_000_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("ppo-ref"))
+    ap.add_argument("--train-car", choices=("linear", "real"), default="linear")
     args = ap.parse_args()
     try:
         import torch
@@ -60,13 +64,15 @@ def main() -> None:
 
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
-    venv = RidelabVecEnv(16, "sun2013-real", overrides=LINEAR, sensors=SENSORS,
+    train = LINEAR if args.train_car == "linear" else {}
+    venv = RidelabVecEnv(16, "sun2013-real", overrides=train, sensors=SENSORS,
                          normalize=True, episode_s=5.0)  # fmt: skip
     model = PPO("MlpPolicy", VecMonitor(venv), n_steps=256, batch_size=1024, seed=args.seed,
                 verbose=0)  # fmt: skip
     t0 = time.perf_counter()
     model.learn(args.steps)
-    print(f"trained {args.steps} steps in {time.perf_counter() - t0:.0f} s (seed {args.seed})")
+    print(f"trained {args.steps} steps on the {args.train_car} car in "
+          f"{time.perf_counter() - t0:.0f} s (seed {args.seed})")  # fmt: skip
     mlp = mlp_from_sb3(model, venv.venv.spec_, name="ppo")
     mlp.save(args.out / "ppo.npz")
 

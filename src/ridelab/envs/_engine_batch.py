@@ -42,6 +42,11 @@ from ridelab.vehicles import build_vehicle, plant_elements
 
 __all__ = ["EngineBatch"]
 
+_VALVE_KEYS = ("actuator.A", "actuator.Ps", "actuator.mu", "actuator.alpha",
+               "actuator.spool_tau", "actuator.xv_max", "theta1", "kv")  # fmt: skip
+"""Config keys (and the studies' derived ``theta1``, ``kv``) that change what
+``valve_law_cancels`` compares: a plant drawn with one has another valve than the design's."""
+
 
 class EngineBatch:
     """``n`` cars the engine's kernel steps (see the module docstring), scored with the
@@ -167,8 +172,7 @@ class EngineBatch:
             return 1
         if not valve_law_cancels(hyd, self.controller):
             return INEXACT_VALVE_SUBSTEPS
-        valve_keys = ("actuator.", "theta1", "kv")
-        drawn = [k for k in self.spec.randomize if k.startswith(valve_keys)]
+        drawn = [k for k in self.spec.randomize if k in _VALVE_KEYS]
         return INEXACT_VALVE_SUBSTEPS if drawn else 1
 
     def _theta0(self) -> float:
