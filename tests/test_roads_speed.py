@@ -76,6 +76,8 @@ def test_the_velocity_is_the_chain_rule_of_the_displacement():
     smooth = np.ones(len(t), dtype=bool)  # away from the kinks
     for b in road.breakpoints:
         smooth &= np.abs(t - b) > 1e-3
+    # central differences at 10 us: their own error is ~1e-8 m/s away from the kinks (2e-6
+    # measured with them); a missing chain-rule factor v/V is off by ~0.1 m/s here
     np.testing.assert_allclose(road.velocity(t)[smooth], fd[smooth], atol=2e-4)
 
 

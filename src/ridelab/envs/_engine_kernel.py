@@ -191,13 +191,13 @@ def finish_car(
     npe = mats.n_pe[c]
     PE, acc_q = mats.PE[c, :npe], mats.acc_q[c]
     pq = np.zeros(2 * npe)
-    for r in range(n_rows):  # the rows taken out of the records once (EK._terms)
+    for r in range(n_rows):  # the rows taken out of the records once (EK.sample_terms)
         a_el = 0.0
         if npe > 0:  # the stops' forces on the body (the elements' whole correction)
             plant_residual(out[r], W, r, PE, mats.TT[c], law.nb, pq, 0, 0)
             for j in range(2 * npe):
                 a_el += acc_q[j] * pq[j]
-        EK._terms(out[r], F[r], W[r], acc_row, T, tyre, W0, inv_W0, inv_y, uni, rows.sos, Z,
+        EK.sample_terms(out[r], F[r], W[r], acc_row, T, tyre, W0, inv_W0, inv_y, uni, rows.sos, Z,
                   terms, a_el)  # fmt: skip
     for j in (EK.T_AW2, EK.T_TRAVEL2, EK.T_TYRE2, EK.T_POWER):
         terms[j] /= n_rows

@@ -2,7 +2,7 @@
 
 Each car is the exact discretisation of the engine's closed loop of a sampled law with
 ideal actuators (:func:`ridelab.simulation._linear.closed_loop`), advanced by the engine's
-own step (:func:`ridelab.simulation._kernel.held_step`, the step of ``run_lti_held``), so a
+own step (``simulation._kernel._held``, the step of ``run_lti_held``), so a
 policy in the environment and the same law in ``simulate`` give the same trajectory. Per
 physics step the kernel also advances the ISO 2631-1 Wk filter of the vertical
 acceleration at the CG (direct form II transposed second-order sections, as
@@ -95,32 +95,20 @@ def _sos_step(sos: np.ndarray, z: np.ndarray, x: float) -> float:
     return y
 
 
-@njit(cache=True, nogil=True)
-def sample_terms(
-    s: np.ndarray, hv: np.ndarray, w: np.ndarray, rows: TermRows, pc: int, z: np.ndarray,
-    terms: np.ndarray, a_extra: float,
-) -> None:  # fmt: skip
-    """Add the reward terms of one physics sample (state ``s``, force ``hv``, road ``w``) of
-    the car with rows ``pc`` to ``terms``; ``z`` is its Wk filter's state. ``a_extra`` is
-    the CG acceleration the plant elements' forces add (their stops' forces act on the body;
-    0 on the linear car)."""
-    W0 = rows.W0[pc]
-    inv_y, uni = 1.0 / rows.y_max[pc], rows.unilateral[pc] != 0.0
-    _terms(s, hv, w, rows.acc_row[pc], rows.T[pc], rows.tyre[pc], W0, 1.0 / W0, inv_y, uni,
-           rows.sos, z, terms, a_extra)  # fmt: skip
-
-
 @njit(cache=True, nogil=True, inline="always")
-def _terms(
+def sample_terms(
     s: np.ndarray, hv: np.ndarray, w: np.ndarray, acc_row: np.ndarray, T: np.ndarray,
     tyre: np.ndarray, W0: np.ndarray, inv_W0: np.ndarray, inv_y_max: float, unilateral: bool,
     sos: np.ndarray, z: np.ndarray, terms: np.ndarray, a_extra: float,
 ) -> None:  # fmt: skip
-    """:func:`sample_terms` on one car's rows, taken out of the records once per period
-    (a hot loop that slices the records per sample spends more time there than computing),
-    with the reciprocals ``inv_W0 = 1 / W0`` and ``inv_y_max`` formed once per period too:
-    a division per corner and sample was two thirds of a sample's terms (measured: 210 ns
-    with, 70 ns without; the ratios then differ from the divided ones by an ulp)."""
+    """Add the reward terms of one physics sample (state ``s``, force ``hv``, road ``w``) of
+    a car to ``terms``: its rows of :class:`TermRows` (``acc_row``, ``T``, ``tyre``, ``W0``,
+    ``unilateral``) taken out of the records once per period by the caller (a hot loop that
+    slices the records per sample spends more time there than computing), with the
+    reciprocals ``inv_W0 = 1 / W0`` and ``inv_y_max`` formed once per period too (a division
+    per corner and sample was two thirds of a sample's terms: 210 ns with, 70 ns without;
+    the ratios then differ from the divided ones by an ulp); ``z`` is its Wk filter's state,
+    ``a_extra`` the CG acceleration the plant elements' forces add (0 on the linear car)."""
     n = T.shape[1]
     nx = 2 * n
     m = hv.shape[0]
@@ -204,14 +192,14 @@ def _advance_one(
         late = k - k0 < d_steps
         force = hv_old[c] if late else hv[c]
         g = gh_old if late else gh
-        _terms(s, force, W[k], acc_row, T, tyre, W0, inv_W0, inv_y, uni, sos, z, tc, 0.0)
+        sample_terms(s, force, W[k], acc_row, T, tyre, W0, inv_W0, inv_y, uni, sos, z, tc, 0.0)
         n_samples += 1
         _held(s, k, h, PhiT, GT, W, Wd, g, nxt)
     if final:
         # the force of the last physics step: a delay of a whole period moves the new one to
         # the episode's end, where it never acts (simulate's last output row agrees)
         last = hv_old[c] if d_steps >= n_sub else hv[c]
-        _terms(s, last, W[k0 + n_sub], acc_row, T, tyre, W0, inv_W0, inv_y, uni, sos, z, tc,
+        sample_terms(s, last, W[k0 + n_sub], acc_row, T, tyre, W0, inv_W0, inv_y, uni, sos, z, tc,
                0.0)  # fmt: skip
         n_samples += 1
     for j in (T_AW2, T_TRAVEL2, T_TYRE2, T_POWER):

@@ -443,22 +443,14 @@ def _held(
     s: np.ndarray, k: int, h: float, PhiT: np.ndarray, GT: np.ndarray, W: np.ndarray,
     Wd: np.ndarray, gh: np.ndarray, nxt: np.ndarray,
 ) -> None:  # fmt: skip
-    """The arithmetic of :func:`held_step`, on its records' arrays."""
+    """Step ``k`` of the linear closed loop under a held input whose exact response over
+    the step is ``gh`` (ns): ``s <- Phi s + road term + gh`` in place (``nxt``: scratch,
+    ns). The one copy of this step: :func:`run_lti_held` and the environments' cars take
+    it (on arrays, not records: a call per step with records costs more than the step)."""
     _matvec_t(PhiT, s, nxt)
     _road_step(k, h, W, Wd, GT, nxt)
     for r in range(s.shape[0]):
         s[r] = nxt[r] + gh[r]
-
-
-@njit(cache=True, nogil=True)
-def held_step(
-    s: np.ndarray, k: int, step: Step, road: Road, gh: np.ndarray, nxt: np.ndarray
-) -> None:
-    """Step ``k`` of the linear closed loop under a held input whose exact response over
-    the step is ``gh`` (ns): ``s <- Phi s + road term + gh`` in place (``nxt``: scratch, ns).
-    The one copy of this step (:func:`_held`): :func:`run_lti_held` and the environments'
-    cars take it."""
-    _held(s, k, step.h, step.PhiT, step.GT, road.W, road.Wd, gh, nxt)
 
 
 @njit(cache=True, nogil=True, inline="always")
