@@ -46,6 +46,8 @@ extensions = [
     "ridelab_config",
     "ridelab_metrics",
     "ridelab_validation",
+    "ridelab_formats",
+    "ridelab_landing",
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
@@ -77,7 +79,8 @@ numpydoc_validation_checks: set[str] = set()
 smartquotes = False
 
 # -- MyST ---------------------------------------------------------------------------------
-myst_enable_extensions = ["colon_fence", "deflist", "dollarmath"]
+myst_enable_extensions = ["colon_fence", "deflist", "dollarmath", "substitution"]
+myst_substitutions = {"version": release}
 myst_heading_anchors = 3
 
 # -- tutorials (sphinx-gallery: executed in the build, a failing one fails the build) -----
@@ -104,7 +107,7 @@ html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
     "navbar_align": "left",
-    "header_links_before_dropdown": 4,
+    "header_links_before_dropdown": 8,
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],
 }
@@ -117,6 +120,10 @@ html_sidebars = {
     "api/config": [],
     "api/metrics": [],
     "api/changelog": [],
+    "api/study-file": [],
+    "api/suite-file": [],
+    "api/scorecard": [],
+    "api/roads": [],
 }
 html_show_sourcelink = False
 html_copy_source = False

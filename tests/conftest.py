@@ -81,6 +81,9 @@ def record_check(request):
 
 def pytest_collection_modifyitems(config, items):
     if os.environ.get("RIDELAB_VALIDATION_ONLY") != "1":
+        # The docs build goes last, so the checks this session recorded are all in when it
+        # renders them (recorded_checks), instead of it running those tests a second time.
+        items.sort(key=lambda item: item.nodeid.startswith("tests/test_docs_build.py"))
         return
     keep = [item for item in items if "record_check" in getattr(item, "fixturenames", ())]
     config.hook.pytest_deselected(items=[item for item in items if item not in keep])
@@ -92,12 +95,31 @@ def pytest_runtest_logreport(report):
         _OUTCOMES[report.nodeid] = report.outcome
 
 
+def _checks_document() -> dict:
+    return {"checks": [{**c, "outcome": _OUTCOMES.get(c["test"], "unknown")} for c in _CHECKS]}
+
+
+def recorded_checks(session) -> dict | None:
+    """The validation checks this session recorded, if every test of the suite that records
+    one has run and passed in it (the whole suite was collected and none was deselected);
+    else None, and the docs build runs them itself. Either way the page shows the figures
+    of tests that ran against this code."""
+    recording = [
+        i.nodeid for i in session.items if "record_check" in getattr(i, "fixturenames", ())
+    ]
+    ran = {c["test"] for c in _CHECKS}
+    if len(recording) < 10 or session.config.option.keyword or session.config.option.markexpr:
+        return None
+    if any(_OUTCOMES.get(n) != "passed" or n not in ran for n in recording):
+        return None
+    return _checks_document()
+
+
 def pytest_sessionfinish(session, exitstatus):
     path = os.environ.get("RIDELAB_VALIDATION_JSON")
     if not path:
         return
     import json
 
-    checks = [{**c, "outcome": _OUTCOMES.get(c["test"], "unknown")} for c in _CHECKS]
     with open(path, "w", encoding="utf-8") as f:
-        json.dump({"checks": checks}, f, indent=1)
+        json.dump(_checks_document(), f, indent=1)

@@ -46,6 +46,8 @@ def test_readme_python_example_runs(capsys):
 DOCTEST_MODULES = [
     "ridelab",
     "ridelab.errors",
+    "ridelab._files",
+    "ridelab.benchmark._scorecard_keys",
     "ridelab.config._loader",
     "ridelab.config._schema",
     "ridelab.vehicles._model",

@@ -759,6 +759,45 @@ def test_beats_needs_comfort_at_no_worse_travel_and_tyre_load() -> None:
     assert _beats(_synthetic(1.5, 0.2, 0.5), _synthetic(1.0, 0.1, 0.3, loss=True), 0.02)
 
 
+def _json_paths(node, path=""):
+    """Every leaf path of a JSON document, a list's entries as ``[]`` (an empty table or list
+    has no leaves: its keys are the entries' own)."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _json_paths(v, f"{path}.{k}" if path else k)
+    elif isinstance(node, list):
+        for v in node:
+            yield from _json_paths(v, path + "[]")
+    else:
+        yield path
+
+
+def test_every_scorecard_key_is_in_the_reference_table(benched) -> None:
+    """scorecard.json's reference page is generated from SCORECARD_KEYS: every path the bench
+    writes must match one of its entries (a key added without its line fails here)."""
+    from ridelab.benchmark._scorecard_keys import SCORECARD_KEYS, matching_key
+
+    _, out = benched
+    data = json.loads((out / "scorecard.json").read_text())
+    paths = set(_json_paths(data))
+    assert len(paths) > 100  # a real scorecard: controllers, scenarios, robustness, sensing
+    unlisted = sorted(p for p in paths if matching_key(p) is None)
+    assert not unlisted, f"scorecard keys missing from SCORECARD_KEYS: {unlisted[:10]}"
+    used = {matching_key(p).name for p in paths}
+    # every entry but the ones this suite cannot produce is seen (a stale entry fails); the
+    # standard suite's scorecard, checked by hand, matched all of these too
+    optional = {"suite.tolerance", "controllers[].not_made_for.<car>",
+                "suite.sensing.noise.<unit>", "suite.sensing.bias.<unit>",
+                "suite.tolerance.parameters.<parameter>.range",
+                "controllers[].sensing.<car>.preview.times[]",
+                "controllers[].sensing.<car>.preview.<option>"}  # fmt: skip
+    stale = sorted(k.name for k in SCORECARD_KEYS if k.name not in used | optional)
+    assert not stale, f"SCORECARD_KEYS entries no scorecard wrote: {stale}"
+    # the matcher is not a catch-all: a misspelt key, or one under a list, matches nothing
+    assert matching_key("controllers[].scenarios[].criterion.a_w") is None
+    assert matching_key("controllers[].robustness.real.a_w[].x") is None
+
+
 def test_the_suite_format_on_the_docs_page_loads() -> None:
     """docs/bench.md shows a user's suite: it must be one ridelab accepts."""
     import re
@@ -828,3 +867,25 @@ def test_sensed_gives_each_signal_the_suites_level_of_its_unit() -> None:
     assert slow.delay == pytest.approx(5e-3)  # capped at the 200 Hz period
     linear = skyhook(1000.0)(cfg)
     assert sensed(linear, cfg, sensing) is linear
+
+
+def test_the_documented_suite_defaults_are_the_parsers() -> None:
+    """The suite-file reference shows SUITE_SECTIONS' defaults: a suite that gives only its
+    required keys must come out with exactly those."""
+    import tomllib
+
+    from ridelab.benchmark._suite import SUITE_SECTIONS
+
+    top = {k.name: k.default for k in SUITE_SECTIONS[""]}
+    s = load_suite({"suite": "tiny", "version": 1, "cars": {"q": {"config": "sun2013-quarter"}},
+                    "scenarios": {"bump": {"road": "bump"}}})  # fmt: skip
+    for name in ("t_end", "output_dt", "seed", "references", "baseline", "no_worse",
+                 "lift_off_max", "min_valid_fraction", "min_robust_fraction"):  # fmt: skip
+        documented = tomllib.loads(f"v = {top[name]}")["v"]
+        got = getattr(s, name)
+        assert (list(got) if isinstance(got, tuple) else got) == documented, name
+    weights = {k.name: float(k.default) for k in SUITE_SECTIONS["weights"]}
+    assert dict(s.weights) == weights
+    assert s.tolerance is None and s.sensing.delay == 0.0 and not s.sensing.noise
+    car = {k.name: k.default for k in SUITE_SECTIONS["cars.LABEL"]}
+    assert s.cars[0].tolerance is (car["tolerance"] == "true") and s.cars[0].scenarios == ("bump",)

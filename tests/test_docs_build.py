@@ -35,13 +35,24 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="session")
-def site(tmp_path_factory):
-    """The built site (``sphinx-build -W --keep-going -b html``) in a temporary folder."""
+def site(tmp_path_factory, request):
+    """The built site (``sphinx-build -W --keep-going -b html``) in a temporary folder.
+
+    The validation page renders the checks this session already recorded when the whole
+    suite ran before it (``conftest.recorded_checks``: these tests are ordered last);
+    otherwise the build runs the recording tests itself."""
+    from conftest import recorded_checks
+
     out = tmp_path_factory.mktemp("docs") / "html"
     cmd = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
            str(DOCS), str(out)]  # fmt: skip
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    env.pop("RIDELAB_VALIDATION_JSON", None)  # the build runs the recording tests itself
+    env.pop("RIDELAB_VALIDATION_JSON", None)
+    checks = recorded_checks(request.session)
+    if checks is not None:
+        given = out.parent / "validation.json"
+        given.write_text(json.dumps(checks, indent=1), encoding="utf-8")
+        env["RIDELAB_VALIDATION_JSON"] = str(given)
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, f"sphinx-build failed:\n{proc.stdout[-3000:]}\n{proc.stderr}"
     return out
@@ -139,6 +150,9 @@ TUTORIAL_TOPICS = {
     "RL environments": "reinforcement-learning",
     "roads and ISO 8608": "iso 8608",
     "comfort and ISO 2631": "iso 2631",
+    # issue 29's: benchmark your controller, and train an RL policy
+    "benchmark your controller": "benchmark your controller",
+    "RL training": "train a policy",
 }
 
 
@@ -216,3 +230,146 @@ def test_api_generator_reads_all_of_each_module():
     # what the reference is generated from: exactly each public module's __all__
     for module, names in ridelab_api.public_api().items():
         assert names == list(importlib.import_module(module).__all__)
+
+
+# -- file formats, navigation, landing, API pages (issue 29) -------------------------------
+def test_format_pages_have_every_key_the_code_accepts(site):
+    """Each format page is generated from the table its parser checks names against; this
+    reads the built pages, so a key the code accepts but the page lost fails here."""
+    from ridelab.benchmark._scorecard_keys import PLACEHOLDERS, SCORECARD_KEYS
+    from ridelab.benchmark._suite import SUITE_SECTIONS, TOLERANCE_KEYS
+    from ridelab.roads import ROADS
+    from ridelab.studies._schema import DERIVED_PARAMETERS, DISTRIBUTIONS, TOP_KEYS
+
+    study = _text(site / "api" / "study-file.html")
+    for key in (*TOP_KEYS, *DISTRIBUTIONS, *DERIVED_PARAMETERS):
+        assert key in study, f"study-file page lacks {key}"
+    suite = _text(site / "api" / "suite-file.html")
+    for table, keys in SUITE_SECTIONS.items():
+        if table:
+            assert f"[{table}]" in suite, table
+        for k in keys:
+            assert k.name in suite and k.meaning.split("`")[0][:20] in suite, (table, k.name)
+    for key in TOLERANCE_KEYS:
+        assert key in suite, key
+    card = _text(site / "api" / "scorecard.html")
+    for k in SCORECARD_KEYS:
+        assert k.name in card, k.name
+    for name in PLACEHOLDERS:
+        assert f"<{name}>" in card, name
+    roads = _text(site / "api" / "roads.html")
+    import ridelab_formats
+
+    classes = ridelab_formats.road_classes()
+    assert set(classes) == set(ROADS)
+    for name, cls in classes.items():
+        for option in ridelab_formats.option_names(cls):
+            assert option in roads, f"road {name}: option {option} is not on the page"
+    from ridelab.roads._file import DISTANCE_COLUMNS, TIME_COLUMNS
+
+    accepted = (f"distance-based {', '.join(DISTANCE_COLUMNS)}; time-based "
+                f"{', '.join(TIME_COLUMNS)}")  # fmt: skip
+    assert accepted in roads
+    assert "distance-based" in roads and "time-based" in roads
+    assert "speed_profile" in roads and "vehicle.V" in roads
+    assert "vehicle.V" in _text(site / "api" / "config.html")
+
+
+# Pages that describe the implementation for contributors, where module names are the
+# subject: the architecture, the paper's decisions, the engine's plant elements and the
+# changelog's history of internal changes. Everything else is public text.
+IMPLEMENTATION_PAGES = ("architecture.html", "decisions.html", "plant-elements.html",
+                        "api/changelog.html")  # fmt: skip
+_FILE = r"(?!\.(?:py|png|json|toml|csv|html|md|txt)\b)"
+_PRIVATE = re.compile(
+    # pkg.mod._private[.name] (ridelab.studies._schema, roads._file) or a bare
+    # _private.name (_engine.ELEMENT_SUBSTEPS); a file name (_schema.py) is a pointer to
+    # the source, not a name
+    rf"\b(?:[a-z]\w*\.)+_[a-z]\w*\b{_FILE}(?:\.\w+)*|(?<![\w./])_[a-z]\w*{_FILE}\.[A-Za-z]\w*"
+)
+
+
+def test_no_private_names_in_public_pages(site):
+    found = {}
+    for page in site.rglob("*.html"):
+        rel = page.relative_to(site).as_posix()
+        if rel.startswith("_") or rel in IMPLEMENTATION_PAGES:
+            continue
+        raw = re.sub(r"<(script|style)\b.*?</\1>", "", page.read_text("utf-8"), flags=re.S)
+        names = set(_PRIVATE.findall(_text_of(raw)))
+        if names:
+            found[rel] = sorted(names)
+    assert not found, f"private names in public pages: {found}"
+
+
+def _text_of(raw: str) -> str:
+    import html as html_lib
+
+    return " ".join(html_lib.unescape(re.sub(r"<[^>]+>", " ", raw)).split())
+
+
+def test_private_name_pattern_catches_what_the_issue_found():
+    for leak in ("_engine.ELEMENT_SUBSTEPS", "roads._file", "ridelab.studies._schema"):
+        assert _PRIVATE.search(f"see {leak} here"), leak
+    for fine in ("ridelab/config/_schema.py", "ridelab.roads.make_road", "sim.limits.travel"):
+        assert not _PRIVATE.search(f"see {fine} here"), fine
+
+
+NAV = ["Getting started", "Tutorials", "User guide", "API", "CLI", "Config", "Validation",
+       "Changelog"]  # fmt: skip
+
+
+def test_top_bar_is_fixed_and_landing_page_shows(site):
+    index = (site / "index.html").read_text("utf-8")
+    nav = index[index.find('class="bd-navbar-elements') :]
+    nav = nav[: nav.find("</ul>")]
+    labels = [_text_of(a) for a in re.findall(r"<a [^>]*>(.*?)</a>", nav, re.S)]
+    assert labels == NAV, labels
+    text = _text_of(index)
+    png = site / "_images" / "landing.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert 'src="_images/landing.png"' in index
+    import ridelab
+
+    for needed in ('pip install . && ridelab reproduce --out results',
+                   'pip install ".[test]" && pytest', f"ridelab {ridelab.__version__}",
+                   "How to cite", "10.1109/TCST.2012.2237174", "Changelog"):  # fmt: skip
+        assert needed in text, needed
+    cff = (ROOT / "CITATION.cff").read_text("utf-8")
+    assert f'version: "{ridelab.__version__}"' in cff and "10.1109/TCST.2012.2237174" in cff
+
+
+def test_api_index_summarises_each_module_and_parameters_show_types(site):
+    index = _text(site / "api" / "index.html")
+    for module in ridelab_api.public_api():
+        doc = importlib.import_module(module).__doc__ or ""
+        first = " ".join(doc.strip().split("\n\n")[0].split())
+        assert first.split(". ")[0][:40].replace("``", "") in index, module
+    page = (site / "api" / "generated" / "ridelab.simulation.html").read_text("utf-8")
+    # numpydoc renders "t_end : float" as the name and a classifier span
+    assert re.search(r"<strong>t_end</strong>.*?classifier\">float<", page, re.S)
+    assert re.search(r"<strong>road</strong>.*?classifier\">str \| Road<", page, re.S)
+
+
+def test_validation_page_has_a_plot_per_area_and_no_file_titles(site):
+    import ridelab_validation
+
+    page = (site / "validation" / "index.html").read_text("utf-8")
+    data = json.loads((site.parent / "validation.json").read_text(encoding="utf-8"))
+    areas = {c["test"].split("::")[0].split("/")[-1] for c in data["checks"]}
+    for module in areas:
+        title = ridelab_validation.AREAS[module]
+        assert f"{Path(module).stem}.png" in page, module
+        assert re.search(rf"<h2>{re.escape(title)}", page.replace("&amp;", "&")), title
+    assert not re.search(r"<h2>test_\w+\.py", page)
+
+
+def test_rendered_tutorials_hide_formatter_comments_and_state_their_numbers(site):
+    gallery = site / "generated" / "tutorials"
+    for page in gallery.glob("plot_*.html"):
+        assert "fmt: skip" not in page.read_text("utf-8"), page.name
+    robustness = _text(gallery / "plot_06_robustness.html")
+    assert re.search(r"arc\s+stable for Ps up to \+\d\.\d %", robustness)
+    assert "arc-robust" in robustness
+    first = _text(gallery / "plot_01_first_run.html")
+    assert "ISO 2631-1 a_w comes out a little" in first and "below 2 Hz" in first

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
-PAGES = ["controllers.md", "rl.md"]
+PAGES = ["controllers.md", "rl.md", "getting-started.md"]
 
 
 def _blocks(page: str) -> list[str]:
@@ -20,7 +20,9 @@ def _blocks(page: str) -> list[str]:
 @pytest.mark.parametrize("page", PAGES)
 def test_every_python_block_of_the_page_runs(page, tmp_path, capsys):
     blocks = _blocks(page)
-    assert len(blocks) >= {"controllers.md": 5, "rl.md": 3}[page], f"{page} lost its examples"
+    assert len(blocks) >= {"controllers.md": 5, "rl.md": 3, "getting-started.md": 1}[page], (
+        f"{page} lost its examples"
+    )
     # one script file per page, so numba's cache=True has a file to sit beside
     script = tmp_path / f"docs_{page.replace('.', '_')}.py"
     script.write_text("\n\n".join(blocks), "utf-8")

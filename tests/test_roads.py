@@ -699,3 +699,15 @@ def test_registry_conformance(cars, road_options, name, car_name):
     assert all(isinstance(b, float) for b in road.breakpoints)
     json.dumps(road.describe())  # plain data for run metadata
     assert road.describe()["name"] == name
+
+
+def test_road_file_reference_states_the_readers_thresholds():
+    """The road-file reference is the reader's module docstring: the thresholds it states
+    in words must be the constants the reader warns at."""
+    import ridelab.roads._file as road_file
+
+    doc = " ".join((road_file.__doc__ or "").split())
+    assert road_file.MAX_PLAUSIBLE_ELEVATION == 1e4 and "more than 10 km" in doc
+    assert road_file.MAX_PLAUSIBLE_SLOPE == 1.0 and "steeper than 1, i.e. 45 degrees" in doc
+    for name in (*road_file.DISTANCE_COLUMNS, *road_file.TIME_COLUMNS):
+        assert f"``{name}``" in doc, name

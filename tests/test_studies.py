@@ -418,3 +418,28 @@ def test_monte_carlo_example_with_20_cars():
     assert (arc["theta1"] == bs["theta1"]).all() and (arc["road.seed"] == bs["road.seed"]).all()
     # theta_hat stays in the adaptation bounds in every ARC run (projection, spec Sec. 3)
     assert arc["theta_hat.final"].between(0.67e12, 2.68e12).all()
+
+
+def test_the_documented_defaults_are_the_parsers():
+    """The study-file reference shows STUDY_KEYS' defaults; a study of no keys but the ones
+    that have none must come out with exactly those (a parser default changed without its
+    table entry fails here)."""
+    import tomllib
+
+    from ridelab.studies._schema import DEFAULT_SUMMARY_METRICS, STUDY_KEYS
+
+    default = {k.name: k.default for k in STUDY_KEYS}
+    s = load_study({})
+    toml = {name: tomllib.loads(f"v = {default[name]}")["v"]
+            for name in ("config", "controllers", "seed", "t_end", "output_dt",
+                         "allow_unstable", "metrics", "plant_only")}  # fmt: skip
+    assert s.config.name == toml["config"]
+    assert list(s.controllers) == toml["controllers"]
+    assert (s.seed, s.t_end, s.output_dt) == (toml["seed"], toml["t_end"], toml["output_dt"])
+    assert s.allow_unstable is toml["allow_unstable"]
+    assert list(s.metrics) == toml["metrics"] and list(s.plant_only) == toml["plant_only"]
+    assert s.dt is None and default["dt"] == "output_dt"
+    assert s.name == "study" and default["name"] == "the file's stem"  # a mapping's stem
+    assert [r.name for r in s.roads] == [tomllib.loads(f"v = {default['road']}")["v"]["name"]]
+    assert tuple(s.summary_metrics) == DEFAULT_SUMMARY_METRICS
+    assert s.n == 1 and not s.grid and not s.random

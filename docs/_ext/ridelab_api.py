@@ -22,10 +22,12 @@ from pathlib import Path
 from typing import Any
 
 from docutils import nodes
+from docutils.statemachine import StringList
 from sphinx.addnodes import pending_xref
 from sphinx.application import Sphinx
 from sphinx.environment import BuildEnvironment
-from sphinx.util.nodes import make_refnode
+from sphinx.util.docutils import SphinxDirective
+from sphinx.util.nodes import make_refnode, nested_parse_with_titles
 
 OUT = Path("api") / "generated"
 
@@ -329,6 +331,53 @@ def prose_types_to_descriptions(
     lines[:] = out
 
 
+_BARE = re.compile(r"^(?P<names>[A-Za-z_]\w*(?:, [A-Za-z_]\w*)*)$")
+
+
+def _annotations(obj: Any) -> dict[str, str]:
+    """Each parameter's annotation as written in the source (``str | Road``, ``float``)."""
+    target = obj.__init__ if inspect.isclass(obj) else obj
+    try:
+        sig = inspect.signature(target, eval_str=False)
+    except (TypeError, ValueError):
+        return {}
+    out = {}
+    for p in sig.parameters.values():
+        ann = p.annotation
+        if ann is inspect.Parameter.empty:
+            continue
+        text = ann if isinstance(ann, str) else inspect.formatannotation(ann)
+        out[p.name] = text.replace("typing.", "").replace("collections.abc.", "")
+    return out
+
+
+def types_from_annotations(
+    app: Sphinx, what: str, name: str, obj: Any, options: Any, lines: list[str]
+) -> None:
+    """A parameter documented by name alone gets its type from the signature's annotation,
+    so every parameter of the reference shows a type (``t_end : float``) where the code
+    declares one; a type the docstring gives is kept."""
+    if what not in ("function", "method", "class") or not callable(obj):
+        return
+    annotations = _annotations(obj)
+    if not annotations:
+        return
+    section = None
+    for i, line in enumerate(lines):
+        nxt = lines[i + 1] if i + 1 < len(lines) else ""
+        if line.strip() and set(nxt.strip()) == {"-"} and not line.startswith(" "):
+            section = line.strip()
+            continue
+        if section not in ("Parameters", "Other Parameters") or not nxt.startswith(" "):
+            continue
+        m = _BARE.match(line)
+        if not m:
+            continue
+        types = {annotations.get(n) for n in m["names"].split(", ")}
+        if len(types) == 1 and None not in types:
+            lines[i] = f"{line} : {types.pop()}"
+
+
 def drop_foreign_inherited_docs(
     app: Sphinx, what: str, name: str, obj: Any, options: Any, lines: list[str]
 ) -> None:
@@ -362,10 +411,38 @@ def resolve_private(
     return make_refnode(app.builder, node["refdoc"], entry.docname, entry.node_id, contnode, target)
 
 
+def index_lines() -> list[str]:
+    """The API index: one row per page, the module's name and its docstring's first line."""
+    out = [".. list-table::", "   :header-rows: 1", "   :class: ridelab-summary",
+           "   :widths: 30 70", "", "   * - module", "     - what it holds"]  # fmt: skip
+    for module in public_api():
+        doc = inspect.getdoc(importlib.import_module(module)) or ""
+        first = doc.strip().split("\n\n")[0].replace("\n", " ").strip()
+        first = first.split(". ")[0]
+        first = first if first[-1:] in ".?!" else first + "."
+        # roles resolve against the module's own page only: set the names as literals
+        first = re.sub(r":\w+:`~?([^`]+)`", r"``\1``", first)
+        out += [f"   * - :doc:`{module} <generated/{module}>`", f"     - {first}"]
+    return [*out, ""]
+
+
+class ApiIndexDirective(SphinxDirective):
+    """``.. ridelab-api-index::`` — the module table of the API index."""
+
+    def run(self) -> list[nodes.Node]:
+        node = nodes.section()
+        node.document = self.state.document
+        content = StringList(index_lines(), source=self.get_source_info()[0])
+        nested_parse_with_titles(self.state, content, node)
+        return node.children
+
+
 def setup(app: Sphinx) -> dict[str, Any]:
+    app.add_directive("ridelab-api-index", ApiIndexDirective)
     app.connect("builder-inited", generate, priority=100)
     app.connect("missing-reference", resolve_private)
     app.connect("autodoc-process-docstring", escape_absolute_values, priority=400)
     app.connect("autodoc-process-docstring", drop_foreign_inherited_docs, priority=300)
     app.connect("autodoc-process-docstring", prose_types_to_descriptions, priority=450)
+    app.connect("autodoc-process-docstring", types_from_annotations, priority=460)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

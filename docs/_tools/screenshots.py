@@ -2,7 +2,9 @@
 
     python docs/_tools/screenshots.py [docs/_build/html] [--out docs/_build/screenshots]
 
-Takes the landing page, a tutorial and the validation page (PNG, 1280 px wide). The
+Takes the landing page, a tutorial, the validation page, an API page and the study-file and
+scorecard references (PNG, 1280 px wide); ``--page NAME=FILE`` adds any HTML file (a
+bench's ``scorecard.html``). The
 browser: Playwright's own Chromium if it is installed (``playwright install chromium``,
 which downloads it), else a system Chromium or Chrome (``apt-get install chromium``)
 driven through Playwright, else that browser's own ``--headless --screenshot``. With no
@@ -22,6 +24,8 @@ PAGES = {
     "tutorial": "generated/tutorials/plot_01_first_run.html",
     "validation": "validation/index.html",
     "api": "api/generated/ridelab.simulation.html",
+    "study-file": "api/study-file.html",
+    "scorecard-keys": "api/scorecard.html",
 }
 WIDTH, HEIGHT = 1280, 1600
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -81,9 +85,9 @@ def _with_cli(pages: dict[str, Path], out: Path) -> list[Path] | None:
     return written
 
 
-def take(site: Path, out: Path) -> list[Path] | None:
+def take(site: Path, out: Path, extra: dict[str, Path] | None = None) -> list[Path] | None:
     """The screenshots written, or None when no browser could be started."""
-    pages = {name: site / rel for name, rel in PAGES.items()}
+    pages = {name: site / rel for name, rel in PAGES.items()} | dict(extra or {})
     missing = [str(p) for p in pages.values() if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"build the site first; missing {missing}")
@@ -96,8 +100,16 @@ def main(argv: list[str]) -> int:
     ap.add_argument("site", nargs="?", default="docs/_build/html")
     ap.add_argument("--out", default="docs/_build/screenshots")
     ap.add_argument("--require", action="store_true", help="exit 3 when no browser is found")
+    ap.add_argument("--page", action="append", default=[], metavar="NAME=FILE",
+                    help="also take FILE (any HTML page) as NAME.png")  # fmt: skip
     args = ap.parse_args(argv)
-    written = take(Path(args.site), Path(args.out))
+    extra = {}
+    for item in args.page:
+        name, sep, file = item.partition("=")
+        if not sep or not name or not file:
+            ap.error(f"--page takes NAME=FILE, got {item!r}")
+        extra[name] = Path(file)
+    written = take(Path(args.site), Path(args.out), extra)
     if written is None:
         print("no headless browser found (Playwright's Chromium or a system Chromium): "
               "no screenshots taken", file=sys.stderr)  # fmt: skip

@@ -11,6 +11,7 @@ passive suspension and with the adaptive robust controller (ARC), then compare w
 # A configuration is a frozen, validated set of parameters. ``sun2013`` is the paper's
 # full car; dotted overrides change any key (see the configuration reference).
 import matplotlib.pyplot as plt
+import numpy as np
 
 import ridelab
 
@@ -42,6 +43,29 @@ for name, res in runs.items():
         f"a_w at the CG {m['comfort']['seats']['cg']['a_w']:.3f} m/s^2, "
         f"verdict {m['sim']['verdict']}"
     )
+
+# %%
+# ARC cuts the peak heave, the paper's aim, yet its ISO 2631-1 a_w comes out a little
+# *higher* than passive's. This is not a defect of either number. The paper designs its H∞
+# gain for the body's displacements (heave, pitch, roll), and holding the body down moves
+# its acceleration from below 2 Hz, where the Wk weighting of ISO 2631-1 counts about half,
+# to 2-8 Hz, where it counts fully. The spectrum of the CG acceleration shows the move:
+for name, res in runs.items():
+    acc = res.columns["z_acc"]
+    power = np.abs(np.fft.rfft(acc)) ** 2
+    freq = np.fft.rfftfreq(acc.size, res.t[1] - res.t[0])
+    low = power[freq < 2.0].sum() / power.sum()
+    mid = power[(freq >= 2.0) & (freq < 8.0)].sum() / power.sum()
+    rms = np.sqrt(np.mean(acc**2))
+    print(
+        f"{name:8s} unweighted RMS {rms:.3f} m/s^2: {100 * low:4.1f} % of it below 2 Hz, "
+        f"{100 * mid:4.1f} % in 2-8 Hz"
+    )
+
+# %%
+# So the unweighted RMS falls a little and the weighted one rises: a comfort controller
+# weighs Wk in its design (``hinf-comfort``, ``arc-comfort`` in :doc:`../../controllers`).
+# The bench (:doc:`plot_11_bench`) scores comfort by a_w for that reason.
 
 # %%
 # The time series are columns of the result (``res.to_frame()`` gives the CSV table).

@@ -104,8 +104,11 @@ ax1.set_title("norm <= gamma (dashed)")
 ax1.legend(fontsize="small")
 
 freqs = np.geomspace(0.3, 30.0, 300)
-for label, controller, d in (("passive", "passive", None), ("2000 N", "ideal", design),
-                             ("1000 N", "ideal", tight)):  # fmt: skip
+for label, controller, d in (
+    ("passive", "passive", None),
+    ("2000 N", "ideal", design),
+    ("1000 N", "ideal", tight),
+):
     fr = ridelab.frequency_response(
         cfg, controller, design=d, freqs=freqs, inputs=["heave"], outputs=["heave"]
     )

@@ -38,10 +38,8 @@ for cfg in (paper, real):
 # :func:`~ridelab.experiments.baseline_comparison` reads what tells a buildable actuator
 # from one that is not: peak spool opening, valve flow, supply power and load pressure.
 car = ridelab.build_vehicle(paper)
-road_c = ridelab.make_road(
-    "random", car, t_end=10.0, dt=1e-3, seed=1, method="band-limited", road_class="C",
-    coherence="isotropic",
-)  # fmt: skip
+iso = {"dt": 1e-3, "seed": 1, "method": "band-limited", "coherence": "isotropic"}
+road_c = ridelab.make_road("random", car, t_end=10.0, road_class="C", **iso)
 rows = []
 for cfg in (paper, real):
     table = baseline_comparison(
@@ -85,10 +83,7 @@ print(table[["config", "system", "valid"]].to_string(index=False))
 # (static load plus dynamic load, never below zero), against the same car with a linear
 # tyre (``plant={"vehicle.tyre": "linear"}``), whose "contact force" goes negative.
 # 5 s with ARC.
-road_d = ridelab.make_road(
-    "random", ridelab.build_vehicle(real), t_end=5.0, dt=1e-3, seed=1, method="band-limited",
-    road_class="D", coherence="isotropic",
-)  # fmt: skip
+road_d = ridelab.make_road("random", ridelab.build_vehicle(real), t_end=5.0, road_class="D", **iso)
 flying = ridelab.simulate(real, "arc", road_d, t_end=5.0)
 pulling = ridelab.simulate(real, "arc", road_d, t_end=5.0, plant={"vehicle.tyre": "linear"})
 W = flying.vehicle.static_wheel_loads(G_STANDARD)
@@ -111,8 +106,17 @@ print(f"longest flight: {len(longest)} ms from t = {flying.t[longest[0]]:.3f} s"
 fig, ax = plt.subplots(figsize=(7, 3.4))
 ax.plot(pulling.t, N_pulling / 1e3, "--", color="C0", lw=1.2, label="linear tyre (pulls)")
 ax.plot(flying.t, N_flying / 1e3, color="C1", lw=1.8, label="unilateral tyre")
-ax.fill_between(flying.t, 0, 1, where=N_flying <= 0, transform=ax.get_xaxis_transform(),
-                color="C1", alpha=0.15, lw=0, label="wheel in the air")  # fmt: skip
+ax.fill_between(
+    flying.t,
+    0,
+    1,
+    where=N_flying <= 0,
+    transform=ax.get_xaxis_transform(),
+    color="C1",
+    alpha=0.15,
+    lw=0,
+    label="wheel in the air",
+)
 ax.axhline(0.0, color="k", lw=0.6)
 ax.set_xlim(t_mid - 0.15, t_mid + 0.15)
 ax.set_xlabel("time (s)")

@@ -43,12 +43,31 @@ for entry in card.controllers:
     print(entry["headline"])
 
 # %%
+# How to read a headline, the bench's verdict in one sentence:
+#
+# * *beats arc on comfort at no worse travel and tyre load on k of n scenarios*: on k
+#   scenarios every run was valid, the wheels stayed on the road, a_w was below ARC's and
+#   the RMS travel and tyre load were within 2 % of ARC's (the suite's ``no_worse``);
+# * *valid on x of y runs*: the verdicts of every run, none dropped; a refused, failed or
+#   invalid run makes its scenario a loss, which scores -1;
+# * *k of n tolerance draws stable and valid*: the same controller, designed for the
+#   nominal car, on cars whose supply pressure, valves, ram area, mass and hydraulics are
+#   drawn within their tolerances; below 90 % it is ranked after every controller that
+#   is not;
+# * *index* and *rank*: the weighted score in [-1, 1] (passive near 0) the ranking uses.
+
+# %%
 # What the law reads: its signals are measurable (no privileged ones), and as a sampled
 # law it met the suite's sensor noise, bias and 1 ms delay. ARC reads the full state.
 mine = card.controller("est-skyhook")
-print("est-skyhook reads", mine["sensing"]["real"]["signals"],
-      "privileged:", mine["sensing"]["real"]["privileged"] or "none",
-      "suite noise:", mine["sensing"]["real"]["suite_noise"])  # fmt: skip
+print(
+    "est-skyhook reads",
+    mine["sensing"]["real"]["signals"],
+    "privileged:",
+    mine["sensing"]["real"]["privileged"] or "none",
+    "suite noise:",
+    mine["sensing"]["real"]["suite_noise"],
+)
 print("arc reads privileged", card.controller("arc")["sensing"]["real"]["privileged"][:4], "...")
 
 # %%
@@ -56,8 +75,10 @@ print("arc reads privileged", card.controller("arc")["sensing"]["real"]["privile
 # the same car and road (below 1 is better), and the run's verdict.
 for e in mine["scenarios"]:
     r = e["vs_baseline"]
-    print(f"{e['scenario']:10s} {e['verdict']:8s} a_w x{r['a_w']:.2f}  travel x{r['travel_rms']:.2f}"
-          f"  tyre x{r['tyre_rms']:.2f}  beats ARC: {e['beats_baseline']}")  # fmt: skip
+    print(
+        f"{e['scenario']:10s} {e['verdict']:8s} a_w x{r['a_w']:.2f}  travel x{r['travel_rms']:.2f}"
+        f"  tyre x{r['tyre_rms']:.2f}  beats ARC: {e['beats_baseline']}"
+    )
 
 # %%
 # Comfort against road holding, every controller on every scenario, relative to passive

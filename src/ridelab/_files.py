@@ -37,6 +37,7 @@ from typing import IO, Any
 __all__ = [
     "LOCK_NAME",
     "MANIFEST_NAME",
+    "FileKey",
     "Staging",
     "atomic_write",
     "atomic_write_json",
@@ -47,6 +48,7 @@ __all__ = [
     "config_hash",
     "decode_text",
     "file_mode",
+    "key_names",
     "output_lock",
     "prepare_out_dir",
     "read_text",
@@ -54,6 +56,35 @@ __all__ = [
     "staged_output",
     "write_manifest",
 ]
+
+
+@dataclass(frozen=True)
+class FileKey:
+    """One key of a file format ridelab reads or writes (a study file, a bench suite, a
+    scorecard): the one record its parser checks names against and its reference page is
+    generated from (``docs/_ext/ridelab_formats.py``), so the two cannot drift.
+
+    ``type`` is the TOML / JSON type as a reader writes it, ``default`` the value taken when
+    the key is absent (``"required"`` when it may not be, ``""`` for a key that is always
+    written), ``unit`` the SI unit (``"-"`` when dimensionless or not a number)."""
+
+    name: str
+    type: str
+    default: str
+    unit: str
+    meaning: str
+
+
+def key_names(keys: Sequence[FileKey]) -> tuple[str, ...]:
+    """The names of ``keys``, in their order: what a parser accepts.
+
+    Examples
+    --------
+    >>> key_names([FileKey("t_end", "float", "5.0", "s", "length of every run")])
+    ('t_end',)
+    """
+    return tuple(k.name for k in keys)
+
 
 LOCK_NAME = ".ridelab.lock"
 """The lock file :func:`output_lock` holds inside an output directory (left in place: waiters

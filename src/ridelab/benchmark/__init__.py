@@ -9,13 +9,13 @@ runs into a :class:`Scorecard`; :func:`compare` merges scorecards of one suite i
 leaderboard. ``ridelab.bench`` (the reporting layer) does the same and writes
 ``scorecard.json``, ``scorecard.md`` and ``scorecard.html``.
 
-The flow, a module per step::
+The flow, one step after another::
 
-    load_suite     suite file -> Suite                  ridelab.benchmark._suite
-    entrants       the user's controllers + references  ridelab.benchmark._entrants
-    run_suite      Suite -> studies -> one run table    ridelab.benchmark._run
-    score          run table -> Scorecard               ridelab.benchmark._score
-    compare        scorecards -> leaderboard            ridelab.benchmark._compare
+    load_suite     suite file -> Suite
+    entrants       the user's controllers + references
+    run_suite      Suite -> studies -> one run table
+    score          run table -> Scorecard
+    compare        scorecards -> leaderboard
 """
 
 from __future__ import annotations

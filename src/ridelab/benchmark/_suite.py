@@ -65,12 +65,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ridelab._files import read_toml
+from ridelab._files import FileKey, key_names, read_toml
 from ridelab.config import Config, config_to_dict, load_config
 from ridelab.errors import BenchError, RidelabError
 
 __all__ = [
     "SUITES",
+    "SUITE_SECTIONS",
     "TOLERANCE_KEYS",
     "CarSpec",
     "ScenarioSpec",
@@ -87,26 +88,150 @@ SUITES = {"standard": "standard-v2", "quick": "quick-v1"}
 of the suite's latest version. Every version stays shipped under its file's name
 (``"standard-v1"``), so an old scorecard's suite can be run again."""
 
-TOP_KEYS = (
-    "suite",
-    "version",
-    "description",
-    "t_end",
-    "output_dt",
-    "seed",
-    "references",
-    "baseline",
-    "no_worse",
-    "lift_off_max",
-    "min_valid_fraction",
-    "min_robust_fraction",
-    "weights",
-    "cars",
-    "scenarios",
-    "tolerance",
-    "sensing",
+DEFAULT_REFERENCES = ("passive", "arc", "arc-robust", "skyhook", "lqg", "hinf-of")
+DEFAULT_WEIGHTS = {"comfort": 0.4, "road_holding": 0.25, "travel": 0.15, "robustness": 0.2}
+
+SUITE_KEYS = (
+    FileKey("suite", "string", "required", "-", "the suite's name, on every scorecard"),
+    FileKey(
+        "version",
+        "integer >= 1",
+        "required",
+        "-",
+        "raise it whenever a scenario changes: scorecards rank together only on one suite hash",
+    ),
+    FileKey("description", "string", '""', "-", "free text, shown on the scorecard"),
+    FileKey("t_end", "float > 0", "8.0", "s", "length of every run"),
+    FileKey(
+        "output_dt",
+        "float > 0",
+        "1e-3",
+        "s",
+        "the output grid, at most t_end / 10; metrics are computed on it",
+    ),
+    FileKey("seed", "integer >= 0", "0", "-", "the tolerance draws derive from it"),
+    FileKey(
+        "references",
+        "array of strings",
+        "[" + ", ".join(f'"{r}"' for r in DEFAULT_REFERENCES) + "]",
+        "-",
+        "controllers every scorecard includes; must include passive",
+    ),
+    FileKey("baseline", "string", '"arc"', "-", "what beats compares with: one of the references"),
+    FileKey(
+        "no_worse",
+        "float >= 0",
+        "0.02",
+        "-",
+        "no worse travel and tyre load: within this fraction of the baseline's",
+    ),
+    FileKey(
+        "lift_off_max",
+        "float in [0, 1]",
+        "0.01",
+        "-",
+        "a scenario whose mean lift-off fraction exceeds this and passive's flies: its "
+        "comfort is not won",
+    ),
+    FileKey(
+        "min_valid_fraction",
+        "float in [0, 1]",
+        "0.8",
+        "-",
+        "valid on fewer runs than this times passive's: ranked last",
+    ),
+    FileKey(
+        "min_robust_fraction",
+        "float in [0, 1]",
+        "0.9",
+        "-",
+        "stable and valid on fewer tolerance draws of a car: ranked after all others",
+    ),
+    FileKey("weights", "table", "see [weights]", "-", "the composite index's weights"),
+    FileKey("cars", "table of tables", "required", "-", "the cars, `[cars.LABEL]` each"),
+    FileKey("scenarios", "table of tables", "required", "-", "the roads, `[scenarios.LABEL]` each"),
+    FileKey("tolerance", "table", "none", "-", "the Monte Carlo over the plant"),
+    FileKey("sensing", "table", "ideal sensors", "-", "sensor delay, noise and bias"),
 )
-WEIGHT_KEYS = ("comfort", "road_holding", "travel", "robustness")
+"""The suite file's top-level keys."""
+
+WEIGHT_SECTION = tuple(
+    FileKey(k, "float >= 0", f"{v:g}", "-", f"weight of {k.replace('_', ' ')} in the index "
+            "(the weights are normalised by their sum)")
+    for k, v in DEFAULT_WEIGHTS.items()
+)  # fmt: skip
+"""``[weights]``: the composite index's weights."""
+
+SCENARIO_SECTION = (
+    FileKey(
+        "road",
+        "string",
+        "required",
+        "-",
+        "a road of `ridelab.roads.ROADS` other than file (bump, random, pothole...)",
+    ),
+    FileKey("speed", "float > 0", "the car's vehicle.V", "m/s", "the car's forward speed"),
+    FileKey(
+        "seeds",
+        "array of integers >= 0",
+        "[1] (random roads only)",
+        "-",
+        "random roads: one run per seed; other roads take none",
+    ),
+    FileKey("options", "table", "{}", "SI", "the road's options, as `ridelab.roads.make_road`"),
+)
+"""``[scenarios.LABEL]``: one road at one speed."""
+
+CAR_SECTION = (
+    FileKey("config", "string", "required", "-", "a preset or a TOML file (relative to the suite)"),
+    FileKey("scenarios", "array of strings", "every scenario", "-", "the scenarios it drives"),
+    FileKey("tolerance", "boolean", "false", "-", "drive the tolerance box on this car"),
+)
+"""``[cars.LABEL]``: one car."""
+
+TOLERANCE_SECTION = (
+    FileKey("n", "integer >= 1", "required", "-", "draws per car; refused or unstable ones count "
+            "as failures"),
+    FileKey("scenario", "string", "required", "-", "the scenario the draws drive (its first seed)"),
+    FileKey(
+        "parameters",
+        "table",
+        "required",
+        "-",
+        'plant parameters: `KEY = { relative = FRACTION }` (uniform over nominal x [1 - '
+        'FRACTION, 1 + FRACTION]) or, for theta1, `{ range = "adaptation" }` (uniform over '
+        "[controller.theta_min, controller.theta_max])",
+    ),
+)  # fmt: skip
+"""``[tolerance]``: the Monte Carlo over the plant (the controller stays nominal)."""
+
+SENSING_SECTION = (
+    FileKey("delay", "float >= 0", "0.0", "s", "computation delay, at most one sample period"),
+    FileKey(
+        "noise",
+        "table",
+        "{}",
+        "the sensor's unit",
+        'standard deviation by the sensor\'s unit (`"m" = 1e-4`, `"m/s^2" = 0.02`)',
+    ),
+    FileKey("bias", "table", "{}", "the sensor's unit", "bias by the sensor's unit"),
+)
+"""``[sensing]``: applied to every controller that samples its sensors."""
+
+SUITE_SECTIONS = {
+    "": SUITE_KEYS,
+    "weights": WEIGHT_SECTION,
+    "cars.LABEL": CAR_SECTION,
+    "scenarios.LABEL": SCENARIO_SECTION,
+    "tolerance": TOLERANCE_SECTION,
+    "sensing": SENSING_SECTION,
+}
+"""Every key of a suite file by its table (``""``: the top level), each with its type,
+default, unit and meaning: what the parser accepts and the suite-file reference shows.
+``[tolerance.parameters]`` takes the keys of :data:`TOLERANCE_KEYS`."""
+
+TOP_KEYS = key_names(SUITE_KEYS)
+WEIGHT_KEYS = key_names(WEIGHT_SECTION)
 TOLERANCE_KEYS = (
     "actuator.Ps",
     "actuator.A",
@@ -485,7 +610,7 @@ def _number(where: str, key: str, value: Any, *, low: float, strict: bool = True
 def _references(where: str, doc: Mapping[str, Any]) -> tuple[str, ...]:
     from ridelab.controllers import needs_design
 
-    refs = doc.get("references", ["passive", "arc", "arc-robust", "skyhook", "lqg", "hinf-of"])
+    refs = doc.get("references", list(DEFAULT_REFERENCES))
     if not isinstance(refs, list) or not refs or not all(isinstance(r, str) for r in refs):
         raise BenchError(f"{where}: references must be a non-empty list of controller names")
     if len(set(refs)) != len(refs):
@@ -502,7 +627,7 @@ def _weights(where: str, table: Any) -> tuple[tuple[str, float], ...]:
     if not isinstance(table, Mapping):
         raise BenchError(f"{where}: [weights] must be a table of {', '.join(WEIGHT_KEYS)}")
     _refuse_unknown(where, table, WEIGHT_KEYS, what="weight")
-    default = {"comfort": 0.4, "road_holding": 0.25, "travel": 0.15, "robustness": 0.2}
+    default = DEFAULT_WEIGHTS
     out = []
     for k in WEIGHT_KEYS:
         out.append(
@@ -513,7 +638,7 @@ def _weights(where: str, table: Any) -> tuple[tuple[str, float], ...]:
     return tuple(out)
 
 
-SCENARIO_KEYS = ("road", "speed", "seeds", "options")
+SCENARIO_KEYS = key_names(SCENARIO_SECTION)
 
 
 def _scenarios(where: str, table: Any) -> tuple[ScenarioSpec, ...]:
@@ -563,7 +688,7 @@ def _scenarios(where: str, table: Any) -> tuple[ScenarioSpec, ...]:
     return tuple(out)
 
 
-CAR_KEYS = ("config", "scenarios", "tolerance")
+CAR_KEYS = key_names(CAR_SECTION)
 
 
 def _cars(where: str, table: Any, scenarios: Sequence[str], base: Path) -> tuple[CarSpec, ...]:
@@ -604,7 +729,7 @@ def _tolerance(where: str, table: Any, scenarios: Sequence[str]) -> Tolerance | 
     w = f"{where}: tolerance"
     if not isinstance(table, Mapping):
         raise BenchError(f"{w} must be a table with n, scenario and [tolerance.parameters]")
-    _refuse_unknown(w, table, ("n", "scenario", "parameters"))
+    _refuse_unknown(w, table, key_names(TOLERANCE_SECTION))
     n = table.get("n")
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise BenchError(f"{w}.n must be an integer >= 1, got {n!r}")
@@ -646,7 +771,7 @@ def _sensing(where: str, table: Any) -> Sensing:
     w = f"{where}: sensing"
     if not isinstance(table, Mapping):
         raise BenchError(f"{w} must be a table (delay, noise, bias)")
-    _refuse_unknown(w, table, ("delay", "noise", "bias"))
+    _refuse_unknown(w, table, key_names(SENSING_SECTION))
     delay = _number(w, "delay (s)", table.get("delay", 0.0), low=0.0, strict=False)
     parts = {}
     for key in ("noise", "bias"):

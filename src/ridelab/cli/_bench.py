@@ -86,7 +86,12 @@ def add_bench(sub: Subcommands) -> None:
         help="merge these scorecards (of one suite version and hash) into a leaderboard",
     )  # fmt: skip
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
-    p.add_argument("--scheduler", choices=("embedded", "dask"), default="embedded")
+    p.add_argument(
+        "--scheduler",
+        choices=("embedded", "dask"),
+        default="embedded",
+        help="where the runs go: local worker processes (embedded) or a Dask cluster",
+    )
     p.add_argument("--address", metavar="tcp://HOST:PORT", help="a running Dask scheduler")
     p.add_argument("--resume", action="store_true", help="continue the bench in DIR")
     p.add_argument("--no-cache", action="store_true", help="solve designs afresh")

@@ -120,7 +120,12 @@ def add_simulate(sub: Subcommands) -> None:
     p.add_argument("--t-end", type=_number, default=5.0, help="run length (s)")
     p.add_argument("--output-dt", type=_number, default=1e-3, help="output grid (s)")
     p.add_argument("--dt", type=_number, default=None, help="integration step (s)")
-    p.add_argument("--method", default="fast", choices=("fast", "scipy"))
+    p.add_argument(
+        "--method",
+        default="fast",
+        choices=("fast", "scipy"),
+        help="the compiled exponential integrator (fast) or the scipy LSODA reference",
+    )
     p.add_argument(
         "--out", metavar="DIR", type=_out_dir,
         help="write timeseries.csv, metrics.json and manifest.json here",

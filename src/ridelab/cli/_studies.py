@@ -153,7 +153,12 @@ def add_sweep(sub: Subcommands) -> None:
     p.add_argument("study", metavar="STUDY.toml", help="the study file (see examples/)")
     p.add_argument("--out", metavar="DIR", required=True, type=_out_dir, help="output directory")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
-    p.add_argument("--scheduler", choices=("embedded", "dask"), default="embedded")
+    p.add_argument(
+        "--scheduler",
+        choices=("embedded", "dask"),
+        default="embedded",
+        help="where the runs go: local worker processes (embedded) or a Dask cluster",
+    )
     p.add_argument("--address", metavar="tcp://HOST:PORT", help="a running Dask scheduler")
     p.add_argument("--resume", action="store_true", help="skip runs already in DIR")
     p.add_argument(

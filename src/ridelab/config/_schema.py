@@ -439,7 +439,7 @@ class LQGParams:
 @dataclass(frozen=True)
 class HinfOFParams:
     """Weights of ``hinf-of``, the dynamic output-feedback H-infinity design on suspension
-    deflections and corner accelerometers (see :mod:`ridelab.controllers._hinf_of`).
+    deflections and corner accelerometers.
 
     Examples
     --------
@@ -476,7 +476,7 @@ class HinfOFParams:
 class HinfComfortParams:
     """Weights of ``hinf-comfort`` / ``arc-comfort``, the output-feedback H-infinity design
     for what passengers feel: ISO 2631-1 weighted body accelerations, travel and tyre load
-    bounded (see :mod:`ridelab.controllers._hinf_comfort`).
+    bounded.
 
     Examples
     --------
@@ -514,10 +514,9 @@ class HinfComfortParams:
 
 @dataclass(frozen=True)
 class ArcRobustParams:
-    """Tolerance box and design knobs of ``arc-robust`` (see
-    :mod:`ridelab.controllers._robust`): the loop is certified stable, with damping ratio at
-    least ``zeta_min``, for every plant with Ps, kv = mu/alpha and A within the given
-    relative half-widths of the design values, true theta1 in [controller.theta_min,
+    """Tolerance box and design knobs of ``arc-robust``: the loop is certified stable, with
+    damping ratio at least ``zeta_min``, for every plant with Ps, kv = mu/alpha and A within
+    the given relative half-widths of the design values, true theta1 in [controller.theta_min,
     controller.theta_max] and the estimate anywhere in the same interval.
 
     Examples
@@ -596,9 +595,9 @@ class PreviewParams:
 
 @dataclass(frozen=True)
 class MPCParams:
-    """Constrained model predictive control, ``mpc`` and ``mpc-preview``
-    (:mod:`ridelab.controllers._mpc`): the cost is ``[lqr]``'s, the forces are bounded by
-    ``[design] force_limit``, the suspension travel by ``vehicle.y_max``.
+    """Constrained model predictive control, ``mpc`` and ``mpc-preview``: the cost is
+    ``[lqr]``'s, the forces are bounded by ``[design] force_limit``, the suspension travel by
+    ``vehicle.y_max``.
 
     Examples
     --------

@@ -1,6 +1,6 @@
 """Controllers: one contract the engine dispatches on, the paper's laws and baselines.
 
-Kinds (see :mod:`ridelab.controllers._base`): :class:`LinearController` (continuous linear
+Kinds: :class:`LinearController` (continuous linear
 output feedback on named sensors), :class:`SampledController` (a discrete law under
 zero-order hold), :class:`ForceLoop` (ARC / backstepping tracking a virtual force from
 either), and bare ``command`` laws (scipy path only).

@@ -7,7 +7,8 @@ scores instead (:func:`ridelab.synthesis.weighted_plant`):
 * performance ``z = [w_heave Wk(s) z'' ; w_pitch We(s) theta'' ; w_roll We(s) phi'' ;
   w_travel s_i / y_max ; w_tyre k_t (y_i - w_i) / static load_i ; F_i / force_ref]`` -- the
   seat factors of ISO 2631-1 (0.40 m/rad pitch, 0.63 roll) as the rotations' default weights,
-  the weightings from the table runs are scored by (:mod:`ridelab._weightings`);
+  the weightings from the table runs are scored by (ISO 2631-1's,
+  :data:`ridelab.metrics.WEIGHTINGS`);
 * disturbance: each wheel's road from the ISO 8608 shaping filter of the design road
   (``road_G0`` at the car's speed V, cut-off ``road_cutoff``);
 * measurements ``y = [s_1..s_m ; zc_1''..zc_m''] + noise`` (``hinf-comfort``: deflections and

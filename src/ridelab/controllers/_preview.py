@@ -182,7 +182,7 @@ class SampledLinear(SampledController):
     ``y`` is the ``sensors`` then, with a ``preview``, its road-preview signals; ``D`` is
     ``(n_corners, len(y))``. The gain travels in the law's state vector (read, never
     written), so one compiled function serves every gain, and the engine runs it on a
-    driver compiled once into numba's cache (:mod:`ridelab.controllers._gain_step`).
+    driver compiled once into numba's cache.
 
     Parameters
     ----------
@@ -228,8 +228,7 @@ class SampledLinear(SampledController):
 
     @property
     def gain(self) -> np.ndarray:
-        """The gain ``D``: what the engine's stability check reads of a static sampled law
-        (``simulation._stability.sampled_gain_stability``)."""
+        """The gain ``D``: what the engine's stability check reads of a static sampled law."""
         return self.D
 
     def reset(self, rng: np.random.Generator | None) -> np.ndarray:

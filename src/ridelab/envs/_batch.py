@@ -398,7 +398,7 @@ class EnvSpec:
 
     @property
     def engine_stepped(self) -> bool:
-        """Whether the engine's kernel steps the cars (``envs._engine_batch``): a force loop,
+        """Whether the engine's kernel steps the cars: a force loop,
         or plant elements (:attr:`draws_elements`)."""
         return self.actuation != "force" or self.draws_elements
 

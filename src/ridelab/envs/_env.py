@@ -211,7 +211,7 @@ class SuspensionVectorEnv(VectorEnv):
     """N cars: linear cars with ideal actuators (``actuation="force"``) stepped in one
     compiled, threaded call; with a force loop (``"arc"``, ``"backstepping"``) or plant
     elements (``vehicle.tyre = "unilateral"``, bump and rebound stops) each car through the
-    engine's own kernel in turn (``envs._engine_batch.EngineBatch``), as ``simulate`` runs
+    engine's own kernel in turn, as ``simulate`` runs
     them.
 
     Equal, step for step, to N :class:`SuspensionEnv` under

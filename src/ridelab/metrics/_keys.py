@@ -166,7 +166,7 @@ def _vibration(
     )  # fmt: skip
 
 
-_LIMITS = "`metrics._limits.run_limits`"
+_LIMITS = "`ridelab.metrics.run_metrics`"
 
 METRIC_KEYS: tuple[MetricKey, ...] = (
     # -- contract: rms, peak ---------------------------------------------------------------
@@ -194,7 +194,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "modelled stops.",
               "sim.limits.stop_contact.time_fraction: the mean over output samples of 'any "
               "corner has T q <= -bump_stop or T q >= rebound_stop' "
-              "(`metrics._limits.stop_contact_mask`)."),
+              "."),
     # -- contract: actuator ----------------------------------------------------------------
     MetricKey("actuator.peak_force[corner]", "N",
               "Largest actuator force at each corner; 0 for the passive car (the same "
@@ -249,16 +249,16 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "an adaptive force loop, at the final one; None where there is no continuous "
               "linear loop (a sampled or bare law).",
               "sim.stability.start.stable and sim.stability.final.stable; None when not "
-              "assessed (`simulation._stability.loop_stability`)."),
+              "assessed."),
     MetricKey("sim.stability.<when>.assessed", "bool",
               "Whether the run has a continuous linear closed loop to assess (False for a "
               "sampled or bare law).",
-              "`Stability.assessed` of `simulation._stability.loop_stability`; final is "
+              "The engine's stability check of the loop it runs; final is "
               "recomputed at the last estimate only where it moved, else it repeats start."),
     MetricKey("sim.stability.<when>.stable", "bool",
               "Whether that linearised loop is stable; None when not assessed.",
               "max Re eig(L) <= 1e-9 max(1, spectral radius of L), L the engine's own "
-              "closed-loop matrix (`simulation._linear.closed_loop`) at that estimate."),
+              "closed-loop matrix at that estimate."),
     MetricKey("sim.stability.<when>.max_real", "1/s",
               "Largest real part of the closed loop's eigenvalues: the growth rate of its "
               "least damped mode, positive when unstable; NaN when not assessed.",
@@ -278,7 +278,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "controller.theta0 at start, the run's last theta_hat at final."),
     MetricKey("sim.stability.<when>.reason", "str",
               "Why the loop was not assessed; empty when it was.",
-              "`Stability.reason` (`simulation._stability.loop_stability`)."),
+              "The engine's stability check's reason."),
     # sim.limits: each limit spelled out (their fields and what 'exceeded' means differ)
     MetricKey("sim.limits.travel.exceeded", "bool",
               "Whether some suspension went beyond its travel y_max (through a stop that is "
@@ -316,7 +316,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "Whether some spool reached its travel limit xv_max; False without valves or "
               "without a limit.",
               "Any |u| >= xv_max (1 - 1e-12) at an output sample "
-              "(`metrics._limits.valve_masks`)."),
+              "."),
     MetricKey("sim.limits.spool.first_time", "s",
               "First output time with some spool at its limit; None if never.",
               f"t at the first such sample ({_LIMITS})."),
@@ -334,7 +334,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "Whether a linear tyre pulled a wheel down (a total load below zero) at some "
               "sample; always False with a unilateral tyre, whose flight is modelled.",
               "Any W + k_t (yo - y) < 0 with vehicle.tyre = 'linear' "
-              "(`metrics._limits.lifted_mask`)."),
+              "."),
     MetricKey("sim.limits.lift_off.first_time", "s",
               "First output time with a wheel lifted (a linear tyre's load below zero, a "
               "unilateral tyre's at zero); None if never.",
@@ -343,7 +343,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "Fraction of the run with at least one wheel lifted: the figure of the "
               "tyre_pull or flight reason.",
               "Mean over output samples of 'any wheel lifted' "
-              "(`metrics._limits.lifted_mask`, W at standard gravity)."),
+              "(W at standard gravity)."),
     MetricKey("sim.limits.lift_off.tyre", "str",
               "The tyre model, 'linear' or 'unilateral': it decides whether a lifted wheel "
               "is a limit exceeded (linear) or modelled flight (unilateral).",
@@ -354,15 +354,15 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               f"Constant False ({_LIMITS})."),
     MetricKey("sim.limits.stop_contact.first_time", "s",
               "First output time with some suspension on a stop; None if never.",
-              "t at the first sample of `metrics._limits.stop_contact_mask`."),
+              "t at the first output sample with some suspension on a stop."),
     MetricKey("sim.limits.stop_contact.time_fraction", "-",
               "Fraction of the run with some suspension on a bump or rebound stop.",
               "Mean over output samples of 'any corner T q <= -bump_stop or T q >= "
-              "rebound_stop' (`metrics._limits.stop_contact_mask`)."),
+              "rebound_stop'."),
     MetricKey("sim.limits.valve_saturation.exceeded", "bool",
               "Whether some valve had no pressure drop left in its commanded direction at an "
               "output sample; the spool at its limit is sim.limits.spool.",
-              "Any Ps - sgn(u) f / A <= 0 with u != 0 (`metrics._limits.valve_masks`)."),
+              "Any Ps - sgn(u) f / A <= 0 with u != 0."),
     MetricKey("sim.limits.valve_saturation.first_time", "s",
               "First output time with a valve out of pressure drop; None if never.",
               f"t at the first such sample ({_LIMITS})."),
@@ -370,7 +370,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "Fraction of the run with some valve out of pressure drop; not the figure of "
               "the valve_saturation reason, which also counts a spool at its limit.",
               "Mean over output samples of 'any corner Ps - sgn(u) f / A <= 0 with u != 0' "
-              "(`metrics._limits.valve_masks`)."),
+              "."),
     # sim: verdict
     MetricKey("sim.verdict", "str",
               "The run's validity: 'valid', 'caution' (an assumption strained for a short "
@@ -460,7 +460,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "A constant of `ridelab.metrics.comfort_metrics`."),
     MetricKey("comfort.fs", "Hz",
               "Sample rate of the output grid, at which the weighting filters run.",
-              "1 / output step of the (uniform) grid (`metrics._comfort.sample_rate`)."),
+              "1 / output step of the (uniform) grid."),
     MetricKey("comfort.seats.<seat>.x", "m",
               "Seat position forward of the CG (body axes).",
               "From seats= of `ridelab.metrics.run_metrics`; by default the CG and above each "

@@ -59,7 +59,7 @@ def run_metrics(
         A :class:`~ridelab.simulation.SimResult`.
     seats
         ISO 2631-1 evaluation points ``{name: (x, y)}`` (m, x forward, y left of the CG);
-        default the CG and above each corner (see :mod:`ridelab.metrics._comfort`).
+        default the CG and above each corner (see :func:`ridelab.metrics.default_seats`).
     g
         Gravity (m/s²) for the static wheel loads.
 

@@ -32,7 +32,7 @@ def plot_road_psd(
 ) -> Path:
     """Save a log-log plot of the road's displacement PSD with the ISO 8608 class bands.
 
-    The PSD is one-sided, by Welch's method (:func:`ridelab.roads._iso8608.profile_psd`), in
+    The PSD is one-sided, by Welch's method (:func:`ridelab.roads.profile_psd`), in
     spatial frequency ``n = f / V``. Grey lines are the class limits ``Gd(n0) = 8e-6 · 4^k``
     m³ with waviness 2 (class letters between them), the shaded region is outside ISO
     8608's band, and a dashed line is the target ``G0 (n/n0)^-2`` when ``G0`` is given. Each

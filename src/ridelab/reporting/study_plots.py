@@ -189,7 +189,7 @@ def plot_metric_boxes(
     title
         Figure title.
     status, verdict, reason
-        Column names of the run's status, verdict and reason (:mod:`ridelab.studies._outcomes`).
+        Column names of the run's status, verdict and reason.
 
     Returns
     -------
@@ -288,7 +288,7 @@ def plot_metric_vs(
     title
         Figure title.
     status, verdict, reason
-        Column names of the run's status, verdict and reason (:mod:`ridelab.studies._outcomes`).
+        Column names of the run's status, verdict and reason.
 
     Returns
     -------

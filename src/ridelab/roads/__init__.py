@@ -2,7 +2,8 @@
 
 Every road is built for one vehicle (corner count, wheelbase delay, speed V) and gives
 ``displacement(t)`` of shape ``(len(t), n_wheels)`` in m. Conventions for spectra (one-sided,
-spatial frequency in 1/m, ISO 8608 class geometric means) are in :mod:`ridelab.roads._iso8608`.
+spatial frequency in 1/m, ISO 8608 class geometric means) are those of
+:func:`ridelab.roads.iso8608_psd`.
 """
 
 from ridelab.roads._base import Road

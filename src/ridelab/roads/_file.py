@@ -1,29 +1,40 @@
+# This docstring is the road-file reference of the documentation (docs/api/roads.rst renders
+# it as it is, after its first line), so it names only public things.
 """Measured (or previously written) road profiles read from CSV.
 
-Two layouts, told apart by the name of the first column of the header row:
+A profile is the ``file`` road (``ridelab simulate --road file
+--road-file PATH``, ``make_road("file", car, path=PATH, ...)``). Two layouts, told apart by
+the name of the first column of the header row:
 
 * **distance-based** — first column ``x`` / ``distance`` / ``s`` (m), then one elevation
   column (m) used for both tracks, or two (left, right, in that order). The car drives along
-  it at V: the front axle is at ``offset`` at ``t = 0``, a rear wheel reads its track
-  ``a + b`` metres behind. Half and quarter cars use the left (first) elevation column.
+  it at its speed ``vehicle.V``: the front axle is at ``offset`` at ``t = 0``, a rear wheel
+  reads its track ``a + b`` metres behind. Half and quarter cars use the left (first)
+  elevation column.
 * **time-based** — first column ``t`` / ``time`` (s), then one elevation column (m) per
   wheel in the vehicle's corner order (FL FR RL RR; F R; C): wheel delays are already in the
-  data, so none is applied. ``road.csv`` as written by :func:`ridelab.roads.write_road` is of
+  data, so none is applied. ``road.csv`` as written by ``ridelab road --out DIR`` is of
   this kind.
 
 Units in a header such as ``x [m]`` or ``t (s)`` are ignored; values must be in m and s.
 The file must be UTF-8 text (a UTF-8 byte-order mark is accepted); any other encoding, or a
 binary file, is refused naming the first offending byte. Lines that are empty or start with
-``#`` are skipped. The file is validated (a header,
-numbers only, finite, strictly increasing first column, long enough for the run) and then
-resampled by linear interpolation onto the road's grid of step ``dt``; it is not low-pass
-filtered, so waves shorter than ``2 V dt`` in a finely sampled file alias: use a smaller
-``dt`` or filter the file first.
+``#`` are skipped. The file is validated (a header, numbers only, finite, strictly
+increasing first column, long enough for the run) and then resampled by linear
+interpolation onto the road's grid of step ``dt``; it is not low-pass filtered, so waves
+shorter than ``2 V dt`` in a finely sampled file alias: use a smaller ``dt`` or filter the
+file first.
 
 Physically absurd profiles are run, but warned about (``UserWarning``): an elevation of more
-than :data:`MAX_PLAUSIBLE_ELEVATION` (10 km, above any road on Earth: wrong units?) or a
-slope between consecutive samples steeper than :data:`MAX_PLAUSIBLE_SLOPE` (1, i.e. 45
-degrees; for a time-based file the slope at the car's speed V).
+than 10 km (above any road on Earth: wrong units?) or a slope between consecutive samples
+steeper than 1, i.e. 45 degrees (for a time-based file, the slope at the car's speed).
+
+A distance-based file with two tracks::
+
+    x [m], left [m], right [m]
+    0.0, 0.0, 0.0
+    0.5, 0.002, 0.001
+    1.0, 0.004, 0.003
 """
 
 from __future__ import annotations
@@ -42,7 +53,14 @@ from ridelab.roads._random import grid_breakpoints
 from ridelab.roads._sampled import SampledRoad, check_grid
 from ridelab.vehicles import Vehicle
 
-__all__ = ["MAX_PLAUSIBLE_ELEVATION", "MAX_PLAUSIBLE_SLOPE", "FileRoad", "read_profile_csv"]
+__all__ = [
+    "DISTANCE_COLUMNS",
+    "MAX_PLAUSIBLE_ELEVATION",
+    "MAX_PLAUSIBLE_SLOPE",
+    "TIME_COLUMNS",
+    "FileRoad",
+    "read_profile_csv",
+]
 
 MAX_PLAUSIBLE_ELEVATION = 1e4
 """Largest |elevation| (m) of a road file that is not warned about (10 km)."""
@@ -50,8 +68,10 @@ MAX_PLAUSIBLE_ELEVATION = 1e4
 MAX_PLAUSIBLE_SLOPE = 1.0
 """Steepest |slope| (rise over run, -) between two samples of a road file not warned about."""
 
-_DISTANCE_NAMES = ("x", "distance", "s")
-_TIME_NAMES = ("t", "time")
+DISTANCE_COLUMNS = ("x", "distance", "s")
+"""Names of the first column of a distance-based file (m), case-insensitive."""
+TIME_COLUMNS = ("t", "time")
+"""Names of the first column of a time-based file (s), case-insensitive."""
 
 
 def _bare(name: str) -> str:
@@ -96,9 +116,9 @@ def read_profile_csv(path: str | Path) -> tuple[str, list[str], np.ndarray, np.n
             f"road file {str(path)!r} line {header_line}: the first row must be a header naming "
             "the columns, e.g. 'x,left,right' (m) or 't,road1,road2,road3,road4' (s, m)"
         )
-    if first in _DISTANCE_NAMES:
+    if first in DISTANCE_COLUMNS:
         kind = "distance"
-    elif first in _TIME_NAMES:
+    elif first in TIME_COLUMNS:
         kind = "time"
     else:
         raise RoadError(
@@ -175,7 +195,7 @@ def _warn_if_absurd(path: str, kind: str, axis: np.ndarray, values: np.ndarray, 
 
 
 class FileRoad(SampledRoad):
-    """A road profile from a CSV file (layouts in :mod:`ridelab.roads._file`).
+    """A road profile from a CSV file (its layouts: the road-file reference of the docs).
 
     Parameters
     ----------

@@ -74,7 +74,7 @@ fixed by its band, so its road does not.
 Left/right tracks are independent by default. With ``coherence="isotropic"`` the right
 track is mixed per frequency from the left one and an independent one,
 ``R(n) = rho(n) L(n) + sqrt(1 - rho(n)²) I(n)``, with ``rho`` the isotropic-surface
-coherence (:func:`~ridelab.roads._iso8608.isotropic_coherence`): its cross-spectrum with the
+coherence (:func:`~ridelab.roads.isotropic_coherence`): its cross-spectrum with the
 left track is ``rho Gd`` and its PSD stays ``Gd``. For the two time-domain generators the
 mixing is done on the driving white noise (a common linear filter keeps the coherence).
 The left track is the same with either setting (same seed).
@@ -418,8 +418,8 @@ class RandomRoad(SampledRoad):
         ``"white-velocity"`` (paper, default), ``"filtered"`` (low-cut only: its content
         above the ISO band and its velocity depend on ``dt``), ``"harmonic"`` (on the
         ``V dt`` grid) or ``"band-limited"`` (ISO line exactly inside ``band``, nothing
-        below and only interpolation images above, independent of ``dt``); see
-        :mod:`ridelab.roads._random`.
+        below and only interpolation images above, independent of ``dt``); the methods
+        are compared in the roads tutorial of the documentation.
     road_class
         ISO 8608 class "A" … "H": ``G0`` is the class's geometric mean ``16e-6 · 4^k`` m³.
     G0

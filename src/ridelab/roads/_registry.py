@@ -244,7 +244,7 @@ def road_from_options(
         ``random`` only: ``white-velocity`` (default: the paper's), ``filtered`` (low-cut
         only; its content above the ISO band and its velocity depend on ``dt``),
         ``harmonic`` (on the ``V dt`` grid) or ``band-limited`` (ISO 8608's band at both
-        ends, the same road at any ``dt``); see :mod:`ridelab.roads._random`.
+        ends, the same road at any ``dt``).
     seed
         ``random`` only: non-negative int; ``None`` means 0, so that runs of different
         controllers without ``--seed`` meet the same road. Ignored by the other roads (a

@@ -198,7 +198,7 @@ def _initial(name: str, value: Any, shape: tuple[int]) -> np.ndarray:
 
 INEXACT_VALVE_SUBSTEPS = 10
 """Default steps per output interval of the fast engine where the valve law does not cancel
-(:func:`~ridelab.simulation._linear.valve_law_cancels` is False): the load dependence of the
+(the valve model does not match the plant's): the load dependence of the
 valve's square roots is then integrated explicitly, with an error second order in the step
 (measured on a plant with Ps 20 % below the design's: 1.5e-3 of peak at 1 ms, 1.3e-5 at
 0.1 ms)."""
@@ -337,9 +337,9 @@ def simulate(
         Integration step (s) of the fast engine, dividing ``output_dt``; default
         ``output_dt``, or ``output_dt / 10`` where the controller's valve model does not
         match the plant's (other A, kv or Ps; spool lag; a travel limit), because the valve
-        nonlinearity is then integrated explicitly (see ``INEXACT_VALVE_SUBSTEPS``). With
-        tyre contact or stops, the steps on which one is active are split further
-        (``simulation._engine.ELEMENT_SUBSTEPS``).
+        nonlinearity is then integrated explicitly. With tyre contact or stops, the steps on
+        which one is active are split further (into 10), so a wheel's lift-off or a stop's
+        contact is resolved within the step.
     method
         ``"fast"`` (compiled exponential integrator) or ``"scipy"`` (LSODA reference), or a
         solver object with its options: :class:`~ridelab.simulation.Fast` (``dt``) or
@@ -364,7 +364,11 @@ def simulate(
         the result then says ``metrics["sim"]["stable"] = False``.
     road_options
         Keywords of a named road (``{"start": 0.5}`` for the bump, in s;
-        ``{"road_class": "D", "seed": 3}`` for the random road); see :func:`ridelab.make_road`.
+        ``{"road_class": "D", "seed": 3}`` for the random road); see :func:`ridelab.make_road`
+        and the road reference of the documentation. The car drives at its configuration's
+        speed ``vehicle.V`` (m/s): set it in ``config`` (``overrides={"vehicle.V": 25.0}``,
+        ``--set vehicle.V=25`` on the command line); ``{"speed_profile": [[0, 10], [5,
+        30]]}`` (s, m/s) drives any named road at a speed varying piecewise linearly.
 
     Returns
     -------

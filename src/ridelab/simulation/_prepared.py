@@ -99,7 +99,7 @@ class PreparedLoop:
 
     Attributes
     ----------
-    setup : the resolved parts (``simulation._setup.LoopSetup``: design and
+    setup : the resolved parts (design and
         plant configs, controller, the plant's car and actuator, the design's facts).
     law : the typed law the controller offers (:func:`~ridelab.controllers.law_of`).
 
@@ -180,8 +180,7 @@ class PreparedLoop:
 
     @cached_property
     def valve_exact(self) -> bool:
-        """Whether the law's valve inversion is exact on the plant (see
-        ``simulation._linear.valve_law_cancels``)."""
+        """Whether the law's valve inversion is exact on the plant."""
         return valve_law_cancels(self.hydraulics, self.controller)
 
 

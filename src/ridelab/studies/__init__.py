@@ -1,6 +1,6 @@
 """Studies at scale: parameter sweeps and Monte Carlo over cars, roads and controllers.
 
-A study file (TOML, see :mod:`ridelab.studies._schema` for the format) declares a base
+A study file (TOML; every key is in the study-file reference of the documentation) declares a base
 configuration, controllers, roads, a grid over dotted keys and random draws; :func:`sweep`
 runs it embedded (local worker processes) or on Dask, streams one row per run to disk as
 results arrive, resumes an interrupted study, and writes ``results.parquet``,

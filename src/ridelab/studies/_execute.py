@@ -169,9 +169,9 @@ def execute(
     Parameters
     ----------
     study, runs
-        The study and the runs of it to run (:func:`~ridelab.studies._expand.expand`).
+        The study and the runs of it to run.
     backend
-        Where they run (:func:`~ridelab.studies._backends.make_backend`); not closed here.
+        Where they run; not closed here.
     designs
         :func:`prepare_designs` of ``runs``.
     sink

@@ -73,7 +73,7 @@ def load_study(
     overrides: Mapping[str, Any] | None = None,
     extra_controllers: Collection[str] = (),
 ) -> Study:
-    """Read and validate a study (TOML file or mapping); see :mod:`ridelab.studies._schema`.
+    """Read and validate a study (TOML file or mapping; every key: the study-file reference).
 
     Parameters
     ----------

@@ -91,9 +91,9 @@ def sweep(
         with ``load_study(..., extra_controllers=names)``). Shipped to the workers with
         cloudpickle; a controller of a factory needs no design from the study.
     backend
-        A started backend (``ridelab.studies._backends.make_backend``) to run on instead
-        of starting one from ``scheduler``, ``workers`` and ``address``; it is left open, so
-        that several studies share one pool or cluster (the bench).
+        A started backend to run on instead of starting one from ``scheduler``,
+        ``workers`` and ``address``; it is left open, so that several studies share one
+        pool or cluster (the bench).
 
     Returns
     -------
@@ -105,7 +105,7 @@ def sweep(
         full message of a refused or failed run), then the metrics flattened (``rms.z``,
         ``suspension.peak.1`` ...; SI units as in ``metrics.json``; ``sim.verdict`` is
         ``valid`` / ``caution`` / ``invalid``; ``sim.wall_s`` is left out as it is no
-        result). See :mod:`ridelab.studies._outcomes`.
+        result).
 
     Raises
     ------

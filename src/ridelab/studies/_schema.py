@@ -77,6 +77,7 @@ from typing import Any
 
 import numpy as np
 
+from ridelab._files import FileKey, key_names
 from ridelab.config import Config
 from ridelab.errors import StudyError
 
@@ -89,6 +90,7 @@ __all__ = [
     "DESIGN_PREFIXES",
     "DISTRIBUTIONS",
     "MAX_STUDY_RUNS",
+    "STUDY_KEYS",
     "TOP_KEYS",
     "Distribution",
     "RoadSpec",
@@ -107,26 +109,103 @@ MAX_STUDY_RUNS = 1_000_000
 10 s take about a day on two cores and tens of GB of results; a larger study is refused
 when it is loaded (before a run is expanded or a draw made): split it into several."""
 
-TOP_KEYS = (
-    "name",
-    "description",
-    "config",
-    "overrides",
-    "controllers",
-    "road",
-    "roads",
-    "grid",
-    "random",
-    "plant_only",
-    "seed",
-    "t_end",
-    "output_dt",
-    "dt",
-    "allow_unstable",
-    "metrics",
-    "summary_metrics",
+DEFAULT_SUMMARY_METRICS = ("rms.z", "rms.theta", "rms.phi", "rms.z_acc", "suspension.max_ratio")
+"""The summary metrics when ``summary_metrics`` is not given (those ``metrics`` keeps)."""
+
+STUDY_KEYS = (
+    FileKey("name", "string", "the file's stem", "-", "the study's name, in its outputs"),
+    FileKey("description", "string", '""', "-", "free text, copied into summary.md"),
+    FileKey(
+        "config",
+        "string or table",
+        '"sun2013"',
+        "-",
+        "the base configuration: a preset name, a TOML path (relative to the study file) "
+        "or an inline table of sections, as `ridelab.config.load_config` takes",
+    ),
+    FileKey(
+        "overrides",
+        "table",
+        "{}",
+        "-",
+        "fixed dotted configuration overrides of the base, for the design and the plant "
+        '(`"design.force_limit" = 2000.0`)',
+    ),
+    FileKey(
+        "controllers",
+        "array of strings",
+        '["arc"]',
+        "-",
+        "controller names (`ridelab controllers` lists them), none repeated",
+    ),
+    FileKey(
+        "road",
+        "table",
+        '{ name = "bump" }',
+        "-",
+        "one road: `name` (of `ridelab.roads.ROADS`) and that road's options "
+        "(`road_class`, `seed`, `speed_profile`...); not with `roads`",
+    ),
+    FileKey(
+        "roads",
+        "table of tables",
+        "",
+        "-",
+        "several roads, `[roads.LABEL]` each as `road`; LABEL is the table's `road` column",
+    ),
+    FileKey(
+        "grid",
+        "table of arrays",
+        "{}",
+        "SI of each key",
+        "swept keys: the runs are the Cartesian product of these lists",
+    ),
+    FileKey(
+        "random",
+        "table",
+        "{}",
+        "SI of each key",
+        "`n` draws per grid point; every other key is `KEY = {DISTRIBUTION = PARAMETERS}` "
+        "(see the distributions below)",
+    ),
+    FileKey(
+        "plant_only",
+        "array of strings",
+        "[]",
+        "-",
+        "swept keys that change only the simulated car, not the design model (robustness studies)",
+    ),
+    FileKey("seed", "integer >= 0", "0", "-", "the study seed: every random draw derives from it"),
+    FileKey("t_end", "float > 0", "5.0", "s", "length of every run"),
+    FileKey("output_dt", "float > 0", "1e-3", "s", "the output grid; metrics are computed on it"),
+    FileKey("dt", "float > 0", "output_dt", "s", "the integration step"),
+    FileKey(
+        "allow_unstable",
+        "boolean",
+        "false",
+        "-",
+        "simulate loops unstable on their plant (each an invalid result) instead of refusing them",
+    ),
+    FileKey(
+        "metrics",
+        "array of strings",
+        '["*"]',
+        "-",
+        "metrics.json keys to keep as table columns; `*` matches any part of a key",
+    ),
+    FileKey(
+        "summary_metrics",
+        "array of strings",
+        ", ".join(DEFAULT_SUMMARY_METRICS) + " (those kept by metrics)",
+        "-",
+        "the metrics of summary.md and the plots",
+    ),
 )
-"""Every key a study file may have at its top level (see the module docstring)."""
+"""Every key a study file may have at its top level, with its type, default and unit: what
+:func:`~ridelab.studies.load_study` accepts and the study-file reference shows."""
+
+TOP_KEYS = key_names(STUDY_KEYS)
+"""The names of :data:`STUDY_KEYS`, in order."""
 
 DISTRIBUTIONS = {
     "uniform": "[low, high]: uniform on [low, high)",
@@ -185,9 +264,7 @@ ALWAYS_EXCLUDED_METRICS = ("sim.wall_s",)
 """Wall-clock time is not a result: it would make tables of the same study differ."""
 ALWAYS_INCLUDED_METRICS = ("sim.verdict", "sim.valid", "sim.stable", "sim.limits.*.exceeded")
 """Whether a run is a result a car could give is a column of every study table (the
-verdict's reasons are the table's ``reason`` column, :mod:`ridelab.studies._outcomes`)."""
-
-DEFAULT_SUMMARY_METRICS = ("rms.z", "rms.theta", "rms.phi", "rms.z_acc", "suspension.max_ratio")
+verdict's reasons are the table's ``reason`` column)."""
 
 
 # -- field checks -------------------------------------------------------------------------

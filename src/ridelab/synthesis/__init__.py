@@ -6,7 +6,7 @@ The virtual-force synthesis (spec Sec. 2, paper Lemma 1), certified.
 
 :func:`design_hinf` solves the linearised LMIs (5)-(6) with the actuator-force constraint that
 makes them well posed, in scaled coordinates, and checks the result by methods that do not use
-the LMI (:mod:`ridelab.synthesis._certify`). The choices of a design are one
+the LMI (:class:`~ridelab.synthesis.Certificate`). The choices of a design are one
 :class:`DesignOptions`; the result, a :class:`Design`, is its request (:class:`DesignRequest`),
 its :class:`Solution` and its certificate. :func:`load_or_design` does the same through a disk
 cache (:class:`DesignCache`). cvxpy and scipy are imported only when a design is solved.

@@ -66,7 +66,7 @@ def design_hinf(
         solver : str
             ``"CLARABEL"`` (interior point, via cvxpy).
         scaling : {"auto", "model", "balance", "none"}
-            Coordinates of the solve (:mod:`ridelab.synthesis._scaling`); the result is SI
+            Coordinates of the solve; the result is SI
             anyway.
 
     Returns
@@ -226,7 +226,7 @@ def _recall(key: tuple, cache: DesignCache) -> Design | None:
 
 def solve_and_certify(request: DesignRequest) -> Design:
     """The design ``request`` asks for: solved (:func:`~ridelab.synthesis._lmi.solve_lmi`)
-    and certified (:func:`~ridelab.synthesis._certify.certify`), whatever the verdict."""
+    and certified (:class:`~ridelab.synthesis.Certificate`), whatever the verdict."""
     scaling = make_scaling(request)
     sol = solve_lmi(request, scaling)
     solution = Solution(

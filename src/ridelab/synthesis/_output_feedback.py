@@ -258,7 +258,7 @@ controller certifies on every plant of the tests; the rest are there for hard ca
 
 LMI_BACKOFFS = (0.0, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
 """Back-offs tried in turn on the LMI path: the min-gamma point itself (0), then the relaxed
-pass of :func:`ridelab.synthesis._of_lmi._relaxed` at each delta. The min-gamma point lies on
+pass at each delta (the most interior point). The min-gamma point lies on
 the boundary of the LMI set, where I - X Y is often nearly singular; the relaxed point keeps
 eig(X Y) >= 1 + delta, so the reconstruction divides by at least delta."""
 
@@ -284,7 +284,7 @@ def hinf_output_feedback(
     sweep, is at most ``gamma (1 + gamma_tol)``; nothing from the solver is trusted):
 
     * ``"riccati"``: Glover-Doyle's two Riccati equations with gamma bisection, the central
-      controller (:mod:`ridelab.synthesis._of_riccati`); regular plants (D12 of full column
+      controller; regular plants (D12 of full column
       rank, D21 of full row rank), or with ``"auto"`` a singular plant's regularisation;
       milliseconds.
     * ``"lmi"``: Scherer, Gahinet & Chilali's LMIs (module docstring), any plant, singular
@@ -319,8 +319,8 @@ def hinf_output_feedback(
         The back-off delta >= 0 (gamma = (1 + delta) gamma_min) to use, alone; None (default)
         tries the ladder above. On the LMI path the automatic back-off re-solves at each gamma
         for the most interior point; an explicit delta > 0 re-solves for the smallest
-        controller variables at that gamma (small gains, the ``hinf-of`` controller's choice;
-        :func:`ridelab.synthesis._of_lmi._relaxed`); 0 keeps the min-gamma point. On the
+        controller variables at that gamma (small gains, the ``hinf-of`` controller's
+        choice); 0 keeps the min-gamma point. On the
         Riccati path delta must be > 0.
     scale : bool
         Solve in balanced coordinates (recommended; the result is mapped back exactly).

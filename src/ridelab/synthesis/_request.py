@@ -70,7 +70,7 @@ solver error, and small against the O(1)-O(100) entries of the scaled blocks (mo
 < 1e-5 relative on the presets)."""
 
 SCALINGS: Final = ("auto", "model", "balance", "none")
-"""Coordinate scalings of the solve (:mod:`ridelab.synthesis._scaling`); ``auto`` = ``model``."""
+"""Coordinate scalings of the solve; ``auto`` = ``model``."""
 
 DISTURBANCES: Final = ("lumped", "road")
 """``lumped``: the disturbance enters every state through the identity (the paper's ``P`` block

@@ -103,7 +103,8 @@ class Weight:
     @classmethod
     def iso(cls, name: str, gain: float = 1.0) -> Weight:
         """The ISO 2631-1 weighting ``"Wk"`` (vertical) or ``"We"`` (rotational), analogue,
-        band limiting included (:mod:`ridelab._weightings`, the table runs are scored by)."""
+        band limiting included (:data:`ridelab.metrics.WEIGHTINGS`, the table runs are
+        scored by)."""
         try:
             secs = weighting_sections(name)
         except Exception:
