@@ -369,7 +369,7 @@ def test_rendered_tutorials_hide_formatter_comments_and_state_their_numbers(site
     for page in gallery.glob("plot_*.html"):
         assert "fmt: skip" not in page.read_text("utf-8"), page.name
     robustness = _text(gallery / "plot_06_robustness.html")
-    assert re.search(r"arc\s+stable for Ps up to \+\d\.\d %", robustness)
+    assert re.search(r"arc\s+Ps: unstable past \+\d\.\d\d %", robustness)
     assert "arc-robust" in robustness
     first = _text(gallery / "plot_01_first_run.html")
     assert "ISO 2631-1 a_w comes out a little" in first and "below 2 Hz" in first

@@ -32,13 +32,20 @@ for name, m in margins.items():
     print(m.summary())
 
 # %%
-# The same in one line each: how far from nominal each loop stays stable.
+# The same in one line each: how far from nominal each loop stays stable. An end at the
+# edge of the searched range (0.5 or 1.5) is not a boundary: the loop is stable beyond it.
+
+
+def reach(pm, side):
+    ratio, bound = (pm.upper, pm.upper_bound) if side == "upper" else (pm.lower, pm.lower_bound)
+    text = f"{100 * (ratio - 1):+.2f} %"
+    return f"unstable past {text}" if bound == "instability" else f"stable to {text} (range end)"
+
+
 for name, m in margins.items():
     ps, area = m.params
-    print(
-        f"{name:13s} stable for Ps up to {100 * (ps.upper - 1):+.1f} % "
-        f"and A down to {100 * (area.lower - 1):+.2f} % of nominal"
-    )
+    print(f"{name:13s} Ps: {reach(ps, 'upper')};  A: {reach(area, 'lower')}")
+
 # %%
 # Why: ARC's force loop cancels the actuator's hydraulic stiffness with the *design*
 # valve (its ``Ps``, ``A`` and valve constant). A plant with more flow gain than designed
