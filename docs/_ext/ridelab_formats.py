@@ -192,7 +192,8 @@ def roads_lines() -> list[str]:
             "     - meaning",
         ]
         for opt, desc in road_options(cls):
-            out += [f"   * - {literal(opt)}", f"     - {cell(desc)}"]
+            # the description is the docstring's own reST (its literals and roles kept)
+            out += [f"   * - {literal(opt)}", f"     - {desc}"]
         out.append("")
     import ridelab.roads._file as road_file
 

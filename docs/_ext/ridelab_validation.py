@@ -94,9 +94,14 @@ def _number(x: float) -> str:
 
 
 def _margin(measured: float, tolerance: float) -> str:
+    """tolerance / measured, short enough for its column (``363x``, ``3.9e5x``)."""
     if measured == 0:
         return "exact"
-    return f"{tolerance / measured:.3g}x"
+    ratio = tolerance / measured
+    if ratio < 1000:
+        return f"{ratio:.3g}x"
+    mantissa, exponent = f"{ratio:.1e}".split("e")
+    return f"{mantissa}e{int(exponent)}x"
 
 
 def plot_area(checks: list[dict[str, Any]], path: Path, title: str) -> None:
@@ -168,7 +173,7 @@ class ValidationDirective(GeneratedDirective):
                 ".. list-table::",
                 "   :header-rows: 1",
                 "   :class: ridelab-table",
-                "   :widths: 36 30 10 10 8",
+                "   :widths: 34 30 10 14 12",
                 "",
                 "   * - check",
                 "     - checked against",

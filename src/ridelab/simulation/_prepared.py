@@ -95,7 +95,7 @@ def solver_of(method: Any, dt: float | None, rtol: float) -> Solver:
 
 @dataclass(frozen=True, eq=False)
 class PreparedLoop:
-    """One closed loop, resolved and built once (see the module docstring).
+    """One closed loop, resolved and built once: what ``simulate`` runs, kept to run again.
 
     Attributes
     ----------
