@@ -193,8 +193,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
               "Fraction of the run with some suspension on a bump or rebound stop; 0 without "
               "modelled stops.",
               "sim.limits.stop_contact.time_fraction: the mean over output samples of 'any "
-              "corner has T q <= -bump_stop or T q >= rebound_stop' "
-              "."),
+              "corner has T q <= -bump_stop or T q >= rebound_stop'."),
     # -- contract: actuator ----------------------------------------------------------------
     MetricKey("actuator.peak_force[corner]", "N",
               "Largest actuator force at each corner; 0 for the passive car (the same "
@@ -315,8 +314,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
     MetricKey("sim.limits.spool.exceeded", "bool",
               "Whether some spool reached its travel limit xv_max; False without valves or "
               "without a limit.",
-              "Any |u| >= xv_max (1 - 1e-12) at an output sample "
-              "."),
+              "Any |u| >= xv_max (1 - 1e-12) at an output sample."),
     MetricKey("sim.limits.spool.first_time", "s",
               "First output time with some spool at its limit; None if never.",
               f"t at the first such sample ({_LIMITS})."),
@@ -333,8 +331,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
     MetricKey("sim.limits.lift_off.exceeded", "bool",
               "Whether a linear tyre pulled a wheel down (a total load below zero) at some "
               "sample; always False with a unilateral tyre, whose flight is modelled.",
-              "Any W + k_t (yo - y) < 0 with vehicle.tyre = 'linear' "
-              "."),
+              "Any W + k_t (yo - y) < 0 with vehicle.tyre = 'linear'."),
     MetricKey("sim.limits.lift_off.first_time", "s",
               "First output time with a wheel lifted (a linear tyre's load below zero, a "
               "unilateral tyre's at zero); None if never.",
@@ -369,8 +366,7 @@ METRIC_KEYS: tuple[MetricKey, ...] = (
     MetricKey("sim.limits.valve_saturation.time_fraction", "-",
               "Fraction of the run with some valve out of pressure drop; not the figure of "
               "the valve_saturation reason, which also counts a spool at its limit.",
-              "Mean over output samples of 'any corner Ps - sgn(u) f / A <= 0 with u != 0' "
-              "."),
+              "Mean over output samples of 'any corner Ps - sgn(u) f / A <= 0 with u != 0'."),
     # sim: verdict
     MetricKey("sim.verdict", "str",
               "The run's validity: 'valid', 'caution' (an assumption strained for a short "
