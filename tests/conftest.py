@@ -95,6 +95,11 @@ def pytest_runtest_logreport(report):
         _OUTCOMES[report.nodeid] = report.outcome
 
 
+MIN_VALIDATION_TESTS = 10
+"""Fewest recording test cases a validation page may show (its test asserts it): a session
+that ran fewer (a few files) is partial, and the docs build runs them all itself."""
+
+
 def _checks_document() -> dict:
     return {"checks": [{**c, "outcome": _OUTCOMES.get(c["test"], "unknown")} for c in _CHECKS]}
 
@@ -108,7 +113,11 @@ def recorded_checks(session) -> dict | None:
         i.nodeid for i in session.items if "record_check" in getattr(i, "fixturenames", ())
     ]
     ran = {c["test"] for c in _CHECKS}
-    if len(recording) < 10 or session.config.option.keyword or session.config.option.markexpr:
+    if (
+        len(recording) < MIN_VALIDATION_TESTS
+        or session.config.option.keyword
+        or session.config.option.markexpr
+    ):
         return None
     if any(_OUTCOMES.get(n) != "passed" or n not in ran for n in recording):
         return None

@@ -200,3 +200,13 @@ def test_no_bare_assert_in_the_package():
     ]
     assert found == [], f"bare asserts: {found}"
     assert issubclass(ridelab.InvariantError, ridelab.RidelabError)
+
+
+def test_simulate_docstring_states_the_element_substeps_it_uses():
+    """``simulate``'s docstring gives the number of substeps a step with tyre contact or a
+    stop is split into; it is the engine's constant, not a copy that can drift."""
+    import ridelab
+    from ridelab.simulation._plant_elements import ELEMENT_SUBSTEPS
+
+    doc = " ".join((ridelab.simulate.__doc__ or "").split())
+    assert f"split further (into {ELEMENT_SUBSTEPS})" in doc

@@ -796,6 +796,9 @@ def test_every_scorecard_key_is_in_the_reference_table(benched) -> None:
     # the matcher is not a catch-all: a misspelt key, or one under a list, matches nothing
     assert matching_key("controllers[].scenarios[].criterion.a_w") is None
     assert matching_key("controllers[].robustness.real.a_w[].x") is None
+    # a placeholder names one table's key: it never spans a list's entries
+    assert matching_key("controllers[].robustness.real[].x.draws") is None
+    assert matching_key("controllers[].robustness.real.x.draws").name.endswith("<car>.draws")
 
 
 def test_the_suite_format_on_the_docs_page_loads() -> None:

@@ -10,6 +10,7 @@ and validation pages list what they are generated from.
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import os
 import re
@@ -133,7 +134,9 @@ def test_validation_page_lists_the_recorded_checks(site):
     text = (site / "validation" / "index.html").read_text(encoding="utf-8")
     data = json.loads((site.parent / "validation.json").read_text(encoding="utf-8"))
     checks = data["checks"]
-    assert len({c["test"] for c in checks}) >= 10
+    from conftest import MIN_VALIDATION_TESTS
+
+    assert len({c["test"] for c in checks}) >= MIN_VALIDATION_TESTS
     assert all(c["outcome"] == "passed" for c in checks)
     for c in checks:
         assert c["test"].split("::", 1)[1] in text, c["test"]
@@ -241,30 +244,47 @@ def test_format_pages_have_every_key_the_code_accepts(site):
     from ridelab.roads import ROADS
     from ridelab.studies._schema import DERIVED_PARAMETERS, DISTRIBUTIONS, TOP_KEYS
 
-    study = _text(site / "api" / "study-file.html")
+    def literals(page: str) -> str:
+        # the keys are code literals in the tables: a key named by a common word ("name",
+        # "n", "road") must be found as one, not as a word of the prose
+        return (site / "api" / page).read_text(encoding="utf-8")
+
+    def literal_in(key: str, html: str) -> bool:
+        import html as html_lib
+
+        return f'<span class="pre">{html_lib.escape(key, quote=False)}</span>' in html
+
+    study = literals("study-file.html")
     for key in (*TOP_KEYS, *DISTRIBUTIONS, *DERIVED_PARAMETERS):
-        assert key in study, f"study-file page lacks {key}"
-    suite = _text(site / "api" / "suite-file.html")
+        assert literal_in(key, study), f"study-file page lacks {key}"
+    suite, suite_text = literals("suite-file.html"), _text(site / "api" / "suite-file.html")
     for table, keys in SUITE_SECTIONS.items():
         if table:
-            assert f"[{table}]" in suite, table
+            assert f"[{table}]" in suite_text, table
         for k in keys:
-            assert k.name in suite and k.meaning.split("`")[0][:20] in suite, (table, k.name)
+            assert literal_in(k.name, suite), (table, k.name)
+            assert k.meaning.split("`")[0][:20] in suite_text, (table, k.name)
     for key in TOLERANCE_KEYS:
-        assert key in suite, key
-    card = _text(site / "api" / "scorecard.html")
+        assert literal_in(key, suite), key
+    card = literals("scorecard.html")
     for k in SCORECARD_KEYS:
-        assert k.name in card, k.name
+        assert literal_in(k.name, card), k.name
     for name in PLACEHOLDERS:
-        assert f"<{name}>" in card, name
+        assert literal_in(f"<{name}>", card), name
     roads = _text(site / "api" / "roads.html")
     import ridelab_formats
 
     classes = ridelab_formats.road_classes()
     assert set(classes) == set(ROADS)
+    html = (site / "api" / "roads.html").read_text(encoding="utf-8")
     for name, cls in classes.items():
-        for option in ridelab_formats.option_names(cls):
-            assert option in roads, f"road {name}: option {option} is not on the page"
+        # the road's own section of the page ("start" is a word of other sections too)
+        section = html[html.index(f'<section id="{name}"') :]
+        section = section[: section.index("</section>")]
+        # every keyword of the class but the three each road gets from the run (ROADS says so)
+        for option in inspect.signature(cls).parameters:
+            if option not in ("vehicle", "t_end", "dt"):
+                assert f'<span class="pre">{option}' in section, f"road {name}: no {option}"
     from ridelab.roads._file import DISTANCE_COLUMNS, TIME_COLUMNS
 
     accepted = (f"distance-based {', '.join(DISTANCE_COLUMNS)}; time-based "

@@ -34,14 +34,13 @@ def _bash_blocks(text: str) -> list[str]:
 def _commands() -> dict[str, set[str]]:
     """{subcommand: the options its README lines show} of "What you can do"."""
     (block,) = _bash_blocks(_section("What you can do"))
-    lines, current = {}, None
+    lines: dict[str, set[str]] = {}
     for raw in block.replace("\\\n", " ").splitlines():
         text = raw.split("  #")[0]
         m = re.match(r"\s*ridelab (\w+)", text)
         if not m:
             continue
-        current = m.group(1)
-        lines.setdefault(current, set()).update(re.findall(r"(--[a-z][\w-]*)", text))
+        lines.setdefault(m.group(1), set()).update(re.findall(r"(--[a-z][\w-]*)", text))
     return lines
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from docutils import nodes
 from docutils.statemachine import StringList
 from sphinx.util.docutils import SphinxDirective
@@ -33,3 +35,13 @@ def escape(text: str) -> str:
 
 def literal(text: str) -> str:
     return f"``{text}``" if text else ""
+
+
+def always_reread(app: Any, pages: tuple[str, ...]) -> None:
+    """Read ``pages`` again on every build: their sources are the code (a table, a parser),
+    not the files Sphinx watches, so an incremental build would keep them stale."""
+
+    def outdated(app: Any, env: Any, added: Any, changed: Any, removed: Any) -> list[str]:
+        return [d for d in pages if d in env.found_docs]
+
+    app.connect("env-get-outdated", outdated)

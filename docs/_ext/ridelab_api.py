@@ -21,13 +21,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from _rst import GeneratedDirective
 from docutils import nodes
-from docutils.statemachine import StringList
 from sphinx.addnodes import pending_xref
 from sphinx.application import Sphinx
 from sphinx.environment import BuildEnvironment
-from sphinx.util.docutils import SphinxDirective
-from sphinx.util.nodes import make_refnode, nested_parse_with_titles
+from sphinx.util.nodes import make_refnode
 
 OUT = Path("api") / "generated"
 
@@ -426,15 +425,11 @@ def index_lines() -> list[str]:
     return [*out, ""]
 
 
-class ApiIndexDirective(SphinxDirective):
+class ApiIndexDirective(GeneratedDirective):
     """``.. ridelab-api-index::`` — the module table of the API index."""
 
-    def run(self) -> list[nodes.Node]:
-        node = nodes.section()
-        node.document = self.state.document
-        content = StringList(index_lines(), source=self.get_source_info()[0])
-        nested_parse_with_titles(self.state, content, node)
-        return node.children
+    def lines(self) -> list[str]:
+        return index_lines()
 
 
 def setup(app: Sphinx) -> dict[str, Any]:

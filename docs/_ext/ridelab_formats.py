@@ -19,7 +19,7 @@ import inspect
 from pathlib import Path
 from typing import Any
 
-from _rst import GeneratedDirective, literal
+from _rst import GeneratedDirective, always_reread, literal
 from ridelab_metrics import cell
 from sphinx.application import Sphinx
 
@@ -221,11 +221,6 @@ def _directive(fn: Any) -> type[GeneratedDirective]:
     return type(f"{fn.__name__}_directive", (_Directive,), {"make": staticmethod(fn)})
 
 
-def option_names(cls: type) -> list[str]:
-    """The keyword names of a road class that are options (for the completeness test)."""
-    return [p for p in inspect.signature(cls).parameters if p not in NOT_OPTIONS]
-
-
 PAGES = (
     "api/study-file",
     "api/suite-file",
@@ -235,13 +230,8 @@ PAGES = (
 )
 
 
-def _always_reread(app: Sphinx, env: Any, added: Any, changed: Any, removed: Any) -> list[str]:
-    """The generated pages are read again on every build (their sources are the code)."""
-    return [d for d in PAGES if d in env.found_docs]
-
-
 def setup(app: Sphinx) -> dict[str, Any]:
-    app.connect("env-get-outdated", _always_reread)
+    always_reread(app, PAGES)
     app.add_directive("ridelab-study-file", _directive(study_lines))
     app.add_directive("ridelab-suite-file", _directive(suite_lines))
     app.add_directive("ridelab-scorecard", _directive(scorecard_lines))

@@ -11,6 +11,7 @@ existing file (from a pytest run of your own) to render that instead of running 
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import subprocess
@@ -19,7 +20,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from _rst import GeneratedDirective, escape, literal
+from _rst import GeneratedDirective, always_reread, escape, literal
 from sphinx.application import Sphinx
 from sphinx.errors import ExtensionError
 from sphinx.util import logging
@@ -63,7 +64,16 @@ def start_checks(app: Sphinx) -> None:
     logger.info("validation: running the tests that record checks: " + " ".join(cmd))
     log = path.with_suffix(".log").open("w", encoding="utf-8")  # closed by collect_checks
     proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT)
+    # a build that fails before collect_checks (a tutorial raised at builder-inited, where
+    # no build-finished event follows) leaves no recording tests running behind it
+    atexit.register(_stop, proc)
     app.ridelab_validation_run = (path, proc, log)  # type: ignore[attr-defined]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        proc.wait()
 
 
 def collect_checks(app: Sphinx, env: Any, docnames: list[str]) -> None:
@@ -194,15 +204,10 @@ class ValidationDirective(GeneratedDirective):
         return out
 
 
-def _always_reread(app: Sphinx, env: Any, added: Any, changed: Any, removed: Any) -> list[str]:
-    """The generated pages are read again on every build (their sources are not files)."""
-    return [d for d in ("validation/index", "api/cli", "api/config") if d in env.found_docs]
-
-
 def setup(app: Sphinx) -> dict[str, Any]:
     # before sphinx-gallery's builder-inited (500), which runs the tutorials
     app.connect("builder-inited", start_checks, priority=400)
     app.connect("env-before-read-docs", collect_checks)
-    app.connect("env-get-outdated", _always_reread)
+    always_reread(app, ("validation/index", "api/cli", "api/config"))
     app.add_directive("ridelab-validation", ValidationDirective)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
