@@ -62,6 +62,7 @@ _EXPORTS = {
     "make_road": "ridelab.roads",
     "run_metrics": "ridelab.metrics",
     "simulate": "ridelab.simulation",
+    "simulate_batch": "ridelab.simulation",
     "prepare": "ridelab.simulation",
     "PreparedLoop": "ridelab.simulation",
     "Study": "ridelab.studies",

@@ -8,6 +8,7 @@ from ridelab.simulation._api import (
     METHODS,
     simulate,
 )
+from ridelab.simulation._batch import BATCH_MAX_RUNS, simulate_batch
 from ridelab.simulation._bounds import stability_limit
 from ridelab.simulation._check import ControllerCheck, check_controller
 from ridelab.simulation._prepared import Fast, PreparedLoop, Scipy, prepare
@@ -15,6 +16,7 @@ from ridelab.simulation._result import CSV_COLUMNS, SimResult
 from ridelab.simulation._warm import wait_for_kernels, warm_kernels_in_background
 
 __all__ = [
+    "BATCH_MAX_RUNS",
     "CSV_COLUMNS",
     "MAX_OUTPUT_ROWS",
     "MAX_PYTHON_SAMPLES",
@@ -29,6 +31,7 @@ __all__ = [
     "check_controller",
     "prepare",
     "simulate",
+    "simulate_batch",
     "stability_limit",
     "wait_for_kernels",
     "warm_kernels_in_background",

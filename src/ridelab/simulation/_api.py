@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,12 +21,14 @@ from ridelab.simulation import _kernel as K
 from ridelab.simulation._bounds import nonfinite_message
 from ridelab.simulation._engine import (
     DIVERGENCE_FACTOR,
+    FastPlan,
     Raw,
     UserRoad,
     compile_seconds,
     divergence_message,
     element_forces,
-    run_fast,
+    fast_plan,
+    run_plan,
     run_scipy,
     sampled_law_of,
 )
@@ -54,8 +57,12 @@ __all__ = [
     "MAX_SCIPY_SAMPLES",
     "METHODS",
     "STIFF_RATE_LIMIT",
+    "RunPlan",
     "check_run_memory",
     "estimate_run_bytes",
+    "finish_run",
+    "integrate",
+    "plan_run",
     "simulate",
 ]
 
@@ -387,6 +394,64 @@ def simulate(
     >>> res.metrics["sim"]["valid"], res.info["method"]
     (True, 'fast')
     """
+    plan = plan_run(
+        config, controller, road, t_end=t_end, output_dt=output_dt, dt=dt, method=method,
+        plant=plant, design=design, road_options=road_options, x0=x0, f0=f0,
+        use_cache=use_cache, rtol=rtol, seed=seed, allow_unstable=allow_unstable,
+    )  # fmt: skip
+    wall0 = time.perf_counter()
+    raw = integrate(plan)
+    return finish_run(plan, raw, time.perf_counter() - wall0)
+
+
+@dataclass(frozen=True, eq=False)
+class RunPlan:
+    """One run of :func:`simulate`, every argument checked and everything but the
+    integration made: the prepared loop and its parts, the solver, the road, the grid
+    (``n_out`` rows, ``sub`` steps of ``h`` s each), the initial state and the seed.
+    :func:`integrate` runs it alone; :func:`ridelab.simulate_batch` many at once."""
+
+    prepared: PreparedLoop
+    solver: Solver
+    road: Road
+    n_out: int
+    sub: int
+    h: float
+    t_end: float
+    output_dt: float
+    x0: np.ndarray
+    f0: np.ndarray
+    seed: int | None
+
+    def fast_plan(self) -> FastPlan:
+        """This run's :class:`~ridelab.simulation._engine.FastPlan` (the fast path only)."""
+        parts = self.prepared.setup
+        return fast_plan(parts.vehicle, parts.hydraulics, parts.controller, self.road,
+                         n_out=self.n_out, sub=self.sub, h=self.h, x0=self.x0, f0=self.f0,
+                         seed=self.seed, loop=self.prepared.closed)  # fmt: skip
+
+
+def plan_run(
+    config: Config | str | Path | PreparedLoop = "sun2013",
+    controller: str | Controller | None = None,
+    road: str | Road = "bump",
+    *,
+    t_end: float = 5.0,
+    output_dt: float = 1e-3,
+    dt: float | None = None,
+    method: str | Solver = "fast",
+    plant: Config | Mapping[str, Any] | None = None,
+    design: Any = None,
+    road_options: Mapping[str, Any] | None = None,
+    x0: np.ndarray | None = None,
+    f0: np.ndarray | None = None,
+    use_cache: bool = True,
+    rtol: float | None = None,
+    seed: int | None = None,
+    allow_unstable: bool = False,
+) -> RunPlan:
+    """:func:`simulate`'s checks and preparation, up to the integration; raises what
+    :func:`simulate` raises before it integrates."""
     # Every argument is checked before anything is designed or allocated.
     solver = _solver(method, dt, rtol)
     prepared = config if isinstance(config, PreparedLoop) else None
@@ -408,7 +473,7 @@ def simulate(
                                           use_cache=use_cache))  # fmt: skip
     parts = prepared.setup
     design_cfg, plant_cfg = parts.design_config, parts.plant_config
-    car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
+    car, ctrl = parts.vehicle, parts.controller
     exact = prepared.valve_exact
     sampled = sampled_law_of(ctrl)
     if sampled is not None:
@@ -453,25 +518,42 @@ def simulate(
         if prepared.fast_refusal is not None:
             raise SimulationError(prepared.fast_refusal)
         compile_seconds()  # compile / load the kernels outside the timed run
-    wall0 = time.perf_counter()
-    if isinstance(solver, Fast):
-        raw = run_fast(car, hyd, ctrl, road_obj, n_out=n_out, sub=sub, h=h, x0=x0, f0=f0,
-                       seed=seed, loop=prepared.closed)  # fmt: skip
-    else:
-        t_out = np.linspace(0.0, t_end, n_out)
-        raw = run_scipy(car, hyd, ctrl, road_obj, t_out=t_out, x0=x0, f0=f0, rtol=solver.rtol,
-                        seed=seed)  # fmt: skip
-    wall = time.perf_counter() - wall0
+    return RunPlan(prepared, solver, road_obj, n_out, sub, h, t_end, output_dt, x0, f0, seed)
+
+
+def integrate(plan: RunPlan) -> Raw:
+    """Integrate ``plan`` alone, on its solver's path."""
+    parts = plan.prepared.setup
+    car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
+    if isinstance(plan.solver, Fast):
+        return run_plan(plan.fast_plan())
+    t_out = np.linspace(0.0, plan.t_end, plan.n_out)
+    return run_scipy(car, hyd, ctrl, plan.road, t_out=t_out, x0=plan.x0, f0=plan.f0,
+                     rtol=plan.solver.rtol, seed=plan.seed)  # fmt: skip
+
+
+def finish_run(
+    plan: RunPlan, raw: Raw, wall: float, facts: Mapping[str, Any] | None = None
+) -> SimResult:
+    """The :class:`SimResult` of ``plan`` integrated into ``raw`` in ``wall`` seconds, with
+    ``facts`` added to its info; raises :class:`SimulationError` if the run went
+    non-finite or past the divergence bound."""
+    prepared, solver, road_obj = plan.prepared, plan.solver, plan.road
+    parts = prepared.setup
+    design_cfg, plant_cfg = parts.design_config, parts.plant_config
+    car, ctrl, hyd = parts.vehicle, parts.controller, parts.hydraulics
+    fast = isinstance(solver, Fast)
     facts = {
         "method": solver.name,
-        "dt": h if isinstance(solver, Fast) else output_dt,
-        "output_dt": output_dt,
+        "dt": plan.h if fast else plan.output_dt,
+        "output_dt": plan.output_dt,
         "wall_s": wall,
         "road": road_obj.describe(),
         "design_config": design_cfg.name,
-        "seed": seed,
+        "seed": plan.seed,
         **({"design": parts.design_facts} if parts.design_facts is not None else {}),
         **_stability_facts(prepared, raw),
+        **(facts or {}),
     }
     result = assemble(raw, car, hyd, plant_cfg, ctrl, road_obj, facts)
     if not np.all(np.isfinite(result.x)):

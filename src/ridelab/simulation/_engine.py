@@ -28,10 +28,19 @@ them from.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ridelab.actuators import ElectroHydraulic
-from ridelab.controllers import Controller, ForceLoopLaw, SampledLaw, fast_refusal, law_of
+from ridelab.controllers import (
+    Controller,
+    ForceLoopLaw,
+    SampledCapable,
+    SampledLaw,
+    fast_refusal,
+    law_of,
+)
 from ridelab.errors import InvariantError, SimulationError
 from ridelab.roads import Road
 from ridelab.sensors import sensor_set
@@ -61,7 +70,7 @@ from ridelab.simulation._user_road import UserRoad as UserRoad
 from ridelab.simulation._warm import wait_for_kernels
 from ridelab.vehicles import Vehicle, plant_elements
 
-__all__ = ["Raw", "run_fast", "run_scipy", "stability_limit"]
+__all__ = ["FastPlan", "Raw", "fast_plan", "run_fast", "run_plan", "run_scipy", "stability_limit"]
 
 _COMPILE_S: list[float] = []  # first-call compile/load time of the kernels, measured once
 
@@ -81,7 +90,7 @@ def _road_nodes(road: Road, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return W, Wd
 
 
-def run_fast(
+def fast_plan(
     plant: Vehicle,
     actuator: ElectroHydraulic | None,
     controller: Controller,
@@ -94,12 +103,9 @@ def run_fast(
     f0: np.ndarray,
     seed: int | None = None,
     loop: ClosedLoop | None = None,
-) -> Raw:
-    """Integrate with the compiled exponential integrator: ``n_out - 1`` output intervals of
-    ``sub`` steps of length ``h`` (s), from the closed ``loop`` at the law's linearisation
-    point (a prepared loop's; built here when None). Raises :class:`SimulationError` if
-    ``h`` exceeds :func:`stability_limit`, or if the controller offers nothing the engine
-    can run as defined (:func:`ridelab.controllers.fast_refusal`)."""
+) -> FastPlan:
+    """What :func:`run_fast` integrates, prepared: the closed loop, its step and the road
+    at the step nodes (a :class:`FastPlan`); raises as :func:`run_fast` does."""
     why = fast_refusal(controller)
     if why is not None:
         raise SimulationError(why)
@@ -138,8 +144,55 @@ def run_fast(
         theta=theta, W=W, Wd=Wd, t_out=t_out, n_steps=n_steps, sub=sub, h=h, seed=seed,
         facts={"compile_s": compile_s}, road=road,
     )  # fmt: skip
-    if law is not None:
-        return fast_sampled(start, law)
-    if not valve:
-        return fast_linear(start)
-    return fast_force_loop(start)
+    return FastPlan(start, law, valve)
+
+
+def run_fast(
+    plant: Vehicle,
+    actuator: ElectroHydraulic | None,
+    controller: Controller,
+    road: Road,
+    *,
+    n_out: int,
+    sub: int,
+    h: float,
+    x0: np.ndarray,
+    f0: np.ndarray,
+    seed: int | None = None,
+    loop: ClosedLoop | None = None,
+) -> Raw:
+    """Integrate with the compiled exponential integrator: ``n_out - 1`` output intervals of
+    ``sub`` steps of length ``h`` (s), from the closed ``loop`` at the law's linearisation
+    point (a prepared loop's; built here when None). Raises :class:`SimulationError` if
+    ``h`` exceeds :func:`stability_limit`, or if the controller offers nothing the engine
+    can run as defined (:func:`ridelab.controllers.fast_refusal`)."""
+    plan = fast_plan(plant, actuator, controller, road, n_out=n_out, sub=sub, h=h, x0=x0,
+                     f0=f0, seed=seed, loop=loop)  # fmt: skip
+    return run_plan(plan)
+
+
+@dataclass(frozen=True, eq=False)
+class FastPlan:
+    """A fast run ready to integrate: its :class:`FastStart`, the sampled law it drives
+    (None: a continuous law) and whether it is a force loop (``valve``). Which runner it
+    takes: :func:`run_plan`; a batch groups plans by :attr:`kind`."""
+
+    start: FastStart
+    law: SampledCapable | None
+    valve: bool
+
+    @property
+    def kind(self) -> str:
+        """``"sampled"``, ``"force-loop"`` or ``"linear"``: the runner of this plan."""
+        if self.law is not None:
+            return "sampled"
+        return "force-loop" if self.valve else "linear"
+
+
+def run_plan(plan: FastPlan) -> Raw:
+    """Integrate ``plan`` by the runner of its kind, alone."""
+    if plan.law is not None:
+        return fast_sampled(plan.start, plan.law)
+    if not plan.valve:
+        return fast_linear(plan.start)
+    return fast_force_loop(plan.start)

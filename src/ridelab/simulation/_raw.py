@@ -16,7 +16,7 @@ from ridelab.errors import InvariantError
 from ridelab.simulation._linear import ClosedLoop, Discrete
 from ridelab.vehicles import Vehicle
 
-__all__ = ["FastStart", "Raw"]
+__all__ = ["FastStart", "Raw", "RunRows"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +45,28 @@ class FastStart:
     facts: dict[str, Any]
     road: Any = None
     """The run's :class:`~ridelab.roads.Road` (what a road-preview sensor reads ahead)."""
+
+
+@dataclass(frozen=True, eq=False)
+class RunRows:
+    """Where a fast run keeps its records: the state ``out`` (N, ns), theta_hat ``out_th``
+    (N,) and the valve command ``out_u`` (N, m) every output row; the kernel's ``counters``
+    (int64, 3); the state ``s`` (ns,) and theta_hat ``th`` (1,) the kernel advances in place.
+    A run alone allocates its own (:meth:`empty`); a batch's runs are rows of its stacks
+    (:mod:`ridelab.simulation._batch`)."""
+
+    out: np.ndarray
+    out_th: np.ndarray
+    out_u: np.ndarray
+    counters: np.ndarray
+    s: np.ndarray
+    th: np.ndarray
+
+    @classmethod
+    def empty(cls, n_out: int, ns: int, m: int) -> RunRows:
+        """Fresh records of one run: ``n_out`` rows, ``ns`` states, ``m`` commands."""
+        return cls(np.empty((n_out, ns)), np.empty(n_out), np.empty((n_out, m)),
+                   np.zeros(3, dtype=np.int64), np.empty(ns), np.empty(1))  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)

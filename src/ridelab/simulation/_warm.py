@@ -23,7 +23,10 @@ __all__ = ["kernels_cached", "wait_for_kernels", "warm_kernels_in_background"]
 
 _CHILD: list[subprocess.Popen] = []
 
-_WARM_UP = "from ridelab.simulation._kernel import warm_up; warm_up()"
+_WARM_UP = (
+    "from ridelab.simulation._kernel import warm_up; warm_up(); "
+    "from ridelab.simulation._kernel_batch import warm_up_batch; warm_up_batch()"
+)
 
 
 def kernels_cached() -> bool:
@@ -31,9 +34,10 @@ def kernels_cached() -> bool:
     :func:`~ridelab.simulation._kernel.warm_up` compiles (True where that cannot be told:
     the question is only ever one of speed)."""
     from ridelab.simulation import _kernel as K
+    from ridelab.simulation import _kernel_batch as KB
 
     kernels = (K.run_lti, K.run_force_loop, K.output_products, K.output_products_applied,
-               K.drive_sampled_gain)  # fmt: skip
+               K.drive_sampled_gain, KB.run_lti_batch, KB.run_force_loop_batch)  # fmt: skip
     try:  # numba's cache index: empty when missing or stale (the source changed)
         return all(bool(getattr(k, "_cache")._cache_file._load_index()) for k in kernels)  # noqa: B009
     except Exception:  # another numba's internals: assume cached, compile on first use
