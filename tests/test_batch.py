@@ -140,3 +140,42 @@ def test_bad_arguments_get_one_line_errors(kwargs, message):
 def test_a_config_in_place_of_a_prepared_loop_is_refused():
     with pytest.raises(SimulationError, match=r"loops\[0\] must be a PreparedLoop"):
         ridelab.simulate_batch(["sun2013"], "bump", t_end=0.1)  # type: ignore[list-item]
+
+
+# -- studies: a chunk with threads to spare goes through the batch ----------------------
+
+
+def test_a_chunk_batched_gives_the_rows_of_its_runs_alone():
+    """A study chunk with threads to spare (fewer workers than cores) is integrated by
+    simulate_batch; its rows must be the rows of the runs one at a time (a row holds no
+    wall time), refused runs included (a ram area up to 10 % below the design's makes most of
+    these ARC runs unstable: refused, with the same message)."""
+    import pandas as pd
+
+    from ridelab.studies import load_study
+    from ridelab.studies._execute import prepare_designs
+    from ridelab.studies._expand import expand
+    from ridelab.studies._worker import ChunkTask, run_chunk
+
+    area = load_config("sun2013").actuator.A
+    study = load_study(
+        "examples/theta_monte_carlo.toml",
+        overrides={"random.n": 5, "t_end": 1.0,
+                   "plant_only": ["theta1", "vehicle.M", "actuator.A"],
+                   "random.actuator.A": {"uniform": [0.9 * area, area]}},
+    )  # fmt: skip
+    runs = tuple(expand(study))
+    designs = prepare_designs(study, runs)
+    one = pd.DataFrame(run_chunk(ChunkTask(study, runs, designs, {}, threads=1)))
+    batched = pd.DataFrame(run_chunk(ChunkTask(study, runs, designs, {}, threads=2)))
+    status = one["status"].value_counts().to_dict()
+    assert status.get("ok", 0) >= 1 and status.get("refused", 0) >= 1, status
+    pd.testing.assert_frame_equal(one, batched)
+
+
+def test_embedded_workers_leave_their_spare_cores_to_the_batch():
+    from ridelab.studies._backends import EmbeddedBackend, default_workers
+
+    cores = default_workers()
+    assert EmbeddedBackend(cores).threads_per_task == 1
+    assert EmbeddedBackend(1).threads_per_task == cores

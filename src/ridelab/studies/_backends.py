@@ -45,6 +45,9 @@ class Backend(Protocol):
     max_attempts : how often execution runs a chunk whose worker died before it splits it.
     parallelism : how many runs can run at once (sizes the chunks).
     max_inflight : how many tasks execution keeps submitted.
+    threads_per_task : the threads a task may integrate its runs on
+        (:func:`ridelab.simulate_batch`): the cores each worker has to itself, 1 where the
+        workers fill every core. Execution reads it with a default of 1.
     """
 
     name: str
@@ -143,6 +146,8 @@ class EmbeddedBackend:
         self.workers = default_workers() if workers is None else int(workers)
         self.parallelism = self.workers
         self.max_inflight = 2 * self.workers
+        # fewer workers than cores: each task integrates its runs on the cores left over
+        self.threads_per_task = max(1, default_workers() // max(1, self.workers))
         self._last = self._executor()
 
     def _executor(self) -> Any:
@@ -253,6 +258,7 @@ class DaskBackend:
         self.address = scheduler.address
         self.parallelism = max(1, sum(self.client.nthreads().values()))
         self.max_inflight = 2 * self.parallelism
+        self.threads_per_task = 1  # a task is one of a worker's threads already
 
     def submit(self, payload: bytes) -> Any:
         # pure=False and a unique key: a re-submitted chunk is new work, never a cache hit.

@@ -211,9 +211,11 @@ def _run_chunks(
     suspects: deque[_Chunk] = deque()  # lost with others in flight: re-run one at a time
     inflight: dict[Any, tuple[_Chunk, bool]] = {}
 
+    threads = int(getattr(backend, "threads_per_task", 1))
+
     def payload(chunk: _Chunk) -> bytes:
         shipped = {k: designs[k] for k in _design_keys(study, chunk.runs, factories)}
-        return pack(ChunkTask(study, chunk.runs, shipped, factories))
+        return pack(ChunkTask(study, chunk.runs, shipped, factories, threads))
 
     def lost(chunk: _Chunk, exc: BaseException, attributable: bool) -> None:
         chunk.last_error = f"{type(exc).__name__}: {exc}"
