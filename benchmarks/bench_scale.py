@@ -4,9 +4,10 @@ Run from the repository root::
 
     python benchmarks/bench_scale.py              # all parts, 1000-run study
     python benchmarks/bench_scale.py --quick      # 200-run study, fewer repeats
-    python benchmarks/bench_scale.py --part simulate   # one part: simulate | study | reproduce
+    python benchmarks/bench_scale.py --part simulate   # one part: simulate | study | batch |
+                                                       # reproduce
 
-Three parts, each printing its ratio, the numbers the ratio rests on, and the issue's target:
+Four parts, each printing its ratio, the numbers the ratio rests on, and the issue's target:
 
 ``simulate``
     One ``simulate`` call (no metrics: they are computed when first read) against the time
@@ -29,6 +30,12 @@ Three parts, each printing its ratio, the numbers the ratio rests on, and the is
     reference, N x kernel / cores; target <= 1.3) and a whole run as a worker does it
     (the simulation *and its metrics*, the study's output: N x run / cores), which shows
     what the scheduling itself adds.
+``batch``
+    :func:`ridelab.simulate_batch` against ``simulate`` one run at a time, in this process:
+    N runs of 10 s ARC on the study's cars and roads (every run its own car), batched on
+    one thread and on every core, against the loop of ``simulate`` calls timed in the same
+    run, and against the kernel alone (N x kernel / cores, the issue's reference). The
+    batched runs are checked equal to the ones alone, bit for bit.
 ``reproduce``
     ``ridelab reproduce`` in a fresh process, warm (designs cached, numba cache on disk).
     Target: <= 8 s warm. The cold figure (designs not cached, numba cache empty) needs a
@@ -251,6 +258,66 @@ def _dask_walls(n: int, cores: int, repeats: int) -> tuple[float, float] | None:
     return statistics.median(walls), statistics.median(starts)
 
 
+def part_batch(n: int, repeats: int) -> None:
+    import numpy as np
+
+    import ridelab
+    from ridelab.simulation._batch import cores
+    from ridelab.studies._execute import prepare_designs
+    from ridelab.studies._expand import expand, run_inputs
+    from ridelab.studies._worker import loop_of
+
+    study = _study(n)
+    runs = expand(study)
+    designs = prepare_designs(study, runs)
+    cache: dict = {}
+    loops = [loop_of(study, r, designs, cache) for r in runs]
+    inputs = [run_inputs(study, r) for r in runs]
+    roads = [i.road.name for i in inputs]
+    options = [i.road_options for i in inputs]
+    kw = {"t_end": study.t_end, "output_dt": study.output_dt}
+    n_cores = cores()
+
+    def alone() -> list:
+        return [ridelab.simulate(lp, road=r, road_options=o, **kw)
+                for lp, r, o in zip(loops, roads, options, strict=True)]  # fmt: skip
+
+    def batch(threads: int) -> list:
+        return ridelab.simulate_batch(loops, roads, road_options=options, threads=threads, **kw)
+
+    batch(n_cores)  # warm-up: the batch kernels loaded
+    clock = kernel_clock()
+    t_alone, t_one, t_all, kernel = [], [], [], []
+    try:
+        for _ in range(repeats):
+            clock.seconds = 0.0
+            t0 = time.perf_counter()
+            ref = alone()
+            t_alone.append(time.perf_counter() - t0)
+            kernel.append(clock.seconds)
+            for threads, times in ((1, t_one), (n_cores, t_all)):
+                t0 = time.perf_counter()
+                got = batch(threads)
+                times.append(time.perf_counter() - t0)
+                if not all(np.array_equal(a.x, b.x) and np.array_equal(a.f, b.f)
+                           for a, b in zip(ref, got, strict=True)):  # fmt: skip
+                    raise SystemExit("a batched run differs from the run alone")
+    finally:
+        clock.restore()
+    a, one, every = (statistics.median(t) for t in (t_alone, t_one, t_all))
+    ideal = statistics.median(kernel) / n_cores
+    print(f"batch: {n} runs of 10 s ARC (every run its own car and road), {n_cores} cores, "
+          f"medians of {repeats}")  # fmt: skip
+    print(f"simulate one at a time       {a:7.2f} s   ({a / n * 1e3:.2f} ms a run)")
+    print(f"simulate_batch, 1 thread     {one:7.2f} s   ratio to one at a time {one / a:5.2f}")
+    print(f"simulate_batch, {n_cores} threads    {every:7.2f} s   ratio to one at a time "
+          f"{every / a:5.2f}")  # fmt: skip
+    print(f"kernel alone / cores         {ideal:7.2f} s   batch on every core / that "
+          f"{every / ideal:5.2f}   (issue 27's reference; the rest is each run's plan, "
+          "road and output products)")  # fmt: skip
+    print()
+
+
 def part_reproduce(repeats: int, cold: bool) -> None:
     """``ridelab reproduce`` whole and with ``--no-bench`` (the paper's experiments and the
     report alone; the standard bench has a budget of its own), each in a fresh process."""
@@ -282,15 +349,18 @@ def part_reproduce(repeats: int, cold: bool) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="200-run study, fewer repeats")
-    ap.add_argument("--part", choices=("simulate", "study", "reproduce"), action="append")
+    ap.add_argument("--part", choices=("simulate", "study", "batch", "reproduce"),
+                    action="append")  # fmt: skip
     ap.add_argument("--cold", action="store_true", help="reproduce cold (clears numba cache)")
     ap.add_argument("--no-dask", action="store_true", help="skip the study on a Dask cluster")
     args = ap.parse_args()
-    parts = args.part or ["simulate", "study", "reproduce"]
+    parts = args.part or ["simulate", "study", "batch", "reproduce"]
     if "simulate" in parts:
         part_simulate(15 if args.quick else 40)
     if "study" in parts:
         part_study(200 if args.quick else 1000, 1 if args.quick else 3, not args.no_dask)
+    if "batch" in parts:
+        part_batch(64 if args.quick else 200, 3 if args.quick else 5)
     if "reproduce" in parts:
         part_reproduce(1 if args.quick else 3, args.cold)
 

@@ -69,6 +69,7 @@ DOCTEST_MODULES = [
     "ridelab.controllers._registry",
     "ridelab.controllers._sampled",
     "ridelab.simulation._api",
+    "ridelab.simulation._batch",
     "ridelab.simulation._check",
     "ridelab.simulation._engine",
     "ridelab.simulation._bounds",
