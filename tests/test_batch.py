@@ -179,3 +179,15 @@ def test_embedded_workers_leave_their_spare_cores_to_the_batch():
     cores = default_workers()
     assert EmbeddedBackend(cores).threads_per_task == 1
     assert EmbeddedBackend(1).threads_per_task == cores
+
+
+def test_a_long_batch_is_taken_a_slice_at_a_time_in_order(monkeypatch):
+    from ridelab.simulation import _batch
+
+    monkeypatch.setattr(_batch, "BATCH_MAX_RUNS", 2)
+    loop = ridelab.prepare("sun2013-quarter", "passive")
+    opts = [{"seed": j} for j in range(5)]
+    batch = ridelab.simulate_batch(loop, "random", road_options=opts, t_end=0.5, threads=2)
+    assert [b.info["batch"]["runs"] for b in batch] == [2, 2, 2, 2, 1]
+    for o, b in zip(opts, batch, strict=True):
+        same_run(ridelab.simulate(loop, road="random", road_options=o, t_end=0.5), b)

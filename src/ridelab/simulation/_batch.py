@@ -44,9 +44,9 @@ from ridelab.simulation._result import SimResult
 __all__ = ["BATCH_MAX_RUNS", "cores", "simulate_batch"]
 
 BATCH_MAX_RUNS = 256
-"""Most runs one compiled call integrates; a larger group is cut into calls of this many
-(each run's records are allocated for its call, so a call's memory is bounded by this many
-runs' worth; the results hold the same memory afterwards)."""
+"""Runs planned and integrated at a time: a longer batch is taken this many runs at a
+time, in order (a run's road and records are made for its slice; the results hold their
+own memory afterwards)."""
 
 _ERRORS = ("raise", "return")
 
@@ -101,17 +101,16 @@ def simulate_batch(
         processes share out the work already (a study's workers), pass 1.
     errors
         ``"raise"`` (default): the first run that ``simulate`` would refuse or that fails
-        raises its error, its index in front, before anything is integrated when it is
-        refused. ``"return"``: that run's place in the list holds its
-        :class:`~ridelab.errors.RidelabError` and the other runs go on.
+        raises its error, its index in front. ``"return"``: that run's place in the list
+        holds its :class:`~ridelab.errors.RidelabError` and the other runs go on.
 
     Returns
     -------
     list
         One :class:`SimResult` per run, in the order given (with ``errors="return"``, a
         :class:`~ridelab.errors.RidelabError` in place of a run that failed). Each result's
-        ``info["batch"]`` says how many runs its compiled call integrated (1: alone) and on
-        how many threads; ``info["wall_s"]`` is its share of that call's time.
+        ``info["batch"]`` says how many runs were integrated with it (1: alone) and on how
+        many threads; ``info["wall_s"]`` is its share of their time.
 
     Examples
     --------
@@ -146,39 +145,42 @@ def simulate_batch(
                 f"got {type(loop).__name__}"
             )
     out: list[SimResult | RidelabError | None] = [None] * n
-    plans: dict[int, RunPlan] = {}
-    for j in range(n):
-        try:
-            plans[j] = plan_run(
-                per_run["loops"][j], road=per_run["roads"][j], t_end=t_end,
-                output_dt=output_dt, dt=dt, method=method,
-                road_options=per_run["road_options"][j], x0=per_run["x0"][j],
-                f0=per_run["f0"][j], seed=per_run["seeds"][j], allow_unstable=allow_unstable,
-            )  # fmt: skip
-        except RidelabError as exc:
-            out[j] = _failed(j, exc, errors)
-    groups: dict[tuple, list[tuple[int, FastPlan]]] = {}
-    for j, plan in plans.items():
-        if not isinstance(plan.solver, Fast):
-            out[j] = _alone(j, plan, errors)
-            continue
-        try:
-            fast = plan.fast_plan()
-        except RidelabError as exc:
-            out[j] = _failed(j, exc, errors)
-            continue
-        groups.setdefault(_structure(fast), []).append((j, fast))
-    for key, members in groups.items():
-        for i in range(0, len(members), BATCH_MAX_RUNS):
-            part = members[i : i + BATCH_MAX_RUNS]
+    # BATCH_MAX_RUNS runs at a time, planned, integrated and finished: a run's road and
+    # plan are held only while its slice runs
+    for lo in range(0, n, BATCH_MAX_RUNS):
+        plans: dict[int, RunPlan] = {}
+        for j in range(lo, min(n, lo + BATCH_MAX_RUNS)):
+            try:
+                plans[j] = plan_run(
+                    per_run["loops"][j], road=per_run["roads"][j], t_end=t_end,
+                    output_dt=output_dt, dt=dt, method=method,
+                    road_options=per_run["road_options"][j], x0=per_run["x0"][j],
+                    f0=per_run["f0"][j], seed=per_run["seeds"][j],
+                    allow_unstable=allow_unstable,
+                )  # fmt: skip
+            except RidelabError as exc:
+                out[j] = _failed(j, exc, errors)
+        groups: dict[tuple, list[tuple[int, FastPlan]]] = {}
+        for j, plan in plans.items():
+            if not isinstance(plan.solver, Fast):
+                out[j] = _alone(j, plan, errors)
+                continue
+            try:
+                fast = plan.fast_plan()
+            except RidelabError as exc:
+                out[j] = _failed(j, exc, errors)
+                continue
+            groups.setdefault(_structure(fast), []).append((j, fast))
+        for key, part in groups.items():
             if key[0] == "alone" or len(part) == 1:
                 for j, fast in part:
                     out[j] = _alone(j, plans[j], errors, fast)
                 continue
+            used = min(n_threads, len(part))
             t0 = time.perf_counter()
-            raws = _integrate_together([f for _, f in part], key[0], n_threads)
+            raws = _integrate_together([f for _, f in part], key[0], used)
             share = (time.perf_counter() - t0) / len(part)
-            facts = {"batch": {"runs": len(part), "threads": n_threads}}
+            facts = {"batch": {"runs": len(part), "threads": used}}
             for (j, _), raw in zip(part, raws, strict=True):
                 out[j] = _finished(j, plans[j], raw, share, facts, errors)
     missing = [j for j, r in enumerate(out) if r is None]

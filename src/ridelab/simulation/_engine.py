@@ -1,6 +1,7 @@
-"""The fast engine's dispatch: :func:`run_fast` prepares the closed loop, its step and
-the road once (a :class:`~ridelab.simulation._raw.FastStart`) and hands it to the runner
-of the typed law the controller offers (``controllers.law_of``), never its class.
+"""The fast engine's dispatch: :func:`fast_plan` prepares the closed loop, its step and
+the road once (a :class:`~ridelab.simulation._raw.FastStart` in a :class:`FastPlan`) and
+:func:`run_plan` hands it to the runner of the typed law the controller offers
+(``controllers.law_of``), never its class.
 
 The rooms of the two integration paths, each with one job:
 
@@ -8,6 +9,8 @@ The rooms of the two integration paths, each with one job:
 - ``_fast_linear``, ``_fast_force_loop``, ``_fast_sampled``: the fast runners of a
   continuous law without hydraulics, of a force loop tracking a continuous law, and of a
   sampled law (alone or as a force loop's virtual law).
+- ``_batch``, ``_kernel_batch``: many fast runs of one loop structure integrated by one
+  compiled call per thread (``simulate_batch``), each by the runner it would take alone.
 - ``_scipy_reference``: the scipy LSODA path on the readable numpy model: ``run_scipy``,
   the driver that wires ``_scipy_rhs`` (the readable law of each capability kind and the
   state derivative), ``_scipy_events`` (where the integration restarts: kinks, samples,
@@ -70,7 +73,7 @@ from ridelab.simulation._user_road import UserRoad as UserRoad
 from ridelab.simulation._warm import wait_for_kernels
 from ridelab.vehicles import Vehicle, plant_elements
 
-__all__ = ["FastPlan", "Raw", "fast_plan", "run_fast", "run_plan", "run_scipy", "stability_limit"]
+__all__ = ["FastPlan", "Raw", "fast_plan", "run_plan", "run_scipy", "stability_limit"]
 
 _COMPILE_S: list[float] = []  # first-call compile/load time of the kernels, measured once
 
@@ -104,8 +107,13 @@ def fast_plan(
     seed: int | None = None,
     loop: ClosedLoop | None = None,
 ) -> FastPlan:
-    """What :func:`run_fast` integrates, prepared: the closed loop, its step and the road
-    at the step nodes (a :class:`FastPlan`); raises as :func:`run_fast` does."""
+    """A run for the compiled exponential integrator, prepared (a :class:`FastPlan`):
+    ``n_out - 1`` output intervals of ``sub`` steps of length ``h`` (s), from the closed
+    ``loop`` at the law's linearisation point (a prepared loop's; built here when None),
+    its discretisation and the road at the step nodes. Raises :class:`SimulationError` if
+    ``h`` exceeds :func:`stability_limit`, or if the controller offers nothing the engine
+    can run as defined (:func:`ridelab.controllers.fast_refusal`). :func:`run_plan`
+    integrates it alone; :func:`ridelab.simulate_batch` with others."""
     why = fast_refusal(controller)
     if why is not None:
         raise SimulationError(why)
@@ -145,30 +153,6 @@ def fast_plan(
         facts={"compile_s": compile_s}, road=road,
     )  # fmt: skip
     return FastPlan(start, law, valve)
-
-
-def run_fast(
-    plant: Vehicle,
-    actuator: ElectroHydraulic | None,
-    controller: Controller,
-    road: Road,
-    *,
-    n_out: int,
-    sub: int,
-    h: float,
-    x0: np.ndarray,
-    f0: np.ndarray,
-    seed: int | None = None,
-    loop: ClosedLoop | None = None,
-) -> Raw:
-    """Integrate with the compiled exponential integrator: ``n_out - 1`` output intervals of
-    ``sub`` steps of length ``h`` (s), from the closed ``loop`` at the law's linearisation
-    point (a prepared loop's; built here when None). Raises :class:`SimulationError` if
-    ``h`` exceeds :func:`stability_limit`, or if the controller offers nothing the engine
-    can run as defined (:func:`ridelab.controllers.fast_refusal`)."""
-    plan = fast_plan(plant, actuator, controller, road, n_out=n_out, sub=sub, h=h, x0=x0,
-                     f0=f0, seed=seed, loop=loop)  # fmt: skip
-    return run_plan(plan)
 
 
 @dataclass(frozen=True, eq=False)

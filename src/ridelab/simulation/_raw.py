@@ -1,6 +1,6 @@
 """What the integration paths hand on: :class:`FastStart`, the prepared closed loop, grid
 and road a fast runner starts from (made once by the dispatch, :func:`~ridelab.simulation.
-_engine.run_fast`), and :class:`Raw`, the state histories every runner returns on the
+_engine.fast_plan`), and :class:`Raw`, the state histories every runner returns on the
 output grid, which ``simulation._api.assemble`` turns into a :class:`SimResult`."""
 
 from __future__ import annotations
