@@ -479,20 +479,23 @@ def run_packed_with_faults(faults: RunFaults, payload: bytes) -> list[dict[str, 
     """The worker's :func:`ridelab.studies._worker.run_packed`, with ``faults`` striking
     each run as it starts: inside the worker's own per-run error handling, so a failure is
     recorded (or a death seen by the scheduler) exactly as a real one would be. Runs in the
-    worker process (pickled by reference: ``tests/`` is on the workers' ``sys.path``)."""
+    worker process (pickled by reference: ``tests/`` is on the workers' ``sys.path``).
+
+    The strike is in ``loop_of``, which every run calls first on both of the worker's paths
+    (a run alone, ``simulate_run``; a chunk batched, ``simulate_batch``)."""
     from ridelab.studies import _worker
 
-    real = _worker.simulate_run
+    real = _worker.loop_of
 
-    def simulate_run(study: Any, run: Any, designs: dict, **kwargs: Any) -> Any:
+    def loop_of(study: Any, run: Any, *args: Any, **kwargs: Any) -> Any:
         faults.strike(run.run_id)
-        return real(study, run, designs, **kwargs)
+        return real(study, run, *args, **kwargs)
 
-    _worker.simulate_run = simulate_run
+    _worker.loop_of = loop_of
     try:
         return _worker.run_packed(payload)
     finally:  # a reused worker process runs the next chunk unpatched
-        _worker.simulate_run = real
+        _worker.loop_of = real
 
 
 def inject_run_faults(
