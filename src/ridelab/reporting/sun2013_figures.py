@@ -6,6 +6,8 @@ as PNG and PDF, and returns the paths. matplotlib (Agg) is imported inside the f
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,7 +18,7 @@ from ridelab._files import atomic_write
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["FIGURES", "draw_all"]
+__all__ = ["DRAW_SECONDS", "FIGURES", "draw_all", "drawing_tasks", "figure_paths"]
 
 STYLE = {
     "passive": {"color": "0.35", "linestyle": ":", "label": "passive"},
@@ -238,9 +240,34 @@ FIGURES = {
 """name -> (drawing function, caption)."""
 
 
+DRAW_SECONDS = {
+    "fig3_body_motion": 0.55, "fig4_suspension": 0.56, "fig5_mass": 0.29,
+    "ext_theta_hat": 0.18, "ext_tracking_error": 0.26, "ext_actuator": 0.35,
+    "ext_theta1_mismatch": 0.5,
+}  # fmt: skip
+"""Seconds each figure took to draw and save (PNG and PDF), measured on the 2-core machine:
+the weights :func:`drawing_tasks` shares the drawing out by (only their ratios matter)."""
+
+
+def figure_paths(out: Path) -> dict[str, list[Path]]:
+    """name -> [png, pdf]: the files each figure is saved to in ``out``."""
+    return {name: [out / f"{name}.{ext}" for ext in ("png", "pdf")] for name in FIGURES}
+
+
+def drawing_tasks(rep: Any, out: Path) -> list[tuple[float, Callable[[], object]]]:
+    """Each figure's drawing into ``out``, with its weight, for
+    :func:`ridelab.reporting._fork.run_shared`."""
+    return [(DRAW_SECONDS.get(name, 0.3), partial(fn, rep, out))
+            for name, (fn, _) in FIGURES.items()]  # fmt: skip
+
+
 def draw_all(rep: Any, out: Path) -> dict[str, list[Path]]:
-    """Draw every figure into ``out``; returns name -> [png, pdf]."""
-    return {name: fn(rep, out) for name, (fn, _) in FIGURES.items()}
+    """Draw every figure into ``out`` (shared out over the cores); returns name -> [png,
+    pdf]."""
+    from ridelab.reporting._fork import run_shared
+
+    run_shared(drawing_tasks(rep, out))
+    return figure_paths(out)
 
 
 def pixel_variance(png: Path) -> float:

@@ -9,6 +9,7 @@ thing; this module writes the files.
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ from ridelab.config import config_to_dict
 from ridelab.reporting.report_render import md_table, render_html, render_md
 from ridelab.reporting.sun2013_blocks import _blocks, _comfort_blocks
 from ridelab.reporting.sun2013_blocks import random_walk_ms as random_walk_ms
-from ridelab.reporting.sun2013_figures import FIGURES, draw_all
+from ridelab.reporting.sun2013_figures import FIGURES, drawing_tasks, figure_paths
 from ridelab.reporting.sun2013_tables import baseline_rows, robustness_rows, table1_rows
 
 __all__ = ["OUTPUT_FILES", "write_reproduction"]
@@ -121,7 +122,13 @@ def _write_reproduction_files(
         written.append(
             atomic_write_text(out / "baselines.md", md_table(*baseline_rows(rep.baselines)) + "\n")
         )
-    figures = draw_all(rep, out)
+    # every drawing (the figures, the stability map, the frequency report) shared out over
+    # the cores: they are most of the writing time
+    from ridelab.reporting._fork import run_shared
+    from ridelab.reporting.frequency_plot import write_frequency_report
+
+    tasks = drawing_tasks(rep, out)
+    figures = figure_paths(out)
     for paths in figures.values():
         written += paths
     if rep.robustness is not None:
@@ -129,16 +136,17 @@ def _write_reproduction_files(
 
         rob_path = out / "robustness_map.png"
         arc = rep.robustness["margins"].get("arc")
-        plot_stability_map(arc, rep.robustness["map"], rob_path,
-                           message="no map: the ARC margins failed")  # fmt: skip
+        tasks.append((0.25, partial(plot_stability_map, arc, rep.robustness["map"], rob_path,
+                                    message="no map: the ARC margins failed")))  # fmt: skip
         figures = {**figures, "robustness_map": [rob_path]}
         written.append(rob_path)
         header, rows = robustness_rows(rep.robustness)
         csv = "\n".join(",".join(f'"{c}"' for c in r) for r in [header, *rows]) + "\n"
         written.append(atomic_write_text(out / "robustness.csv", csv))
-    from ridelab.reporting.frequency_plot import write_frequency_report
-
-    freq_paths = write_frequency_report(rep.config, out, controllers=("passive", "ideal", "arc"))
+    tasks.append((1.45, partial(write_frequency_report, rep.config, out,
+                                controllers=("passive", "ideal", "arc"))))  # fmt: skip
+    run_shared(tasks)
+    freq_paths = [out / "frequency_response.png", out / "frequency_response.csv"]
     comfort_blocks, comfort = _comfort_blocks(rep, freq_paths[0])
     written.append(atomic_write_text(out / "comfort.csv", comfort.to_csv()))
     written += [out / "frequency_response.png", out / "frequency_response.csv"]
