@@ -29,12 +29,19 @@ assert not _warm.kernels_cached()
 assert _warm.warm_kernels_in_background()
 assert not _warm.warm_kernels_in_background()      # one child at a time
 sum(i * i for i in range(10**6))                   # the parent's own work meanwhile
-compile_seconds()                                  # waits for the child, then loads
-assert _warm.kernels_cached() and not _warm._CHILD
+compile_seconds()              # waits for the child's one-run kernels, then loads them
+# the child goes on to the batch kernels (seconds of compiling) without holding up the run
+assert len(_warm._CHILD) == 1
 for k in (K.run_lti, K.run_force_loop, K.output_products, K.output_products_applied):
     assert sum(k.stats.cache_hits.values()) == 1 and not k.stats.cache_misses, k
 import ridelab
 print(ridelab.simulate("sun2013-quarter", "arc", "bump", t_end=0.1).x.shape)
+from ridelab.simulation import _kernel_batch as KB
+loop = ridelab.prepare("sun2013-quarter", "arc")
+ridelab.simulate_batch(loop, "bump", t_end=0.1, x0=[None, None])  # waits for the rest
+assert _warm.kernels_cached() and not _warm._CHILD
+for k in (KB.run_force_loop_batch,):
+    assert sum(k.stats.cache_hits.values()) == 1 and not k.stats.cache_misses, k
 """
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,

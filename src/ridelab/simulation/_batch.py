@@ -314,6 +314,9 @@ class _Stacks:
 
 def _integrate_together(fasts: list[FastPlan], kind: str, threads: int) -> list[Raw]:
     """The :class:`Raw` of each of ``fasts`` (one structure), integrated by one call."""
+    from ridelab.simulation._warm import wait_for_kernels
+
+    wait_for_kernels(batch=True)  # a background compilation of the batch kernels, if any
     first = fasts[0].start
     k, n_out, ns = len(fasts), len(first.t_out), first.loop.n_states
     m_u = first.loop.n_f if fasts[0].kind == "force-loop" else 0

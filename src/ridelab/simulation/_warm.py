@@ -5,8 +5,10 @@ kernels (about 20 s on the 2-core machine) before anything runs. A command that 
 work first (``reproduce`` solving its designs, ``bench`` making its controllers) calls
 :func:`warm_kernels_in_background`, which compiles them into numba's on-disk cache in a
 child process while the parent works, when that cache does not hold them yet; the first
-run (:func:`ridelab.simulation._engine.compile_seconds`) waits for the child and then
-loads the cache (under a second). Nothing depends on it but time: if the child cannot
+run (:func:`ridelab.simulation._engine.compile_seconds`) waits for the child to say the
+one-run kernels are cached and then loads them (under a second), while the child goes on
+to the batch kernels (:func:`ridelab.simulate_batch`'s), which the first batch and a
+study's workers wait for. Nothing depends on it but time: if the child cannot
 start or fails, the parent compiles as before, and numba writes its cache files atomically,
 so two processes compiling at once cannot corrupt it.
 """
@@ -22,17 +24,23 @@ import time
 __all__ = ["kernels_cached", "wait_for_kernels", "warm_kernels_in_background"]
 
 _CHILD: list[subprocess.Popen] = []
+_READY = "one-run kernels cached"
+_SAID_READY: list[subprocess.Popen] = []  # children that said so (their line was read)
 
 _WARM_UP = (
     "from ridelab.simulation._kernel import warm_up; warm_up(); "
+    f"print({_READY!r}, flush=True); "
     "from ridelab.simulation._kernel_batch import warm_up_batch; warm_up_batch()"
 )
+"""The child's work: the one-run kernels, a line saying they are cached, then the batch
+kernels (``simulate_batch``'s), which a first run does not need to wait for."""
 
 
 def kernels_cached() -> bool:
     """Whether numba's on-disk cache holds a current entry for every kernel that
-    :func:`~ridelab.simulation._kernel.warm_up` compiles (True where that cannot be told:
-    the question is only ever one of speed)."""
+    :func:`~ridelab.simulation._kernel.warm_up` and
+    :func:`~ridelab.simulation._kernel_batch.warm_up_batch` compile (True where that
+    cannot be told: the question is only ever one of speed)."""
     from ridelab.simulation import _kernel as K
     from ridelab.simulation import _kernel_batch as KB
 
@@ -73,8 +81,9 @@ def warm_kernels_in_background() -> bool:
             [sys.executable, "-c", _WARM_UP],
             env=env,
             stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
+            text=True,
         )
     except OSError:  # no child: the first run compiles, as without this
         return False
@@ -83,25 +92,38 @@ def warm_kernels_in_background() -> bool:
     return True
 
 
-def wait_for_kernels() -> float:
+def wait_for_kernels(*, batch: bool = False) -> float:
     """Wait for a background compilation started by :func:`warm_kernels_in_background`, if
-    any; the seconds waited (0 without one). Call it before starting worker processes, so
-    that they load the cache instead of compiling the kernels again.
+    any; the seconds waited (0 without one). Call it before the first run (which needs the
+    one-run kernels: the child says when they are cached, and goes on to the batch
+    kernels), and with ``batch=True`` before the first :func:`ridelab.simulate_batch` or
+    before starting worker processes (which may batch), so that they load the cache
+    instead of compiling the kernels again.
 
     Examples
     --------
     >>> started = warm_kernels_in_background()    # e.g. before solving a design
-    >>> waited = wait_for_kernels()               # before the first run or the workers
+    >>> waited = wait_for_kernels()               # before the first run
+    >>> waited = wait_for_kernels(batch=True)     # before a batch or the workers
     >>> waited >= 0.0 and not _CHILD
     True
     """
-    waited = 0.0
-    while _CHILD:
-        child = _CHILD.pop()
-        t0 = time.perf_counter()
-        child.wait()
-        waited += time.perf_counter() - t0
-    return waited
+    if not _CHILD:
+        return 0.0
+    t0 = time.perf_counter()
+    for child in list(_CHILD):
+        if batch:
+            child.wait()
+            _CHILD.remove(child)
+        elif child not in _SAID_READY:
+            line = child.stdout.readline() if child.stdout is not None else ""
+            _SAID_READY.append(child)
+            if line.strip() != _READY:  # it ended (or failed) before: nothing more to wait
+                child.wait()
+                _CHILD.remove(child)
+        if child.poll() is not None and child in _CHILD:
+            _CHILD.remove(child)
+    return time.perf_counter() - t0
 
 
 def _stop(child: subprocess.Popen) -> None:

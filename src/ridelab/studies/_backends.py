@@ -331,7 +331,7 @@ def make_backend(
     from ridelab.simulation import wait_for_kernels
 
     check_scheduler(scheduler, workers, address)
-    wait_for_kernels()
+    wait_for_kernels(batch=True)  # the workers may batch their chunks
     if scheduler == "embedded":
         return EmbeddedBackend(workers)
     return DaskBackend(workers, address)
