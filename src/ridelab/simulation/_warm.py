@@ -30,10 +30,12 @@ _SAID_READY: list[subprocess.Popen] = []  # children that said so (their line wa
 _WARM_UP = (
     "from ridelab.simulation._kernel import warm_up; warm_up(); "
     f"print({_READY!r}, flush=True); "
+    "import os; os.nice(19); "
     "from ridelab.simulation._kernel_batch import warm_up_batch; warm_up_batch()"
 )
-"""The child's work: the one-run kernels, a line saying they are cached, then the batch
-kernels (``simulate_batch``'s), which a first run does not need to wait for."""
+"""The child's work: the one-run kernels, a line saying they are cached, then, at the
+lowest priority (on the cores the parent leaves idle), the batch kernels
+(``simulate_batch``'s), which a first run does not need to wait for."""
 
 
 def kernels_cached() -> bool:
