@@ -45,11 +45,12 @@ def _write_pid(path: Path) -> None:
 
 @needs_two
 def test_every_task_runs_once_and_some_in_a_child(tmp_path):
+    before = set(_children())  # this process's others (a test's workers)
     tasks = [(1.0, lambda i=i: _write_pid(tmp_path / f"{i}.pid")) for i in range(4)]
     run_shared(tasks, processes=2)
     pids = {int((tmp_path / f"{i}.pid").read_text()) for i in range(4)}
     assert os.getpid() in pids and len(pids) == 2
-    assert _children() == []  # every child reaped
+    assert set(_children()) <= before  # every child reaped
 
 
 @needs_two
@@ -70,9 +71,10 @@ def test_a_task_that_fails_everywhere_raises_its_own_error():
     def broken() -> None:
         raise OSError(28, "No space left on device")
 
+    before = set(_children())
     with pytest.raises(OSError, match="No space left"):
         run_shared([(1.0, lambda: None), (1.0, broken), (1.0, lambda: None)], processes=2)
-    assert _children() == []
+    assert set(_children()) <= before
 
 
 def test_one_process_runs_in_order(tmp_path):

@@ -6,8 +6,8 @@ child that fails, or is killed, has its tasks run again here, so an error (a ful
 bug) is raised in this process exactly as it would be run serially, and a task's files are
 whole whichever process wrote them (every writer renames a finished file into place). A
 child leaves with ``os._exit``: no ``atexit`` handler or ``finally`` of the parent (the
-staged output's clean-up) runs in it. Where there is no ``fork`` (Windows, macOS's spawn
-default is not used here), one core, or one task, the tasks run here in order.
+staged output's clean-up) runs in it. Where there is no ``fork`` (Windows), one core, or
+one task, the tasks run here in order.
 """
 
 from __future__ import annotations
@@ -23,10 +23,9 @@ Task = tuple[float, Callable[[], object]]
 
 
 def _cores() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:
-        return max(1, os.cpu_count() or 1)
+    from ridelab.simulation import cores
+
+    return cores()
 
 
 def shares(tasks: Sequence[Task], n: int) -> list[list[int]]:

@@ -8,7 +8,7 @@ from ridelab.simulation._api import (
     METHODS,
     simulate,
 )
-from ridelab.simulation._batch import BATCH_MAX_RUNS, simulate_batch
+from ridelab.simulation._batch import BATCH_MAX_RUNS, cores, simulate_batch
 from ridelab.simulation._bounds import stability_limit
 from ridelab.simulation._check import ControllerCheck, check_controller
 from ridelab.simulation._prepared import Fast, PreparedLoop, Scipy, prepare
@@ -29,6 +29,7 @@ __all__ = [
     "Scipy",
     "SimResult",
     "check_controller",
+    "cores",
     "prepare",
     "simulate",
     "simulate_batch",

@@ -190,7 +190,14 @@ def simulate_batch(
 
 
 def cores() -> int:
-    """The cores this process may run on (its CPU affinity where the system says)."""
+    """The cores this process may run on (its CPU affinity where the system says): the
+    default ``threads`` of :func:`simulate_batch`.
+
+    Examples
+    --------
+    >>> cores() >= 1
+    True
+    """
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on every system
