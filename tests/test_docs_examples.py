@@ -20,7 +20,7 @@ def _blocks(page: str) -> list[str]:
 @pytest.mark.parametrize("page", PAGES)
 def test_every_python_block_of_the_page_runs(page, tmp_path, capsys):
     blocks = _blocks(page)
-    assert len(blocks) >= {"controllers.md": 5, "rl.md": 3, "getting-started.md": 1}[page], (
+    assert len(blocks) >= {"controllers.md": 5, "rl.md": 3, "getting-started.md": 2}[page], (
         f"{page} lost its examples"
     )
     # one script file per page, so numba's cache=True has a file to sit beside

@@ -411,3 +411,51 @@ def test_comfort_table_markdown(bump_runs):
     assert lines[0].startswith("| metric | unit | passive | ideal | backstepping | arc |")
     assert all(line.count("|") == lines[0].count("|") for line in lines)
     assert "ISO 2631-1 reaction" in lines[-1]
+
+
+# -- the weighting filters without scipy.signal -----------------------------------------
+# Scoring a run does not import scipy.signal (a third of a second in each process): the
+# bilinear map, the filter and the response are ridelab's. Here they are compared with
+# scipy's on this machine. The coefficients and the filtered signals must agree to 1e-12
+# relative (the same operations in the same order: on this machine they are equal bit for
+# bit, but a compiler that fuses multiply-adds differently could move the last bits).
+
+
+@pytest.mark.parametrize("name", ["Wk", "We"])
+@pytest.mark.parametrize("fs", [200.0, 1000.0, 10000.0])
+def test_weighting_design_and_filter_match_scipy(name, fs):
+    import scipy.signal as sig
+
+    from ridelab._weightings import weighting_sections
+    from ridelab.metrics._iso2631 import _bilinear, _sos_response, sos_filter, weighting_sos
+
+    for b, a, _ in weighting_sections(name):
+        for k in (1.0, 523.7, 2.0 * fs):
+            mine, ref = _bilinear(b, a, k), sig.bilinear(b, a, fs=k)
+            for x, y in zip(mine, ref, strict=True):
+                np.testing.assert_allclose(x, y, rtol=1e-12, atol=0.0)
+    sos = weighting_sos(name, fs)
+    rng = np.random.default_rng(7)
+    x = rng.standard_normal((3000, 3))
+    for axis in (0, 1):
+        mine = sos_filter(sos, x, axis=axis)
+        np.testing.assert_allclose(mine, sig.sosfilt(sos, x, axis=axis), rtol=1e-12, atol=1e-14)
+    f = np.geomspace(0.1, 0.45 * fs, 50)
+    _, h = sig.sosfreqz(sos, worN=f, fs=fs)
+    np.testing.assert_allclose(_sos_response(sos, f, fs), h, rtol=1e-12)
+
+
+def test_scoring_a_run_does_not_import_scipy_signal():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, ridelab\n"
+        "r = ridelab.simulate('sun2013-quarter', 'arc', 'bump', t_end=0.5)\n"
+        "m = r.metrics\n"
+        "assert m['comfort']['seats']['cg']['a_w'] > 0\n"
+        "print('scipy.signal' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, check=True)  # fmt: skip
+    assert out.stdout.strip() == "False", out.stdout

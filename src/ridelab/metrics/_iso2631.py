@@ -49,8 +49,10 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ridelab._weightings import (
     _TWO_PI,
@@ -108,16 +110,74 @@ def _fs_key(fs: float) -> float:
     return float(f"{fs:.9g}")
 
 
+def _bilinear(b: np.ndarray, a: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """The bilinear map ``s = 2 fs (z - 1) / (z + 1)`` of ``b(s) / a(s)`` (coefficients
+    highest power first), normalised to ``a[0] = 1``: the arithmetic of
+    ``scipy.signal.bilinear`` (1.17), written here so that scoring a run does not import
+    ``scipy.signal`` (a third of a second in each process; ``tests/test_comfort.py``
+    compares the two)."""
+    from numpy.polynomial import Polynomial
+
+    b = np.trim_zeros(np.atleast_1d(np.asarray(b, dtype=float)), "f")
+    a = np.trim_zeros(np.atleast_1d(np.asarray(a, dtype=float)), "f")
+    fac = np.sqrt(fs * 2)
+    zp1 = Polynomial((+1, 1)) / fac  # (z + 1) / fac, lowest power first
+    zm1 = Polynomial((-1, 1)) * fac  # (z - 1) * fac
+    n = max(len(a), len(b)) - 1
+    num: Any = sum(b_ * zp1 ** (n - q) * zm1**q for q, b_ in enumerate(b[::-1]))
+    den: Any = sum(a_ * zp1 ** (n - p) * zm1**p for p, a_ in enumerate(a[::-1]))
+    bz, az = num.coef[::-1].copy(), np.trim_zeros(den.coef[::-1].copy(), "f")
+    return bz / az[0], az / az[0]
+
+
+@njit(cache=True, nogil=True)
+def _sosfilt_rows(sos: np.ndarray, x: np.ndarray) -> None:
+    """Filter each row of ``x`` (C-contiguous, in place) by the sections ``sos`` from rest:
+    direct form II transposed, the operations of ``scipy.signal.sosfilt`` in its order."""
+    n_sec = sos.shape[0]
+    zi = np.zeros((n_sec, 2))
+    for i in range(x.shape[0]):
+        zi[:, :] = 0.0
+        for n in range(x.shape[1]):
+            x_cur = x[i, n]
+            for s in range(n_sec):
+                x_new = sos[s, 0] * x_cur + zi[s, 0]
+                zi[s, 0] = sos[s, 1] * x_cur - sos[s, 4] * x_new + zi[s, 1]
+                zi[s, 1] = sos[s, 2] * x_cur - sos[s, 5] * x_new
+                x_cur = x_new
+            x[i, n] = x_cur
+
+
+def sos_filter(sos: np.ndarray, a: np.ndarray, axis: int = -1) -> np.ndarray:
+    """``a`` filtered along ``axis`` by the second-order sections ``sos`` (rows ``[b0, b1,
+    b2, 1, a1, a2]``) from a zero state, as ``scipy.signal.sosfilt(sos, a, axis)``.
+
+    Examples
+    --------
+    A one-pole average ``y[n] = (x[n] + y[n-1]) / 2`` of a step:
+
+    >>> sos = np.array([[0.5, 0.0, 0.0, 1.0, -0.5, 0.0]])
+    >>> sos_filter(sos, np.ones(4)).tolist()
+    [0.5, 0.75, 0.875, 0.9375]
+    """
+    sos = np.ascontiguousarray(sos, dtype=float)
+    x = np.moveaxis(np.asarray(a, dtype=float), axis, -1)
+    if x.size == 0:
+        return np.moveaxis(x.copy(), -1, axis)
+    shape = x.shape
+    rows = np.array(x.reshape(-1, shape[-1]) if x.ndim else x.reshape(1, 1), order="C")
+    _sosfilt_rows(sos, rows)
+    return np.moveaxis(rows.reshape(shape), -1, axis)
+
+
 @lru_cache(maxsize=64)
 def _sos(name: str, fs: float) -> np.ndarray:
-    from scipy.signal import bilinear
-
     rows = []
     for b, a, fc in weighting_sections(name):
         fp = min(fc, 0.25 * fs)
         wp = _TWO_PI * fp
         k = wp / math.tan(wp / (2.0 * fs))  # s = k (z - 1)/(z + 1), exact at fp
-        bz, az = bilinear(b, a, fs=k / 2.0)
+        bz, az = _bilinear(b, a, fs=k / 2.0)
         bz = np.concatenate([np.zeros(3 - len(bz)), bz])
         rows.append(np.concatenate([bz / az[0], az / az[0]]))
     sos = np.array(rows)
@@ -153,12 +213,19 @@ def weighting_sos(name: str, fs: float) -> np.ndarray:
     return _sos(name, _fs_key(fs)).copy()
 
 
+def _sos_response(sos: np.ndarray, f: np.ndarray, fs: float) -> np.ndarray:
+    """The complex response of the sections ``sos`` at frequencies ``f`` (Hz)."""
+    zm1 = np.exp(-1j * (_TWO_PI * f / fs))  # z^-1 on the unit circle
+    h = np.ones_like(zm1)
+    for b0, b1, b2, a0, a1, a2 in sos:
+        h = h * ((b0 + zm1 * (b1 + zm1 * b2)) / (a0 + zm1 * (a1 + zm1 * a2)))
+    return h
+
+
 @lru_cache(maxsize=64)
 def _error_curve(name: str, fs: float, f_lo: float, f_hi: float) -> tuple[np.ndarray, np.ndarray]:
-    from scipy.signal import sosfreqz
-
     f = np.geomspace(f_lo, f_hi, 400)
-    _, hd = sosfreqz(_sos(name, fs), worN=f, fs=fs)
+    hd = _sos_response(_sos(name, fs), f, fs)
     err = np.abs(20.0 * np.log10(np.abs(hd) / np.abs(weighting_response(name, f))))
     return f, err
 
@@ -250,9 +317,7 @@ def weight(a: np.ndarray, fs: float, name: str = "Wk", axis: int = 0) -> np.ndar
     >>> aw.shape, round(float(a_w(aw)), 2)           # m/s²; 0.71 unweighted
     ((10000,), 0.73)
     """
-    from scipy.signal import sosfilt
-
-    return sosfilt(weighting_sos(name, fs), np.asarray(a, dtype=float), axis=axis)
+    return sos_filter(_sos(name, _fs_key(fs)), a, axis=axis)
 
 
 def _duration(n: int, fs: float) -> float:
