@@ -189,7 +189,7 @@ def weighting_sos(name: str, fs: float) -> np.ndarray:
     """Digital weighting ``name`` at sample rate ``fs`` (Hz) as second-order sections.
 
     See the module docstring for the method. The design is cached per (name, fs); each
-    call returns a fresh copy (scipy's ``sosfilt`` needs a writable array).
+    call returns a fresh copy (the cached one is shared by every caller).
 
     Parameters
     ----------

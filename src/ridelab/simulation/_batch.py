@@ -39,6 +39,7 @@ from ridelab.simulation._fast_force_loop import (
 )
 from ridelab.simulation._fast_linear import LinearRun, begin_linear, drive_linear, linear_raw
 from ridelab.simulation._prepared import Fast, PreparedLoop, Solver
+from ridelab.simulation._raw import RunRows
 from ridelab.simulation._result import SimResult
 
 __all__ = ["BATCH_MAX_RUNS", "cores", "simulate_batch"]
@@ -129,14 +130,11 @@ def simulate_batch(
     if errors not in _ERRORS:
         raise SimulationError(f"errors must be one of {', '.join(_ERRORS)}, got {errors!r}")
     n_threads = _threads(threads)
-    n = _n_runs(loops=loops, roads=roads, road_options=road_options, seeds=seeds, x0=x0, f0=f0)
-    per_run = {
-        "loops": _each(loops, n, lambda v: isinstance(v, PreparedLoop)),
-        "roads": _each(roads, n, lambda v: isinstance(v, str | Road)),
-        "road_options": _each(road_options, n, lambda v: v is None or isinstance(v, Mapping)),
-        "seeds": _each(seeds, n, lambda v: v is None or isinstance(v, int | np.integer)),
-        "x0": _each(x0, n, _one_state),
-        "f0": _each(f0, n, _one_state),
+    given: dict[str, Any] = {"loops": loops, "roads": roads, "road_options": road_options,
+                             "seeds": seeds, "x0": x0, "f0": f0}  # fmt: skip
+    n = _n_runs(**given)
+    per_run: dict[str, list[Any]] = {
+        k: [v] * n if _ONE_VALUE[k](v) else list(v) for k, v in given.items()
     }
     for j, loop in enumerate(per_run["loops"]):
         if not isinstance(loop, PreparedLoop):
@@ -216,19 +214,23 @@ def _one_state(v: Any) -> bool:
     return v is None or (isinstance(v, np.ndarray) and v.ndim == 1)
 
 
+_ONE_VALUE = {
+    "loops": lambda v: isinstance(v, PreparedLoop),
+    "roads": lambda v: isinstance(v, str | Road),
+    "road_options": lambda v: v is None or isinstance(v, Mapping),
+    "seeds": lambda v: v is None or isinstance(v, int | np.integer),
+    "x0": _one_state,
+    "f0": _one_state,
+}
+"""Per argument of :func:`simulate_batch`: whether a value is one value shared by every run
+(anything else is a sequence of one per run)."""
+
+
 def _n_runs(**args: Any) -> int:
     """The number of runs: the common length of the arguments given one value per run."""
-    shared = {
-        "loops": lambda v: isinstance(v, PreparedLoop),
-        "roads": lambda v: isinstance(v, str | Road),
-        "road_options": lambda v: v is None or isinstance(v, Mapping),
-        "seeds": lambda v: v is None or isinstance(v, int | np.integer),
-        "x0": _one_state,
-        "f0": _one_state,
-    }
     lengths = {}
     for name, value in args.items():
-        if shared[name](value):
+        if _ONE_VALUE[name](value):
             continue
         try:
             lengths[name] = len(value)
@@ -243,10 +245,6 @@ def _n_runs(**args: Any) -> int:
     if n < 1:
         raise SimulationError("a batch needs at least one run; the per-run arguments are empty")
     return n
-
-
-def _each(value: Any, n: int, is_one: Any) -> list[Any]:
-    return [value] * n if is_one(value) else list(value)
 
 
 def _failed(j: int, exc: RidelabError, errors: str) -> RidelabError:
@@ -312,9 +310,7 @@ class _Stacks:
             np.zeros((k, 3), dtype=np.int64), np.empty((k, ns)), np.empty((k, 1)),
         )  # fmt: skip
 
-    def rows(self, j: int) -> Any:
-        from ridelab.simulation._raw import RunRows
-
+    def rows(self, j: int) -> RunRows:
         return RunRows(self.out[j], self.out_th[j], self.out_u[j], self.counters[j], self.S[j],
                        self.TH[j])  # fmt: skip
 
@@ -334,21 +330,22 @@ def _integrate_together(fasts: list[FastPlan], kind: str, threads: int) -> list[
         runs.append(begin(f.start, stacks.rows(j)))
     # the loops the runs share, each once, and the loop of each run
     index: dict[int, int] = {}
-    loops: list[FastPlan] = []
-    for f in fasts:
+    first_run: list[int] = []  # of each loop
+    for j, f in enumerate(fasts):
         if id(f.start.loop) not in index:
-            index[id(f.start.loop)] = len(loops)
-            loops.append(f)
+            index[id(f.start.loop)] = len(first_run)
+            first_run.append(j)
+    loops = [fasts[j] for j in first_run]
     li = np.array([index[id(f.start.loop)] for f in fasts], dtype=np.int64)
     steps = [f.start.disc.step(f.start.h) for f in loops]
     W = np.stack([f.start.W for f in fasts])
     Wd = np.stack([f.start.Wd for f in fasts])
     h, n_steps, sub = first.h, first.n_steps, first.sub
 
-    def stack(rows: list[Any], field: int) -> np.ndarray:
-        return np.ascontiguousarray(np.stack([r[field] for r in rows]))
+    def stack(records: list[Any], field: str) -> np.ndarray:
+        return np.ascontiguousarray(np.stack([getattr(r, field) for r in records]))
 
-    PhiT, GT, Gn1T, Gn2T, GhT = (stack(steps, i) for i in range(1, 6))
+    PhiT, GT, Gn1T, Gn2T, GhT = (stack(steps, f) for f in ("PhiT", "GT", "Gn1T", "Gn2T", "GhT"))
     kout = np.full(k, n_steps, dtype=np.int64)
     miss = np.zeros((k, 1), dtype=np.int64)
     if kind == "lti":
@@ -360,11 +357,12 @@ def _integrate_together(fasts: list[FastPlan], kind: str, threads: int) -> list[
     else:
         laws = [law_record(f.start.loop) if f.kind == "force-loop" else K.no_law()
                 for f in loops]  # fmt: skip
-        els = [runs[int(np.argmax(li == q))].el for q in range(len(loops))]
+        els = [runs[j].el for j in first_run]  # a loop's tables are shared by its runs
         law0, el0 = laws[0], els[0]
-        KT, KET, prm = stack(laws, 2), stack(laws, 3), stack(laws, 5)
-        PE, TT, PhiA, GA = stack(els, 0), stack(els, 1), stack(els, 4), stack(els, 5)
-        Gn1A, Gn2A, GhA, have = stack(els, 6), stack(els, 7), stack(els, 8), stack(els, 11)
+        KT, KET, prm = (stack(laws, f) for f in ("KT", "KET", "prm"))
+        PE, TT, PhiA, GA, Gn1A, Gn2A, GhA, have = (
+            stack(els, f) for f in ("PE", "TT", "PhiA", "GA", "Gn1A", "Gn2A", "GhA", "have")
+        )
 
         def call(js: np.ndarray) -> None:
             KB.run_force_loop_batch(
