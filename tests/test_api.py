@@ -70,7 +70,7 @@ DOCTEST_MODULES = [
     "ridelab.controllers._sampled",
     "ridelab.simulation._api",
     "ridelab.simulation._batch",
-    "ridelab.reporting._fork",
+    "ridelab._fork",
     "ridelab.simulation._check",
     "ridelab.simulation._engine",
     "ridelab.simulation._bounds",

@@ -3,12 +3,14 @@ paper's qualitative claims checked as numbers."""
 
 from __future__ import annotations
 
+import collections
 import itertools
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from ridelab import _fork
 from ridelab.cli import main
 from ridelab.config import load_config
 from ridelab.experiments import DECISIONS, SYSTEMS, Scenario, reproduce_sun2013
@@ -39,13 +41,72 @@ def test_progress_is_reported_before_the_first_solve_and_before_every_step(rep_p
     assert calls[0] == (0, total, "design: H-infinity LMIs")
     assert all(t == total for _, t, _ in calls)
     assert calls[-1][0] == total
-    # every step is announced (done unchanged, its label) before it counts (done + 1)
+    # every step is announced (done unchanged, its label) before it counts (done + 1); two
+    # processes run steps at once, so the announcement need not come just before
+    announced: collections.Counter[str] = collections.Counter()
     for prev, call in itertools.pairwise(calls):
         assert call[0] in (prev[0], prev[0] + 1)
         if call[0] == prev[0] + 1:
-            assert prev[2] == call[2], (prev, call)
+            assert announced[call[2]] > 0, (prev, call)
+            announced[call[2]] -= 1
+        else:
+            announced[call[2]] += 1
     steps = [c for p, c in itertools.pairwise(calls) if c[0] == p[0] + 1]
     assert len(steps) == total
+
+
+def test_the_forked_reproduction_equals_the_serial_one(rep, tmp_path, monkeypatch):
+    """Half the runs in a forked child (processes=2, the default on two cores) give exactly
+    the reproduction of one process: every table and every run's histories."""
+    import os
+
+    from ridelab.experiments import _sun2013
+
+    where = tmp_path / "baselines.pid"
+    real_comparison = _sun2013.baseline_comparison
+
+    def recorded(*args, **kwargs):  # type: ignore[no-untyped-def]
+        with where.open("a") as f:  # each call's process (the real actuator's calls it too)
+            f.write(f"{os.getpid()}\n")
+        return real_comparison(*args, **kwargs)
+
+    def pids() -> set[int]:
+        found = {int(line) for line in where.read_text().split()}
+        where.unlink()
+        return found
+
+    monkeypatch.setattr(_sun2013, "baseline_comparison", recorded)
+    serial = reproduce_sun2013(load_config("sun2013"), SHORT, processes=1)
+    assert pids() == {os.getpid()}
+    if _fork.cores() >= 2:
+        forked = reproduce_sun2013(load_config("sun2013"), SHORT, processes=2)
+        assert len(pids() - {os.getpid()}) == 1  # the comparison tables ran in a child
+    else:  # pragma: no cover - one core: the fixture's was serial too
+        forked = rep
+    assert serial.n_runs == forked.n_runs == rep.n_runs
+    for name in ("table1", "table1_seeds", "mismatch", "baselines", "stationary", "real"):
+        a, b = getattr(serial, name), getattr(forked, name)
+        if isinstance(a, pd.DataFrame):
+            pd.testing.assert_frame_equal(a, b, check_exact=True)
+        else:
+            assert a == b
+    for group in ("bump", "random", "mass", "adaptation"):
+        for key, run in getattr(serial, group).items():
+            other = getattr(forked, group)[key]
+            for field in ("t", "x", "x_dot", "f", "u", "theta_hat"):
+                np.testing.assert_array_equal(getattr(run, field), getattr(other, field))
+    assert serial.robustness["small_ram"] == forked.robustness["small_ram"]
+    np.testing.assert_array_equal(
+        serial.robustness["map"].max_real, forked.robustness["map"].max_real
+    )
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
+def test_processes_must_be_a_positive_integer(bad):
+    from ridelab.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="processes must be an integer >= 1"):
+        reproduce_sun2013(load_config("sun2013"), SHORT, processes=bad)
 
 
 @pytest.fixture(scope="module")

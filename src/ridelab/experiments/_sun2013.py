@@ -12,12 +12,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ridelab._fork import run_beside
 from ridelab.config import Config, apply_overrides, theta1_overrides
 from ridelab.controllers import make_controller
-from ridelab.errors import RidelabError, SimulationError
+from ridelab.errors import ConfigError, RidelabError, SimulationError
 from ridelab.metrics import verdict_label, worst_level
 from ridelab.roads import make_road
-from ridelab.simulation import SimResult, simulate, warm_kernels_in_background
+from ridelab.simulation import SimResult, load_kernels, simulate, warm_kernels_in_background
 from ridelab.vehicles import build_vehicle
 
 if TYPE_CHECKING:
@@ -179,6 +180,7 @@ def reproduce_sun2013(
     *,
     progress: Callable[[int, int, str], None] | None = None,
     use_cache: bool = True,
+    processes: int | None = None,
 ) -> Reproduction:
     """Run every experiment of the reproduction.
 
@@ -194,6 +196,11 @@ def reproduce_sun2013(
         (``done`` unchanged) and after it with ``done`` one higher (the CLI draws a bar).
     use_cache
         Whether the H-infinity design may come from the disk cache.
+    processes
+        How many processes share the runs (None: the cores, at most 2). With two, the
+        baseline comparison and the robustness study run in a forked child beside the
+        rest (:func:`ridelab._fork.run_beside`); every run is the same wherever it runs,
+        so the reproduction is too. 1: everything in this process, in order.
 
     Returns
     -------
@@ -214,6 +221,10 @@ def reproduce_sun2013(
 
     from ridelab.synthesis import load_or_design
 
+    if processes is not None and (
+        isinstance(processes, bool) or not isinstance(processes, int) or processes < 1
+    ):
+        raise ConfigError(f"processes must be an integer >= 1 or None, got {processes!r}")
     lo, hi = config.controller.theta_min, config.controller.theta_max
     thetas = scenario.theta1 or tuple(np.linspace(lo, hi, scenario.n_theta))
     total = (
@@ -258,29 +269,6 @@ def reproduce_sun2013(
     timings["design_s"] = time.perf_counter() - t0
     normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
 
-    t1 = time.perf_counter()
-    bump = {}
-    for name in SYSTEMS:
-        stage(f"bump: {name}")
-        bump[name] = simulate(config, ctrl[name], "bump", t_end=scenario.t_bump)
-        tick(f"bump: {name}")
-    mass = {}
-    for M in scenario.masses:
-        stage(f"mass study: M = {M:g} kg")
-        mass[M] = simulate(
-            config, ctrl["arc"], "bump", t_end=scenario.t_bump, plant={"vehicle.M": M}
-        )
-        tick(f"mass study: M = {M:g} kg")
-    stage("normalised adaptation")
-    adaptation = {
-        "paper": bump["arc"],
-        "normalised": simulate(
-            normalised, make_controller("arc", normalised, design=design), "bump",
-            t_end=scenario.t_bump,
-        ),
-    }  # fmt: skip
-    tick("normalised adaptation")
-
     roads = {
         seed: make_road(
             "random", car, t_end=scenario.t_random, dt=1e-3, seed=seed,
@@ -288,103 +276,163 @@ def reproduce_sun2013(
         )
         for seed in scenario.seeds
     }  # fmt: skip
-    per_seed = []
-    random: dict[str, SimResult] = {}
-    for seed, road in roads.items():
-        runs = {}
-        for name in SYSTEMS:
-            stage(f"random road seed {seed}: {name}")
-            runs[name] = simulate(config, ctrl[name], road, t_end=scenario.t_random)
-            tick(f"random road seed {seed}: {name}")
-        if not random:
-            random = runs
-        table = _table1(runs)
-        table.insert(0, "seed", seed)
-        per_seed.append(table)
-    seeds_table = pd.concat(per_seed, ignore_index=True)
-
-    rows = []
-    bump_road, rand_road = "bump", roads[scenario.seeds[0]]
-    for theta in thetas:
-        plant = apply_overrides(config, theta1_overrides(config, theta))
-        for name in ("backstepping", "arc"):
-            stage(f"theta1 = {theta:.3g}: {name}")
-            try:
-                b = simulate(config, ctrl[name], bump_road, t_end=scenario.t_bump, plant=plant)
-                r = simulate(config, ctrl[name], rand_road, t_end=scenario.t_random, plant=plant)
-                rows.append(
-                    {
-                        "theta1": theta,
-                        "system": name,
-                        "bump_peak_z": b.metrics["peak"]["z"],
-                        "bump_rms_e1": float(np.sqrt(np.mean(b.e1**2))),
-                        "random_rms_z_acc": r.metrics["rms"]["z_acc"],
-                        "random_rms_e1": float(np.sqrt(np.mean(r.e1**2))),
-                        **_pair_verdict(b, r),
-                        "status": "ok",
-                    }
-                )
-            except SimulationError as exc:  # e.g. unstable for this mismatch: say so
-                rows.append({"theta1": theta, "system": name, "status": f"failed: {exc}"})
-            tick(f"theta1 = {theta:.3g}: {name}")
     stationary_roads = {
         seed: stationary_road(car, scenario, seed, scenario.baseline_road_class)
         for seed in scenario.seeds
     }
-    per_seed = []
-    for seed, road in stationary_roads.items():
-        table = baseline_comparison(
-            config, {f"seed {seed}": road}, t_end=scenario.t_random, design=design,
-            controllers=SYSTEMS, tick=tick, stage=stage, use_cache=use_cache, made=made,
-        )  # fmt: skip
-        table.insert(0, "seed", seed)
-        per_seed.append(table)
-    stationary = pd.concat(per_seed, ignore_index=True)
+    bump_road, rand_road = "bump", roads[scenario.seeds[0]]
     iso_road = stationary_roads[scenario.seeds[0]]
-    baselines = baseline_comparison(
-        config, {"paper random road": rand_road, f"ISO 8608 class {scenario.baseline_road_class} "
-                 "(stationary)": iso_road}, t_end=scenario.t_random, design=design, tick=tick,
-        stage=stage, use_cache=use_cache, made=made,
-    )  # fmt: skip
-    stage("robustness margins")
-    robustness = robustness_study(config, design=design, use_cache=use_cache, made=made)
-    tick("robustness margins")
-    real_config, real, real_margins = None, None, None
-    if _compares_real(config, scenario):
-        from ridelab.config import load_config
 
-        real_config = load_config(str(scenario.real_preset))
-        roads_real: dict[str, tuple[Any, float]] = {"bump": ("bump", scenario.t_bump)}
-        for cls in scenario.real_road_classes:
-            road = iso_road if cls == scenario.baseline_road_class else stationary_road(
-                car, scenario, scenario.seeds[0], cls)  # fmt: skip
-            roads_real[f"ISO 8608 class {cls}"] = (road, scenario.t_random)
-        real = actuator_comparison(
-            {config.name: config, real_config.name: real_config}, roads_real, tick=tick,
-            stage=stage, use_cache=use_cache,
+    def paper_runs(send: Callable[[Any], None]) -> dict[str, Any]:
+        """The paper's figures and tables, the robustness study and the real actuator: the
+        runs whose histories the report draws (and enough besides to balance the two)."""
+
+        def stage_(label: str) -> None:
+            send(("stage", label))
+
+        def tick_(label: str) -> None:
+            send(("tick", label))
+
+        bump = {}
+        for name in SYSTEMS:
+            stage_(f"bump: {name}")
+            bump[name] = simulate(config, ctrl[name], "bump", t_end=scenario.t_bump)
+            tick_(f"bump: {name}")
+        mass = {}
+        for M in scenario.masses:
+            stage_(f"mass study: M = {M:g} kg")
+            mass[M] = simulate(
+                config, ctrl["arc"], "bump", t_end=scenario.t_bump, plant={"vehicle.M": M}
+            )
+            tick_(f"mass study: M = {M:g} kg")
+        stage_("normalised adaptation")
+        adaptation = {
+            "paper": bump["arc"],
+            "normalised": simulate(
+                normalised, make_controller("arc", normalised, design=design), "bump",
+                t_end=scenario.t_bump,
+            ),
+        }  # fmt: skip
+        tick_("normalised adaptation")
+        per_seed = []
+        random: dict[str, SimResult] = {}
+        for seed, road in roads.items():
+            runs = {}
+            for name in SYSTEMS:
+                stage_(f"random road seed {seed}: {name}")
+                runs[name] = simulate(config, ctrl[name], road, t_end=scenario.t_random)
+                tick_(f"random road seed {seed}: {name}")
+            if not random:
+                random = runs
+            table = _table1(runs)
+            table.insert(0, "seed", seed)
+            per_seed.append(table)
+        rows = []
+        for theta in thetas:
+            plant = apply_overrides(config, theta1_overrides(config, theta))
+            for name in ("backstepping", "arc"):
+                stage_(f"theta1 = {theta:.3g}: {name}")
+                try:
+                    b = simulate(config, ctrl[name], bump_road, t_end=scenario.t_bump, plant=plant)
+                    r = simulate(
+                        config, ctrl[name], rand_road, t_end=scenario.t_random, plant=plant
+                    )
+                    rows.append(
+                        {
+                            "theta1": theta,
+                            "system": name,
+                            "bump_peak_z": b.metrics["peak"]["z"],
+                            "bump_rms_e1": float(np.sqrt(np.mean(b.e1**2))),
+                            "random_rms_z_acc": r.metrics["rms"]["z_acc"],
+                            "random_rms_e1": float(np.sqrt(np.mean(r.e1**2))),
+                            **_pair_verdict(b, r),
+                            "status": "ok",
+                        }
+                    )
+                except SimulationError as exc:  # e.g. unstable for this mismatch: say so
+                    rows.append({"theta1": theta, "system": name, "status": f"failed: {exc}"})
+                tick_(f"theta1 = {theta:.3g}: {name}")
+        stage_("robustness margins")
+        robustness = robustness_study(config, design=design, use_cache=use_cache, made=made)
+        tick_("robustness margins")
+        real_config, real, real_margins = None, None, None
+        if _compares_real(config, scenario):
+            from ridelab.config import load_config
+
+            real_config = load_config(str(scenario.real_preset))
+            roads_real: dict[str, tuple[Any, float]] = {"bump": ("bump", scenario.t_bump)}
+            for cls in scenario.real_road_classes:
+                road = iso_road if cls == scenario.baseline_road_class else stationary_road(
+                    car, scenario, scenario.seeds[0], cls)  # fmt: skip
+                roads_real[f"ISO 8608 class {cls}"] = (road, scenario.t_random)
+            real = actuator_comparison(
+                {config.name: config, real_config.name: real_config}, roads_real, tick=tick_,
+                stage=stage_, use_cache=use_cache,
+            )  # fmt: skip
+            stage_("valve margins")
+            real_margins = {
+                cfg.name: valve_margins(cfg, use_cache=use_cache) for cfg in (config, real_config)
+            }
+        return {
+            "bump": bump, "mass": mass, "adaptation": adaptation, "random": random,
+            "table1_seeds": pd.concat(per_seed, ignore_index=True), "mismatch": pd.DataFrame(rows),
+            "robustness": robustness, "real_config": real_config, "real": real,
+            "real_margins": real_margins,
+        }  # fmt: skip
+
+    def table_runs(send: Callable[[Any], None]) -> dict[str, Any]:
+        """Table I on the stationary road and the baseline comparison: tables only (no
+        histories), so they come back from another process small."""
+
+        def stage_(label: str) -> None:
+            send(("stage", label))
+
+        def tick_(label: str) -> None:
+            send(("tick", label))
+
+        per_seed_st = []
+        for seed, road in stationary_roads.items():
+            table = baseline_comparison(
+                config, {f"seed {seed}": road}, t_end=scenario.t_random, design=design,
+                controllers=SYSTEMS, tick=tick_, stage=stage_, use_cache=use_cache, made=made,
+            )  # fmt: skip
+            table.insert(0, "seed", seed)
+            per_seed_st.append(table)
+        baselines = baseline_comparison(
+            config, {"paper random road": rand_road, f"ISO 8608 class "
+                     f"{scenario.baseline_road_class} (stationary)": iso_road},
+            t_end=scenario.t_random, design=design, tick=tick_, stage=stage_,
+            use_cache=use_cache, made=made,
         )  # fmt: skip
-        stage("valve margins")
-        real_margins = {
-            cfg.name: valve_margins(cfg, use_cache=use_cache) for cfg in (config, real_config)
-        }
+        return {"stationary": pd.concat(per_seed_st, ignore_index=True), "baselines": baselines}
+
+    def relay(message: tuple[str, str]) -> None:
+        (tick if message[0] == "tick" else stage)(message[1])
+
+    t1 = time.perf_counter()
+    # the kernels loaded before the fork, so that both processes have them
+    load_kernels()
+    # the runs the report draws here; the comparison tables beside them in a forked child
+    # (each run is the same wherever it runs: seeded roads, one BLAS thread in the command)
+    paper, tables = run_beside(paper_runs, table_runs, on_message=relay, processes=processes)
     timings["runs_s"] = time.perf_counter() - t1
     return Reproduction(
         config=config,
         scenario=scenario,
         design=design,
-        bump=bump,
-        mass=mass,
-        adaptation=adaptation,
-        random=random,
-        table1=_table1(random),
-        table1_seeds=seeds_table,
-        mismatch=pd.DataFrame(rows),
-        baselines=baselines,
-        robustness=robustness,
-        stationary=stationary,
-        real=real,
-        real_config=real_config,
-        real_margins=real_margins,
+        bump=paper["bump"],
+        mass=paper["mass"],
+        adaptation=paper["adaptation"],
+        random=paper["random"],
+        table1=_table1(paper["random"]),
+        table1_seeds=paper["table1_seeds"],
+        mismatch=paper["mismatch"],
+        baselines=tables["baselines"],
+        robustness=paper["robustness"],
+        stationary=tables["stationary"],
+        real=paper["real"],
+        real_config=paper["real_config"],
+        real_margins=paper["real_margins"],
         real_skipped=_real_skipped(config, scenario),
         timings=timings,
         n_runs=done,

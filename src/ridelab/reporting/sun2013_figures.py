@@ -256,7 +256,7 @@ def figure_paths(out: Path) -> dict[str, list[Path]]:
 
 def drawing_tasks(rep: Any, out: Path) -> list[tuple[float, Callable[[], object]]]:
     """Each figure's drawing into ``out``, with its weight, for
-    :func:`ridelab.reporting._fork.run_shared`."""
+    :func:`ridelab._fork.run_shared`."""
     return [(DRAW_SECONDS.get(name, 0.3), partial(fn, rep, out))
             for name, (fn, _) in FIGURES.items()]  # fmt: skip
 
@@ -264,7 +264,7 @@ def drawing_tasks(rep: Any, out: Path) -> list[tuple[float, Callable[[], object]
 def draw_all(rep: Any, out: Path) -> dict[str, list[Path]]:
     """Draw every figure into ``out`` (shared out over the cores); returns name -> [png,
     pdf]."""
-    from ridelab.reporting._fork import run_shared
+    from ridelab._fork import run_shared
 
     run_shared(drawing_tasks(rep, out))
     return figure_paths(out)

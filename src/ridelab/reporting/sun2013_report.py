@@ -18,7 +18,7 @@ from ridelab.config import config_to_dict
 from ridelab.reporting.report_render import md_table, render_html, render_md
 from ridelab.reporting.sun2013_blocks import _blocks, _comfort_blocks
 from ridelab.reporting.sun2013_blocks import random_walk_ms as random_walk_ms
-from ridelab.reporting.sun2013_figures import FIGURES, drawing_tasks, figure_paths
+from ridelab.reporting.sun2013_figures import FIGURES, _pyplot, drawing_tasks, figure_paths
 from ridelab.reporting.sun2013_tables import baseline_rows, robustness_rows, table1_rows
 
 __all__ = ["OUTPUT_FILES", "write_reproduction"]
@@ -124,7 +124,7 @@ def _write_reproduction_files(
         )
     # every drawing (the figures, the stability map, the frequency report) shared out over
     # the cores: they are most of the writing time
-    from ridelab.reporting._fork import run_shared
+    from ridelab._fork import run_shared
     from ridelab.reporting.frequency_plot import write_frequency_report
 
     tasks = drawing_tasks(rep, out)
@@ -145,6 +145,9 @@ def _write_reproduction_files(
         written.append(atomic_write_text(out / "robustness.csv", csv))
     tasks.append((1.45, partial(write_frequency_report, rep.config, out,
                                 controllers=("passive", "ideal", "arc"))))  # fmt: skip
+    # matplotlib imported here, before the fork: each child inherits it (about 0.4 s a
+    # process otherwise, on the first figure it draws)
+    _pyplot()
     run_shared(tasks)
     freq_paths = [out / "frequency_response.png", out / "frequency_response.csv"]
     comfort_blocks, comfort = _comfort_blocks(rep, freq_paths[0])

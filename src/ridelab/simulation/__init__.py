@@ -11,6 +11,7 @@ from ridelab.simulation._api import (
 from ridelab.simulation._batch import BATCH_MAX_RUNS, cores, simulate_batch
 from ridelab.simulation._bounds import stability_limit
 from ridelab.simulation._check import ControllerCheck, check_controller
+from ridelab.simulation._engine import load_kernels
 from ridelab.simulation._prepared import Fast, PreparedLoop, Scipy, prepare
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
 from ridelab.simulation._warm import wait_for_kernels, warm_kernels_in_background
@@ -30,6 +31,7 @@ __all__ = [
     "SimResult",
     "check_controller",
     "cores",
+    "load_kernels",
     "prepare",
     "simulate",
     "simulate_batch",

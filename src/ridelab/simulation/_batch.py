@@ -15,7 +15,6 @@ the scipy path, and any run that shares its structure with no other.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ridelab._fork import cores
 from ridelab.errors import InvariantError, RidelabError, SimulationError
 from ridelab.roads import Road
 from ridelab.simulation import _kernel as K
@@ -185,21 +185,6 @@ def simulate_batch(
     if missing:
         raise InvariantError(f"runs {missing} of the batch were neither run nor refused")
     return [r for r in out if r is not None]
-
-
-def cores() -> int:
-    """The cores this process may run on (its CPU affinity where the system says): the
-    default ``threads`` of :func:`simulate_batch`.
-
-    Examples
-    --------
-    >>> cores() >= 1
-    True
-    """
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on every system
-        return max(1, os.cpu_count() or 1)
 
 
 def _threads(threads: int | None) -> int:

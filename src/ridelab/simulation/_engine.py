@@ -73,7 +73,9 @@ from ridelab.simulation._user_road import UserRoad as UserRoad
 from ridelab.simulation._warm import wait_for_kernels
 from ridelab.vehicles import Vehicle, plant_elements
 
-__all__ = ["FastPlan", "Raw", "fast_plan", "run_plan", "run_scipy", "stability_limit"]
+__all__ = [
+    "FastPlan", "Raw", "fast_plan", "load_kernels", "run_plan", "run_scipy", "stability_limit",
+]  # fmt: skip
 
 _COMPILE_S: list[float] = []  # first-call compile/load time of the kernels, measured once
 
@@ -84,6 +86,20 @@ def compile_seconds() -> float:
         waited = wait_for_kernels()
         _COMPILE_S.append(waited + K.warm_up())
     return _COMPILE_S[0]
+
+
+def load_kernels() -> float:
+    """Load the one-run kernels from numba's cache now (on a fresh install: wait for their
+    background compilation, or compile them) rather than in the first run; the seconds
+    that first load took in this process. Call it before forking workers, so that each
+    inherits them loaded.
+
+    Examples
+    --------
+    >>> load_kernels() >= 0.0
+    True
+    """
+    return compile_seconds()
 
 
 def _road_nodes(road: Road, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
