@@ -56,7 +56,7 @@ def test_progress_is_reported_before_the_first_solve_and_before_every_step(rep_p
 
 
 def test_the_forked_reproduction_equals_the_serial_one(rep, tmp_path, monkeypatch):
-    """Half the runs in a forked child (processes=2, the default on two cores) give exactly
+    """Half the runs in a forked child (workers=2, the default on two cores) give exactly
     the reproduction of one process: every table and every run's histories."""
     import os
 
@@ -76,10 +76,10 @@ def test_the_forked_reproduction_equals_the_serial_one(rep, tmp_path, monkeypatc
         return found
 
     monkeypatch.setattr(_sun2013, "baseline_comparison", recorded)
-    serial = reproduce_sun2013(load_config("sun2013"), SHORT, processes=1)
+    serial = reproduce_sun2013(load_config("sun2013"), SHORT, workers=1)
     assert pids() == {os.getpid()}
     if _fork.cores() >= 2:
-        forked = reproduce_sun2013(load_config("sun2013"), SHORT, processes=2)
+        forked = reproduce_sun2013(load_config("sun2013"), SHORT, workers=2)
         assert len(pids() - {os.getpid()}) == 1  # the comparison tables ran in a child
     else:  # pragma: no cover - one core: the fixture's was serial too
         forked = rep
@@ -102,11 +102,11 @@ def test_the_forked_reproduction_equals_the_serial_one(rep, tmp_path, monkeypatc
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
-def test_processes_must_be_a_positive_integer(bad):
+def test_workers_must_be_a_positive_integer(bad):
     from ridelab.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="processes must be an integer >= 1"):
-        reproduce_sun2013(load_config("sun2013"), SHORT, processes=bad)
+    with pytest.raises(ConfigError, match="workers must be an integer >= 1"):
+        reproduce_sun2013(load_config("sun2013"), SHORT, workers=bad)
 
 
 @pytest.fixture(scope="module")
@@ -367,3 +367,24 @@ def test_real_actuator_comparison(rep, written):
     assert "(4) Valve tolerances" in section
     csv = pd.read_csv(written / "real_actuator.csv")
     assert len(csv) == 2 * 3 * len(SYSTEMS)
+
+
+@pytest.mark.parametrize("bad", ["0", "-2"])
+def test_reproduce_workers_below_one_is_a_one_line_error_and_writes_nothing(tmp_path, capsys, bad):
+    from faults import one_line_error
+
+    out = tmp_path / "out"
+    assert main(["reproduce", "--quick", "--no-bench", "--workers", bad, "--out", str(out)]) == 2
+    assert f"workers must be an integer >= 1 or None, got {bad}" in one_line_error(
+        capsys.readouterr().err
+    )
+    assert not out.exists()
+
+
+def test_write_reproduction_refuses_a_bad_worker_count_before_writing(rep, tmp_path):
+    from ridelab.errors import ConfigError
+    from ridelab.reporting.sun2013_report import write_reproduction
+
+    with pytest.raises(ConfigError, match="workers must be an integer >= 1"):
+        write_reproduction(rep, tmp_path / "out", workers=0)
+    assert not (tmp_path / "out").exists()

@@ -9,7 +9,8 @@ leaves with ``os._exit``: no ``atexit`` handler or ``finally`` of the parent (a 
 output's clean-up) runs in it. Where there is no ``fork`` (Windows), one core, or one
 task, the work is done here in order.
 
-Stdlib only, so that any layer may use it (the bottom row of ``docs/architecture.md``).
+Stdlib only (and ``errors``), so that any layer may use it (the bottom row of
+``docs/architecture.md``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
-__all__ = ["cores", "run_beside", "run_shared", "shares"]
+from ridelab.errors import ConfigError
+
+__all__ = ["checked_processes", "cores", "run_beside", "run_shared", "shares"]
 
 T = TypeVar("T")
 U = TypeVar("U")
@@ -43,6 +46,26 @@ def cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on every system
         return max(1, os.cpu_count() or 1)
+
+
+def checked_processes(value: object, name: str = "processes") -> int | None:
+    """``value`` as a count of processes (None: the default, the cores); anything but an
+    integer >= 1 or None is a :class:`~ridelab.errors.ConfigError` naming ``name``.
+
+    Examples
+    --------
+    >>> checked_processes(2), checked_processes(None)
+    (2, None)
+    >>> checked_processes(0, "workers")
+    Traceback (most recent call last):
+    ...
+    ridelab.errors.ConfigError: workers must be an integer >= 1 or None, got 0
+    """
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"{name} must be an integer >= 1 or None, got {value!r}")
+    return value
 
 
 def _can_fork() -> bool:
@@ -73,7 +96,7 @@ def run_shared(tasks: Sequence[Task], *, processes: int | None = None) -> None:
     >>> sorted(p.read_text() for p in out.iterdir())
     ['0', '1', '2']
     """
-    n = min(processes or cores(), cores(), len(tasks))
+    n = min(checked_processes(processes) or cores(), cores(), len(tasks))
     if n <= 1 or not _can_fork():
         for _, task in tasks:
             task()
@@ -145,7 +168,7 @@ def run_beside(
     (1, 2, ['a', 'b'])
     """
     deliver = on_message or (lambda _message: None)
-    if min(processes or cores(), cores()) <= 1 or not _can_fork():
+    if min(checked_processes(processes) or cores(), cores()) <= 1 or not _can_fork():
         return here(deliver), there(deliver)
     import multiprocessing.connection as mpc
 

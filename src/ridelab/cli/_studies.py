@@ -69,8 +69,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     with _claim_out(args.out):  # checked and locked before the runs (about 90; 60 with --quick)
         with _progress_bar("reproduce") as callback:
             rep = reproduce_sun2013(
-                config, scenario, progress=callback, use_cache=not args.no_cache
-            )
+                config, scenario, progress=callback, use_cache=not args.no_cache,
+                workers=args.workers,
+            )  # fmt: skip
         card = None
         if not args.no_bench:
             from ridelab.benchmark import run_bench
@@ -78,10 +79,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             # the paper's controllers (ARC, a reference, and backstepping) on the bench
             with _progress_bar(f"bench {suite}") as callback:
                 card = run_bench(
-                    "backstepping", suite, use_cache=not args.no_cache,
+                    "backstepping", suite, use_cache=not args.no_cache, workers=args.workers,
                     progress=lambda done, total: callback(done, total),
                 )  # fmt: skip
-        written = write_reproduction(rep, args.out, scorecard=card)
+        written = write_reproduction(rep, args.out, scorecard=card, workers=args.workers)
     print(f"wrote {len(written)} files to {args.out} in {time.perf_counter() - t0:.1f} s")
     print(f"report: {args.out}/report.md (and report.html)")
     if card is not None:
@@ -133,6 +134,11 @@ def add_reproduce(sub: Subcommands) -> None:
     p.add_argument(
         "--no-bench", action="store_true",
         help="skip the scorecard of the paper's controllers on the bench suite (bench/)",
+    )  # fmt: skip
+    p.add_argument(
+        "--workers", type=int, default=None,
+        help="processes the runs, the drawing and the bench share (default: cores; the "
+        "paper's runs use at most 2; 1: all in this process, in order)",
     )  # fmt: skip
     _add_config_options(p)
     p.set_defaults(func=_cmd_reproduce)

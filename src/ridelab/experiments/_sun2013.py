@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ridelab._fork import run_beside
+from ridelab._fork import checked_processes, run_beside
 from ridelab.config import Config, apply_overrides, theta1_overrides
 from ridelab.controllers import make_controller
-from ridelab.errors import ConfigError, RidelabError, SimulationError
+from ridelab.errors import RidelabError, SimulationError
 from ridelab.metrics import verdict_label, worst_level
 from ridelab.roads import make_road
 from ridelab.simulation import SimResult, load_kernels, simulate, warm_kernels_in_background
@@ -180,7 +180,7 @@ def reproduce_sun2013(
     *,
     progress: Callable[[int, int, str], None] | None = None,
     use_cache: bool = True,
-    processes: int | None = None,
+    workers: int | None = None,
 ) -> Reproduction:
     """Run every experiment of the reproduction.
 
@@ -196,7 +196,7 @@ def reproduce_sun2013(
         (``done`` unchanged) and after it with ``done`` one higher (the CLI draws a bar).
     use_cache
         Whether the H-infinity design may come from the disk cache.
-    processes
+    workers
         How many processes share the runs (None: the cores, at most 2). With two, the
         baseline comparison and the robustness study run in a forked child beside the
         rest (:func:`ridelab._fork.run_beside`); every run is the same wherever it runs,
@@ -221,10 +221,7 @@ def reproduce_sun2013(
 
     from ridelab.synthesis import load_or_design
 
-    if processes is not None and (
-        isinstance(processes, bool) or not isinstance(processes, int) or processes < 1
-    ):
-        raise ConfigError(f"processes must be an integer >= 1 or None, got {processes!r}")
+    workers = checked_processes(workers, "workers")
     lo, hi = config.controller.theta_min, config.controller.theta_max
     thetas = scenario.theta1 or tuple(np.linspace(lo, hi, scenario.n_theta))
     total = (
@@ -414,7 +411,7 @@ def reproduce_sun2013(
     load_kernels()
     # the runs the report draws here; the comparison tables beside them in a forked child
     # (each run is the same wherever it runs: seeded roads, one BLAS thread in the command)
-    paper, tables = run_beside(paper_runs, table_runs, on_message=relay, processes=processes)
+    paper, tables = run_beside(paper_runs, table_runs, on_message=relay, processes=workers)
     timings["runs_s"] = time.perf_counter() - t1
     return Reproduction(
         config=config,

@@ -43,12 +43,23 @@ def _pyplot() -> Any:  # the matplotlib.pyplot module
 
 
 def _save(fig: Figure, out: Path, stem: str) -> list[Path]:
+    """``fig`` as PNG and PDF, cropped to its tight box. The layout and the box are found
+    once, by a draw at the PNG's dpi, and kept for both files: ``bbox_inches="tight"``
+    would lay the figure out and draw it again for each (the same pixels, a quarter of
+    the drawing time more)."""
+    import matplotlib
+
+    fig.set_dpi(150)
+    fig.draw_without_rendering()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]  # Agg
+    box = fig.get_tightbbox(renderer).padded(matplotlib.rcParams["savefig.pad_inches"])
+    fig.set_layout_engine("none")  # the positions just found
     paths = []
     for ext in ("png", "pdf"):
         path = out / f"{stem}.{ext}"
 
         def save(p: Path, ext: str = ext) -> None:
-            fig.savefig(p, format=ext, dpi=150, bbox_inches="tight")
+            fig.savefig(p, format=ext, dpi=150, bbox_inches=box)
 
         atomic_write(path, save)
         paths.append(path)

@@ -50,6 +50,7 @@ def write_reproduction(
     *,
     extras: list[tuple[Any, ...]] | None = None,
     scorecard: Any = None,
+    workers: int | None = None,
 ) -> list[Path]:
     """Write tables, figures, ``report.md`` and ``report.html`` of a reproduction.
 
@@ -68,13 +69,16 @@ def write_reproduction(
     scorecard : a bench :class:`~ridelab.benchmark.Scorecard` (``ridelab reproduce``: the
         paper's controllers on the standard suite): its files go to ``bench/`` with the
         rest, and the report gains its headlines and ranking.
+    workers : how many processes share the drawing (None: the cores; 1: all here).
 
     Returns
     -------
     The paths written.
     """
     from ridelab._files import staged_output
+    from ridelab._fork import checked_processes
 
+    workers = checked_processes(workers, "workers")  # before anything is written
     with staged_output(
         out_dir, writer="ridelab reproduce", config_hash=reproduction_hash(rep)
     ) as stage:
@@ -86,7 +90,7 @@ def write_reproduction(
             written_bench = write_scorecard_files(scorecard, stage.dir / "bench")
         else:
             written_bench = []
-        written = _write_reproduction_files(rep, stage.dir, blocks) + written_bench
+        written = _write_reproduction_files(rep, stage.dir, blocks, workers) + written_bench
     return [stage.final(p) for p in written]
 
 
@@ -103,7 +107,7 @@ def reproduction_hash(rep: Any) -> str:
 
 
 def _write_reproduction_files(
-    rep: Any, out: Path, extras: list[tuple[Any, ...]] | None
+    rep: Any, out: Path, extras: list[tuple[Any, ...]] | None, workers: int | None = None
 ) -> list[Path]:
     written: list[Path] = []
     table_text = md_table(*table1_rows(rep.table1))
@@ -148,7 +152,7 @@ def _write_reproduction_files(
     # matplotlib imported here, before the fork: each child inherits it (about 0.4 s a
     # process otherwise, on the first figure it draws)
     _pyplot()
-    run_shared(tasks)
+    run_shared(tasks, processes=workers)
     freq_paths = [out / "frequency_response.png", out / "frequency_response.csv"]
     comfort_blocks, comfort = _comfort_blocks(rep, freq_paths[0])
     written.append(atomic_write_text(out / "comfort.csv", comfort.to_csv()))
