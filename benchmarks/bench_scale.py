@@ -37,10 +37,11 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     run, and against the kernel alone (N x kernel / cores, the issue's reference). The
     batched runs are checked equal to the ones alone, bit for bit.
 ``reproduce``
-    ``ridelab reproduce`` in a fresh process, warm (designs cached, numba cache on disk).
-    Target: <= 8 s warm. The cold figure (designs not cached, numba cache empty) needs a
-    fresh install and is left to ``--cold``, which clears this tree's numba cache and uses an
-    empty design cache (it then takes minutes, and recompiles for the next run).
+    ``ridelab reproduce`` in a fresh process, warm (designs cached, numba cache on disk),
+    against ``--workers 1`` (one process) timed in turn. Target: <= 8 s warm. The cold
+    figure (designs not cached, numba cache empty) needs a fresh install and is left to
+    ``--cold``, which clears this tree's numba cache and uses an empty design cache (it
+    then takes minutes, and recompiles for the next run).
 
 The machine is shared and noisy: every figure is a median over repeats, and each ratio's
 reference is measured in the same run.
@@ -320,29 +321,38 @@ def part_batch(n: int, repeats: int) -> None:
 
 def part_reproduce(repeats: int, cold: bool) -> None:
     """``ridelab reproduce`` whole and with ``--no-bench`` (the paper's experiments and the
-    report alone; the standard bench has a budget of its own), each in a fresh process."""
+    report alone; the standard bench has a budget of its own), each in a fresh process;
+    warm, also ``--workers 1`` (everything in one process, in order), timed in turn with
+    the default so that their ratio is of one machine state."""
     for extra in ([], ["--no-bench"]):
         env = dict(os.environ)
         label = "warm"
-        times = []
+        variants = {"": []} if cold else {"": [], " --workers 1": ["--workers", "1"]}
+        times: dict[str, list[float]] = {k: [] for k in variants}
         for i in range(1 if cold else repeats + 1):
             if cold:
                 label = "cold (numba cache cleared, empty design cache)"
                 for p in (ROOT / "src").rglob("*.nb[ic]"):
                     p.unlink()
-            with tempfile.TemporaryDirectory() as tmp:
-                cmd = [sys.executable, "-m", "ridelab.cli", "reproduce", "--out",
-                       str(Path(tmp) / "o"), *extra]  # fmt: skip
-                if cold:
-                    env["RIDELAB_CACHE_DIR"] = str(Path(tmp) / "cache")
-                t0 = time.perf_counter()
-                subprocess.run(cmd, env=env, check=True, capture_output=True)
-                if cold or i > 0:  # the first warm run fills the caches
-                    times.append(time.perf_counter() - t0)
-        med = statistics.median(times)
+            for key, more in variants.items():
+                with tempfile.TemporaryDirectory() as tmp:
+                    cmd = [sys.executable, "-m", "ridelab.cli", "reproduce", "--out",
+                           str(Path(tmp) / "o"), *extra, *more]  # fmt: skip
+                    if cold:
+                        env["RIDELAB_CACHE_DIR"] = str(Path(tmp) / "cache")
+                    t0 = time.perf_counter()
+                    subprocess.run(cmd, env=env, check=True, capture_output=True)
+                    if cold or i > 0:  # the first warm run fills the caches
+                        times[key].append(time.perf_counter() - t0)
+        med = statistics.median(times[""])
         target = f"target <= {REPRODUCE_WARM_TARGET_S:g} s" if not cold else "target <= 25 s"
         what = " ".join(["reproduce", *extra])
-        print(f"{what} {label}: {med:.1f} s, median of {len(times)} ({target})")
+        print(f"{what} {label}: {med:.1f} s, median of {len(times[''])} ({target})")
+        if not cold:
+            one = statistics.median(times[" --workers 1"])
+            ratios = [a / b for a, b in zip(times[""], times[" --workers 1"], strict=True)]
+            print(f"{what} --workers 1 {label}: {one:.1f} s; default / one process "
+                  f"{statistics.median(ratios):.2f} (median of paired ratios)")  # fmt: skip
     print()
 
 

@@ -199,8 +199,10 @@ def reproduce_sun2013(
     workers
         How many processes share the runs (None: the cores, at most 2). With two, the
         baseline comparison and the robustness study run in a forked child beside the
-        rest (:func:`ridelab._fork.run_beside`); every run is the same wherever it runs,
-        so the reproduction is too. 1: everything in this process, in order.
+        rest (``ridelab._fork.run_beside``); every run is the same wherever it runs,
+        so the reproduction is too. 1: everything in this process, in order (what a
+        program whose other threads may hold locks should ask for: a fork copies only
+        the calling thread).
 
     Returns
     -------
