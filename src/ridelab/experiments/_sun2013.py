@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -174,6 +175,164 @@ def _table1(runs: dict[str, SimResult]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+@dataclass(frozen=True)
+class _Runs:
+    """What both parts of the reproduction's runs start from (:func:`_paper_runs` here,
+    :func:`_table_runs` beside it): made before the fork, so each process has it."""
+
+    config: Config
+    scenario: Scenario
+    design: Any
+    made: Mapping[str, Any]
+    ctrl: Mapping[str, Any]
+    normalised: Config
+    roads: Mapping[int, Any]
+    stationary_roads: Mapping[int, Any]
+    bump_road: str
+    rand_road: Any
+    iso_road: Any
+    thetas: tuple[float, ...]
+    car: Any
+    use_cache: bool
+
+
+def _reporters(send: Callable[[Any], None]) -> tuple[Callable[[str], None], Callable[[str], None]]:
+    """A part's ``stage(label)`` and ``tick(label)``, sent as ``("stage" | "tick", label)``
+    to the process that counts them."""
+
+    def stage(label: str) -> None:
+        send(("stage", label))
+
+    def tick(label: str) -> None:
+        send(("tick", label))
+
+    return stage, tick
+
+
+def _paper_runs(plan: _Runs, send: Callable[[Any], None]) -> dict[str, Any]:
+    """The paper's figures and tables, the robustness study and the real actuator: the
+    runs whose histories the report draws (and enough besides to balance the two)."""
+    import pandas as pd
+
+    config, scenario, design, made = plan.config, plan.scenario, plan.design, plan.made
+    ctrl, normalised, roads, bump_road = plan.ctrl, plan.normalised, plan.roads, plan.bump_road
+    rand_road, iso_road, thetas, car = plan.rand_road, plan.iso_road, plan.thetas, plan.car
+    use_cache = plan.use_cache
+    stage_, tick_ = _reporters(send)
+
+    bump = {}
+    for name in SYSTEMS:
+        stage_(f"bump: {name}")
+        bump[name] = simulate(config, ctrl[name], "bump", t_end=scenario.t_bump)
+        tick_(f"bump: {name}")
+    mass = {}
+    for M in scenario.masses:
+        stage_(f"mass study: M = {M:g} kg")
+        mass[M] = simulate(
+            config, ctrl["arc"], "bump", t_end=scenario.t_bump, plant={"vehicle.M": M}
+        )
+        tick_(f"mass study: M = {M:g} kg")
+    stage_("normalised adaptation")
+    adaptation = {
+        "paper": bump["arc"],
+        "normalised": simulate(
+            normalised, make_controller("arc", normalised, design=design), "bump",
+            t_end=scenario.t_bump,
+        ),
+    }  # fmt: skip
+    tick_("normalised adaptation")
+    per_seed = []
+    random: dict[str, SimResult] = {}
+    for seed, road in roads.items():
+        runs = {}
+        for name in SYSTEMS:
+            stage_(f"random road seed {seed}: {name}")
+            runs[name] = simulate(config, ctrl[name], road, t_end=scenario.t_random)
+            tick_(f"random road seed {seed}: {name}")
+        if not random:
+            random = runs
+        table = _table1(runs)
+        table.insert(0, "seed", seed)
+        per_seed.append(table)
+    rows = []
+    for theta in thetas:
+        plant = apply_overrides(config, theta1_overrides(config, theta))
+        for name in ("backstepping", "arc"):
+            stage_(f"theta1 = {theta:.3g}: {name}")
+            try:
+                b = simulate(config, ctrl[name], bump_road, t_end=scenario.t_bump, plant=plant)
+                r = simulate(config, ctrl[name], rand_road, t_end=scenario.t_random, plant=plant)
+                rows.append(
+                    {
+                        "theta1": theta,
+                        "system": name,
+                        "bump_peak_z": b.metrics["peak"]["z"],
+                        "bump_rms_e1": float(np.sqrt(np.mean(b.e1**2))),
+                        "random_rms_z_acc": r.metrics["rms"]["z_acc"],
+                        "random_rms_e1": float(np.sqrt(np.mean(r.e1**2))),
+                        **_pair_verdict(b, r),
+                        "status": "ok",
+                    }
+                )
+            except SimulationError as exc:  # e.g. unstable for this mismatch: say so
+                rows.append({"theta1": theta, "system": name, "status": f"failed: {exc}"})
+            tick_(f"theta1 = {theta:.3g}: {name}")
+    stage_("robustness margins")
+    robustness = robustness_study(config, design=design, use_cache=use_cache, made=made)
+    tick_("robustness margins")
+    real_config, real, real_margins = None, None, None
+    if _compares_real(config, scenario):
+        from ridelab.config import load_config
+
+        real_config = load_config(str(scenario.real_preset))
+        roads_real: dict[str, tuple[Any, float]] = {"bump": ("bump", scenario.t_bump)}
+        for cls in scenario.real_road_classes:
+            road = iso_road if cls == scenario.baseline_road_class else stationary_road(
+                car, scenario, scenario.seeds[0], cls)  # fmt: skip
+            roads_real[f"ISO 8608 class {cls}"] = (road, scenario.t_random)
+        real = actuator_comparison(
+            {config.name: config, real_config.name: real_config}, roads_real, tick=tick_,
+            stage=stage_, use_cache=use_cache,
+        )  # fmt: skip
+        stage_("valve margins")
+        real_margins = {
+            cfg.name: valve_margins(cfg, use_cache=use_cache) for cfg in (config, real_config)
+        }
+    return {
+        "bump": bump, "mass": mass, "adaptation": adaptation, "random": random,
+        "table1_seeds": pd.concat(per_seed, ignore_index=True), "mismatch": pd.DataFrame(rows),
+        "robustness": robustness, "real_config": real_config, "real": real,
+        "real_margins": real_margins,
+    }  # fmt: skip
+
+
+def _table_runs(plan: _Runs, send: Callable[[Any], None]) -> dict[str, Any]:
+    """Table I on the stationary road and the baseline comparison: tables only (no
+    histories), so they come back from another process small."""
+    import pandas as pd
+
+    config, scenario, design, made = plan.config, plan.scenario, plan.design, plan.made
+    stationary_roads, rand_road, iso_road = plan.stationary_roads, plan.rand_road, plan.iso_road
+    use_cache = plan.use_cache
+    stage_, tick_ = _reporters(send)
+
+    per_seed_st = []
+    for seed, road in stationary_roads.items():
+        table = baseline_comparison(
+            config, {f"seed {seed}": road}, t_end=scenario.t_random, design=design,
+            controllers=SYSTEMS, tick=tick_, stage=stage_, use_cache=use_cache, made=made,
+        )  # fmt: skip
+        table.insert(0, "seed", seed)
+        per_seed_st.append(table)
+    baselines = baseline_comparison(
+        config, {"paper random road": rand_road, f"ISO 8608 class "
+                 f"{scenario.baseline_road_class} (stationary)": iso_road},
+        t_end=scenario.t_random, design=design, tick=tick_, stage=stage_,
+        use_cache=use_cache, made=made,
+    )  # fmt: skip
+    return {"stationary": pd.concat(per_seed_st, ignore_index=True), "baselines": baselines}
+
+
 def reproduce_sun2013(
     config: Config,
     scenario: Scenario = Scenario(),
@@ -197,9 +356,9 @@ def reproduce_sun2013(
     use_cache
         Whether the H-infinity design may come from the disk cache.
     workers
-        How many processes share the runs (None: the cores, at most 2). With two, the
-        baseline comparison and the robustness study run in a forked child beside the
-        rest (``ridelab._fork.run_beside``); every run is the same wherever it runs,
+        How many processes share the runs (None: the cores, at most 2). With two, Table I
+        on the stationary road and the baseline comparison run in a forked child beside
+        the rest (``ridelab._fork.run_beside``); every run is the same wherever it runs,
         so the reproduction is too. 1: everything in this process, in order (what a
         program whose other threads may hold locks should ask for: a fork copies only
         the calling thread).
@@ -219,8 +378,6 @@ def reproduce_sun2013(
     >>> rep.n_runs, sorted(rep.timings)            # simulations; wall times (s)
     (42, ['design_s', 'runs_s'])
     """
-    import pandas as pd
-
     from ridelab.synthesis import load_or_design
 
     workers = checked_processes(workers, "workers")
@@ -282,128 +439,12 @@ def reproduce_sun2013(
     bump_road, rand_road = "bump", roads[scenario.seeds[0]]
     iso_road = stationary_roads[scenario.seeds[0]]
 
-    def paper_runs(send: Callable[[Any], None]) -> dict[str, Any]:
-        """The paper's figures and tables, the robustness study and the real actuator: the
-        runs whose histories the report draws (and enough besides to balance the two)."""
-
-        def stage_(label: str) -> None:
-            send(("stage", label))
-
-        def tick_(label: str) -> None:
-            send(("tick", label))
-
-        bump = {}
-        for name in SYSTEMS:
-            stage_(f"bump: {name}")
-            bump[name] = simulate(config, ctrl[name], "bump", t_end=scenario.t_bump)
-            tick_(f"bump: {name}")
-        mass = {}
-        for M in scenario.masses:
-            stage_(f"mass study: M = {M:g} kg")
-            mass[M] = simulate(
-                config, ctrl["arc"], "bump", t_end=scenario.t_bump, plant={"vehicle.M": M}
-            )
-            tick_(f"mass study: M = {M:g} kg")
-        stage_("normalised adaptation")
-        adaptation = {
-            "paper": bump["arc"],
-            "normalised": simulate(
-                normalised, make_controller("arc", normalised, design=design), "bump",
-                t_end=scenario.t_bump,
-            ),
-        }  # fmt: skip
-        tick_("normalised adaptation")
-        per_seed = []
-        random: dict[str, SimResult] = {}
-        for seed, road in roads.items():
-            runs = {}
-            for name in SYSTEMS:
-                stage_(f"random road seed {seed}: {name}")
-                runs[name] = simulate(config, ctrl[name], road, t_end=scenario.t_random)
-                tick_(f"random road seed {seed}: {name}")
-            if not random:
-                random = runs
-            table = _table1(runs)
-            table.insert(0, "seed", seed)
-            per_seed.append(table)
-        rows = []
-        for theta in thetas:
-            plant = apply_overrides(config, theta1_overrides(config, theta))
-            for name in ("backstepping", "arc"):
-                stage_(f"theta1 = {theta:.3g}: {name}")
-                try:
-                    b = simulate(config, ctrl[name], bump_road, t_end=scenario.t_bump, plant=plant)
-                    r = simulate(
-                        config, ctrl[name], rand_road, t_end=scenario.t_random, plant=plant
-                    )
-                    rows.append(
-                        {
-                            "theta1": theta,
-                            "system": name,
-                            "bump_peak_z": b.metrics["peak"]["z"],
-                            "bump_rms_e1": float(np.sqrt(np.mean(b.e1**2))),
-                            "random_rms_z_acc": r.metrics["rms"]["z_acc"],
-                            "random_rms_e1": float(np.sqrt(np.mean(r.e1**2))),
-                            **_pair_verdict(b, r),
-                            "status": "ok",
-                        }
-                    )
-                except SimulationError as exc:  # e.g. unstable for this mismatch: say so
-                    rows.append({"theta1": theta, "system": name, "status": f"failed: {exc}"})
-                tick_(f"theta1 = {theta:.3g}: {name}")
-        stage_("robustness margins")
-        robustness = robustness_study(config, design=design, use_cache=use_cache, made=made)
-        tick_("robustness margins")
-        real_config, real, real_margins = None, None, None
-        if _compares_real(config, scenario):
-            from ridelab.config import load_config
-
-            real_config = load_config(str(scenario.real_preset))
-            roads_real: dict[str, tuple[Any, float]] = {"bump": ("bump", scenario.t_bump)}
-            for cls in scenario.real_road_classes:
-                road = iso_road if cls == scenario.baseline_road_class else stationary_road(
-                    car, scenario, scenario.seeds[0], cls)  # fmt: skip
-                roads_real[f"ISO 8608 class {cls}"] = (road, scenario.t_random)
-            real = actuator_comparison(
-                {config.name: config, real_config.name: real_config}, roads_real, tick=tick_,
-                stage=stage_, use_cache=use_cache,
-            )  # fmt: skip
-            stage_("valve margins")
-            real_margins = {
-                cfg.name: valve_margins(cfg, use_cache=use_cache) for cfg in (config, real_config)
-            }
-        return {
-            "bump": bump, "mass": mass, "adaptation": adaptation, "random": random,
-            "table1_seeds": pd.concat(per_seed, ignore_index=True), "mismatch": pd.DataFrame(rows),
-            "robustness": robustness, "real_config": real_config, "real": real,
-            "real_margins": real_margins,
-        }  # fmt: skip
-
-    def table_runs(send: Callable[[Any], None]) -> dict[str, Any]:
-        """Table I on the stationary road and the baseline comparison: tables only (no
-        histories), so they come back from another process small."""
-
-        def stage_(label: str) -> None:
-            send(("stage", label))
-
-        def tick_(label: str) -> None:
-            send(("tick", label))
-
-        per_seed_st = []
-        for seed, road in stationary_roads.items():
-            table = baseline_comparison(
-                config, {f"seed {seed}": road}, t_end=scenario.t_random, design=design,
-                controllers=SYSTEMS, tick=tick_, stage=stage_, use_cache=use_cache, made=made,
-            )  # fmt: skip
-            table.insert(0, "seed", seed)
-            per_seed_st.append(table)
-        baselines = baseline_comparison(
-            config, {"paper random road": rand_road, f"ISO 8608 class "
-                     f"{scenario.baseline_road_class} (stationary)": iso_road},
-            t_end=scenario.t_random, design=design, tick=tick_, stage=stage_,
-            use_cache=use_cache, made=made,
-        )  # fmt: skip
-        return {"stationary": pd.concat(per_seed_st, ignore_index=True), "baselines": baselines}
+    plan = _Runs(
+        config=config, scenario=scenario, design=design, made=made, ctrl=ctrl,
+        normalised=normalised, roads=roads, stationary_roads=stationary_roads,
+        bump_road=bump_road, rand_road=rand_road, iso_road=iso_road, thetas=thetas, car=car,
+        use_cache=use_cache,
+    )  # fmt: skip
 
     def relay(message: tuple[str, str]) -> None:
         (tick if message[0] == "tick" else stage)(message[1])
@@ -413,7 +454,8 @@ def reproduce_sun2013(
     load_kernels()
     # the runs the report draws here; the comparison tables beside them in a forked child
     # (each run is the same wherever it runs: seeded roads, one BLAS thread in the command)
-    paper, tables = run_beside(paper_runs, table_runs, on_message=relay, processes=workers)
+    paper, tables = run_beside(partial(_paper_runs, plan), partial(_table_runs, plan),
+                               on_message=relay, processes=workers)  # fmt: skip
     timings["runs_s"] = time.perf_counter() - t1
     return Reproduction(
         config=config,
