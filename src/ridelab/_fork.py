@@ -201,11 +201,8 @@ def run_beside(
         while not outcome and (block or reader.poll()):
             try:
                 kind, value = reader.recv()
-            except (EOFError, OSError):  # the child is gone without a result
-                outcome.append(None)
-                return
-            except Exception:  # a result that does not unpickle: run it here
-                outcome.append(None)
+            except Exception:  # gone without a result (EOFError), or one that does not
+                outcome.append(None)  # unpickle here: its part runs again here
                 return
             if kind == "message":
                 received += 1
