@@ -41,7 +41,10 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     against ``--workers 1`` (one process) timed in turn. Target: <= 8 s warm. The cold
     figure (designs not cached, numba cache empty) needs a fresh install and is left to
     ``--cold``, which clears this tree's numba cache and uses an empty design cache (it
-    then takes minutes, and recompiles for the next run).
+    then takes minutes, and recompiles for the next run); it also prints the proposed
+    target's ratio, cold / (warm + the kernels' compile alone), the compile timed in a
+    fresh process on an empty cache (the issue's 25 s is less than that compile alone on
+    the 2-core machine).
 
 The machine is shared and noisy: every figure is a median over repeats, and each ratio's
 reference is measured in the same run.
@@ -64,6 +67,7 @@ KERNELS = ("run_lti", "run_force_loop", "drive_sampled", "drive_sampled_py")
 SIMULATE_TARGET = 0.25
 STUDY_TARGET = 1.3
 REPRODUCE_WARM_TARGET_S = 8.0
+COLD_TARGET_RATIO = 1.1  # proposed: cold <= 1.1 x (warm + the kernels' compile alone)
 
 
 class Clock:
@@ -319,39 +323,61 @@ def part_batch(n: int, repeats: int) -> None:
     print()
 
 
+def _compile_alone(cache: Path) -> float:
+    """Seconds a fresh process takes to compile the one-run kernels into an empty numba
+    cache ``cache`` (the part of a cold start no other work can shorten: numba compiles on
+    one core)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    code = ("import time; t = time.perf_counter(); "
+            "from ridelab.simulation._kernel import warm_up; warm_up(); "
+            "print(time.perf_counter() - t)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                         capture_output=True, text=True)  # fmt: skip
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def part_reproduce(repeats: int, cold: bool) -> None:
     """``ridelab reproduce`` whole and with ``--no-bench`` (the paper's experiments and the
     report alone; the standard bench has a budget of its own), each in a fresh process;
     warm, also ``--workers 1`` (everything in one process, in order), timed in turn with
-    the default so that their ratio is of one machine state."""
+    the default so that their ratio is of one machine state; cold, then warm on the caches
+    it filled, and the kernels' compile alone."""
     for extra in ([], ["--no-bench"]):
-        env = dict(os.environ)
-        label = "warm"
-        variants = {"": []} if cold else {"": [], " --workers 1": ["--workers", "1"]}
-        times: dict[str, list[float]] = {k: [] for k in variants}
-        for i in range(1 if cold else repeats + 1):
-            if cold:
-                label = "cold (numba cache cleared, empty design cache)"
+        what = " ".join(["reproduce", *extra])
+        with tempfile.TemporaryDirectory() as tmp:
+            env = dict(os.environ)
+            if cold:  # an empty design cache, kept for the warm run after it
+                env["RIDELAB_CACHE_DIR"] = str(Path(tmp) / "cache")
                 for p in (ROOT / "src").rglob("*.nb[ic]"):
                     p.unlink()
-            for key, more in variants.items():
-                with tempfile.TemporaryDirectory() as tmp:
-                    cmd = [sys.executable, "-m", "ridelab.cli", "reproduce", "--out",
-                           str(Path(tmp) / "o"), *extra, *more]  # fmt: skip
-                    if cold:
-                        env["RIDELAB_CACHE_DIR"] = str(Path(tmp) / "cache")
+            cmd = [sys.executable, "-m", "ridelab.cli", "reproduce", "--out",
+                   str(Path(tmp) / "o"), *extra]  # fmt: skip
+            variants = {"": cmd} if cold else {"": cmd, " --workers 1": [*cmd, "--workers", "1"]}
+            times: dict[str, list[float]] = {k: [] for k in variants}
+            for i in range(1 if cold else repeats + 1):
+                for key, argv in variants.items():
                     t0 = time.perf_counter()
-                    subprocess.run(cmd, env=env, check=True, capture_output=True)
+                    subprocess.run(argv, env=env, check=True, capture_output=True)
                     if cold or i > 0:  # the first warm run fills the caches
                         times[key].append(time.perf_counter() - t0)
-        med = statistics.median(times[""])
-        target = f"target <= {REPRODUCE_WARM_TARGET_S:g} s" if not cold else "target <= 25 s"
-        what = " ".join(["reproduce", *extra])
-        print(f"{what} {label}: {med:.1f} s, median of {len(times[''])} ({target})")
-        if not cold:
+            med = statistics.median(times[""])
+            if cold:
+                print(f"{what} cold (numba cache cleared, empty design cache): {med:.1f} s "
+                      "(the issue's target <= 25 s)")  # fmt: skip
+                t0 = time.perf_counter()
+                subprocess.run(cmd, env=env, check=True, capture_output=True)
+                warm = time.perf_counter() - t0  # on the caches the cold run filled
+                compile_s = _compile_alone(Path(tmp) / "numba")
+                print(f"{what}: warm {warm:.1f} s + the one-run kernels' compile alone "
+                      f"{compile_s:.1f} s; cold / (warm + compile) "
+                      f"{med / (warm + compile_s):.2f} (proposed target <= "
+                      f"{COLD_TARGET_RATIO:g})")  # fmt: skip
+                continue
+            print(f"{what} warm: {med:.1f} s, median of {len(times[''])} (target <= "
+                  f"{REPRODUCE_WARM_TARGET_S:g} s)")  # fmt: skip
             one = statistics.median(times[" --workers 1"])
             ratios = [a / b for a, b in zip(times[""], times[" --workers 1"], strict=True)]
-            print(f"{what} --workers 1 {label}: {one:.1f} s; default / one process "
+            print(f"{what} --workers 1 warm: {one:.1f} s; default / one process "
                   f"{statistics.median(ratios):.2f} (median of paired ratios)")  # fmt: skip
     print()
 

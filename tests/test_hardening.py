@@ -502,7 +502,7 @@ class _Terminal:
 def test_issue15_item11_progress_bar_is_cleared_before_an_error(
     tmp_path, capsys, monkeypatch, terminal
 ):
-    def failing(config, scenario, progress=None, use_cache=True):
+    def failing(config, scenario, progress=None, use_cache=True, workers=None):
         progress(0, 39, "bump: passive")
         progress(1, 39, "bump: backstepping")
         raise RidelabError("boom")

@@ -358,8 +358,8 @@ def reproduce_sun2013(
     workers
         How many processes share the runs (None: the cores, at most 2). With two, Table I
         on the stationary road and the baseline comparison run in a forked child beside
-        the rest (``ridelab._fork.run_beside``); every run is the same wherever it runs,
-        so the reproduction is too. 1: everything in this process, in order (what a
+        the rest, their tables and progress sent back; every run is the same wherever it
+        runs, so the reproduction is too. 1: everything in this process, in order (what a
         program whose other threads may hold locks should ask for: a fork copies only
         the calling thread).
 

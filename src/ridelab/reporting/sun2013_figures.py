@@ -267,7 +267,7 @@ def figure_paths(out: Path) -> dict[str, list[Path]]:
 
 def drawing_tasks(rep: Any, out: Path) -> list[tuple[float, Callable[[], object]]]:
     """Each figure's drawing into ``out``, with its weight, for
-    ``ridelab._fork.run_shared``."""
+    the drawing shared out over forked processes."""
     return [(DRAW_SECONDS.get(name, 0.3), partial(fn, rep, out))
             for name, (fn, _) in FIGURES.items()]  # fmt: skip
 
