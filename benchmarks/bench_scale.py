@@ -41,10 +41,10 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     against ``--workers 1`` (one process) timed in turn. Target: <= 8 s warm. The cold
     figure (designs not cached, numba cache empty) needs a fresh install and is left to
     ``--cold``, which clears this tree's numba cache and uses an empty design cache (it
-    then takes minutes, and recompiles for the next run); it also prints the proposed
-    target's ratio, cold / (warm + the kernels' compile alone), the compile timed in a
-    fresh process on an empty cache (the issue's 25 s is less than that compile alone on
-    the 2-core machine).
+    then takes minutes, and recompiles for the next run); it also prints cold / (warm +
+    the kernels' compile alone), the compile timed in a fresh process on an empty cache:
+    a cold start's floor on this machine, where that compile alone (26-38 s, one core)
+    is more than the issue's 25 s.
 
 The machine is shared and noisy: every figure is a median over repeats, and each ratio's
 reference is measured in the same run.
@@ -67,7 +67,6 @@ KERNELS = ("run_lti", "run_force_loop", "drive_sampled", "drive_sampled_py")
 SIMULATE_TARGET = 0.25
 STUDY_TARGET = 1.3
 REPRODUCE_WARM_TARGET_S = 8.0
-COLD_TARGET_RATIO = 1.1  # proposed: cold <= 1.1 x (warm + the kernels' compile alone)
 
 
 class Clock:
@@ -370,8 +369,8 @@ def part_reproduce(repeats: int, cold: bool) -> None:
                 compile_s = _compile_alone(Path(tmp) / "numba")
                 print(f"{what}: warm {warm:.1f} s + the one-run kernels' compile alone "
                       f"{compile_s:.1f} s; cold / (warm + compile) "
-                      f"{med / (warm + compile_s):.2f} (proposed target <= "
-                      f"{COLD_TARGET_RATIO:g})")  # fmt: skip
+                      f"{med / (warm + compile_s):.2f} (1 would be every design solve and "
+                      "the batch kernels' compile hidden behind that compile)")  # fmt: skip
                 continue
             print(f"{what} warm: {med:.1f} s, median of {len(times[''])} (target <= "
                   f"{REPRODUCE_WARM_TARGET_S:g} s)")  # fmt: skip
