@@ -248,6 +248,17 @@ def test_baseline_comparison_covers_every_controller_on_both_roads(rep, written)
     assert (written / "baselines.md").read_text().count("\n") == 2 + 2 * len(BASELINES)
 
 
+def test_baseline_comparison_on_the_paper_road_is_table_one_road(rep):
+    """The comparison's "paper random road" is Table I's (the first seed's white-velocity
+    road): its rows of Table I's systems are those runs' numbers, exactly (the same road,
+    controller and length), which an exchange of the two roads would break."""
+    base = rep.baselines[rep.baselines["road"] == "paper random road"].set_index("system")
+    for name in SYSTEMS:
+        run = rep.random[name].metrics
+        assert base.loc[name, "rms_z_acc"] == run["rms"]["z_acc"], name
+        assert base.loc[name, "a_w_cg"] == run["comfort"]["seats"]["cg"]["a_w"], name
+
+
 def test_robustness_section_shows_margins_and_the_small_ram_failure(rep, written):
     from ridelab.experiments import ROBUST_SYSTEMS
 
