@@ -43,8 +43,8 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     ``--cold``, which clears this tree's numba cache and uses an empty design cache (it
     then takes minutes, and recompiles for the next run); it also prints cold / (warm +
     the kernels' compile alone), the compile timed in a fresh process on an empty cache:
-    a cold start's floor on this machine, where that compile alone (26-38 s, one core)
-    is more than the issue's 25 s.
+    a cold start's floor (numba compiles on one core), which on the 2-core machine is
+    more than the issue's 25 s by itself.
 
 The machine is shared and noisy: every figure is a median over repeats, and each ratio's
 reference is measured in the same run.
@@ -67,6 +67,7 @@ KERNELS = ("run_lti", "run_force_loop", "drive_sampled", "drive_sampled_py")
 SIMULATE_TARGET = 0.25
 STUDY_TARGET = 1.3
 REPRODUCE_WARM_TARGET_S = 8.0
+REPRODUCE_COLD_TARGET_S = 25.0
 
 
 class Clock:
@@ -242,7 +243,7 @@ def _dask_walls(n: int, cores: int, repeats: int) -> tuple[float, float] | None:
     except ImportError:
         print("dask: not installed (the [distributed] extra); skipped")
         return None
-    from ridelab.simulation._engine import compile_seconds
+    from ridelab.simulation import load_kernels
     from ridelab.studies import sweep
     from ridelab.studies._backends import DaskBackend
 
@@ -252,7 +253,7 @@ def _dask_walls(n: int, cores: int, repeats: int) -> tuple[float, float] | None:
         # kernels loaded from numba's cache (what its first task would pay), and closed
         t0 = time.perf_counter()
         backend = DaskBackend(cores, None)
-        backend.client.run(compile_seconds)
+        backend.client.run(load_kernels)
         backend.close()
         starts.append(time.perf_counter() - t0)
         with tempfile.TemporaryDirectory() as tmp:
@@ -362,7 +363,7 @@ def part_reproduce(repeats: int, cold: bool) -> None:
             med = statistics.median(times[""])
             if cold:
                 print(f"{what} cold (numba cache cleared, empty design cache): {med:.1f} s "
-                      "(the issue's target <= 25 s)")  # fmt: skip
+                      f"(the issue's target <= {REPRODUCE_COLD_TARGET_S:g} s)")  # fmt: skip
                 t0 = time.perf_counter()
                 subprocess.run(cmd, env=env, check=True, capture_output=True)
                 warm = time.perf_counter() - t0  # on the caches the cold run filled

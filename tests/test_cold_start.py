@@ -24,12 +24,12 @@ def test_a_fresh_cache_is_filled_by_a_child_and_loaded_by_the_parent(tmp_path):
     cache (numba's own statistics: cache hits, no misses) instead of compiling it."""
     code = """
 from ridelab.simulation import _kernel as K, _warm
-from ridelab.simulation._engine import compile_seconds
+from ridelab.simulation import load_kernels
 assert not _warm.kernels_cached()
 assert _warm.warm_kernels_in_background()
 assert not _warm.warm_kernels_in_background()      # one child at a time
 sum(i * i for i in range(10**6))                   # the parent's own work meanwhile
-compile_seconds()              # waits for the child's one-run kernels, then loads them
+load_kernels()                 # waits for the child's one-run kernels, then loads them
 # the child goes on to the batch kernels (seconds of compiling) without holding up the run
 assert len(_warm._CHILD) == 1
 for k in (K.run_lti, K.run_force_loop, K.output_products, K.output_products_applied):

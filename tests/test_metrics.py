@@ -439,6 +439,8 @@ def test_weighting_design_and_filter_match_scipy(name, fs):
     x = rng.standard_normal((3000, 3))
     for axis in (0, 1):
         mine = sos_filter(sos, x, axis=axis)
+        # atol: the output is O(1) (unit-variance input, unit-gain weighting), so 1e-14 is
+        # rounding where an output crosses zero and rtol alone would ask for exact bits
         np.testing.assert_allclose(mine, sig.sosfilt(sos, x, axis=axis), rtol=1e-12, atol=1e-14)
     f = np.geomspace(0.1, 0.45 * fs, 50)
     _, h = sig.sosfreqz(sos, worN=f, fs=fs)

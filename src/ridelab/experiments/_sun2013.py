@@ -188,12 +188,19 @@ class _Runs:
     normalised: Config
     roads: Mapping[int, Any]
     stationary_roads: Mapping[int, Any]
-    bump_road: str
-    rand_road: Any
-    iso_road: Any
     thetas: tuple[float, ...]
     car: Any
     use_cache: bool
+
+    @property
+    def rand_road(self) -> Any:
+        """Table I's road (the first seed's), which the baseline comparison shares."""
+        return self.roads[self.scenario.seeds[0]]
+
+    @property
+    def iso_road(self) -> Any:
+        """The first seed's stationary road: the comparison's and the real actuator's."""
+        return self.stationary_roads[self.scenario.seeds[0]]
 
 
 def _reporters(send: Callable[[Any], None]) -> tuple[Callable[[str], None], Callable[[str], None]]:
@@ -215,7 +222,7 @@ def _paper_runs(plan: _Runs, send: Callable[[Any], None]) -> dict[str, Any]:
     import pandas as pd
 
     config, scenario, design, made = plan.config, plan.scenario, plan.design, plan.made
-    ctrl, normalised, roads, bump_road = plan.ctrl, plan.normalised, plan.roads, plan.bump_road
+    ctrl, normalised, roads = plan.ctrl, plan.normalised, plan.roads
     rand_road, iso_road, thetas, car = plan.rand_road, plan.iso_road, plan.thetas, plan.car
     use_cache = plan.use_cache
     stage_, tick_ = _reporters(send)
@@ -260,7 +267,7 @@ def _paper_runs(plan: _Runs, send: Callable[[Any], None]) -> dict[str, Any]:
         for name in ("backstepping", "arc"):
             stage_(f"theta1 = {theta:.3g}: {name}")
             try:
-                b = simulate(config, ctrl[name], bump_road, t_end=scenario.t_bump, plant=plant)
+                b = simulate(config, ctrl[name], "bump", t_end=scenario.t_bump, plant=plant)
                 r = simulate(config, ctrl[name], rand_road, t_end=scenario.t_random, plant=plant)
                 rows.append(
                     {
@@ -436,14 +443,11 @@ def reproduce_sun2013(
         seed: stationary_road(car, scenario, seed, scenario.baseline_road_class)
         for seed in scenario.seeds
     }
-    bump_road, rand_road = "bump", roads[scenario.seeds[0]]
-    iso_road = stationary_roads[scenario.seeds[0]]
 
     plan = _Runs(
         config=config, scenario=scenario, design=design, made=made, ctrl=ctrl,
         normalised=normalised, roads=roads, stationary_roads=stationary_roads,
-        bump_road=bump_road, rand_road=rand_road, iso_road=iso_road, thetas=thetas, car=car,
-        use_cache=use_cache,
+        thetas=thetas, car=car, use_cache=use_cache,
     )  # fmt: skip
 
     def relay(message: tuple[str, str]) -> None:

@@ -114,7 +114,7 @@ def _bilinear(b: np.ndarray, a: np.ndarray, fs: float) -> tuple[np.ndarray, np.n
     """The bilinear map ``s = 2 fs (z - 1) / (z + 1)`` of ``b(s) / a(s)`` (coefficients
     highest power first), normalised to ``a[0] = 1``: the arithmetic of
     ``scipy.signal.bilinear`` (1.17), written here so that scoring a run does not import
-    ``scipy.signal`` (a third of a second in each process; ``tests/test_comfort.py``
+    ``scipy.signal`` (a third of a second in each process; ``tests/test_metrics.py``
     compares the two)."""
     from numpy.polynomial import Polynomial
 
@@ -165,7 +165,7 @@ def sos_filter(sos: np.ndarray, a: np.ndarray, axis: int = -1) -> np.ndarray:
     if x.size == 0:
         return np.moveaxis(x.copy(), -1, axis)
     shape = x.shape
-    rows = np.array(x.reshape(-1, shape[-1]) if x.ndim else x.reshape(1, 1), order="C")
+    rows = np.array(x.reshape(-1, shape[-1]), order="C")  # a copy: filtered in place
     _sosfilt_rows(sos, rows)
     return np.moveaxis(rows.reshape(shape), -1, axis)
 

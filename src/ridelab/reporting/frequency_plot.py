@@ -12,11 +12,15 @@ import numpy as np
 
 __all__ = [
     "DEFAULT_PANELS",
+    "FREQUENCY_FILES",
     "SENSITIVE_BAND",
     "frequency_csv",
     "plot_frequency_response",
     "write_frequency_report",
 ]
+
+FREQUENCY_FILES = ("frequency_response.png", "frequency_response.csv")
+"""The files :func:`write_frequency_report` writes, in the order it returns them."""
 
 SENSITIVE_BAND = (4.0, 8.0)
 """Hz: the band where humans are most sensitive to vertical whole-body vibration (the
@@ -220,7 +224,5 @@ def write_frequency_report(
     def write_png(p: Path) -> None:
         p.write_bytes(data)
 
-    return [
-        atomic_write(out / "frequency_response.png", write_png),
-        atomic_write_text(out / "frequency_response.csv", csv_text),
-    ]
+    png_name, csv_name = FREQUENCY_FILES
+    return [atomic_write(out / png_name, write_png), atomic_write_text(out / csv_name, csv_text)]

@@ -42,14 +42,20 @@ def _pyplot() -> Any:  # the matplotlib.pyplot module
     return plt
 
 
+_DPI = 150
+"""The figures' resolution: their PNGs, and the draw their layout is found by."""
+
+
 def _save(fig: Figure, out: Path, stem: str) -> list[Path]:
     """``fig`` as PNG and PDF, cropped to its tight box. The layout and the box are found
     once, by a draw at the PNG's dpi, and kept for both files: ``bbox_inches="tight"``
-    would lay the figure out and draw it again for each (the same pixels; 10-15 % of
-    the seven figures' drawing time, measured)."""
+    would lay the figure out and draw it again for each (10-15 % of the seven figures'
+    drawing time, measured). The PNG is the same pixels as with ``"tight"``; the PDF's
+    page is the box measured at the PNG's dpi rather than at the PDF's 72, a few points
+    wider or narrower (up to 5 pt on these figures)."""
     import matplotlib
 
-    fig.set_dpi(150)
+    fig.set_dpi(_DPI)
     fig.draw_without_rendering()
     renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]  # Agg
     box = fig.get_tightbbox(renderer).padded(matplotlib.rcParams["savefig.pad_inches"])
@@ -59,7 +65,7 @@ def _save(fig: Figure, out: Path, stem: str) -> list[Path]:
         path = out / f"{stem}.{ext}"
 
         def save(p: Path, ext: str = ext) -> None:
-            fig.savefig(p, format=ext, dpi=150, bbox_inches=box)
+            fig.savefig(p, format=ext, dpi=_DPI, bbox_inches=box)
 
         atomic_write(path, save)
         paths.append(path)
@@ -266,8 +272,8 @@ def figure_paths(out: Path) -> dict[str, list[Path]]:
 
 
 def drawing_tasks(rep: Any, out: Path) -> list[tuple[float, Callable[[], object]]]:
-    """Each figure's drawing into ``out``, with its weight, for
-    the drawing shared out over forked processes."""
+    """Each figure's drawing into ``out`` with its weight (:data:`DRAW_SECONDS`), the
+    tasks that share the drawing out over the cores."""
     return [(DRAW_SECONDS.get(name, 0.3), partial(fn, rep, out))
             for name, (fn, _) in FIGURES.items()]  # fmt: skip
 

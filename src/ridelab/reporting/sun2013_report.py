@@ -129,7 +129,7 @@ def _write_reproduction_files(
     # every drawing (the figures, the stability map, the frequency report) shared out over
     # the cores: they are most of the writing time
     from ridelab._fork import run_shared
-    from ridelab.reporting.frequency_plot import write_frequency_report
+    from ridelab.reporting.frequency_plot import FREQUENCY_FILES, write_frequency_report
 
     tasks = drawing_tasks(rep, out)
     figures = figure_paths(out)
@@ -153,10 +153,10 @@ def _write_reproduction_files(
     # process otherwise, on the first figure it draws)
     _pyplot()
     run_shared(tasks, processes=workers)
-    freq_paths = [out / "frequency_response.png", out / "frequency_response.csv"]
+    freq_paths = [out / name for name in FREQUENCY_FILES]
     comfort_blocks, comfort = _comfort_blocks(rep, freq_paths[0])
     written.append(atomic_write_text(out / "comfort.csv", comfort.to_csv()))
-    written += [out / "frequency_response.png", out / "frequency_response.csv"]
+    written += freq_paths
     blocks = _blocks(rep, figures, comfort_blocks + (extras or []))
     written.append(atomic_write_text(out / "report.md", render_md(blocks, out)))
     written.append(atomic_write_text(out / "report.html", render_html(blocks)))

@@ -24,10 +24,10 @@ from ridelab.simulation._engine import (
     FastPlan,
     Raw,
     UserRoad,
-    compile_seconds,
     divergence_message,
     element_forces,
     fast_plan,
+    load_kernels,
     run_plan,
     run_scipy,
     sampled_law_of,
@@ -517,7 +517,7 @@ def plan_run(
     if isinstance(solver, Fast):
         if prepared.fast_refusal is not None:
             raise SimulationError(prepared.fast_refusal)
-        compile_seconds()  # compile / load the kernels outside the timed run
+        load_kernels()  # compile / load the kernels outside the timed run
     return RunPlan(prepared, solver, road_obj, n_out, sub, h, t_end, output_dt, x0, f0, seed)
 
 

@@ -80,26 +80,21 @@ __all__ = [
 _COMPILE_S: list[float] = []  # first-call compile/load time of the kernels, measured once
 
 
-def compile_seconds() -> float:
-    """Seconds the first compile (or numba cache load) of the kernels took in this process."""
-    if not _COMPILE_S:  # a background compilation (simulation._warm) first, if one runs
-        waited = wait_for_kernels()
-        _COMPILE_S.append(waited + K.warm_up())
-    return _COMPILE_S[0]
-
-
 def load_kernels() -> float:
     """Load the one-run kernels from numba's cache now (on a fresh install: wait for their
     background compilation, or compile them) rather than in the first run; the seconds
-    that first load took in this process. Call it before forking workers, so that each
-    inherits them loaded.
+    that first load took in this process (measured once: later calls return it). Call it
+    before forking workers, so that each inherits them loaded.
 
     Examples
     --------
     >>> load_kernels() >= 0.0
     True
     """
-    return compile_seconds()
+    if not _COMPILE_S:  # a background compilation (simulation._warm) first, if one runs
+        waited = wait_for_kernels()
+        _COMPILE_S.append(waited + K.warm_up())
+    return _COMPILE_S[0]
 
 
 def _road_nodes(road: Road, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,7 +128,7 @@ def fast_plan(
     why = fast_refusal(controller)
     if why is not None:
         raise SimulationError(why)
-    compile_s = compile_seconds()
+    compile_s = load_kernels()
     n_steps = (n_out - 1) * sub
     t_nodes = np.arange(n_steps + 1) * h
     W, Wd = _road_nodes(road, t_nodes)

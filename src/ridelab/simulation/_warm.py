@@ -5,7 +5,7 @@ kernels (about 20 s on the 2-core machine) before anything runs. A command that 
 work first (``reproduce`` solving its designs, ``bench`` making its controllers) calls
 :func:`warm_kernels_in_background`, which compiles them into numba's on-disk cache in a
 child process while the parent works, when that cache does not hold them yet; the first
-run (:func:`ridelab.simulation._engine.compile_seconds`) waits for the child to say the
+run (:func:`ridelab.simulation.load_kernels`) waits for the child to say the
 one-run kernels are cached and then loads them (under a second), while the child goes on
 to the batch kernels (:func:`ridelab.simulate_batch`'s), which the first batch and a
 study's workers wait for. Nothing depends on it but time: if the child cannot
