@@ -107,3 +107,75 @@ def test_prepare_refuses_bad_parts_with_one_line():
         pytest.raises(SimulationError, match="numerically stiff"),
     ):
         prepare("sun2013-quarter", plant={"vehicle.m_u": 1e-12})
+
+
+def _counting(monkeypatch):
+    built = []
+    real = linear_module.linear_loop
+
+    def counting(*args, **kwargs):
+        built.append(args[0].params.M)  # the plant's body mass (kg): which car was built
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(linear_module, "linear_loop", counting)
+    return built
+
+
+def test_a_controller_objects_loop_is_built_once_on_the_same_configs(monkeypatch):
+    """``simulate(config, ctrl, ...)`` again with the same controller object and equal
+    configs takes the loop kept in the controller (issue 27: built once per controller
+    object), and runs exactly as a prepared loop does."""
+    from ridelab.config import load_config
+    from ridelab.controllers import make_controller
+
+    cfg = load_config("sun2013-quarter")
+    ctrl = make_controller("lqr", cfg)
+    built = _counting(monkeypatch)
+    first = ridelab.simulate(cfg, ctrl, "bump", t_end=0.2)
+    again = ridelab.simulate(load_config("sun2013-quarter"), ctrl, "random", t_end=0.2)  # equal
+    assert built == [cfg.vehicle.M]
+    _same(first, ridelab.simulate(prepare(cfg, ctrl), road="bump", t_end=0.2))
+    _same(again, ridelab.simulate(prepare(cfg, ctrl), road="random", t_end=0.2))
+    assert built == [cfg.vehicle.M]  # prepare takes the kept loop too
+
+
+def test_a_kept_loop_is_never_another_plants_design_or_controllers(monkeypatch):
+    """Another plant, another design object or a copy of the controller builds its own
+    loop; what is kept is bounded (LOOPS_KEPT), the oldest dropped first."""
+    import copy
+
+    from ridelab.config import load_config
+    from ridelab.controllers import make_controller
+    from ridelab.simulation._prepared import LOOPS_KEPT
+
+    cfg = load_config("sun2013-quarter")
+    ctrl = make_controller("lqr", cfg)
+    built = _counting(monkeypatch)
+    heavy = ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": 320.0})
+    nominal = ridelab.simulate(cfg, ctrl, "random", t_end=0.2)
+    assert built == [320.0, cfg.vehicle.M]
+    assert not np.array_equal(heavy.x, nominal.x)  # the heavy car's own loop
+    _same(heavy, ridelab.simulate(prepare(cfg, "lqr", plant={"vehicle.M": 320.0}),
+                                  road="random", t_end=0.2))  # fmt: skip
+    twin = copy.copy(ctrl)  # its __dict__ (the kept loops) copied with it
+    del built[:]
+    ridelab.simulate(cfg, twin, "random", t_end=0.2)
+    assert built == [cfg.vehicle.M]
+    assert prepare(cfg, twin).controller is twin and prepare(cfg, ctrl).controller is ctrl
+    from ridelab.synthesis import load_or_design
+
+    design = load_or_design(cfg)
+    del built[:]
+    given = ridelab.simulate(cfg, ctrl, "random", t_end=0.2, design=design)
+    assert built == [cfg.vehicle.M] and given.info["design"]["key"] == design.key
+    assert "design" not in ridelab.simulate(cfg, ctrl, "random", t_end=0.2).info
+    other_model = load_config("sun2013-quarter", {"vehicle.M": 320.0})
+    assert prepare(other_model, ctrl).design_config == other_model  # not the kept cfg's
+    masses = [300.0 + i for i in range(LOOPS_KEPT + 1)]
+    for M in masses:
+        ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": M})
+    del built[:]
+    ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": masses[-1]})
+    assert built == []  # kept
+    ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": masses[0]})
+    assert built == [masses[0]]  # the oldest was dropped

@@ -41,12 +41,11 @@ from ridelab.simulation._prepared import (
     check_design_argument,
     check_no_loop_parts,
     check_stiffness,
-    prepared_of,
+    loop_for,
     resolve_loop_configs,
     solver_of,
 )
 from ridelab.simulation._result import SimResult
-from ridelab.simulation._setup import setup_loop
 from ridelab.simulation._stability import most_responsible
 from ridelab.vehicles import Vehicle
 
@@ -468,9 +467,8 @@ def plan_run(
     output_dt = _check_positive("output_dt", output_dt, "s")
     _grid(t_end, output_dt, dt)  # the output grid, before a design is solved
     if prepared is None:
-        prepared = prepared_of(setup_loop(design_cfg, "passive" if controller is None
-                                          else controller, plant=plant_cfg, design=design,
-                                          use_cache=use_cache))  # fmt: skip
+        named = "passive" if controller is None else controller
+        prepared = loop_for(design_cfg, plant_cfg, named, design=design, use_cache=use_cache)
     parts = prepared.setup
     design_cfg, plant_cfg = parts.design_config, parts.plant_config
     car, ctrl = parts.vehicle, parts.controller

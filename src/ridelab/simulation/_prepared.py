@@ -320,14 +320,60 @@ def prepare(
     design_cfg, plant_cfg = resolve_loop_configs(config, plant)
     check_design_argument(design)
     check_stiffness(design_cfg, plant_cfg)
-    return prepared_of(
-        setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
-    )
+    return loop_for(design_cfg, plant_cfg, controller, design=design, use_cache=use_cache)
 
 
 def prepared_of(setup: LoopSetup) -> PreparedLoop:
     """The prepared loop of parts already resolved and checked."""
     return PreparedLoop(setup, law_of(setup.controller))
+
+
+_LOOPS = "_ridelab_loops"
+"""Where :func:`loop_for` keeps a controller object's prepared loops, in the controller's
+own ``__dict__`` beside its law (``law_of``): ``(controller, [(design model, plant,
+design, loop), ...])``, valid only while the first item is that object (a copy of the
+controller, which copies its ``__dict__``, makes its own)."""
+
+LOOPS_KEPT = 4
+"""How many (design model, plant, design) loops a controller keeps: a study or a margin
+search varies the plant from run to run, and a loop holds its car's matrices."""
+
+
+def loop_for(
+    design_cfg: Config,
+    plant_cfg: Config,
+    controller: str | Controller,
+    *,
+    design: Any = None,
+    use_cache: bool = True,
+) -> PreparedLoop:
+    """The prepared loop of ``controller`` on (``design_cfg``, ``plant_cfg``), checked
+    configs. A controller object is immutable (its law is kept in it, ``law_of``), so its
+    loop on the same design model, plant (equal configs) and ``design`` (the same object)
+    is resolved, built and checked for stability once and kept in it
+    (:data:`LOOPS_KEPT`): ``simulate(config, ctrl, ...)`` called again costs what a
+    :class:`PreparedLoop` does. A name builds its controller, and its loop, each time."""
+    if not isinstance(controller, Controller):
+        return prepared_of(
+            setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
+        )
+    memo = getattr(controller, "__dict__", None)
+    held = memo.get(_LOOPS) if memo is not None else None
+    kept = held[1] if held is not None and held[0] is controller else []
+    for d, p, g, loop in kept:
+        if (
+            g is design
+            and (d is design_cfg or d == design_cfg)
+            and (p is plant_cfg or p == plant_cfg)
+        ):
+            return loop
+    loop = prepared_of(
+        setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
+    )
+    if memo is not None:
+        entry = (design_cfg, plant_cfg, design, loop)
+        memo[_LOOPS] = (controller, [*kept[1 - LOOPS_KEPT :], entry])
+    return loop
 
 
 def check_no_loop_parts(prepared: PreparedLoop, **given: Any) -> None:
