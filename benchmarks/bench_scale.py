@@ -19,6 +19,9 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     beyond the kernel, the output products (the accelerations and forces every result
     holds at every output row) and the road (synthesis and node values), the target
     proposed for the linear laws, whose output products alone cost 35-50 % of the kernel.
+    Then the same costs per output row, fitted over run lengths of 1 to 20 s
+    (``fixed + per_row * N``): the overhead's slope against the kernel's, and the part of
+    it that the output products and the road alone take.
 ``study``
     The Monte Carlo of ``examples/theta_monte_carlo.toml`` restricted to ARC (N runs of 10 s,
     each a different car and road), run by :func:`ridelab.studies.sweep` embedded on every
@@ -159,6 +162,64 @@ def part_simulate(repeats: int) -> None:
         outputs.restore()
     print(f"worst overhead {worst:.0%} (issue 27's target {SIMULATE_TARGET:.0%}); worst rest "
           f"{worst_rest:.0%} (proposed target {SIMULATE_TARGET:.0%})\n")  # fmt: skip
+
+
+ROW_LENGTHS_S = (1.0, 2.5, 5.0, 10.0, 20.0)
+"""Run lengths (s) the per-row costs are fitted over (1 kHz output rows)."""
+
+
+def part_rows(repeats: int) -> None:
+    """The simulate part's costs per output row: on a prepared loop, the call, the kernel
+    and the output products with the road, timed at each of :data:`ROW_LENGTHS_S` and
+    fitted as ``fixed + per_row * N`` (least squares). The slope is what a long run costs
+    per row whatever its length, which the overhead ratio of one length mixes with the
+    fixed cost: where the required outputs alone cost a sizeable part of the kernel per
+    row, no per-call trimming brings the ratio under that part."""
+    import numpy as np
+
+    import ridelab
+    from ridelab.controllers import make_controller
+
+    print("simulate per output row (prepared loop; fit over "
+          f"{', '.join(f'{t:g}' for t in ROW_LENGTHS_S)} s): kernel, and beyond it all / the "
+          "output products and road / the rest")  # fmt: skip
+    print(f"{'controller':<10} {'road':<7} {'kernel ns':>9} {'beyond ns':>9} {'out+road':>8} "
+          f"{'rest ns':>7} {'beyond/kernel':>13} {'out+road/kernel':>15} "
+          f"{'fixed us':>8}")  # fmt: skip
+    cfg = ridelab.load_config("sun2013")
+    clock, outputs = kernel_clock(), output_clock()
+    try:
+        for name in ("ideal", "hinf-of", "lqg", "arc"):
+            loop = ridelab.prepare(cfg, make_controller(name, cfg))
+            for road in ("bump", "random"):
+                opts = {"start": 0.2} if road == "bump" else None  # the bump inside 1 s
+                rows, call, kern, req = [], [], [], []
+                for t_end in ROW_LENGTHS_S:
+                    ridelab.simulate(loop, road=road, t_end=t_end, road_options=opts)
+                    a, k, o = [], [], []
+                    for _ in range(repeats):
+                        clock.seconds = outputs.seconds = 0.0
+                        t0 = time.perf_counter()
+                        ridelab.simulate(loop, road=road, t_end=t_end, road_options=opts)
+                        a.append(time.perf_counter() - t0)
+                        k.append(clock.seconds)
+                        o.append(outputs.seconds)
+                    rows.append(round(t_end * 1e3) + 1)
+                    call.append(statistics.median(a))
+                    kern.append(statistics.median(k))
+                    req.append(statistics.median(o))
+                n = np.array(rows, dtype=float)
+                k_row = np.polyfit(n, kern, 1)[0]
+                beyond_row, fixed = np.polyfit(n, np.array(call) - np.array(kern), 1)
+                o_row = np.polyfit(n, req, 1)[0]
+                print(f"{name:<10} {road:<7} {k_row * 1e9:9.0f} {beyond_row * 1e9:9.0f} "
+                      f"{o_row * 1e9:8.0f} {(beyond_row - o_row) * 1e9:7.0f} "
+                      f"{beyond_row / k_row:13.0%} {o_row / k_row:15.0%} "
+                      f"{fixed * 1e6:8.0f}")  # fmt: skip
+    finally:
+        clock.restore()
+        outputs.restore()
+    print()
 
 
 def _study(n: int):  # type: ignore[no-untyped-def]
@@ -393,6 +454,7 @@ def main() -> None:
     parts = args.part or ["simulate", "study", "batch", "reproduce"]
     if "simulate" in parts:
         part_simulate(15 if args.quick else 40)
+        part_rows(7 if args.quick else 15)
     if "study" in parts:
         part_study(200 if args.quick else 1000, 1 if args.quick else 3, not args.no_dask)
     if "batch" in parts:

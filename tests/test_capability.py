@@ -152,3 +152,32 @@ def test_the_law_is_remembered_per_object_and_a_copy_gets_its_own():
     del sky
     gc.collect()
     assert ref() is None
+
+
+def test_the_fast_refusal_is_asked_once_per_controller_object(monkeypatch):
+    """fast_refusal reads the controller and its class only, so it is kept beside the law:
+    runs of one controller object inspect its class once (issue 27), a copy answers for
+    itself, and a refusal is kept as faithfully as a pass."""
+    import copy
+
+    from ridelab.controllers import _capability
+
+    asked = []
+    real = _capability._refusal
+
+    def counting(law):
+        asked.append(law.controller)
+        return real(law)
+
+    monkeypatch.setattr(_capability, "_refusal", counting)
+    q = load_config("sun2013-quarter")
+    lqr = make_controller("lqr", q)
+    for road in ("bump", "random", "bump"):
+        ridelab.simulate(q, lqr, road, t_end=0.05)
+    assert asked == [lqr]
+    twin = copy.copy(lqr)
+    assert fast_refusal(twin) is None and asked == [lqr, twin]
+    bare = _Bare()
+    first = fast_refusal(bare)
+    assert "offers none of linear_law()" in first and fast_refusal(bare) == first
+    assert asked == [lqr, twin, bare]

@@ -243,11 +243,24 @@ def fast_refusal(ctrl: Any) -> str | None:
     >>> fast_refusal(Bare())
     "controller 'bare' (Bare) offers none of linear_law() ... use method='scipy' or ..."
     """
+    memo = getattr(ctrl, "__dict__", None)
+    hit = memo.get(_REFUSAL_MEMO) if memo is not None else None
+    if hit is not None and hit[0] is ctrl:
+        return hit[1]
     try:
-        law = law_of(ctrl)
+        why = _refusal(law_of(ctrl))
     except SimulationError as exc:
-        return str(exc)
-    return _refusal(law)
+        why = str(exc)
+    if memo is not None:
+        memo[_REFUSAL_MEMO] = (ctrl, why)
+    return why
+
+
+_REFUSAL_MEMO = "_ridelab_refusal"
+"""Where :func:`fast_refusal` keeps its answer, ``(controller, refusal)``, in the
+controller's own ``__dict__`` beside its law: a controller and its class are what the
+answer reads, so every run of one controller object asks once (issue 27); valid only
+while the first item is that object (a copy answers for itself)."""
 
 
 def _refusal(law: Law) -> str | None:
