@@ -141,16 +141,23 @@ def part_simulate(repeats: int) -> None:
                         p, road=r, t_end=T
                     ),
                 }
-                for label, fn in calls.items():
-                    fn()  # warm-up
-                    total, kernel, required = [], [], []
-                    for _ in range(repeats):
+                # a few calls first (a new law's first calls are slower: the allocator
+                # and BLAS settle), then the two kinds of call in turn, so that neither
+                # is timed in a machine state of its own
+                for fn in calls.values():
+                    for _ in range(3):
+                        fn()
+                times = {label: ([], [], []) for label in calls}
+                for _ in range(repeats):
+                    for label, fn in calls.items():
+                        total, kernel, required = times[label]
                         clock.seconds = outputs.seconds = 0.0
                         t0 = time.perf_counter()
                         fn()
                         total.append(time.perf_counter() - t0)
                         kernel.append(clock.seconds)
                         required.append(outputs.seconds)
+                for label, (total, kernel, required) in times.items():
                     a, k = statistics.median(total), statistics.median(kernel)
                     o = statistics.median(required)
                     ratio, rest = (a - k) / k, (a - k - o) / k
