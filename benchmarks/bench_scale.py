@@ -404,13 +404,13 @@ def _compile_alone(cache: Path) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def part_reproduce(repeats: int, cold: bool) -> None:
+def part_reproduce(repeats: int, cold: bool, with_bench: bool = True) -> None:
     """``ridelab reproduce`` whole and with ``--no-bench`` (the paper's experiments and the
     report alone; the standard bench has a budget of its own), each in a fresh process;
     warm, also ``--workers 1`` (everything in one process, in order), timed in turn with
     the default so that their ratio is of one machine state; cold, then warm on the caches
     it filled, and the kernels' compile alone."""
-    for extra in ([], ["--no-bench"]):
+    for extra in ([], ["--no-bench"]) if with_bench else (["--no-bench"],):
         what = " ".join(["reproduce", *extra])
         with tempfile.TemporaryDirectory() as tmp:
             env = dict(os.environ)
@@ -457,6 +457,11 @@ def main() -> None:
                     action="append")  # fmt: skip
     ap.add_argument("--cold", action="store_true", help="reproduce cold (clears numba cache)")
     ap.add_argument("--no-dask", action="store_true", help="skip the study on a Dask cluster")
+    ap.add_argument(
+        "--no-full-reproduce",
+        action="store_true",
+        help="time reproduce --no-bench only (the whole command takes minutes)",
+    )
     args = ap.parse_args()
     parts = args.part or ["simulate", "study", "batch", "reproduce"]
     if "simulate" in parts:
@@ -467,7 +472,7 @@ def main() -> None:
     if "batch" in parts:
         part_batch(64 if args.quick else 200, 3 if args.quick else 5)
     if "reproduce" in parts:
-        part_reproduce(1 if args.quick else 3, args.cold)
+        part_reproduce(1 if args.quick else 3, args.cold, not args.no_full_reproduce)
 
 
 if __name__ == "__main__":
