@@ -171,11 +171,15 @@ def test_a_kept_loop_is_never_another_plants_design_or_controllers(monkeypatch):
     assert "design" not in ridelab.simulate(cfg, ctrl, "random", t_end=0.2).info
     other_model = load_config("sun2013-quarter", {"vehicle.M": 320.0})
     assert prepare(other_model, ctrl).design_config == other_model  # not the kept cfg's
-    masses = [300.0 + i for i in range(LOOPS_KEPT + 1)]
+    masses = [400.0 + i for i in range(LOOPS_KEPT + 1)]  # none of the cars above
     for M in masses:
         ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": M})
     del built[:]
-    ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": masses[-1]})
-    assert built == []  # kept
+    ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": masses[1]})
+    assert built == []  # kept, and now the most recently run
     ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": masses[0]})
     assert built == [masses[0]]  # the oldest was dropped
+    ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": masses[1]})
+    assert built == [masses[0]]  # kept: the hit moved it past masses[2], dropped for [0]
+    ridelab.simulate(cfg, ctrl, "random", t_end=0.2, plant={"vehicle.M": masses[2]})
+    assert built == [masses[0], masses[2]]

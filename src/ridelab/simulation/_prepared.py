@@ -335,8 +335,9 @@ design, loop), ...])``, valid only while the first item is that object (a copy o
 controller, which copies its ``__dict__``, makes its own)."""
 
 LOOPS_KEPT = 4
-"""How many (design model, plant, design) loops a controller keeps: a study or a margin
-search varies the plant from run to run, and a loop holds its car's matrices."""
+"""How many (design model, plant, design) loops a controller keeps, the most recently run:
+a study or a margin search varies the plant from run to run, and a loop holds its car's
+matrices."""
 
 
 def loop_for(
@@ -360,12 +361,14 @@ def loop_for(
     memo = getattr(controller, "__dict__", None)
     held = memo.get(_LOOPS) if memo is not None else None
     kept = held[1] if held is not None and held[0] is controller else []
-    for d, p, g, loop in kept:
+    for i, (d, p, g, loop) in enumerate(kept):
         if (
             g is design
             and (d is design_cfg or d == design_cfg)
             and (p is plant_cfg or p == plant_cfg)
         ):
+            if memo is not None:  # the most recently run last: the first to be dropped first
+                memo[_LOOPS] = (controller, [*kept[:i], *kept[i + 1 :], kept[i]])
             return loop
     loop = prepared_of(
         setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
