@@ -32,7 +32,8 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     in this process, on the same study's first 60 runs: the kernel alone (issue 27's
     reference, N x kernel / cores; target <= 1.3) and a whole run as a worker does it
     (the simulation *and its metrics*, the study's output: N x run / cores), which shows
-    what the scheduling itself adds.
+    what the scheduling itself adds; the whole run is also split into its car's loop
+    (``prepare``), the simulation beyond the kernel and the metrics.
 ``batch``
     :func:`ridelab.simulate_batch` against ``simulate`` one run at a time, in this process:
     N runs of 10 s ARC on the study's cars and roads (every run its own car), batched on
@@ -235,10 +236,14 @@ def _study(n: int):  # type: ignore[no-untyped-def]
     return load_study(STUDY, overrides={"controllers": ["arc"], "random.n": n})
 
 
-def _per_run(n_probe: int) -> tuple[float, float]:
-    """Median seconds per run of the kernel alone and of a whole run as a worker does it
-    in a chunk (simulate and metrics, flattened to a row; the controllers made once for the
-    chunk), over the study's first ``n_probe`` runs."""
+def _per_run(n_probe: int) -> dict[str, float]:
+    """Median seconds per run, over the study's first ``n_probe`` runs, of a whole run as a
+    worker does it in a chunk (simulate and metrics, flattened to a row; the controllers
+    made once for the chunk) and of its parts: ``kernel`` (the compiled integration),
+    ``loop`` (``prepare``: the run's car, its closed loop and stability check), ``metrics``
+    (``run_metrics``) and ``simulate`` (the call, the kernel included)."""
+    import ridelab.metrics as metrics_module
+    import ridelab.simulation as simulation_module
     from ridelab.studies._execute import prepare_designs
     from ridelab.studies._expand import expand
     from ridelab.studies._worker import _one
@@ -248,18 +253,26 @@ def _per_run(n_probe: int) -> tuple[float, float]:
     designs = prepare_designs(study, runs)
     cache: dict = {}  # a chunk's: the controllers and design models, made once
     _one(study, runs[0], designs, cache, {})  # warm-up
-    clock = kernel_clock()
-    kernel, whole = [], []
+    clocks = {
+        "kernel": kernel_clock(),
+        "loop": Clock(((simulation_module, "prepare"),)),
+        "metrics": Clock(((metrics_module, "run_metrics"),)),
+        "simulate": Clock(((simulation_module, "simulate"),)),
+    }
+    times: dict[str, list[float]] = {k: [] for k in ("whole", *clocks)}
     try:
         for run in runs[1:]:
-            clock.seconds = 0.0
+            for c in clocks.values():
+                c.seconds = 0.0
             t0 = time.perf_counter()
             _one(study, run, designs, cache, {})
-            whole.append(time.perf_counter() - t0)
-            kernel.append(clock.seconds)
+            times["whole"].append(time.perf_counter() - t0)
+            for k, c in clocks.items():
+                times[k].append(c.seconds)
     finally:
-        clock.restore()
-    return statistics.median(kernel), statistics.median(whole)
+        for c in clocks.values():
+            c.restore()
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
 def part_study(n: int, repeats: int, with_dask: bool = True) -> None:
@@ -281,12 +294,16 @@ def part_study(n: int, repeats: int, with_dask: bool = True) -> None:
             raise SystemExit("a run of the benchmark study did not finish ok")
     wall = statistics.median(walls)
     dask = _dask_walls(n, cores, repeats) if with_dask else None
-    kernel, whole = _per_run(60)
+    per = _per_run(60)
+    kernel, whole = per["kernel"], per["whole"]
     ideal_kernel = n * kernel / cores
     ideal_whole = n * whole / cores
     print(f"embedded wall (median of {repeats})  {wall:7.2f} s")
     print(f"kernel per run (in-process)       {kernel * 1e3:7.2f} ms")
     print(f"whole run per run (in-process)    {whole * 1e3:7.2f} ms   (simulate, metrics, row)")
+    print(f"  its parts (ms): the car's loop {per['loop'] * 1e3:.2f}, simulate beyond the "
+          f"kernel {(per['simulate'] - kernel) * 1e3:.2f}, metrics {per['metrics'] * 1e3:.2f}; "
+          f"whole / kernel {whole / kernel:.2f}")  # fmt: skip
     print(f"wall / (N x kernel / cores)       {wall / ideal_kernel:7.2f}    "
           f"(issue 27's target <= {STUDY_TARGET})")  # fmt: skip
     print(f"wall / (N x whole run / cores)    {wall / ideal_whole:7.2f}    "
