@@ -309,3 +309,45 @@ def test_cli_robustness_bad_input_exit_2_one_line(extra, fragment, tmp_path, cap
     assert fragment in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+_LOOP_ARRAYS = ("L", "Bw", "Bn", "Bh")
+
+
+@pytest.mark.parametrize("preset", ["sun2013", "sun2013-real"])
+def test_loops_at_several_estimates_are_each_the_loop_built_alone(preset):
+    """A margin search builds a force loop once per plant point for its three estimates
+    (``closed_loops``) and shares what the estimate does not enter. Each loop must be the
+    one built alone at its estimate, to the bit, in any order of estimates (with the real
+    preset: a spool lag, whose rows the estimate enters instead of the flow rows, and
+    flying wheels); an estimate's rows written into a shared array would leak into the
+    next loop."""
+    from ridelab.controllers import ARC, SampledController
+    from ridelab.simulation._linear import closed_loops
+
+    cfg = load_config(preset)
+    car, hyd = build_vehicle(cfg), build_actuator(cfg)
+
+    class Sky(SampledController):
+        def step(self, t, y, state):
+            return -2000.0 * y, state
+
+    sky = Sky(rate=500.0, sensors=["zc1_dot", "zc2_dot", "zc3_dot", "zc4_dot"], n_corners=4)
+    laws = [make_controller(n, cfg) for n in ("arc", "backstepping")]
+    laws.append(ARC(car, hyd, cfg.controller, sky))  # a sampled virtual law: a held input
+    # a virtual force on the tyre deflections reads the road: the estimate enters Bw too
+    tyres = _static(-1e4 * np.eye(4), ["tyre1", "tyre2", "tyre3", "tyre4"], "tyres")
+    laws.append(ARC(car, hyd, cfg.controller, tyres))
+    for ctrl in laws:
+        for thetas in (THETAS, THETAS[::-1]):
+            together = closed_loops(car, hyd, ctrl, thetas)
+            for th, loop in zip(thetas, together, strict=True):
+                alone = closed_loop(car, hyd, ctrl, th)
+                assert loop.theta_ref == th
+                for name in _LOOP_ARRAYS:
+                    a, b = getattr(loop, name), getattr(alone, name)
+                    assert (a is None) == (b is None), name
+                    if a is not None:
+                        np.testing.assert_array_equal(a, b, err_msg=f"{ctrl.name} {name} {th}")
+        first, last = closed_loops(car, hyd, laws[0], THETAS[::2])
+        assert not np.array_equal(first.L, last.L)  # the estimate does enter the loop

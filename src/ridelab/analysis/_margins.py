@@ -184,7 +184,7 @@ class _Evaluator:
 
     def value(self, point: Mapping[str, float]) -> tuple[float, bool, float | None]:
         """(largest max Re eig over the estimates, unstable?, the worst estimate)."""
-        from ridelab.simulation._linear import closed_loop
+        from ridelab.simulation._linear import closed_loops
         from ridelab.simulation._stability import STABILITY_RTOL
 
         key = tuple(sorted((k, float(v)) for k, v in point.items()))
@@ -193,9 +193,10 @@ class _Evaluator:
             return hit
         car, hyd = self.parts(point)
         worst, worst_th, unstable = -math.inf, None, False
-        for th in self.thetas or (None,):
-            L = closed_loop(car, hyd, self.ctrl, 0.0 if th is None else th).L
-            ev = np.linalg.eigvals(L)
+        thetas = self.thetas or (None,)
+        loops = closed_loops(car, hyd, self.ctrl, [0.0 if th is None else th for th in thetas])
+        for th, loop in zip(thetas, loops, strict=True):
+            ev = np.linalg.eigvals(loop.L)
             mr = float(np.max(ev.real))
             if mr > STABILITY_RTOL * max(1.0, float(np.max(np.abs(ev)))):
                 unstable = True

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +35,14 @@ from ridelab.errors import InvariantError, SimulationError
 from ridelab.sensors import SensorSet, sensor_set
 from ridelab.vehicles import Vehicle, plant_elements
 
-__all__ = ["LinearLoop", "LoopScalars", "linear_loop", "valve_law_cancels"]
+__all__ = [
+    "LinearLoop",
+    "LoopScalars",
+    "force_loops",
+    "linear_loop",
+    "linear_loops",
+    "valve_law_cancels",
+]
 
 
 @dataclass(frozen=True)
@@ -197,10 +205,28 @@ def linear_loop(
     residual channels (``n_p`` columns of ``Bn``, see :func:`_with_elements`); the linear
     part is the model in contact and off the stops.
     """
-    loop = _linear_loop(plant, actuator, law_of(controller), theta_ref)
+    return linear_loops(plant, actuator, controller, (theta_ref,))[0]
+
+
+def linear_loops(
+    plant: Vehicle,
+    actuator: ElectroHydraulic | None,
+    controller: Controller,
+    theta_refs: Sequence[float],
+) -> list[LinearLoop]:
+    """:func:`linear_loop` at each estimate of ``theta_refs``, equal to it to the bit; a
+    force loop is built once but for the rows the estimate enters (:func:`force_loops`),
+    any other law once (the estimate does not enter it)."""
+    offer = law_of(controller)
+    if isinstance(offer, ForceLoopLaw):
+        if actuator is None:
+            raise InvariantError("actuator is not None")
+        loops = force_loops(plant, actuator, offer, theta_refs)
+    else:
+        loops = [_linear_loop(plant, actuator, offer)] * len(theta_refs)
     if not plant_elements(plant).active:
-        return loop
-    return _with_elements(plant, loop)
+        return loops
+    return [_with_elements(plant, loop) for loop in loops]
 
 
 def _with_elements(plant: Vehicle, loop: LinearLoop) -> LinearLoop:
@@ -249,25 +275,17 @@ def _with_elements(plant: Vehicle, loop: LinearLoop) -> LinearLoop:
     return dataclasses.replace(loop, Bn=np.hstack([loop.Bn, Bq]), n_p=n_p, Fq=Fq, Yq=Yq)
 
 
-def _linear_loop(
-    plant: Vehicle, actuator: ElectroHydraulic | None, offer: Law, theta_ref: float
-) -> LinearLoop:
-    """The closed loop on the linear model (see :func:`linear_loop`).
+def _linear_loop(plant: Vehicle, actuator: ElectroHydraulic | None, offer: Law) -> LinearLoop:
+    """The closed loop on the linear model (see :func:`linear_loop`) of a law the estimate
+    does not enter (a force loop's: :func:`force_loops`).
 
     Matches on the typed law the controller offers (:func:`~ridelab.controllers.law_of`):
-    a linear law is closed with the car exactly; a sampled law contributes a held input; a
-    force loop adds the hydraulics, its virtual law's state and the valve law linearised at
-    zero load pressure: command ``u = c_d eta`` with ``c_d = 1 / (A_d kv_d sqrt(Ps_d))``
-    (design actuator) and flow ``eta = c_p u`` with ``c_p = A_p kv_p sqrt(Ps_p)`` (plant
-    actuator). Where design and plant actuator agree and the valve is unsaturated, the true
-    flow equals the command and the residual is exactly the theta_hat-drift term plus d.
+    a linear law is closed with the car exactly; a sampled law contributes a held input.
     """
     n_x, m = plant.n_states, plant.n_corners
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
     if isinstance(offer, ForceLoopLaw):
-        if actuator is None:
-            raise InvariantError("actuator is not None")
-        return _force_loop(plant, actuator, offer, theta_ref)
+        raise InvariantError("a force loop is built by force_loops")
     if isinstance(offer, LinearLaw):
         law = offer.law
         sens = law.sensor_set(plant)
@@ -344,9 +362,23 @@ def _sampled_readout(
     return Ys, Yw, Yh
 
 
-def _force_loop(
-    plant: Vehicle, actuator: ElectroHydraulic, offer: ForceLoopLaw, theta_ref: float
-) -> LinearLoop:
+def force_loops(
+    plant: Vehicle, actuator: ElectroHydraulic, offer: ForceLoopLaw, theta_refs: Sequence[float]
+) -> list[LinearLoop]:
+    """The force loop of ``offer`` linearised at each estimate of ``theta_refs`` (N/m^5).
+
+    It adds the hydraulics, the virtual law's state and the valve law linearised at zero
+    load pressure: command ``u = c_d eta`` with ``c_d = 1 / (A_d kv_d sqrt(Ps_d))`` (design
+    actuator) and flow ``eta = c_p u`` with ``c_p = A_p kv_p sqrt(Ps_p)`` (plant actuator).
+    Where design and plant actuator agree and the valve is unsaturated, the true flow
+    equals the command and the residual is exactly the theta_hat-drift term plus d.
+
+    The estimate enters only through the valve law's gain ``K_ref = K0 + K1 / theta_ref``:
+    the flow rows of ``L`` (the spool rows with a lag) and those rows of ``Bw`` and ``Bh``.
+    Everything else is built once and shared by the loops; each loop's ``L``, ``Bw`` and
+    ``Bh`` are its own, formed by the same operations as for one estimate alone, so each
+    loop equals the one built at its estimate to the bit (a margin search asks for three
+    estimates at every plant point)."""
     n_x, m = plant.n_states, plant.n_corners
     Ap, Bp, Bw = plant.Ap, plant.Bp, plant.Bw
     loop, virtual = offer.loop, offer.virtual
@@ -366,14 +398,9 @@ def _force_loop(
     n_v = m if lag else 0
     n_read = n_x + m + n_c
     ns = n_read + n_l + n_v
-    K_ref = law.K0 + law.K1 / theta_ref  # eta_ref = K_ref [x; f; xc] + K_ref_e e
-    n_e = law.n_e
-    if n_e:
-        if law.K0e is None or law.K1e is None:
-            raise InvariantError("set wherever n_e > 0")
-        K_ref_e = law.K0e + law.K1e / theta_ref
-    else:
-        K_ref_e = np.zeros((m, 0))
+    n_e, K0e, K1e = law.n_e, law.K0e, law.K1e
+    if n_e and (K0e is None or K1e is None):
+        raise InvariantError("set wherever n_e > 0")
     L = np.zeros((ns, ns))
     L[:n_x, :n_x] = Ap
     L[:n_x, n_x : n_x + m] = Bp
@@ -384,25 +411,13 @@ def _force_loop(
     Bw_s[:n_x] = Bw
     n_h = law.n_held
     Bh = np.zeros((ns, n_h)) if n_h else None
-    Ke_w = K_ref_e[:, : law.n_road]
-    Ke_h = K_ref_e[:, law.n_road :]
+    v_rows = slice(n_read + n_l, ns)
     if lag:
-        v_rows = slice(n_read + n_l, ns)
         L[f_rows, v_rows] = theta1 * c_p * np.eye(m)
-        L[v_rows, :n_read] = c_d * K_ref / pp.spool_tau
         L[v_rows, v_rows] = -np.eye(m) / pp.spool_tau
-        if law.n_road:
-            Bw_s[v_rows] = c_d * Ke_w / pp.spool_tau
-        if Bh is not None:
-            Bh[v_rows] = c_d * Ke_h / pp.spool_tau
         rho = c_p
     else:
         rho = c_p * c_d
-        L[f_rows, :n_read] += theta1 * rho * K_ref
-        if law.n_road:
-            Bw_s[f_rows] += theta1 * rho * Ke_w
-        if Bh is not None:
-            Bh[f_rows] = theta1 * rho * Ke_h
     Fs = np.zeros((m, ns))
     Fs[:, n_x : n_x + m] = np.eye(m)
     F = (Fs, np.zeros((m, m)), np.zeros((m, n_h)))
@@ -441,5 +456,32 @@ def _force_loop(
         theta_max=loop.gains.theta_max, robust_gain=loop.robust_gain,
         matched=valve_law_cancels(actuator, loop),
     )  # fmt: skip
-    return LinearLoop(L, Bw_s, Bn, n_x, m, n_v, float(theta_ref), n_c=n_c, n_l=n_l, Bh=Bh,
-                      law=law, F=F, Fa=Fa, Y=Y, closes=offer, scalars=scalars)  # fmt: skip
+    loops = []
+    for theta_ref in theta_refs:
+        # the rows the estimate enters, on copies of what is shared (rows apart from every
+        # row written above but the flow rows' own, which these add to as before)
+        K_ref = law.K0 + law.K1 / theta_ref  # eta_ref = K_ref [x; f; xc] + K_ref_e e
+        if n_e and K0e is not None and K1e is not None:
+            K_ref_e = K0e + K1e / theta_ref
+        else:
+            K_ref_e = np.zeros((m, 0))
+        Ke_w = K_ref_e[:, : law.n_road]
+        Ke_h = K_ref_e[:, law.n_road :]
+        L_t, Bw_t = L.copy(), Bw_s.copy()
+        Bh_t = None if Bh is None else Bh.copy()
+        if lag:
+            L_t[v_rows, :n_read] = c_d * K_ref / pp.spool_tau
+            if law.n_road:
+                Bw_t[v_rows] = c_d * Ke_w / pp.spool_tau
+            if Bh_t is not None:
+                Bh_t[v_rows] = c_d * Ke_h / pp.spool_tau
+        else:
+            L_t[f_rows, :n_read] += theta1 * rho * K_ref
+            if law.n_road:
+                Bw_t[f_rows] += theta1 * rho * Ke_w
+            if Bh_t is not None:
+                Bh_t[f_rows] = theta1 * rho * Ke_h
+        loops.append(LinearLoop(L_t, Bw_t, Bn, n_x, m, n_v, float(theta_ref), n_c=n_c,
+                                n_l=n_l, Bh=Bh_t, law=law, F=F, Fa=Fa, Y=Y, closes=offer,
+                                scalars=scalars))  # fmt: skip
+    return loops

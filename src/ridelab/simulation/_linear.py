@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -14,11 +15,17 @@ import scipy.linalg
 
 from ridelab.actuators import ElectroHydraulic
 from ridelab.controllers import Controller
-from ridelab.controllers._linear_loop import LinearLoop, LoopScalars, linear_loop, valve_law_cancels
+from ridelab.controllers._linear_loop import (
+    LinearLoop,
+    LoopScalars,
+    linear_loop,
+    linear_loops,
+    valve_law_cancels,
+)
 from ridelab.simulation import _kernel as K
 from ridelab.vehicles import Vehicle
 
-__all__ = ["ClosedLoop", "closed_loop", "discretise", "valve_law_cancels"]
+__all__ = ["ClosedLoop", "closed_loop", "closed_loops", "discretise", "valve_law_cancels"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,6 +76,19 @@ def closed_loop(
     linearised at ``theta_ref`` (N/m^5): :func:`~ridelab.controllers._linear_loop.linear_loop`
     with the kernels' parameters."""
     return ClosedLoop.of(linear_loop(plant, actuator, controller, theta_ref))
+
+
+def closed_loops(
+    plant: Vehicle,
+    actuator: ElectroHydraulic | None,
+    controller: Controller,
+    theta_refs: Sequence[float],
+) -> list[ClosedLoop]:
+    """:func:`closed_loop` at each estimate of ``theta_refs``, each equal to it to the bit,
+    built once but for what the estimate enters
+    (:func:`~ridelab.controllers._linear_loop.linear_loops`): what a margin search asks for
+    at every plant point."""
+    return [ClosedLoop.of(loop) for loop in linear_loops(plant, actuator, controller, theta_refs)]
 
 
 def phi_blocks(A: np.ndarray, B: np.ndarray, order: int) -> list[np.ndarray]:
