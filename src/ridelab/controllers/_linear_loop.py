@@ -218,15 +218,14 @@ def linear_loops(
     force loop is built once but for the rows the estimate enters (:func:`force_loops`),
     any other law once (the estimate does not enter it)."""
     offer = law_of(controller)
-    if isinstance(offer, ForceLoopLaw):
-        if actuator is None:
-            raise InvariantError("actuator is not None")
-        loops = force_loops(plant, actuator, offer, theta_refs)
-    else:
-        loops = [_linear_loop(plant, actuator, offer)] * len(theta_refs)
-    if not plant_elements(plant).active:
-        return loops
-    return [_with_elements(plant, loop) for loop in loops]
+    elements = plant_elements(plant).active
+    if not isinstance(offer, ForceLoopLaw):  # one loop whatever the estimate
+        loop = _linear_loop(plant, actuator, offer)
+        return [_with_elements(plant, loop) if elements else loop] * len(theta_refs)
+    if actuator is None:
+        raise InvariantError("actuator is not None")
+    loops = force_loops(plant, actuator, offer, theta_refs)
+    return [_with_elements(plant, loop) for loop in loops] if elements else loops
 
 
 def _with_elements(plant: Vehicle, loop: LinearLoop) -> LinearLoop:
@@ -398,9 +397,11 @@ def force_loops(
     n_v = m if lag else 0
     n_read = n_x + m + n_c
     ns = n_read + n_l + n_v
-    n_e, K0e, K1e = law.n_e, law.K0e, law.K1e
-    if n_e and (K0e is None or K1e is None):
-        raise InvariantError("set wherever n_e > 0")
+    K_e = None  # (K0e, K1e): the valve law's gain on the road and held inputs, if any
+    if law.n_e:
+        if law.K0e is None or law.K1e is None:
+            raise InvariantError("set wherever n_e > 0")
+        K_e = (law.K0e, law.K1e)
     L = np.zeros((ns, ns))
     L[:n_x, :n_x] = Ap
     L[:n_x, n_x : n_x + m] = Bp
@@ -461,10 +462,7 @@ def force_loops(
         # the rows the estimate enters, on copies of what is shared (rows apart from every
         # row written above but the flow rows' own, which these add to as before)
         K_ref = law.K0 + law.K1 / theta_ref  # eta_ref = K_ref [x; f; xc] + K_ref_e e
-        if n_e and K0e is not None and K1e is not None:
-            K_ref_e = K0e + K1e / theta_ref
-        else:
-            K_ref_e = np.zeros((m, 0))
+        K_ref_e = np.zeros((m, 0)) if K_e is None else K_e[0] + K_e[1] / theta_ref
         Ke_w = K_ref_e[:, : law.n_road]
         Ke_h = K_ref_e[:, law.n_road :]
         L_t, Bw_t = L.copy(), Bw_s.copy()
