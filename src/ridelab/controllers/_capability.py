@@ -11,7 +11,7 @@ on a kind string (:func:`controller_kind` is the type's label, for display).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 from ridelab.controllers._base import Controller, SampledCapable, _is_sampled, _owner
 from ridelab.controllers._laws import ForceLoop
@@ -26,6 +26,8 @@ __all__ = [
     "SampledLaw",
     "controller_kind",
     "fast_refusal",
+    "keep_on",
+    "kept_on",
     "law_of",
 ]
 
@@ -131,10 +133,27 @@ Each says ``applies_force`` (False: no actuator, the passive car) and ``hydrauli
 plant's electrohydraulic actuator is in the loop: a force loop, or a valve command)."""
 
 
+def kept_on(ctrl: Any, name: str, default: Any = None) -> Any:
+    """What :func:`keep_on` kept on ``ctrl`` under ``name``, else ``default``: a controller
+    is immutable, so what is derived from it alone (its law, its refusal, its prepared
+    loops) is kept in its own ``__dict__``. A copy of the controller copies that
+    ``__dict__``; what it finds there is its original's and is not returned."""
+    memo = getattr(ctrl, "__dict__", None)
+    held = memo.get(name) if memo is not None else None
+    return held[1] if held is not None and held[0] is ctrl else default
+
+
+def keep_on(ctrl: Any, name: str, value: Any) -> Any:
+    """Keep ``value`` on ``ctrl`` under ``name`` (see :func:`kept_on`); returns it. A
+    controller without a ``__dict__`` keeps nothing."""
+    memo = getattr(ctrl, "__dict__", None)
+    if memo is not None:
+        memo[name] = (ctrl, value)
+    return value
+
+
 _MEMO = "_ridelab_law"
-"""Where :func:`law_of` keeps a controller's law, in the controller's own ``__dict__`` (a
-controller is immutable, so its law is too); valid only while ``law.controller`` is that
-object, so a copy recomputes its own."""
+"""The name :func:`law_of` keeps a controller's law under (:func:`kept_on`)."""
 
 
 def law_of(ctrl: Any) -> Law:
@@ -156,14 +175,8 @@ def law_of(ctrl: Any) -> Law:
     >>> [type(law_of(make_controller(n, cfg))).__name__ for n in ("passive", "arc")]
     ['LinearLaw', 'ForceLoopLaw']
     """
-    memo = getattr(ctrl, "__dict__", None)
-    hit = memo.get(_MEMO) if memo is not None else None
-    if hit is not None and hit.controller is ctrl:
-        return hit
-    law = _law_of(ctrl)
-    if memo is not None:
-        memo[_MEMO] = law
-    return law
+    law = kept_on(ctrl, _MEMO)
+    return law if law is not None else keep_on(ctrl, _MEMO, _law_of(ctrl))
 
 
 def _law_of(ctrl: Any) -> Law:
@@ -243,24 +256,22 @@ def fast_refusal(ctrl: Any) -> str | None:
     >>> fast_refusal(Bare())
     "controller 'bare' (Bare) offers none of linear_law() ... use method='scipy' or ..."
     """
-    memo = getattr(ctrl, "__dict__", None)
-    hit = memo.get(_REFUSAL_MEMO) if memo is not None else None
-    if hit is not None and hit[0] is ctrl:
-        return hit[1]
+    hit = kept_on(ctrl, _REFUSAL_MEMO, _UNASKED)
+    if hit is not _UNASKED:
+        return cast("str | None", hit)
     try:
         why = _refusal(law_of(ctrl))
     except SimulationError as exc:
         why = str(exc)
-    if memo is not None:
-        memo[_REFUSAL_MEMO] = (ctrl, why)
-    return why
+    return cast("str | None", keep_on(ctrl, _REFUSAL_MEMO, why))
 
 
 _REFUSAL_MEMO = "_ridelab_refusal"
-"""Where :func:`fast_refusal` keeps its answer, ``(controller, refusal)``, in the
-controller's own ``__dict__`` beside its law: a controller and its class are what the
-answer reads, so every run of one controller object asks once (issue 27); valid only
-while the first item is that object (a copy answers for itself)."""
+"""The name :func:`fast_refusal` keeps its answer under (:func:`kept_on`): a controller and
+its class are what the answer reads, so every run of one controller object asks once
+(issue 27)."""
+
+_UNASKED = object()  # kept_on's default where None (no refusal) is an answer
 
 
 def _refusal(law: Law) -> str | None:

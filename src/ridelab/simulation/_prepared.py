@@ -26,6 +26,7 @@ import numpy as np
 from ridelab.actuators import ElectroHydraulic
 from ridelab.config import Config
 from ridelab.controllers import Controller, ForceLoopLaw, Law, LinearLaw, fast_refusal, law_of
+from ridelab.controllers._capability import keep_on, kept_on
 from ridelab.errors import SimulationError
 from ridelab.simulation._linear import ClosedLoop, closed_loop, valve_law_cancels
 from ridelab.simulation._setup import LoopSetup, setup_loop
@@ -329,10 +330,8 @@ def prepared_of(setup: LoopSetup) -> PreparedLoop:
 
 
 _LOOPS = "_ridelab_loops"
-"""Where :func:`loop_for` keeps a controller object's prepared loops, in the controller's
-own ``__dict__`` beside its law (``law_of``): ``(controller, [(design model, plant,
-design, loop), ...])``, valid only while the first item is that object (a copy of the
-controller, which copies its ``__dict__``, makes its own)."""
+"""The name :func:`loop_for` keeps a controller object's prepared loops under, beside its
+law (``controllers._capability.kept_on``): ``[(design model, plant, design, loop), ...]``."""
 
 LOOPS_KEPT = 4
 """How many (design model, plant, design) loops a controller keeps, the most recently run:
@@ -358,24 +357,19 @@ def loop_for(
         return prepared_of(
             setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
         )
-    memo = getattr(controller, "__dict__", None)
-    held = memo.get(_LOOPS) if memo is not None else None
-    kept = held[1] if held is not None and held[0] is controller else []
+    kept = kept_on(controller, _LOOPS, [])
     for i, (d, p, g, loop) in enumerate(kept):
         if (
             g is design
             and (d is design_cfg or d == design_cfg)
             and (p is plant_cfg or p == plant_cfg)
-        ):
-            if memo is not None:  # the most recently run last: the first to be dropped first
-                memo[_LOOPS] = (controller, [*kept[:i], *kept[i + 1 :], kept[i]])
+        ):  # the most recently run last: the first to be dropped first
+            keep_on(controller, _LOOPS, [*kept[:i], *kept[i + 1 :], kept[i]])
             return loop
     loop = prepared_of(
         setup_loop(design_cfg, controller, plant=plant_cfg, design=design, use_cache=use_cache)
     )
-    if memo is not None:
-        entry = (design_cfg, plant_cfg, design, loop)
-        memo[_LOOPS] = (controller, [*kept[1 - LOOPS_KEPT :], entry])
+    keep_on(controller, _LOOPS, [*kept[1 - LOOPS_KEPT :], (design_cfg, plant_cfg, design, loop)])
     return loop
 
 
