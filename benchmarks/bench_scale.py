@@ -18,7 +18,8 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     (:func:`ridelab.prepare`). Target: overhead <= 25 %. Also the ``rest``: what is left
     beyond the kernel, the output products (the accelerations and forces every result
     holds at every output row) and the road (synthesis and node values), the target
-    proposed for the linear laws, whose output products alone cost 35-50 % of the kernel.
+    proposed for the linear laws, whose output products alone cost a large part of the
+    kernel (the per-row fit below measures how large).
     Then the same costs per output row, fitted over run lengths of 1 to 20 s
     (``fixed + per_row * N``): the overhead's slope against the kernel's, and the part of
     it that the output products and the road alone take.
@@ -63,6 +64,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,6 +101,15 @@ class Clock:
     def restore(self) -> None:
         for mod, name, fn in self._orig:
             setattr(mod, name, fn)
+
+
+def timed_call(fn, clock: Clock, outputs: Clock) -> tuple[float, float, float]:  # type: ignore[no-untyped-def]
+    """One call of ``fn``: (its seconds, those inside the kernels, those in the output
+    products and the road)."""
+    clock.seconds = outputs.seconds = 0.0
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0, clock.seconds, outputs.seconds
 
 
 def kernel_clock() -> Clock:
@@ -151,13 +162,9 @@ def part_simulate(repeats: int) -> None:
                 times = {label: ([], [], []) for label in calls}
                 for _ in range(repeats):
                     for label, fn in calls.items():
-                        total, kernel, required = times[label]
-                        clock.seconds = outputs.seconds = 0.0
-                        t0 = time.perf_counter()
-                        fn()
-                        total.append(time.perf_counter() - t0)
-                        kernel.append(clock.seconds)
-                        required.append(outputs.seconds)
+                        for acc, v in zip(times[label], timed_call(fn, clock, outputs),
+                                          strict=True):  # fmt: skip
+                            acc.append(v)
                 for label, (total, kernel, required) in times.items():
                     a, k = statistics.median(total), statistics.median(kernel)
                     o = statistics.median(required)
@@ -203,15 +210,11 @@ def part_rows(repeats: int) -> None:
                 opts = {"start": 0.2} if road == "bump" else None  # the bump inside 1 s
                 rows, call, kern, req = [], [], [], []
                 for t_end in ROW_LENGTHS_S:
-                    ridelab.simulate(loop, road=road, t_end=t_end, road_options=opts)
-                    a, k, o = [], [], []
-                    for _ in range(repeats):
-                        clock.seconds = outputs.seconds = 0.0
-                        t0 = time.perf_counter()
-                        ridelab.simulate(loop, road=road, t_end=t_end, road_options=opts)
-                        a.append(time.perf_counter() - t0)
-                        k.append(clock.seconds)
-                        o.append(outputs.seconds)
+                    run = partial(ridelab.simulate, loop, road=road, t_end=t_end,
+                                  road_options=opts)  # fmt: skip
+                    run()
+                    a, k, o = zip(*(timed_call(run, clock, outputs) for _ in range(repeats)),
+                                  strict=True)  # fmt: skip
                     rows.append(round(t_end * 1e3) + 1)
                     call.append(statistics.median(a))
                     kern.append(statistics.median(k))
