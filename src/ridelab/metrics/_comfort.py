@@ -18,9 +18,8 @@ import numpy as np
 
 from ridelab.metrics._iso2631 import (
     SEAT_ROTATION_FACTORS,
-    a_w,
     comfort_reaction,
-    vibration_summary,
+    vibration_summaries,
     weight,
     weighting_error_db,
     weighting_valid_to_hz,
@@ -206,9 +205,9 @@ def comfort_metrics(
     rows = np.vstack([point_rows(car, seats), point_rows(car, {"cg": (0.0, 0.0)})])
     acc = rows @ body_acc.T
     weighted = weight(acc, fs, "Wk", axis=-1)
+    summaries = vibration_summaries(weighted, fs)  # the seats', then the CG's
     out_seats: dict[str, Any] = {}
-    for j, (name, (x, y)) in enumerate(seats.items()):
-        summary = vibration_summary(weighted[j], fs)
+    for summary, (name, (x, y)) in zip(summaries, seats.items(), strict=False):
         out_seats[name] = {
             "x": float(x),
             "y": float(y),
@@ -219,10 +218,10 @@ def comfort_metrics(
     rotation: dict[str, Any] = {}
     if rot_idx:
         rot_w = weight(body_acc[:, [k for k, _ in rot_idx]].T, fs, "We", axis=-1)
-        for j, (_, name) in enumerate(rot_idx):
-            rotation[name] = vibration_summary(rot_w[j], fs)
+        for (_, name), summary in zip(rot_idx, vibration_summaries(rot_w, fs), strict=True):
+            rotation[name] = summary
     # Point vibration total value at the CG (ISO 2631-1 eq. 9 with the seat-surface factors).
-    cg_vertical = float(a_w(weighted[-1]))
+    cg_vertical = summaries[-1]["a_w"]
     a_v = cg_vertical**2 + sum(
         (SEAT_ROTATION_FACTORS[name] * r["a_w"]) ** 2 for name, r in rotation.items()
     )

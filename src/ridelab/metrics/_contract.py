@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ridelab.metrics._limits import run_limits
+from ridelab.metrics._stats import PEAK, corner_stats, rms_of, row_stats
 from ridelab.metrics._verdict import law_fallback_fraction, run_verdict
 
 __all__ = ["contract_metrics", "peak", "rms"]
@@ -91,9 +92,11 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     (True, 'valid', True)
     """
     cols = result.columns
-    body = np.column_stack([cols[k] for k in _BODY_KEYS])
-    body_rms, body_peak = rms(body), peak(body)
-    space = peak(result.deflection)
+    body = row_stats(np.vstack([np.asarray(cols[k], dtype=float) for k in _BODY_KEYS]))
+    n = len(cols[_BODY_KEYS[0]])  # output samples
+    body_rms, body_peak = rms_of(body, n), body[:, PEAK]
+    travel = corner_stats(result, "deflection")
+    space = travel[:, PEAK]
     limit = float(result.vehicle.params.y_max)
     info = result.info
     limits = run_limits(result)
@@ -103,14 +106,14 @@ def contract_metrics(result: Any) -> dict[str, Any]:
         "peak": {k: float(v) for k, v in zip(_BODY_KEYS, body_peak, strict=True)},
         "suspension": {
             "peak": [float(v) for v in space],
-            "rms": [float(v) for v in rms(result.deflection)],
+            "rms": [float(v) for v in rms_of(travel, n)],
             "limit": limit,
             "max_ratio": float(np.max(space) / limit),
             "stop_contact_fraction": limits["stop_contact"]["time_fraction"],
         },
         "actuator": {
-            "peak_force": [float(v) for v in peak(result.f)],
-            "peak_valve": [float(v) for v in peak(result.u)],
+            "peak_force": [float(v) for v in corner_stats(result, "f")[:, PEAK]],
+            "peak_valve": [float(v) for v in corner_stats(result, "u")[:, PEAK]],
             "flow_saturated": bool(info.get("flow_saturated", False)),
         },
         "theta_hat": {

@@ -23,15 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from ridelab.metrics._stats import PEAK, as_rows, corner_stats, effort_stats, rms_of, row_stats
+
 __all__ = ["effort_metrics", "valve_flow"]
-
-
-def _rows(a: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(a, dtype=float).T)
-
-
-def _trapz(y: np.ndarray, t: np.ndarray) -> float:
-    return float(np.trapezoid(y, t)) if t.size > 1 else 0.0
 
 
 def valve_flow(result: Any) -> np.ndarray:
@@ -111,48 +105,37 @@ def effort_metrics(result: Any) -> dict[str, Any]:
     params = result.config.actuator
     A, Ps = float(params.A), float(params.Ps)
     hydraulic = _has_valves(result)
-    # Everything as (m, N) contiguous rows: numpy reduces a narrow (N, m) array along axis 0
-    # about 10x slower, and this runs on every simulation's metrics.
-    f = _rows(result.f)
-    u = _rows(result.u)
-    Q = _rows(valve_flow(result))
-    p_mech = f * _rows(result.deflection_rate)  # W
-    p_mech_total = np.sum(p_mech, axis=0)
-    p_supply = Ps * np.sum(np.abs(Q), axis=0)
-    P_L = np.abs(f) / A
-    T = float(t[-1] - t[0]) if t.size > 1 else 0.0
-
-    def rms(a: np.ndarray) -> list[float]:
-        return np.sqrt(np.mean(a * a, axis=1)).tolist()
-
-    def peak(a: np.ndarray) -> list[float]:
-        return np.max(np.abs(a), axis=1).tolist()
-
-    e_mech = _trapz(p_mech_total, t)
-    e_supply = _trapz(p_supply, t)
-    # each actuator's delivered and absorbed parts apart: one cannot power another
-    e_pos = _trapz(np.sum(np.maximum(p_mech, 0.0), axis=0), t)
-    e_abs = _trapz(np.sum(np.maximum(-p_mech, 0.0), axis=0), t)
+    n = t.size
+    # sufficient statistics, one compiled pass per array (metrics._stats): the force's and
+    # the opening's are the contract's too
+    f_stats, u_stats = corner_stats(result, "f"), corner_stats(result, "u")
+    Q = as_rows(valve_flow(result))
+    q_stats = row_stats(Q)
+    energy, power_peak = effort_stats(as_rows(result.f), as_rows(result.deflection_rate), Q, t, Ps)
+    e_mech, e_pos, e_abs, e_supply = (float(e) for e in energy)  # 0 for one sample
+    T = float(t[-1] - t[0]) if n > 1 else 0.0
+    # max |f| / A is max(|f| / A): division by a positive constant keeps the order
+    pressure_peak = f_stats[:, PEAK] / A
     return {
         "hydraulic": hydraulic,
         "supply_pressure": Ps,
         "ram_area": A,
-        "force_peak": peak(f),
-        "force_rms": rms(f),
-        "valve_peak": peak(u),
-        "valve_rms": rms(u),
-        "pressure_peak": np.max(P_L, axis=1).tolist(),
-        "pressure_ratio_peak": (np.max(P_L, axis=1) / Ps).tolist(),
-        "flow_peak": peak(Q),
-        "flow_rms": rms(Q),
+        "force_peak": f_stats[:, PEAK].tolist(),
+        "force_rms": rms_of(f_stats, n).tolist(),
+        "valve_peak": u_stats[:, PEAK].tolist(),
+        "valve_rms": rms_of(u_stats, n).tolist(),
+        "pressure_peak": pressure_peak.tolist(),
+        "pressure_ratio_peak": (pressure_peak / Ps).tolist(),
+        "flow_peak": q_stats[:, PEAK].tolist(),
+        "flow_rms": rms_of(q_stats, n).tolist(),
         "mech_power_mean": e_mech / T if T > 0 else 0.0,
-        "mech_power_peak": float(np.max(np.abs(p_mech_total))),
+        "mech_power_peak": float(power_peak[0]),
         "mech_energy": e_mech,
         "mech_energy_positive": e_pos,
         "mech_energy_absorbed": e_abs,
         "mech_power_positive_mean": e_pos / T if T > 0 else 0.0,
         "mech_power_absorbed_mean": e_abs / T if T > 0 else 0.0,
         "supply_power_mean": e_supply / T if T > 0 else 0.0,
-        "supply_power_peak": float(np.max(p_supply)),
+        "supply_power_peak": float(power_peak[1]),
         "supply_energy": e_supply,
     }

@@ -61,6 +61,7 @@ from ridelab._weightings import (
     weighting_response,
     weighting_sections,
 )
+from ridelab.metrics._stats import vibration_stats
 
 __all__ = [
     "COMFORT_REACTIONS",
@@ -72,6 +73,7 @@ __all__ = [
     "crest_factor",
     "mtvv",
     "vdv",
+    "vibration_summaries",
     "vibration_summary",
     "weight",
     "weighting_error_db",
@@ -495,19 +497,44 @@ def vibration_summary(aw: np.ndarray, fs: float) -> dict[str, float]:
     (0.7071, 1.4142, True)
     """
     aw = np.asarray(aw, dtype=float)
-    rms = float(a_w(aw))
-    v = float(vdv(aw, fs))
-    m = float(mtvv(aw, fs))
-    cf = float(crest_factor(aw, rms=rms))
-    T = _duration(aw.shape[0], fs)
-    mtvv_ratio = m / rms if rms > 0 else 0.0
-    vdv_ratio = v / (rms * T**0.25) if rms > 0 else 0.0
-    return {
-        "a_w": rms,
-        "vdv": v,
-        "mtvv": m,
-        "crest_factor": cf,
-        "mtvv_ratio": mtvv_ratio,
-        "vdv_ratio": vdv_ratio,
-        "basic_method_ok": bool(cf <= 9.0 and mtvv_ratio <= 1.5 and vdv_ratio <= 1.75),
-    }
+    return vibration_summaries(aw.reshape(1, -1), fs)[0]
+
+
+def vibration_summaries(rows: np.ndarray, fs: float, tau: float = 1.0) -> list[dict[str, Any]]:
+    """:func:`vibration_summary` of each row of ``rows`` ``(k, N)``, from one compiled pass
+    over them (:func:`ridelab.metrics._stats.vibration_stats`): :func:`a_w`, :func:`vdv`,
+    :func:`mtvv` (over ``tau`` s) and :func:`crest_factor` by their definitions, the sums
+    accumulated in time order.
+
+    Examples
+    --------
+    >>> rows = np.vstack([np.sin(np.linspace(0, 20 * np.pi, 2001)), np.zeros(2001)])
+    >>> [round(s["a_w"], 4) for s in vibration_summaries(rows, 100.0)]
+    [0.7069, 0.0]
+    """
+    x = np.ascontiguousarray(rows, dtype=float)
+    n = x.shape[1]
+    if n == 0:
+        from ridelab.errors import RidelabError
+
+        raise RidelabError("a vibration summary needs at least one sample")
+    window = max(1, min(n, round(tau * fs)))
+    T = _duration(n, fs)
+    out = []
+    for s2, s4, pk, best in vibration_stats(x, window):
+        rms = float(np.sqrt(s2 / n))
+        v = float(s4**0.25 / fs**0.25)
+        m = float(np.sqrt(max(best / window, 0.0)))
+        cf = float(pk / rms) if rms > 0 else 0.0
+        mtvv_ratio = m / rms if rms > 0 else 0.0
+        vdv_ratio = v / (rms * T**0.25) if rms > 0 else 0.0
+        out.append({
+            "a_w": rms,
+            "vdv": v,
+            "mtvv": m,
+            "crest_factor": cf,
+            "mtvv_ratio": mtvv_ratio,
+            "vdv_ratio": vdv_ratio,
+            "basic_method_ok": bool(cf <= 9.0 and mtvv_ratio <= 1.5 and vdv_ratio <= 1.75),
+        })  # fmt: skip
+    return out

@@ -12,31 +12,34 @@ from typing import Any
 
 import numpy as np
 
+from ridelab.metrics._stats import PEAK, corner_stats, crossing_stats
+
 __all__ = ["lifted_mask", "run_limits", "stop_contact_mask", "valve_masks"]
 
 
-def _fraction(any_row: np.ndarray) -> float:
-    return float(np.mean(any_row)) if any_row.size else 0.0
-
-
-def _limit(values: np.ndarray, limit: float | None, t: np.ndarray) -> dict[str, Any]:
-    """``values`` (N, k) against a positive ``limit`` (None: no limit to exceed)."""
-    worst = float(np.max(np.abs(values))) if values.size else 0.0
+def _limit(result: Any, name: str, limit: float | None, t: np.ndarray) -> dict[str, Any]:
+    """The per-corner array ``result.<name>`` (N, k) against a positive ``limit`` (None: no
+    limit to exceed)."""
+    values = getattr(result, name)
+    worst = float(np.max(corner_stats(result, name)[:, PEAK])) if values.size else 0.0
     if limit is None or not np.isfinite(limit):
         return {"exceeded": False, "first_time": None, "time_fraction": 0.0,
                 "worst_ratio": None, "limit": None}  # fmt: skip
-    over = np.any(np.abs(values) > limit, axis=1) if values.size else np.zeros(len(t), bool)
-    first = float(t[np.argmax(over)]) if np.any(over) else None
-    return {"exceeded": bool(np.any(over)), "first_time": first,
-            "time_fraction": _fraction(over), "worst_ratio": worst / limit,
-            "limit": float(limit)}  # fmt: skip
+    # no sample is over a limit its largest magnitude is within (the usual case: no pass)
+    over = _first(np.abs(values) > limit, t) if worst > limit else _first(None, t)
+    return {**over, "worst_ratio": worst / limit, "limit": float(limit)}
 
 
-def _first(mask: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-    any_row = np.any(mask, axis=1) if mask.ndim == 2 else mask
-    hit = bool(np.any(any_row))
-    return {"exceeded": hit, "first_time": float(t[np.argmax(any_row)]) if hit else None,
-            "time_fraction": _fraction(any_row)}  # fmt: skip
+def _first(mask: np.ndarray | None, t: np.ndarray) -> dict[str, Any]:
+    """Whether any corner of ``mask`` (N, k) or (N,) is set at some sample, the first time
+    one is and the fraction of the samples with one (None: none is)."""
+    if mask is None or not mask.size:
+        return {"exceeded": False, "first_time": None, "time_fraction": 0.0}
+    rows = mask.reshape(mask.shape[0], -1).T  # a view: samples along the rows
+    count, first = crossing_stats(rows)
+    hit = count > 0
+    return {"exceeded": hit, "first_time": float(t[first]) if hit else None,
+            "time_fraction": count / mask.shape[0]}  # fmt: skip
 
 
 def lifted_mask(result: Any) -> np.ndarray:
@@ -80,11 +83,27 @@ def _valve_masks(result: Any) -> tuple[np.ndarray, np.ndarray]:
     u, f = np.asarray(result.u), np.asarray(result.f)
     act = result.config.actuator
     none = np.zeros(u.shape, dtype=bool)
-    if not bool(np.any(u)):
+    if not _nonzero(result, "u"):
         return none, none
-    no_drop = ((act.Ps - np.sign(u) * f / act.A) <= 0.0) & (u != 0.0)
-    at = none if act.xv_max is None else np.abs(u) >= act.xv_max * (1 - 1e-12)
+    # no drop needs sgn(u) f / A >= Ps, so |f| / A >= Ps somewhere: where the largest |f|
+    # gives less (the usual case), the mask is all False without forming it (the rounded
+    # quotient keeps the order of |f|, so this is the mask's own test)
+    if float(np.max(corner_stats(result, "f")[:, PEAK])) / act.A < act.Ps:
+        no_drop = none
+    else:
+        no_drop = ((act.Ps - np.sign(u) * f / act.A) <= 0.0) & (u != 0.0)
+    spool = act.xv_max * (1 - 1e-12) if act.xv_max is not None else None
+    if spool is None or float(np.max(corner_stats(result, "u")[:, PEAK])) < spool:
+        at = none
+    else:
+        at = np.abs(u) >= spool
     return no_drop, at
+
+
+def _nonzero(result: Any, name: str) -> bool:
+    """Whether the per-corner array ``result.<name>`` holds a value other than zero."""
+    values = getattr(result, name)
+    return bool(values.size) and not bool(np.all(corner_stats(result, name)[:, PEAK] == 0.0))
 
 
 def run_limits(result: Any) -> dict[str, dict[str, Any]]:
@@ -100,14 +119,14 @@ def run_limits(result: Any) -> dict[str, dict[str, Any]]:
     car = result.vehicle
     act = result.config.actuator
     out: dict[str, dict[str, Any]] = {}
-    out["travel"] = _limit(result.deflection, car.params.y_max, t)
-    active = bool(np.any(result.f))
-    out["force"] = _limit(result.f, act.Ps * act.A if active else None, t)
-    valve = bool(np.any(result.u))
+    out["travel"] = _limit(result, "deflection", car.params.y_max, t)
+    active = _nonzero(result, "f")
+    out["force"] = _limit(result, "f", act.Ps * act.A if active else None, t)
+    valve = _nonzero(result, "u")
     no_drop, at = valve_masks(result)
     if valve and act.xv_max is not None:
-        out["spool"] = {**_first(at, t), "worst_ratio": float(np.max(np.abs(result.u))
-                                                               / act.xv_max),
+        u_peak = float(np.max(corner_stats(result, "u")[:, PEAK]))
+        out["spool"] = {**_first(at, t), "worst_ratio": u_peak / act.xv_max,
                         "limit": act.xv_max}  # fmt: skip
     else:
         out["spool"] = {"exceeded": False, "first_time": None, "time_fraction": 0.0,

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ridelab.metrics._stats import LOW, PEAK, as_rows, crossing_stats, rms_of, row_stats
+
 __all__ = ["G_STANDARD", "dynamic_tyre_load", "road_holding_metrics"]
 
 G_STANDARD = 9.80665
@@ -85,16 +87,23 @@ def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
     (0.39, False)
     """
     W = np.asarray(result.vehicle.static_wheel_loads(g), dtype=float)
-    # (m, N) contiguous: numpy reduces a narrow (N, m) array along axis 0 ~10x slower.
-    dF = np.ascontiguousarray(dynamic_tyre_load(result).T)
+    dF = as_rows(dynamic_tyre_load(result))  # (m, N)
     t = np.asarray(result.t, dtype=float)
     dt = float(t[-1] - t[0]) / max(t.size - 1, 1)
-    rms = np.sqrt(np.mean(dF * dF, axis=1))
-    pk = np.max(np.abs(dF), axis=1)
-    total = W[:, None] + dF
+    stats = row_stats(dF)
+    rms, pk = rms_of(stats, dF.shape[1]), stats[:, PEAK]
+    # min(W + dF) is W + min(dF): adding a constant keeps the order
+    min_load = W + stats[:, LOW]
     # a unilateral tyre's load reaches exactly zero in flight; a linear one's goes negative
     unilateral = getattr(result.vehicle.params, "tyre", "linear") == "unilateral"
-    lifted = total <= 0.0 if unilateral else total < 0.0
+    low = min_load <= 0.0 if unilateral else min_load < 0.0
+    if np.any(low):  # the samples of a wheel whose least load is a lift-off
+        total = W[:, None] + dF
+        lifted = total <= 0.0 if unilateral else total < 0.0
+        per_wheel = np.count_nonzero(lifted, axis=1)
+        count, _ = crossing_stats(lifted)
+    else:
+        per_wheel, count = np.zeros(W.size, dtype=np.int64), 0
     return {
         "g": float(g),
         "static_load": W.tolist(),
@@ -102,11 +111,11 @@ def road_holding_metrics(result: Any, g: float = G_STANDARD) -> dict[str, Any]:
         "dynamic_peak": pk.tolist(),
         "rms_ratio": (rms / W).tolist(),
         "peak_ratio": (pk / W).tolist(),
-        "min_load": np.min(total, axis=1).tolist(),
-        "lift_off": [bool(v) for v in np.any(lifted, axis=1)],
-        "lift_off_time": (np.count_nonzero(lifted, axis=1) * dt).tolist(),
+        "min_load": min_load.tolist(),
+        "lift_off": [bool(v) for v in low],
+        "lift_off_time": (per_wheel * dt).tolist(),
         "max_rms_ratio": float(np.max(rms / W)),
         "max_peak_ratio": float(np.max(pk / W)),
-        "lift_off_any": bool(np.any(lifted)),
-        "lift_off_fraction": float(np.mean(np.any(lifted, axis=0))) if t.size else 0.0,
+        "lift_off_any": bool(np.any(low)),
+        "lift_off_fraction": count / t.size if t.size else 0.0,
     }

@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
 from ridelab.metrics._comfort import comfort_metrics
 from ridelab.metrics._contract import contract_metrics
 from ridelab.metrics._effort import effort_metrics
@@ -16,33 +14,20 @@ __all__ = ["run_metrics"]
 
 
 class _Columns:
-    """A run as the metrics read it: the result's own arrays, and its per-corner arrays
-    (forces, openings, deflections, their rates, tyre deflections) computed once each and
-    held column-major.
+    """A run as the metrics read it: the result's own arrays, with a ``metrics_memo`` the
+    families share for what several of them derive (the per-corner statistics of
+    :func:`~ridelab.metrics._stats.corner_stats`, the valve masks).
 
-    The metrics reduce per-corner (N, m) arrays across the corners (any corner over a
-    limit) and along time; numpy does both about ten times faster on column-major copies,
-    and a copy holds the same numbers, so every figure is the one computed from the result
-    itself (elementwise operations and reductions that copy to rows first do not depend on
-    the layout; tests/test_metrics.py checks the whole metrics against the result's).
-    """
+    The reductions are compiled passes (``metrics._stats``) that read the result's (N, m)
+    arrays in place, so no array is copied for them (column-major copies, which numpy's
+    reductions needed to be fast, cost a page fault per 4 KiB on every fresh run)."""
 
     def __init__(self, result: Any) -> None:
         self._result = result
-        self.metrics_memo: dict[str, Any] = {}  # what several metrics derive (valve masks)
+        self.metrics_memo: dict[Any, Any] = {}
 
     def __getattr__(self, name: str) -> Any:
-        # called only for names not set here yet: a per-corner array is copied once and
-        # kept on the instance (found directly from then on); the rest is the result's
-        value = getattr(self._result, name)
-        if name in _PER_CORNER:
-            value = np.asfortranarray(value)
-            setattr(self, name, value)
-        return value
-
-
-_PER_CORNER = ("f", "u", "deflection", "deflection_rate", "tyre_deflection")
-"""The (N, m) arrays of a result the metrics reduce across corners and along time."""
+        return getattr(self._result, name)
 
 
 def run_metrics(
@@ -69,9 +54,8 @@ def run_metrics(
         The contract keys (:func:`~ridelab.metrics.contract_metrics`, unchanged) and
         ``"comfort"`` (:func:`~ridelab.metrics.comfort_metrics`), ``"road_holding"``
         (:func:`~ridelab.metrics.road_holding_metrics`) and ``"effort"``
-        (:func:`~ridelab.metrics.effort_metrics`). For a 10 s run at 1 kHz the three
-        extension keys cost about 3 ms on top of the contract's 1.5 ms
-        (``benchmarks/bench_metrics.py``).
+        (:func:`~ridelab.metrics.effort_metrics`). For a 10 s run at 1 kHz they take
+        0.2 to 0.5 of the run's ``simulate`` (``benchmarks/bench_metrics.py``).
 
     Examples
     --------

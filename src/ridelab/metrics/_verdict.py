@@ -29,6 +29,7 @@ import numpy as np
 
 from ridelab.metrics._comfort import default_seats, point_acceleration
 from ridelab.metrics._limits import run_limits, valve_masks
+from ridelab.metrics._stats import crossing_stats
 
 __all__ = ["LEVELS", "REASON_NAMES", "limit_cycle", "run_verdict", "verdict_label", "worst_level"]
 
@@ -360,4 +361,7 @@ def _valve_fraction(result: Any) -> float:
     """Fraction of the output samples with a valve saturated: the spool at its limit or no
     pressure drop left (the union of :func:`~ridelab.metrics._limits.valve_masks`)."""
     no_drop, at = valve_masks(result)
-    return float(np.mean(np.any(no_drop | at, axis=1))) if no_drop.size else 0.0
+    if not no_drop.size:
+        return 0.0
+    count, _ = crossing_stats((no_drop | at).reshape(no_drop.shape[0], -1).T)
+    return count / no_drop.shape[0]
