@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ridelab.metrics._limits import run_limits
-from ridelab.metrics._stats import PEAK, corner_stats, rms_of, row_stats
+from ridelab.metrics._stats import PEAK, as_rows, corner_stats, rms_of, row_stats
 from ridelab.metrics._verdict import law_fallback_fraction, run_verdict
 
 __all__ = ["contract_metrics", "peak", "rms"]
@@ -92,7 +92,7 @@ def contract_metrics(result: Any) -> dict[str, Any]:
     (True, 'valid', True)
     """
     cols = result.columns
-    body = row_stats(np.vstack([np.asarray(cols[k], dtype=float) for k in _BODY_KEYS]))
+    body = row_stats(as_rows(np.column_stack([cols[k] for k in _BODY_KEYS])))
     n = len(cols[_BODY_KEYS[0]])  # output samples
     body_rms, body_peak = rms_of(body, n), body[:, PEAK]
     travel = corner_stats(result, "deflection")

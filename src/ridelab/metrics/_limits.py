@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ridelab.metrics._stats import PEAK, corner_stats, crossing_stats
+from ridelab.metrics._stats import PEAK, as_rows, corner_stats, crossing_stats
 
 __all__ = ["lifted_mask", "run_limits", "stop_contact_mask", "valve_masks"]
 
@@ -35,8 +35,7 @@ def _first(mask: np.ndarray | None, t: np.ndarray) -> dict[str, Any]:
     one is and the fraction of the samples with one (None: none is)."""
     if mask is None or not mask.size:
         return {"exceeded": False, "first_time": None, "time_fraction": 0.0}
-    rows = mask.reshape(mask.shape[0], -1).T  # a view: samples along the rows
-    count, first = crossing_stats(rows)
+    count, first = crossing_stats(as_rows(mask, bool))
     hit = count > 0
     return {"exceeded": hit, "first_time": float(t[first]) if hit else None,
             "time_fraction": count / mask.shape[0]}  # fmt: skip

@@ -10,9 +10,9 @@ time order, where numpy adds pairwise, so a sum may differ from numpy's by round
 units in its last place times the square root of the run's length, below 1e-13 of it).
 Extremes, counts and first crossings are exact.
 
-Every kernel takes signals as the rows of a ``(k, N)`` array (time along the row: a
-contiguous array, or a run's ``(N, k)`` array transposed, read in place) and releases the
-GIL.
+Every kernel takes signals as the rows of a ``(k, N)`` float array of any layout, time
+along the row (:func:`as_rows` of a run's ``(N, k)`` array: its transpose, read in
+place), and releases the GIL.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 __all__ = [
     "as_rows",
@@ -32,11 +32,18 @@ __all__ = [
     "vibration_stats",
 ]
 
+# One signature per kernel, of any layout and read-only (a C, F or strided array, a
+# writeable one or not, all pass): numba compiles each kernel once, on first import, where
+# a kernel typed by its calls compiles again for every layout it meets (about 0.4 s each).
+_ROWS = types.Array(types.float64, 2, "A", readonly=True)
+_MASK = types.Array(types.boolean, 2, "A", readonly=True)
+_GRID = types.Array(types.float64, 1, "A", readonly=True)
+
 SUMSQ, PEAK, LOW, HIGH = range(4)
 """Columns of :func:`row_stats`: the sum of squares, max |x|, min x and max x."""
 
 
-@njit(cache=True, nogil=True)
+@njit((_ROWS,), cache=True, nogil=True)
 def row_stats(x: np.ndarray) -> np.ndarray:
     """``(k, 4)``: per row the sum of squares, the largest magnitude, the least and the
     largest value (NaN in every column of a row that holds a NaN; zeros for an empty row's
@@ -64,7 +71,7 @@ def row_stats(x: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit((_MASK,), cache=True, nogil=True)
 def crossing_stats(mask: np.ndarray) -> tuple[int, int]:
     """Over the columns (samples) of the boolean ``(k, N)`` ``mask``: how many have any row
     set, and the first that has (-1 where none has)."""
@@ -81,7 +88,7 @@ def crossing_stats(mask: np.ndarray) -> tuple[int, int]:
     return count, first
 
 
-@njit(cache=True, nogil=True)
+@njit((_ROWS, types.int64), cache=True, nogil=True)
 def vibration_stats(x: np.ndarray, window: int) -> np.ndarray:
     """``(k, 4)`` for weighted signals ``x`` (rows): the sum of squares, the sum of fourth
     powers, the largest magnitude and the largest sum of squares over ``window``
@@ -121,7 +128,7 @@ def vibration_stats(x: np.ndarray, window: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit((_ROWS, _ROWS, _ROWS, _GRID, types.float64), cache=True, nogil=True)
 def effort_stats(
     f: np.ndarray, rate: np.ndarray, q: np.ndarray, t: np.ndarray, ps: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -164,10 +171,14 @@ def effort_stats(
     return energy, np.array([peak_mech, peak_supply])
 
 
-def as_rows(a: np.ndarray) -> np.ndarray:
-    """The ``(N, k)`` samples ``a`` as ``(k, N)`` rows: a transposed view, no copy (the
-    kernels read it in place, as fast as contiguous rows for the few corners of a car)."""
-    return np.asarray(a, dtype=float).T
+def as_rows(a: np.ndarray, dtype: type = float) -> np.ndarray:
+    """The ``(N, k)`` (or ``(N,)``) samples ``a`` as ``(k, N)`` rows: a transposed view,
+    no copy.
+
+    The kernels read these in place, as fast as contiguous rows for a car's few
+    corners."""
+    x = np.asarray(a, dtype=dtype)
+    return x.reshape(x.shape[0], -1).T
 
 
 def corner_stats(result: Any, name: str) -> np.ndarray:

@@ -29,7 +29,7 @@ import numpy as np
 
 from ridelab.metrics._comfort import default_seats, point_acceleration
 from ridelab.metrics._limits import run_limits, valve_masks
-from ridelab.metrics._stats import crossing_stats
+from ridelab.metrics._stats import as_rows, crossing_stats
 
 __all__ = ["LEVELS", "REASON_NAMES", "limit_cycle", "run_verdict", "verdict_label", "worst_level"]
 
@@ -363,5 +363,5 @@ def _valve_fraction(result: Any) -> float:
     no_drop, at = valve_masks(result)
     if not no_drop.size:
         return 0.0
-    count, _ = crossing_stats((no_drop | at).reshape(no_drop.shape[0], -1).T)
+    count, _ = crossing_stats(as_rows(no_drop | at, bool))
     return count / no_drop.shape[0]
