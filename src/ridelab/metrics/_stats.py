@@ -177,7 +177,7 @@ def as_rows(a: np.ndarray, dtype: type = float) -> np.ndarray:
 
     The kernels read these in place, as fast as contiguous rows for a car's few
     corners."""
-    x = np.asarray(a, dtype=dtype)
+    x: np.ndarray = np.asarray(a, dtype=dtype)
     return x.reshape(x.shape[0], -1).T
 
 
