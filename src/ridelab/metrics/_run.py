@@ -14,20 +14,31 @@ __all__ = ["run_metrics"]
 
 
 class _Columns:
-    """A run as the metrics read it: the result's own arrays, with a ``metrics_memo`` the
-    families share for what several of them derive (the per-corner statistics of
-    :func:`~ridelab.metrics._stats.corner_stats`, the valve masks).
+    """A run as the metrics read it: the result's own arrays, its per-corner arrays
+    (deflections, their rates, tyre deflections: properties computed on each access)
+    computed once each, and a ``metrics_memo`` the families share for what several of
+    them derive (the per-corner statistics of :func:`~ridelab.metrics._stats.corner_stats`,
+    the valve masks).
 
-    The reductions are compiled passes (``metrics._stats``) that read the result's (N, m)
-    arrays in place, so no array is copied for them (column-major copies, which numpy's
-    reductions needed to be fast, cost a page fault per 4 KiB on every fresh run)."""
+    The reductions are compiled passes (``metrics._stats``) that read the (N, m) arrays in
+    place: nothing is copied for them (column-major copies, which numpy's reductions
+    needed to be fast, cost a page fault per 4 KiB on every fresh run)."""
 
     def __init__(self, result: Any) -> None:
         self._result = result
         self.metrics_memo: dict[Any, Any] = {}
 
     def __getattr__(self, name: str) -> Any:
-        return getattr(self._result, name)
+        # called only for names not set here yet: a per-corner array is kept on the
+        # instance (found directly from then on); the rest is the result's
+        value = getattr(self._result, name)
+        if name in _PER_CORNER:
+            setattr(self, name, value)
+        return value
+
+
+_PER_CORNER = ("f", "u", "deflection", "deflection_rate", "tyre_deflection")
+"""The (N, m) arrays of a result the metrics read, kept once computed."""
 
 
 def run_metrics(
