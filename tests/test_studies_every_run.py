@@ -222,6 +222,25 @@ def test_plots_exist_and_state_what_each_group_rests_on(refused):
     )
 
 
+def test_the_figures_drawn_on_several_processes_are_the_serial_ones(refused, tmp_path, monkeypatch):
+    """make_plots draws its figures at the same time (one forked process per share): each
+    PNG and sidecar is byte-identical to the one drawn alone in this process."""
+    import ridelab._fork as fork
+    from ridelab.reporting.study_summary import make_plots
+
+    study, df, _ = refused
+    here, apart = tmp_path / "serial", tmp_path / "shared"
+    here.mkdir(), apart.mkdir()
+    monkeypatch.setattr(fork, "cores", lambda: 1)  # run_shared then runs every task here
+    serial = make_plots(study, df, here)
+    monkeypatch.setattr(fork, "cores", lambda: 3)
+    shared = make_plots(study, df, apart)
+    assert [c for c, _ in serial] == [c for c, _ in shared] and len(serial) == 3
+    for (_, a), (_, b) in zip(serial, shared, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+        assert a.with_suffix(".json").read_text() == b.with_suffix(".json").read_text()
+
+
 # -- allow_unstable ---------------------------------------------------------------------------
 def test_allow_unstable_runs_them_as_invalid_results(refused, allowed):
     study, df, out = allowed

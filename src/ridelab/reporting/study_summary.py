@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -69,8 +71,11 @@ def make_plots(study: Study, df: Any, out: Path) -> list[tuple[str, Path]]:
     """Write the study's figures into ``out``; returns (caption, path) pairs.
 
     Every run of ``df`` goes to the plots, which count and mark refused, failed and invalid
-    runs (:mod:`ridelab.reporting.study_plots`); none are drawn when no run is ok.
+    runs (:mod:`ridelab.reporting.study_plots`); none are drawn when no run is ok. The
+    figures are drawn at the same time on the cores (:func:`ridelab._fork.run_shared`:
+    half a second to a second each for a thousand runs, most of it matplotlib's artists).
     """
+    from ridelab._fork import run_shared
     from ridelab.reporting.study_plots import plot_metric_boxes, plot_metric_vs
 
     metrics = [m for m in study.summary_metrics if m in df]
@@ -79,16 +84,21 @@ def make_plots(study: Study, df: Any, out: Path) -> list[tuple[str, Path]]:
     by = _series_columns(study)
     params = _numeric_params(study, df)
     grid_keys = [k for k, _ in study.grid]
-    figures = []
+    figures: list[tuple[str, Path]] = []
+    tasks: list[tuple[float, Callable[[], object]]] = []
     if study.random:  # distributions over random draws; a grid is drawn against its axis
-        path = plot_metric_boxes(df, metrics, by, out / "box.png", title=study.name)
-        figures.append((f"Distribution of the summary metrics by {' / '.join(by)}", path))
+        box = out / "box.png"
+        figures.append((f"Distribution of the summary metrics by {' / '.join(by)}", box))
+        tasks.append((1.0, partial(plot_metric_boxes, df, metrics, by, box, title=study.name)))
     for param in params:
-        path = plot_metric_vs(
-            df, param, metrics, by, out / f"vs_{_slug(param)}.png",
-            connect=param in grid_keys, title=study.name,
-        )  # fmt: skip
+        path = out / f"vs_{_slug(param)}.png"
         figures.append((f"Summary metrics against {param}", path))
+        draw = partial(plot_metric_vs, df, param, metrics, by, path,
+                       connect=param in grid_keys, title=study.name)  # fmt: skip
+        tasks.append((1.0, draw))
+    if len(tasks) > 1:  # imported once, here, before the drawing processes fork
+        import matplotlib.figure  # noqa: F401
+    run_shared(tasks)
     return figures
 
 
