@@ -17,6 +17,8 @@ place), and releases the GIL.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -33,17 +35,38 @@ __all__ = [
 ]
 
 # One signature per kernel, of any layout and read-only (a C, F or strided array, a
-# writeable one or not, all pass): numba compiles each kernel once, on first import, where
-# a kernel typed by its calls compiles again for every layout it meets (about 0.4 s each).
+# writeable one or not, all pass): numba compiles each kernel once, where a kernel typed by
+# its calls compiles again for every layout it meets (about 0.4 s each). It is compiled (or
+# loaded from numba's cache) on its first call, not at import: a process that never scores
+# a run (a study's parent) does not pay the 0.5 s of loading them.
 _ROWS = types.Array(types.float64, 2, "A", readonly=True)
 _MASK = types.Array(types.boolean, 2, "A", readonly=True)
 _GRID = types.Array(types.float64, 1, "A", readonly=True)
+
+
+class _OnFirstCall:
+    """A kernel compiled for its one signature on its first call (see above)."""
+
+    def __init__(self, signature: tuple, fn: Callable[..., Any]) -> None:
+        self._signature, self._fn = signature, fn
+        self._jit: Any = None
+        functools.update_wrapper(self, fn)
+
+    def __call__(self, *args: Any) -> Any:
+        if self._jit is None:
+            self._jit = njit(self._signature, cache=True, nogil=True)(self._fn)
+        return self._jit(*args)
+
+
+def _kernel(*signature: Any) -> Callable[[Callable[..., Any]], Any]:
+    return lambda fn: _OnFirstCall(signature, fn)
+
 
 SUMSQ, PEAK, LOW, HIGH = range(4)
 """Columns of :func:`row_stats`: the sum of squares, max |x|, min x and max x."""
 
 
-@njit((_ROWS,), cache=True, nogil=True)
+@_kernel(_ROWS)
 def row_stats(x: np.ndarray) -> np.ndarray:
     """``(k, 4)``: per row the sum of squares, the largest magnitude, the least and the
     largest value (NaN in every column of a row that holds a NaN; zeros for an empty row's
@@ -71,7 +94,7 @@ def row_stats(x: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit((_MASK,), cache=True, nogil=True)
+@_kernel(_MASK)
 def crossing_stats(mask: np.ndarray) -> tuple[int, int]:
     """Over the columns (samples) of the boolean ``(k, N)`` ``mask``: how many have any row
     set, and the first that has (-1 where none has)."""
@@ -88,7 +111,7 @@ def crossing_stats(mask: np.ndarray) -> tuple[int, int]:
     return count, first
 
 
-@njit((_ROWS, types.int64), cache=True, nogil=True)
+@_kernel(_ROWS, types.int64)
 def vibration_stats(x: np.ndarray, window: int) -> np.ndarray:
     """``(k, 4)`` for weighted signals ``x`` (rows): the sum of squares, the sum of fourth
     powers, the largest magnitude and the largest sum of squares over ``window``
@@ -128,7 +151,7 @@ def vibration_stats(x: np.ndarray, window: int) -> np.ndarray:
     return out
 
 
-@njit((_ROWS, _ROWS, _ROWS, _GRID, types.float64), cache=True, nogil=True)
+@_kernel(_ROWS, _ROWS, _ROWS, _GRID, types.float64)
 def effort_stats(
     f: np.ndarray, rate: np.ndarray, q: np.ndarray, t: np.ndarray, ps: float
 ) -> tuple[np.ndarray, np.ndarray]:
