@@ -29,9 +29,11 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     core, after a warm-up study (workers started, kernels loaded), and on a local Dask
     cluster that each sweep starts (its fixed cost, measured alone alongside and
     subtracted: the cluster's start, its workers' imports and kernel loads, its close;
-    ``--no-dask`` skips it). The wall time is set against two references measured here,
-    in this process, on the same study's first 60 runs: the kernel alone (issue 27's
-    reference, N x kernel / cores; target <= 1.3) and a whole run as a worker does it
+    ``--no-dask`` skips it). The wall time is set against two references measured in a
+    child process with the workers' environment (one BLAS thread, glibc's heap kept:
+    ``studies._backends.WORKER_ENV``), on the same study's first 60 runs: the kernel
+    alone (issue 27's reference, N x kernel / cores; target <= 1.3) and a whole run as a
+    worker does it
     (the simulation *and its metrics*, the study's output: N x run / cores), which shows
     what the scheduling itself adds; the whole run is also split into its car's loop
     (``prepare``), the simulation beyond the kernel and the metrics.
@@ -278,6 +280,27 @@ def _per_run(n_probe: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in times.items()}
 
 
+def _per_run_as_a_worker(n_probe: int) -> dict[str, float]:
+    """:func:`_per_run` in a child process with the study workers' environment
+    (``studies._backends.WORKER_ENV``: one BLAS thread, glibc's heap kept), so that the
+    reference is the run as a worker does it: in this process a run's matrix products wake
+    idle BLAS threads and its fresh arrays fault their pages in, which no worker pays."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from ridelab.studies._backends import WORKER_ENV
+
+    env = {**os.environ, **WORKER_ENV}
+    done = subprocess.run(
+        [sys.executable, __file__, "--probe", str(n_probe)], env=env, check=True,
+        capture_output=True, text=True,
+    )  # fmt: skip
+    per: dict[str, float] = json.loads(done.stdout.strip().splitlines()[-1])
+    return per
+
+
 def part_study(n: int, repeats: int, with_dask: bool = True) -> None:
     from joblib.externals.loky import cpu_count
 
@@ -297,13 +320,13 @@ def part_study(n: int, repeats: int, with_dask: bool = True) -> None:
             raise SystemExit("a run of the benchmark study did not finish ok")
     wall = statistics.median(walls)
     dask = _dask_walls(n, cores, repeats) if with_dask else None
-    per = _per_run(60)
+    per = _per_run_as_a_worker(60)
     kernel, whole = per["kernel"], per["whole"]
     ideal_kernel = n * kernel / cores
     ideal_whole = n * whole / cores
     print(f"embedded wall (median of {repeats})  {wall:7.2f} s")
-    print(f"kernel per run (in-process)       {kernel * 1e3:7.2f} ms")
-    print(f"whole run per run (in-process)    {whole * 1e3:7.2f} ms   (simulate, metrics, row)")
+    print(f"kernel per run (a worker's env)   {kernel * 1e3:7.2f} ms")
+    print(f"whole run per run (a worker's env){whole * 1e3:7.2f} ms   (simulate, metrics, row)")
     print(f"  its parts (ms): the car's loop {per['loop'] * 1e3:.2f}, simulate beyond the "
           f"kernel {(per['simulate'] - kernel) * 1e3:.2f}, metrics {per['metrics'] * 1e3:.2f}; "
           f"whole / kernel {whole / kernel:.2f}")  # fmt: skip
@@ -482,7 +505,13 @@ def main() -> None:
         action="store_true",
         help="time reproduce --no-bench only (the whole command takes minutes)",
     )
+    ap.add_argument("--probe", type=int, help=argparse.SUPPRESS)  # _per_run_as_a_worker's child
     args = ap.parse_args()
+    if args.probe:
+        import json
+
+        print(json.dumps(_per_run(args.probe)))
+        return
     parts = args.part or ["simulate", "study", "batch", "reproduce"]
     if "simulate" in parts:
         part_simulate(15 if args.quick else 40)
