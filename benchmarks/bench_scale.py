@@ -6,6 +6,13 @@ Run from the repository root::
     python benchmarks/bench_scale.py --quick      # 200-run study, fewer repeats
     python benchmarks/bench_scale.py --part simulate   # one part: simulate | study | batch |
                                                        # reproduce
+    python benchmarks/bench_scale.py --part simulate --worker-env   # as a study's worker runs
+
+A run's fresh arrays (its states and outputs, megabytes for a 10 s run) are faulted in by
+the operating system page by page in a default process, where glibc returns freed memory
+at once; the study workers keep it (``studies._backends.WORKER_ENV``), and
+``--worker-env`` times the parts in a child with their environment, which shows what of
+the "rest" is those page faults.
 
 Four parts, each printing its ratio, the numbers the ratio rests on, and the issue's target:
 
@@ -505,8 +512,25 @@ def main() -> None:
         action="store_true",
         help="time reproduce --no-bench only (the whole command takes minutes)",
     )
+    ap.add_argument(
+        "--worker-env",
+        action="store_true",
+        help="run the parts in a child with the study workers' environment (one BLAS "
+        "thread, glibc's heap kept: no page faults for a run's fresh arrays)",
+    )
     ap.add_argument("--probe", type=int, help=argparse.SUPPRESS)  # _per_run_as_a_worker's child
     args = ap.parse_args()
+    if args.worker_env:
+        import os
+        import subprocess
+        import sys
+
+        from ridelab.studies._backends import WORKER_ENV
+
+        argv = [a for a in sys.argv[1:] if a != "--worker-env"]
+        print(f"(in a child with {' '.join(f'{k}={v}' for k, v in WORKER_ENV.items())})")
+        raise SystemExit(subprocess.call([sys.executable, __file__, *argv],
+                                         env={**os.environ, **WORKER_ENV}))  # fmt: skip
     if args.probe:
         import json
 
