@@ -210,3 +210,40 @@ def test_the_valve_masks_are_their_definitions_with_or_without_a_saturation(plan
     assert bool(union.any()) == bool(plant)
     lim = run_metrics(res)["sim"]["limits"]["valve_saturation"]
     assert lim["time_fraction"] == np.mean(np.any(no_drop, axis=1))
+
+
+def test_warm_up_compiles_each_kernel_for_its_one_signature() -> None:
+    """Every kernel is compiled once, whatever layout it is called with after (a C array,
+    a transposed view, a read-only one), so a warm-up leaves nothing to compile."""
+    from ridelab.metrics import _stats
+
+    assert _stats.warm_up() >= 0.0
+    kernels = (_stats.row_stats, _stats.crossing_stats, _stats.vibration_stats,
+               _stats.effort_stats)  # fmt: skip
+    x = _signals(k=4, n=50)
+    frozen = x.copy()
+    frozen.flags.writeable = False
+    for rows in (x, np.ascontiguousarray(x.T).T, frozen):
+        row_stats(rows)
+        crossing_stats(rows > 0)
+    assert all(len(k._jit.signatures) == 1 for k in kernels)
+
+
+def test_a_backend_made_while_the_kernels_compile_compiles_the_metrics_meanwhile(
+    monkeypatch,
+) -> None:
+    """make_backend waits for a background compilation; while it would, the metrics'
+    kernels are compiled in this process (the workers then load them all from the cache)."""
+    import ridelab.metrics._stats as stats
+    import ridelab.simulation as simulation
+    from ridelab.studies._backends import make_backend
+
+    calls = []
+    monkeypatch.setattr(stats, "warm_up", lambda: calls.append("metrics") or 0.0)
+    monkeypatch.setattr(simulation, "wait_for_kernels", lambda batch=False: calls.append(
+        "wait") or 0.0)  # fmt: skip
+    for compiling, want in ((True, ["metrics", "wait"]), (False, ["wait"])):
+        calls.clear()
+        monkeypatch.setattr(simulation, "compiling_in_background", lambda c=compiling: c)
+        make_backend("embedded", 1, None).close()
+        assert calls == want

@@ -18,8 +18,15 @@ from ridelab.config import Config, apply_overrides, theta1_overrides
 from ridelab.controllers import make_controller
 from ridelab.errors import RidelabError, SimulationError
 from ridelab.metrics import verdict_label, worst_level
+from ridelab.metrics._stats import warm_up as warm_up_metrics
 from ridelab.roads import make_road
-from ridelab.simulation import SimResult, load_kernels, simulate, warm_kernels_in_background
+from ridelab.simulation import (
+    SimResult,
+    compiling_in_background,
+    load_kernels,
+    simulate,
+    warm_kernels_in_background,
+)
 from ridelab.vehicles import build_vehicle
 
 if TYPE_CHECKING:
@@ -429,6 +436,8 @@ def reproduce_sun2013(
         stage=stage,
     )  # fmt: skip
     ctrl = {name: _made_or_make(made, name, config, design, use_cache) for name in SYSTEMS}
+    if compiling_in_background():  # the first run would wait idle: the metrics' kernels now
+        warm_up_metrics()
     timings["design_s"] = time.perf_counter() - t0
     normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
 

@@ -32,6 +32,7 @@ __all__ = [
     "rms_of",
     "row_stats",
     "vibration_stats",
+    "warm_up",
 ]
 
 # One signature per kernel, of any layout and read-only (a C, F or strided array, a
@@ -192,6 +193,28 @@ def effort_stats(
             energy[3] += h * (c3 + p3) / 2.0
         p0, p1, p2, p3 = c0, c1, c2, c3
     return energy, np.array([peak_mech, peak_supply])
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) every kernel of this module now; the seconds
+    it took. Called where a process would otherwise wait idle for the engine's kernels to
+    compile in the background (``simulation.compiling_in_background``), so that a fresh
+    install's first metrics do not compile these on the critical path.
+
+    Examples
+    --------
+    >>> warm_up() >= 0.0
+    True
+    """
+    import time
+
+    t0 = time.perf_counter()
+    x = np.zeros((1, 2))
+    row_stats(x)
+    crossing_stats(np.zeros((1, 2), dtype=bool))
+    vibration_stats(x, 1)
+    effort_stats(x, x, x, np.zeros(2), 1.0)
+    return time.perf_counter() - t0
 
 
 def as_rows(a: np.ndarray, dtype: type = float) -> np.ndarray:

@@ -14,7 +14,11 @@ from ridelab.simulation._check import ControllerCheck, check_controller
 from ridelab.simulation._engine import load_kernels
 from ridelab.simulation._prepared import Fast, PreparedLoop, Scipy, prepare
 from ridelab.simulation._result import CSV_COLUMNS, SimResult
-from ridelab.simulation._warm import wait_for_kernels, warm_kernels_in_background
+from ridelab.simulation._warm import (
+    compiling_in_background,
+    wait_for_kernels,
+    warm_kernels_in_background,
+)
 
 __all__ = [
     "BATCH_MAX_RUNS",
@@ -30,6 +34,7 @@ __all__ = [
     "Scipy",
     "SimResult",
     "check_controller",
+    "compiling_in_background",
     "cores",
     "load_kernels",
     "prepare",

@@ -21,7 +21,12 @@ import subprocess
 import sys
 import time
 
-__all__ = ["kernels_cached", "wait_for_kernels", "warm_kernels_in_background"]
+__all__ = [
+    "compiling_in_background",
+    "kernels_cached",
+    "wait_for_kernels",
+    "warm_kernels_in_background",
+]
 
 _CHILD: list[subprocess.Popen] = []
 _READY = "one-run kernels cached"
@@ -92,6 +97,19 @@ def warm_kernels_in_background() -> bool:
     _CHILD.append(child)
     atexit.register(_stop, child)
     return True
+
+
+def compiling_in_background() -> bool:
+    """Whether a child started by :func:`warm_kernels_in_background` is still compiling the
+    kernels: the layers above then compile their own (the metrics') here, on the core the
+    wait would leave idle.
+
+    Examples
+    --------
+    >>> compiling_in_background() in (True, False)
+    True
+    """
+    return any(child.poll() is None for child in _CHILD)
 
 
 def wait_for_kernels(*, batch: bool = False) -> float:

@@ -326,11 +326,16 @@ def make_backend(
     """The backend for ``sweep(scheduler=..., workers=..., address=...)``.
 
     A background compilation of the kernels this process started
-    (:func:`warm_kernels_in_background`) is waited for first: the workers then load the
-    kernels from numba's cache instead of each compiling them again."""
-    from ridelab.simulation import wait_for_kernels
+    (:func:`warm_kernels_in_background`) is waited for first, the metrics' kernels compiled
+    here meanwhile: the workers then load them all from numba's cache instead of each
+    compiling them again."""
+    from ridelab.simulation import compiling_in_background, wait_for_kernels
 
     check_scheduler(scheduler, workers, address)
+    if compiling_in_background():  # this process would wait idle: the metrics' kernels here
+        from ridelab.metrics._stats import warm_up
+
+        warm_up()
     wait_for_kernels(batch=True)  # the workers may batch their chunks
     if scheduler == "embedded":
         return EmbeddedBackend(workers)
