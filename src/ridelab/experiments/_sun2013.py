@@ -436,9 +436,9 @@ def reproduce_sun2013(
         stage=stage,
     )  # fmt: skip
     ctrl = {name: _made_or_make(made, name, config, design, use_cache) for name in SYSTEMS}
+    timings["design_s"] = time.perf_counter() - t0
     if compiling_in_background():  # the first run would wait idle: the metrics' kernels now
         warm_up_metrics()
-    timings["design_s"] = time.perf_counter() - t0
     normalised = apply_overrides(config, {"controller.adaptation": "normalised"})
 
     roads = {
