@@ -40,10 +40,9 @@ Four parts, each printing its ratio, the numbers the ratio rests on, and the iss
     child process with the workers' environment (one BLAS thread, glibc's heap kept:
     ``studies._backends.WORKER_ENV``), on the same study's first 60 runs: the kernel
     alone (issue 27's reference, N x kernel / cores; target <= 1.3) and a whole run as a
-    worker does it
-    (the simulation *and its metrics*, the study's output: N x run / cores), which shows
-    what the scheduling itself adds; the whole run is also split into its car's loop
-    (``prepare``), the simulation beyond the kernel and the metrics.
+    worker does it (the simulation *and its metrics*, the study's output: N x run /
+    cores), which shows what the scheduling itself adds; the whole run is also split into
+    its car's loop (``prepare``), the simulation beyond the kernel and the metrics.
 ``batch``
     :func:`ridelab.simulate_batch` against ``simulate`` one run at a time, in this process:
     N runs of 10 s ARC on the study's cars and roads (every run its own car), batched on
@@ -67,6 +66,7 @@ reference is measured in the same run.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -287,23 +287,21 @@ def _per_run(n_probe: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in times.items()}
 
 
-def _per_run_as_a_worker(n_probe: int) -> dict[str, float]:
-    """:func:`_per_run` in a child process with the study workers' environment
-    (``studies._backends.WORKER_ENV``: one BLAS thread, glibc's heap kept), so that the
-    reference is the run as a worker does it: in this process a run's matrix products wake
-    idle BLAS threads and its fresh arrays fault their pages in, which no worker pays."""
-    import json
-    import os
-    import subprocess
-    import sys
-
+def _in_worker_env(argv: list[str], *, capture: bool = False) -> subprocess.CompletedProcess:
+    """This script run with ``argv`` in a child process with the study workers' environment
+    (``studies._backends.WORKER_ENV``: one BLAS thread, glibc's heap kept)."""
     from ridelab.studies._backends import WORKER_ENV
 
-    env = {**os.environ, **WORKER_ENV}
-    done = subprocess.run(
-        [sys.executable, __file__, "--probe", str(n_probe)], env=env, check=True,
-        capture_output=True, text=True,
-    )  # fmt: skip
+    return subprocess.run([sys.executable, __file__, *argv], env={**os.environ, **WORKER_ENV},
+                          check=True, capture_output=capture, text=True)  # fmt: skip
+
+
+def _per_run_as_a_worker(n_probe: int) -> dict[str, float]:
+    """:func:`_per_run` in a child with the workers' environment (:func:`_in_worker_env`),
+    so that the reference is the run as a worker does it: in this process a run's matrix
+    products wake idle BLAS threads and its fresh arrays fault their pages in, which no
+    worker pays."""
+    done = _in_worker_env(["--probe", str(n_probe)], capture=True)
     per: dict[str, float] = json.loads(done.stdout.strip().splitlines()[-1])
     return per
 
@@ -521,19 +519,12 @@ def main() -> None:
     ap.add_argument("--probe", type=int, help=argparse.SUPPRESS)  # _per_run_as_a_worker's child
     args = ap.parse_args()
     if args.worker_env:
-        import os
-        import subprocess
-        import sys
-
         from ridelab.studies._backends import WORKER_ENV
 
-        argv = [a for a in sys.argv[1:] if a != "--worker-env"]
         print(f"(in a child with {' '.join(f'{k}={v}' for k, v in WORKER_ENV.items())})")
-        raise SystemExit(subprocess.call([sys.executable, __file__, *argv],
-                                         env={**os.environ, **WORKER_ENV}))  # fmt: skip
+        _in_worker_env([a for a in sys.argv[1:] if a != "--worker-env"])
+        return
     if args.probe:
-        import json
-
         print(json.dumps(_per_run(args.probe)))
         return
     parts = args.part or ["simulate", "study", "batch", "reproduce"]

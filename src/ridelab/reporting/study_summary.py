@@ -96,7 +96,8 @@ def make_plots(study: Study, df: Any, out: Path) -> list[tuple[str, Path]]:
         draw = partial(plot_metric_vs, df, param, metrics, by, path,
                        connect=param in grid_keys, title=study.name)  # fmt: skip
         tasks.append((1.0, draw))
-    if len(tasks) > 1:  # imported once, here, before the drawing processes fork
+    if len(tasks) > 1:  # what study_plots draws with, imported once before the processes fork
+        import matplotlib.backends.backend_agg
         import matplotlib.figure  # noqa: F401
     run_shared(tasks)
     return figures
